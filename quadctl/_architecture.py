@@ -1,0 +1,61 @@
+"""The layers of quadctl, as data.
+
+Each module of the package belongs to one layer, and imports (lazy ones, inside
+functions, included) go only to modules of the same or an earlier layer.  The
+test suite checks this (``tests/test_architecture.py``) and the documentation
+draws it (``docs/architecture.rst``), both from this table.
+
+A module is matched by the longest prefix in :data:`LAYERS`; a package name
+covers its submodules.
+"""
+
+from __future__ import annotations
+
+__all__ = ["LAYERS", "layer_of"]
+
+LAYERS: tuple[tuple[str, tuple[str, ...], str], ...] = (
+    ("utilities", ("quadctl._compile", "quadctl._progress", "quadctl._validate",
+                   "quadctl._architecture"),
+     "compiled-code cache, progress reporting, argument checks"),
+    ("params", ("quadctl.params",), "QuadrotorParams: Table 3.1, units, validation"),
+    ("channels", ("quadctl.channels",), "the one table of channels and their aliases"),
+    ("latex", ("quadctl.latex",), "CasADi expression -> LaTeX printer"),
+    ("model", ("quadctl.model",),
+     "QuadrotorModel: CasADi dynamics, Jacobians, actuation, mixer"),
+    ("controllers", ("quadctl.controllers",),
+     "Controller contract, Gains, derived-law base; PID, sliding mode, backstepping"),
+    ("scenarios, costs", ("quadctl.scenarios", "quadctl.costs"),
+     "initial states, references with derivatives, disturbances; integral criteria"),
+    ("results", ("quadctl.stepresponse", "quadctl.tables", "quadctl.plot", "quadctl.metrics"),
+     "stepinfo (MATLAB semantics), Table and compare (one renderer), figures"),
+    ("simulation", ("quadctl.simulation",),
+     "the closed loop (one builder), simulate / simulate_batch / evaluate_cost"),
+    ("optimize, tuning", ("quadctl.optimize", "quadctl.tuning"),
+     "PSO, APSO, DE with scipy conventions; tune"),
+    ("linear analysis", ("quadctl.linearization", "quadctl.loop"),
+     "python-control bridge: linearize, channel_tf, margins, loop reports"),
+    ("emitted code", ("quadctl.embedded",), "operation counts and timing of a law's C code"),
+    ("thesis", ("quadctl.thesis",), "the chapter-5 study: sections returning data, the report"),
+    ("cli", ("quadctl.cli", "quadctl.__main__"), "the quadctl command"),
+)
+"""(layer name, module prefixes, what lives there), lowest layer first."""
+
+
+def layer_of(module: str) -> int | None:
+    """Index in :data:`LAYERS` of a quadctl module (``None`` for the package itself).
+
+    Examples
+    --------
+    >>> LAYERS[layer_of("quadctl.controllers.smc")][0]
+    'controllers'
+    >>> layer_of("quadctl") is None
+    True
+    """
+    best, best_len = None, -1
+    for i, (_, prefixes, _) in enumerate(LAYERS):
+        for p in prefixes:
+            if (module == p or module.startswith(p + ".")) and len(p) > best_len:
+                best, best_len = i, len(p)
+    if best is None and module != "quadctl":
+        raise ValueError(f"module {module!r} belongs to no layer; add it to LAYERS")
+    return best
