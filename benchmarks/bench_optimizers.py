@@ -1,7 +1,7 @@
 """Optimizer quality at equal budgets: quadctl's PSO/APSO vs scipy, pyswarms,
 pymoo.  Not a test; prints Markdown tables.
 
-Protocol (DESIGN.md, "Optimizer quality"): 10-D, 30 particles x 200
+Protocol (benchmarks/README.md, "Optimizer quality"): 10-D, 30 particles x 200
 iterations = 6000 cost evaluations per run for every method, median best
 cost over 10 seeds, on
 

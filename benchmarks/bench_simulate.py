@@ -1,7 +1,7 @@
 """Closed-loop simulation speed: quadctl's compiled C loop vs numpy + solve_ivp
 and python-control.  Not a test; prints one Markdown table.
 
-The closed loop (DESIGN.md, "Goals we measure"): Table 5.5 APSO gains
+The closed loop (the goals in benchmarks/README.md): Table 5.5 APSO gains
 (``qc.PID.preset("apso")``), ``qc.QuadrotorModel()``, ``qc.Scenario.tilt(15)``,
 10 s at 1 ms.  Every row is measured in the same process, interleaved: each
 round runs every row once (``(b)`` and the VM row ``--inner`` times), rounds
@@ -171,7 +171,7 @@ def main(argv=None):
     ok_c = med["c"] <= med["b"] / 2
     ok_d = med["d"] <= med["b"] / 2
     print()
-    print("Targets (DESIGN.md):")
+    print("Targets (benchmarks/README.md):")
     print(f"- (b) <= 1/10 of (a): (b)/(a) = {med['b'] / med['a']:.3f} -> "
           f"{'MET' if ok_b else 'NOT MET'}")
     print(f"- (c) <= 1/2 of (b) per simulation: (c)/(b) = {med['c'] / med['b']:.2f} -> "

@@ -1,7 +1,7 @@
 """PID tuning speed and quality: quadctl's compiled PSO/APSO vs pyswarms with a
 numpy + solve_ivp fitness.  Not a test; prints Markdown tables.
 
-The problem (DESIGN.md, "Goals we measure"): the four PID loops, 12 gains,
+The problem (the goals in benchmarks/README.md): the four PID loops, 12 gains,
 each in (0.01, 100) on a linear scale, swarm of 30, budget 3000 closed-loop
 simulations (pyswarms ``iters=100``; quadctl ``maxiter=99``: initial swarm +
 99 moves), 10 s horizon at 1 ms, eq 5.1 integrated, ``Scenario.tilt(15)``.
