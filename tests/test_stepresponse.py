@@ -1,4 +1,4 @@
-"""Tests for quadctl.metrics (stepinfo, StepInfo, compare, Table).
+"""Tests for quadctl.stepresponse (stepinfo, StepInfo).
 
 Oracles are external: MATLAB's documentation examples, closed-form
 first/second-order results, invariance properties of the definitions, and
@@ -7,11 +7,8 @@ python-control's own ``step_info`` where its answer is right.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import math
-import sys
 
 import control
 import numpy as np
@@ -19,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from quadctl.metrics import StepInfo, Table, compare, stepinfo
+from quadctl.stepresponse import StepInfo, stepinfo
 
 # python-control's documented-wrong answers are demonstrated only for the
 # version they were observed with (0.10.2); the asserted truth never depends
@@ -543,121 +540,13 @@ def test_stepinfo_object():
     assert s._repr_html_().startswith("<table>")
 
 
-# ---------------------------------------------------------------------------
-# compare and Table
-# ---------------------------------------------------------------------------
-
-
-@pytest.fixture
-def runs():
-    return {
-        "Trial and error": fake_run(tau=0.5, zeta=0.3),
-        "Standard PSO": fake_run(tau=0.3),
-        "Adaptive PSO": fake_run(diverged=True, t_diverged=3.21),
-    }
-
-
-def test_compare_wide_thesis_layout(runs):
-    tables = compare(runs)
-    assert list(tables) == ["phi", "theta", "psi", "z"]
-    phi = tables["phi"]
-    assert phi.header == ("Roll angle (φ)", "Trial and error", "Standard PSO", "Adaptive PSO")
-    assert [r[0] for r in phi.rows] == [
-        "Settling time (s)", "Rise time (s)", "Overshoot (%)", "Steady-state error (deg)"]
-    assert tables["z"].rows[3][0] == "Steady-state error (m)"
-    assert "2 % settling band, 10-90 % rise" in phi.caption
-    # the diverged run: every cell says so, never a number
-    assert all(c == "unstable (t = 3.21 s)" for c in (r[3] for r in phi.cells))
-    # numbers are the stepinfo values, the angle error converted to degrees
-    s = stepinfo(runs["Standard PSO"], channel="phi")
-    assert phi.rows[1][2] == pytest.approx(s.RiseTime)
-    assert phi.rows[3][2] == pytest.approx(s.SteadyStateError / DEG)
-    overshoot = 100 * math.exp(-0.3 * math.pi / math.sqrt(1 - 0.09))
-    assert phi.rows[2][1] == pytest.approx(overshoot, rel=1e-3)
-
-
-def test_compare_single_channel_and_renderers(runs):
-    tab = compare(runs, channels="pitch")
-    assert isinstance(tab, Table) and tab.shape == (4, 4)
-    md = tab.to_markdown()
-    table_lines = [ln for ln in md.splitlines() if ln.startswith("|")]
-    assert len(table_lines) == 2 + 4
-    assert all(ln.count(" | ") == 3 for ln in table_lines)
-    assert str(tab) == md and "Table: " in md
-    rows = list(csv.reader(io.StringIO(tab.to_csv())))
-    assert len(rows) == 5 and all(len(r) == 4 for r in rows)
-    tex = tab.to_latex()
-    body = [ln for ln in tex.splitlines() if ln.endswith(r"\\")]
-    assert len(body) == 5 and all(ln.count(" & ") == 3 for ln in body)
-    assert r"\%" in tex and r"$\theta$" in tex and r"\caption{" in tex
-    assert "<table>" in tab._repr_html_()
-
-
-def test_compare_long_layout(runs):
-    tab = compare(runs, layout="long")
-    assert tab.header == ("Label", "Channel", "Metric", "Unit", "Value")
-    assert tab.shape == (3 * 4 * 4, 5)
-    diverged = [r for r in tab.cells if r[0] == "Adaptive PSO"]
-    assert len(diverged) == 16 and all(r[4] == "unstable (t = 3.21 s)" for r in diverged)
-    units = {(r[1], r[2]): r[3] for r in tab.rows}
-    assert units[("phi", "Steady-state error")] == "deg" and units[("z", "Rise time")] == "s"
-
-
-def test_compare_nan_metric_shows_na_with_reason():
-    t = np.linspace(0.0, 2.0, 201)
-    slow = stepinfo(first_order(t, 1.0), t, yfinal=1.0, channel="z")
-    fast = stepinfo(first_order(t, 0.1), t, yfinal=1.0, channel="z")
-    tab = compare({"slow": slow, "fast": fast}, channels="z")
-    assert tab.cells[0][1] == "n/a" and tab.cells[0][2] != "n/a"
-    assert any("slow" in n and "never settled" in n for n in tab.notes)
-    assert "n/a" in tab.to_markdown()
-
-
-def test_compare_rejects_mixed_thresholds_and_bad_arguments(runs):
-    t = np.linspace(0.0, 5.0, 501)
-    a = stepinfo(first_order(t, 0.5), t, channel="z", settling_threshold=0.05)
-    with pytest.raises(ValueError, match="settling band"):
-        compare({"a": a}, channels="z")
-    with pytest.raises(ValueError, match="unknown metric"):
-        compare(runs, metrics=("Rise",))
-    with pytest.raises(ValueError, match="layout"):
-        compare(runs, layout="tall")
-    with pytest.raises(TypeError):
-        compare([runs["Standard PSO"]])
-
-
-def test_table_generic():
-    tab = Table(["Quantity", "Thesis", "quadctl"], [["Kp", 84.6, 84.61234], ["note", "x", None],
-                                                     ["nan", float("nan"), 1e-9]],
-                caption="Side by side", title="T", fmt=".4g")
-    assert tab.cells == (("Kp", "84.6", "84.61"), ("note", "x", ""), ("nan", "n/a", "1e-09"))
-    with pytest.raises(ValueError, match="rows\\[0\\]"):
-        Table(["a", "b"], [[1]])
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        tab.caption = "other"
-    assert Table(["x"], [[0.7]]).cells == (("0.700",),)
-
-
-def test_table_to_pandas_missing(monkeypatch):
-    monkeypatch.setitem(sys.modules, "pandas", None)
-    with pytest.raises(ImportError, match="needs pandas"):
-        Table(["a"], [[1.0]]).to_pandas()
-
-
-def test_table_to_pandas(runs):
-    pytest.importorskip("pandas")
-    df = compare(runs, channels="phi").to_pandas()
-    assert df.shape == (4, 4) and df.attrs["caption"].startswith("Time-response")
-    assert isinstance(df.iloc[0, 1], float)
-
-
 def test_stiff_lti_rise_time_is_resolved():
     """Poles at -1000 and -0.01 rad/s (ratio 1e5): the rise is set by the fast mode,
     the horizon by the slow one.  Oracle: the analytic response, root-found."""
     import control
     from scipy.optimize import brentq
 
-    from quadctl.metrics import stepinfo as qc_stepinfo
+    from quadctl.stepresponse import stepinfo as qc_stepinfo
 
     a, b, w = 1000.0, 0.01, 0.99
     sys = w * control.tf([a], [1, a]) + (1 - w) * control.tf([b], [1, b])

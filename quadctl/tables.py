@@ -1,0 +1,701 @@
+"""One table layer: :class:`Table`, the renderer every quadctl table goes
+through, and :func:`compare`, the thesis's step-metric tables.
+
+A :class:`Table` holds a header, rows of raw cells (numbers stay numbers),
+optional column units, a title, a caption and notes, and renders them to
+Markdown, CSV, LaTeX, HTML and (optionally) pandas.  Step-metric
+comparisons, loop reports, tuning results, embedded-code costs and the
+reproduction report are all built as Tables, so they all render the same
+way.
+
+:func:`compare` builds, from several runs, the tables of the thesis's
+chapter 5 (Tables 5.1-5.14: rows = settling time, rise time, overshoot,
+steady-state error; columns = controllers or tuning methods) from
+:func:`quadctl.stepresponse.stepinfo`.
+
+Examples
+--------
+>>> tab = Table(["loop", "margin"], [["roll", 61.234]], units=["", "deg"], title="Margins")
+>>> print(tab.to_markdown())
+**Margins**
+<BLANKLINE>
+| loop | margin [deg] |
+| --- | --- |
+| roll | 61.2 |
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import io
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import channels as _channels
+from .stepresponse import StepInfo, stepinfo
+from .stepresponse import _canonical, _check_options, _is_simresult, _pct
+
+__all__ = ["Table", "compare"]
+
+_NAN = float("nan")
+
+
+# ---------------------------------------------------------------------------
+# Table
+# ---------------------------------------------------------------------------
+
+
+def _fmt_sig(x: float, sig: int = 3) -> str:
+    """`sig` significant digits, fixed-point for 1e-3 <= |x| < 1e5."""
+    if x == 0:
+        return "0"
+    ax = abs(x)
+    if 1e-3 <= ax < 1e5:
+        digits = max(0, sig - 1 - math.floor(math.log10(ax)))
+        s = f"{x:.{digits}f}"
+        # rounding may add a digit (9.995 -> 10.00): recompute once
+        if len(s.lstrip("-").replace(".", "").lstrip("0")) > sig and digits > 0:
+            s = f"{x:.{digits - 1}f}"
+        return s
+    return f"{x:.{sig - 1}e}"
+
+
+_LATEX_CHARS = {
+    "\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
+    "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
+    "φ": r"$\phi$", "θ": r"$\theta$", "ψ": r"$\psi$", "Φ": r"$\Phi$", "°": r"$^\circ$",
+    "−": "-", "–": "--",
+}
+
+
+def _latex_escape(s: str) -> str:
+    return "".join(_LATEX_CHARS.get(c, c) for c in s)
+
+
+def _check_fmt(fmt, name: str = "fmt"):
+    if fmt is not None and not (isinstance(fmt, str) or callable(fmt)):
+        raise TypeError(f"{name} must be None, a format spec string or a callable, got {fmt!r}")
+
+
+@dataclass(frozen=True)
+class Table:
+    """A small, immutable table: header, rows, units, title, caption, notes,
+    with renderers (Markdown, CSV, LaTeX, HTML, pandas).
+
+    Every table of quadctl is one of these: :func:`compare` builds the
+    thesis-style metric tables with it, the loop reports, tuning results,
+    embedded-code costs and the reproduction report build theirs with it.
+
+    Parameters
+    ----------
+    header : sequence of str
+        Column headings.
+    rows : sequence of sequences
+        Table body; every row has ``len(header)`` cells.  A cell is a str
+        (shown as is), a number (formatted with `fmt`; NaN shows "n/a"),
+        a bool ("True"/"False") or None (empty).
+    caption : str, optional
+        Caption (rendered under the table in Markdown, as ``\\caption`` in
+        LaTeX, as ``<caption>`` in HTML).
+    title : str, optional
+        Heading shown above the table.
+    notes : sequence of str, optional
+        Footnotes (e.g. why a cell is "n/a").
+    fmt : str, callable or sequence, optional
+        How numbers are shown: None (default) for 3 significant digits, a
+        format spec such as ``".4g"``, a callable ``float -> str``, or a
+        sequence of those, one per column.
+    units : sequence of str, optional
+        One unit per column (``""`` for none), shown in the headings as
+        ``"margin [deg]"``.  Default: no units.
+
+    Attributes
+    ----------
+    header : tuple of str
+    rows : tuple of tuples
+        Raw cell values (numbers are kept as numbers, for `to_pandas`).
+    caption, title : str
+    notes : tuple of str
+    fmt : str, callable, tuple or None
+    units : tuple of str
+        Empty, or one entry per column.
+
+    Examples
+    --------
+    >>> tab = Table(["Metric", "PSO", "APSO"], [["Rise time (s)", 1.2412, 0.7]],
+    ...             caption="Roll angle")
+    >>> print(tab.to_markdown())
+    | Metric | PSO | APSO |
+    | --- | --- | --- |
+    | Rise time (s) | 1.24 | 0.700 |
+    <BLANKLINE>
+    Table: Roll angle
+    >>> tab.cells
+    (('Rise time (s)', '1.24', '0.700'),)
+    """
+
+    header: tuple[str, ...]
+    rows: tuple[tuple[Any, ...], ...]
+    caption: str = ""
+    title: str = ""
+    notes: tuple[str, ...] = ()
+    fmt: Any = field(default=None, compare=False)
+    units: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if isinstance(self.header, str):
+            raise TypeError(f"header must be a sequence of column headings, got {self.header!r}")
+        header = tuple(str(h) for h in self.header)
+        rows = tuple(tuple(r) for r in self.rows)
+        for k, r in enumerate(rows):
+            if len(r) != len(header):
+                raise ValueError(f"rows[{k}] has {len(r)} cells but the header has {len(header)} columns")
+        fmt = self.fmt
+        if fmt is not None and not isinstance(fmt, str) and not callable(fmt):
+            try:
+                fmt = tuple(fmt)
+            except TypeError:
+                raise TypeError(f"fmt must be None, a format spec string, a callable or a "
+                                f"sequence of those, got {self.fmt!r}") from None
+            if len(fmt) != len(header):
+                raise ValueError(f"fmt has {len(fmt)} entries but the header has {len(header)} columns")
+            for j, f in enumerate(fmt):
+                _check_fmt(f, f"fmt[{j}]")
+        units = () if self.units is None else self.units
+        if isinstance(units, str):
+            raise TypeError(f"units must be a sequence of str (one per column), got {units!r}")
+        units = tuple("" if u is None else str(u) for u in units)
+        if units and len(units) != len(header):
+            raise ValueError(f"units has {len(units)} entries but the header has {len(header)} columns")
+        object.__setattr__(self, "header", header)
+        object.__setattr__(self, "rows", rows)
+        object.__setattr__(self, "fmt", fmt)
+        object.__setattr__(self, "units", units)
+        if isinstance(self.notes, str):
+            object.__setattr__(self, "notes", (self.notes,))
+        object.__setattr__(self, "notes", tuple(str(n) for n in self.notes))
+        object.__setattr__(self, "caption", str(self.caption or ""))
+        object.__setattr__(self, "title", str(self.title or ""))
+
+    # -- cells ---------------------------------------------------------------
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The column headings (same as `header`)."""
+        return self.header
+
+    @property
+    def headings(self) -> tuple[str, ...]:
+        """The headings as displayed: ``"name [unit]"`` where a column has a unit.
+
+        Examples
+        --------
+        >>> Table(["t", "z"], [], units=["s", ""]).headings
+        ('t [s]', 'z')
+        """
+        if not self.units:
+            return self.header
+        return tuple(f"{h} [{u}]" if u else h for h, u in zip(self.header, self.units))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(number of body rows, number of columns)."""
+        return (len(self.rows), len(self.header))
+
+    def format_cell(self, value, column: int | None = None) -> str:
+        """The text shown for one cell value.
+
+        Parameters
+        ----------
+        value : str, number, bool or None
+        column : int, optional
+            Column index, for a per-column `fmt` (default: the first
+            column's format, or the table's single one).
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> Table(["a"], []).format_cell(float("nan"))
+        'n/a'
+        """
+        if value is None:
+            return ""
+        if isinstance(value, str):
+            return value
+        if isinstance(value, (bool, np.bool_)):
+            return str(bool(value))
+        if isinstance(value, (int, float, np.integer, np.floating)):
+            x = float(value)
+            if math.isnan(x):
+                return "n/a"
+            if math.isinf(x):
+                return "inf" if x > 0 else "-inf"
+            if isinstance(value, (int, np.integer)):
+                return str(int(value))
+            fmt = self.fmt
+            if isinstance(fmt, tuple):
+                fmt = fmt[column or 0] if fmt else None
+            if fmt is None:
+                return _fmt_sig(x)
+            return fmt(x) if callable(fmt) else format(x, fmt)
+        return str(value)
+
+    @property
+    def cells(self) -> tuple[tuple[str, ...], ...]:
+        """The body as displayed: every cell formatted to a str."""
+        return tuple(tuple(self.format_cell(v, j) for j, v in enumerate(r)) for r in self.rows)
+
+    # -- renderers -----------------------------------------------------------
+    def to_markdown(self) -> str:
+        """GitHub/pandoc pipe table, with title, caption and notes.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> print(Table(["x", "y"], [[1, 2.5]], notes=["y is measured"]).to_markdown())
+        | x | y |
+        | --- | --- |
+        | 1 | 2.50 |
+        <BLANKLINE>
+        - y is measured
+        """
+        def esc(s):
+            return s.replace("|", r"\|").replace("\n", " ")
+
+        lines = []
+        if self.title:
+            lines += [f"**{esc(self.title)}**", ""]
+        lines.append("| " + " | ".join(esc(h) for h in self.headings) + " |")
+        lines.append("| " + " | ".join("---" for _ in self.header) + " |")
+        lines += ["| " + " | ".join(esc(c) for c in r) + " |" for r in self.cells]
+        if self.caption:
+            lines += ["", f"Table: {self.caption}"]
+        if self.notes:
+            lines += [""] + [f"- {n}" for n in self.notes]
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.to_markdown()
+
+    def to_csv(self, path=None) -> str:
+        """Comma-separated values: the headings, then the displayed cells.
+
+        Parameters
+        ----------
+        path : str or path-like, optional
+            If given, the CSV is also written there (UTF-8).
+
+        Returns
+        -------
+        str
+            The CSV text.  Title, caption and notes are not included.
+
+        Examples
+        --------
+        >>> Table(["x", "y"], [["a, b", 2.0]]).to_csv().splitlines()
+        ['x,y', '"a, b",2.00']
+        """
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(self.headings)
+        w.writerows(self.cells)
+        text = buf.getvalue()
+        if path is not None:
+            with open(path, "w", encoding="utf-8", newline="") as fh:
+                fh.write(text)
+        return text
+
+    def to_latex(self, label: str | None = None) -> str:
+        """A LaTeX ``table`` with a booktabs ``tabular``.
+
+        Parameters
+        ----------
+        label : str, optional
+            ``\\label`` for cross-references.
+
+        Returns
+        -------
+        str
+            Needs ``\\usepackage{booktabs}``.
+
+        Examples
+        --------
+        >>> print(Table(["x", "y (%)"], [["a_b", 1.0]]).to_latex())
+        \\begin{table}[htbp]
+        \\centering
+        \\begin{tabular}{lr}
+        \\toprule
+        x & y (\\%) \\\\
+        \\midrule
+        a\\_b & 1.00 \\\\
+        \\bottomrule
+        \\end{tabular}
+        \\end{table}
+        """
+        cells = self.cells
+        align = "".join(
+            "l" if j == 0 or any(_looks_textual(r[j]) for r in cells) else "r"
+            for j in range(len(self.header))
+        )
+        lines = [r"\begin{table}[htbp]", r"\centering"]
+        if self.caption or self.title:
+            cap = self.caption or self.title
+            lines.append(r"\caption{" + _latex_escape(cap) + "}")
+        if label:
+            lines.append(r"\label{" + label + "}")
+        lines.append(r"\begin{tabular}{" + align + "}")
+        lines.append(r"\toprule")
+        lines.append(" & ".join(_latex_escape(h) for h in self.headings) + r" \\")
+        lines.append(r"\midrule")
+        lines += [" & ".join(_latex_escape(c) for c in r) + r" \\" for r in cells]
+        lines.append(r"\bottomrule")
+        lines.append(r"\end{tabular}")
+        if self.notes:
+            lines.append(r"\par\footnotesize " + r" \\ ".join(_latex_escape(n) for n in self.notes))
+        lines.append(r"\end{table}")
+        return "\n".join(lines)
+
+    def to_html(self) -> str:
+        """An HTML ``<table>`` (title or caption as ``<caption>``), then the notes.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> Table(["x"], [["a<b"]], title="T").to_html()
+        '<table><caption>T</caption><thead><tr><th>x</th></tr></thead><tbody><tr><td>a&lt;b</td></tr></tbody></table>'
+        """
+        e = html.escape
+        parts = ["<table>"]
+        if self.caption or self.title:
+            parts.append(f"<caption>{e(self.title or self.caption)}</caption>")
+        parts.append("<thead><tr>" + "".join(f"<th>{e(h)}</th>" for h in self.headings)
+                     + "</tr></thead>")
+        parts.append("<tbody>")
+        for r in self.cells:
+            parts.append("<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>")
+        parts.append("</tbody></table>")
+        if self.title and self.caption:
+            parts.append(f"<p>{e(self.caption)}</p>")
+        if self.notes:
+            parts.append("<ul>" + "".join(f"<li>{e(n)}</li>" for n in self.notes) + "</ul>")
+        return "".join(parts)
+
+    def _repr_html_(self) -> str:
+        return self.to_html()
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` of the raw cells (numbers stay numbers).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns = `headings`; ``df.attrs`` holds title, caption, notes
+            and units.
+
+        Raises
+        ------
+        ImportError
+            If pandas is not installed.
+
+        Examples
+        --------
+        >>> df = Table(["x", "y"], [["a", 1.0]]).to_pandas()  # doctest: +SKIP
+        >>> df.shape                                          # doctest: +SKIP
+        (1, 2)
+        """
+        try:
+            import pandas as pd
+        except ImportError as exc:
+            raise ImportError(
+                "Table.to_pandas() needs pandas, which is not installed; "
+                "install it (pip install pandas) or use to_csv()/to_markdown()"
+            ) from exc
+        df = pd.DataFrame([list(r) for r in self.rows], columns=list(self.headings))
+        df.attrs.update(title=self.title, caption=self.caption, notes=list(self.notes),
+                        units=list(self.units))
+        return df
+
+
+def _looks_textual(s: str) -> bool:
+    if s in ("", "n/a"):
+        return False
+    try:
+        float(s)
+        return False
+    except ValueError:
+        return True
+
+
+# ---------------------------------------------------------------------------
+# compare
+# ---------------------------------------------------------------------------
+
+def _channel_titles(state: str) -> tuple[str, str]:
+    """(heading, caption name) of a channel's table: ``("Roll angle (φ)", "roll angle")``,
+    from the channel table's title ``"Roll angle φ"``; a signal that is not a
+    channel is named by itself."""
+    try:
+        c = _channels.channel(state)
+    except ValueError:
+        return state, state
+    words, symbol = c.title.rsplit(" ", 1) if " " in c.title else (c.title, "")
+    if symbol and symbol != words:
+        return f"{words} ({symbol})", f"{words[:1].lower()}{words[1:]} {symbol}"
+    return c.title, c.title.lower()
+
+
+#: metric -> (row label, kind); kind: "time", "percent" or "value" (channel units)
+_METRIC_LABELS = {
+    "SettlingTime": ("Settling time", "time"),
+    "RiseTime": ("Rise time", "time"),
+    "Overshoot": ("Overshoot", "percent"),
+    "SteadyStateError": ("Steady-state error", "value"),
+    "TransientTime": ("Transient time", "time"),
+    "Undershoot": ("Undershoot", "percent"),
+    "Peak": ("Peak deviation", "value"),
+    "PeakTime": ("Peak time", "time"),
+    "SettlingMin": ("Settling min", "value"),
+    "SettlingMax": ("Settling max", "value"),
+}
+
+
+def _channel_unit(ch: str) -> tuple[str, float]:
+    """(display unit, factor from SI) for a channel's values."""
+    try:
+        c = _channels.channel(ch)
+    except ValueError:
+        return "", 1.0
+    return c.display_unit, c.scale
+
+
+def _metric_unit(metric: str, ch: str) -> tuple[str, float]:
+    kind = _METRIC_LABELS[metric][1]
+    if kind == "time":
+        return "s", 1.0
+    if kind == "percent":
+        return "%", 1.0
+    return _channel_unit(ch)
+
+
+def _metric_label(metric: str, ch: str) -> str:
+    unit, _ = _metric_unit(metric, ch)
+    label = _METRIC_LABELS[metric][0]
+    return f"{label} ({unit})" if unit else label
+
+
+def _collect(results, channels, st, rt) -> tuple[list[str], dict[str, dict[str, StepInfo]]]:
+    if not isinstance(results, Mapping):
+        raise TypeError(f"results must be a mapping label -> result, got {type(results).__name__}")
+    if len(results) == 0:
+        raise ValueError("results is empty")
+    want = None if channels is None else (
+        [_canonical(channels)] if isinstance(channels, str) else [_canonical(c) for c in channels]
+    )
+    table: dict[str, dict[str, StepInfo]] = {}
+    order: list[str] = []
+    for label, res in results.items():
+        label = str(label)
+        if isinstance(res, StepInfo):
+            ch = res.channel if res.channel is not None else (want[0] if want and len(want) == 1 else None)
+            if ch is None:
+                raise ValueError(
+                    f"results[{label!r}] is a StepInfo without a channel name; "
+                    "pass channels='<name>' or a dict channel -> StepInfo"
+                )
+            infos = {_canonical(ch): res}
+        elif isinstance(res, Mapping):
+            infos = {}
+            for ch, info in res.items():
+                if not isinstance(info, StepInfo):
+                    raise TypeError(f"results[{label!r}][{ch!r}] is {type(info).__name__}, not a StepInfo")
+                infos[_canonical(str(ch))] = info
+        elif _is_simresult(res):
+            infos = stepinfo(res, channel=want, settling_threshold=st, rise_limits=rt)
+        else:
+            raise TypeError(
+                f"results[{label!r}] is {type(res).__name__}; expected a SimulationResult, "
+                "a StepInfo or a dict channel -> StepInfo"
+            )
+        for ch, info in infos.items():
+            if not info.unstable and (
+                not math.isclose(info.settling_threshold, st)
+                or not all(math.isclose(a, b) for a, b in zip(info.rise_limits, rt))
+            ):
+                raise ValueError(
+                    f"results[{label!r}][{ch!r}] was computed with a {_pct(info.settling_threshold)} % "
+                    f"settling band and {_pct(info.rise_limits[0])}-{_pct(info.rise_limits[1])} % rise, "
+                    f"but the table uses {_pct(st)} % and {_pct(rt[0])}-{_pct(rt[1])} %; "
+                    "pass matching settling_threshold/rise_limits"
+                )
+            if ch not in order:
+                order.append(ch)
+        table[label] = infos
+    if want is not None:
+        order = want
+    return order, table
+
+
+def _cell(info: StepInfo | None, metric: str, ch: str, label: str, notes: list[str]):
+    if info is None:
+        note = f"n/a: {label}, {ch}: no data for this channel"
+        if note not in notes:
+            notes.append(note)
+        return _NAN
+    if info.unstable:
+        return info.reason or "unstable"
+    value = float(getattr(info, metric))
+    if math.isnan(value):
+        why = info.reason or "undefined"
+        note = f"n/a: {label}, {ch}, {metric}: {why}"
+        if note not in notes:
+            notes.append(note)
+        return _NAN
+    _, factor = _metric_unit(metric, ch)
+    return value * factor
+
+
+def compare(
+    results,
+    channels=None,
+    metrics=("SettlingTime", "RiseTime", "Overshoot", "SteadyStateError"),
+    *,
+    layout: str = "wide",
+    settling_threshold: float = 0.02,
+    rise_limits: tuple[float, float] = (0.1, 0.9),
+    fmt=None,
+):
+    """Side-by-side step-response metrics of several runs, laid out like the
+    thesis's Tables 5.1-5.14.
+
+    Parameters
+    ----------
+    results : mapping
+        ``label -> run``, where a run is a quadctl ``SimulationResult``
+        (analysed with :func:`stepinfo`), a :class:`StepInfo` (one channel;
+        its ``channel`` names it) or a dict ``channel -> StepInfo``.  Labels
+        become the columns (e.g. "Trial and error", "Standard PSO",
+        "Adaptive PSO").  StepInfo values are taken to be in SI units, as
+        :func:`stepinfo` returns them for a simulation (rad, m).
+    channels : str or sequence of str, optional
+        Channels to tabulate, by any name :func:`quadctl.channels.channel`
+        knows (``phi`` or ``roll``, ``z`` or ``altitude``, ...).  Default: every
+        channel found in `results`, in order of appearance.
+    metrics : sequence of str, optional
+        :class:`StepInfo` field names, one table row each.  Default: the
+        thesis's four rows.  Units are shown in the row labels: times in s,
+        overshoot/undershoot in %, values (SteadyStateError, Peak,
+        SettlingMin, SettlingMax) in each channel's display unit (deg for
+        the angles, converted from rad; m for the positions).
+    layout : {"wide", "long"}, optional
+        "wide": one table per channel, rows = metrics, columns = labels (the
+        thesis's layout).  "long": one table, one row per
+        label x channel x metric, columns ``Label, Channel, Metric, Unit,
+        Value``.
+    settling_threshold, rise_limits : optional
+        Passed to :func:`stepinfo` for SimulationResults; StepInfo inputs
+        must have been computed with the same values (else ValueError).
+        Both appear in the caption ("2 % settling band, 10-90 % rise").
+    fmt : str or callable, optional
+        Number format of the returned table(s), see :class:`Table`.
+
+    Returns
+    -------
+    Table or dict of str to Table
+        ``layout="wide"`` and `channels` a single name: one :class:`Table`.
+        ``layout="wide"`` otherwise: a dict ``channel -> Table`` (even for a
+        one-element list).  ``layout="long"``: one :class:`Table`.
+
+        A run that diverged shows ``"unstable (t = 3.21 s)"`` in every one of
+        its cells, never a number; a characteristic that does not exist
+        shows "n/a" and the reason is listed in ``Table.notes``.
+
+    Raises
+    ------
+    ValueError
+        Unknown metric or layout, empty `results`, StepInfo computed with
+        other thresholds.
+    TypeError
+        `results` not a mapping, or a run of an unsupported type.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 10.0, 2001)
+    >>> runs = {"slow": {"z": stepinfo(3 + (1 - np.exp(-t)), t, yfinal=4.0, channel="z")},
+    ...         "fast": {"z": stepinfo(3 + (1 - np.exp(-4 * t)), t, yfinal=4.0, channel="z")}}
+    >>> print(compare(runs, channels="z"))
+    **Altitude (z)**
+    <BLANKLINE>
+    | Altitude (z) | slow | fast |
+    | --- | --- | --- |
+    | Settling time (s) | 3.91 | 0.978 |
+    | Rise time (s) | 2.20 | 0.549 |
+    | Overshoot (%) | 0 | 0 |
+    | Steady-state error (m) | 4.54e-05 | 0 |
+    <BLANKLINE>
+    Table: Time-response specifications for the altitude z (2 % settling band, 10-90 % rise)
+    """
+    st, rt = _check_options(settling_threshold, rise_limits)
+    if layout not in ("wide", "long"):
+        raise ValueError(f"layout must be 'wide' or 'long', got {layout!r}")
+    if isinstance(metrics, str):
+        metrics = (metrics,)
+    metrics = tuple(metrics)
+    for m in metrics:
+        if m not in _METRIC_LABELS:
+            raise ValueError(f"unknown metric {m!r}; choose from {tuple(_METRIC_LABELS)}")
+    if not metrics:
+        raise ValueError("metrics is empty")
+    order, table = _collect(results, channels, st, rt)
+    labels = list(table)
+    bands = f"{_pct(st)} % settling band, {_pct(rt[0])}-{_pct(rt[1])} % rise"
+
+    if layout == "long":
+        rows, notes = [], []
+        for label in labels:
+            for ch in order:
+                info = table[label].get(ch)
+                for m in metrics:
+                    unit, _ = _metric_unit(m, ch)
+                    rows.append([label, ch, _METRIC_LABELS[m][0], unit, _cell(info, m, ch, label, notes)])
+        return Table(
+            ["Label", "Channel", "Metric", "Unit", "Value"],
+            rows,
+            caption=f"Time-response specifications ({bands})",
+            title="Step-response metrics",
+            notes=notes,
+            fmt=fmt,
+        )
+
+    out: dict[str, Table] = {}
+    for ch in order:
+        head, name = _channel_titles(ch)
+        rows, notes = [], []
+        for m in metrics:
+            rows.append(
+                [_metric_label(m, ch)] + [_cell(table[lb].get(ch), m, ch, lb, notes) for lb in labels]
+            )
+        out[ch] = Table(
+            [head, *labels],
+            rows,
+            caption=f"Time-response specifications for the {name} ({bands})",
+            title=head,
+            notes=notes,
+            fmt=fmt,
+        )
+    if isinstance(channels, str):
+        return out[order[0]]
+    return out
