@@ -1,10 +1,34 @@
 """Compile CasADi Functions to C shared libraries, cached on disk.
 
-The generated C source is hashed together with the compiler command; the
-shared library is stored as ``<cache>/<name>_<hash>.so`` and reused by later
-processes.  The cache folder is ``$QUADCTL_CACHE`` or
-``~/.cache/quadctl``.  Where no C compiler is found (or compilation fails),
-callers fall back to CasADi's virtual machine.
+:func:`c_source` returns the C code CasADi generates for a Function as a
+string (no files written, no change of working directory).
+:func:`compile_function` hashes that source together with the compiler, its
+flags, the CPU it resolves ``-march=native`` to and the CasADi version, and
+stores the shared library as ``<cache>/<name>_<hash>.so`` with its SHA-256 in
+``<name>_<hash>.sha256``; later processes reuse it.  The cache folder is
+``$QUADCTL_CACHE`` or ``~/.cache/quadctl``.
+
+The cache never makes a computation fail: :func:`compile_function` returns
+``None`` (the caller then runs CasADi's virtual machine, which computes the
+same numbers) when
+
+- no C compiler is found (or ``$QUADCTL_NO_COMPILE`` is set): silently;
+- the cache folder cannot be created or written: one ``RuntimeWarning`` per
+  folder, naming it and the reason;
+- the compiler fails, or what it built does not load: one ``RuntimeWarning``
+  per Function, and no second attempt in the same process.
+
+A cached library that is damaged (truncated, corrupt: its digest does not
+match, so it never reaches the dynamic loader, where a truncated file kills
+the process with SIGBUS), does not load (another architecture) or holds
+another Function is deleted and rebuilt once, silently.
+
+Several threads and processes may compile at once.  Each build happens in a
+private folder inside the cache; the library is loaded from there and then
+moved to its final name with :func:`os.replace` (digest first), so no reader
+ever sees half a file and no other process can take a library away from its
+builder.  Within a process, one lock per library makes concurrent callers
+wait for a single build.
 """
 
 from __future__ import annotations
@@ -17,20 +41,32 @@ import subprocess
 import tempfile
 import threading
 import warnings
+from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["compiler", "compile_function", "cache_dir"]
+__all__ = ["compiler", "compile_function", "cache_dir", "c_source"]
 
-_LOCK = threading.Lock()
-_FLAGS = ["-O3", "-march=native", "-fPIC", "-shared"]
+_FLAGS = ("-O3", "-march=native", "-fPIC", "-shared")
+_GUARD = threading.Lock()  # guards the two tables below
+_LOCKS: dict[str, threading.Lock] = {}  # library path -> its build lock
+_WARNED: set = set()  # what has been warned about in this process
 
 
 def cache_dir() -> Path:
-    d = Path(os.environ.get("QUADCTL_CACHE", Path.home() / ".cache" / "quadctl"))
-    d.mkdir(parents=True, exist_ok=True)
-    return d
+    """The cache folder: ``$QUADCTL_CACHE``, else ``~/.cache/quadctl``.
+
+    Only the path; nothing is created (that happens on the first build).
+    """
+    env = os.environ.get("QUADCTL_CACHE")
+    if env:
+        return Path(env).expanduser()
+    try:
+        home = Path.home()
+    except (RuntimeError, KeyError):  # no HOME and no passwd entry
+        home = Path(tempfile.gettempdir())
+    return home / ".cache" / "quadctl"
 
 
 def compiler() -> str | None:
@@ -43,33 +79,201 @@ def compiler() -> str | None:
     return None
 
 
+def c_source(fun: ca.Function) -> str:
+    """The C source CasADi generates for ``fun``, as a string.
+
+    Parameters
+    ----------
+    fun : casadi.Function
+
+    Returns
+    -------
+    str
+        A self-contained C file defining ``fun`` with CasADi's external
+        interface (``<name>``, ``<name>_work``, ...).
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> x = ca.SX.sym("x")
+    >>> src = c_source(ca.Function("twice", [x], [2 * x]))
+    >>> "int twice(" in src
+    True
+    """
+    if not isinstance(fun, ca.Function):
+        raise TypeError(f"fun must be a casadi.Function, got {type(fun).__name__}")
+    gen = ca.CodeGenerator(f"{fun.name()}.c", {"with_header": False})
+    gen.add(fun)
+    return gen.dump()
+
+
+@lru_cache(maxsize=8)
+def _target(cc: str) -> str:
+    """What the compiler makes of ``_FLAGS`` on this machine (version, CPU features).
+
+    A cache folder shared between machines (an NFS home) must not hand a
+    library built for one CPU to another: ``-march=native`` code loads there
+    but dies on the first unknown instruction.
+    """
+    try:
+        r = subprocess.run([cc, *_FLAGS, "-###", "-E", "-x", "c", os.devnull],
+                           capture_output=True, text=True, timeout=30)
+        return r.stderr + r.stdout
+    except (OSError, subprocess.SubprocessError):
+        return platform.machine() + platform.processor()
+
+
+def _warn_once(key, message: str) -> None:
+    with _GUARD:
+        if key in _WARNED:
+            return
+        _WARNED.add(key)
+    warnings.warn(message, RuntimeWarning, stacklevel=3)
+
+
+def _lock_for(path: Path) -> threading.Lock:
+    with _GUARD:
+        return _LOCKS.setdefault(str(path), threading.Lock())
+
+
+def _writable(folder: Path) -> str | None:
+    """``None`` if libraries can be written into ``folder``, else the reason."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=folder)
+        os.close(fd)
+        os.remove(probe)
+    except OSError as e:
+        return e.strerror or type(e).__name__
+    return None
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _intact(so: Path) -> bool:
+    """Whether ``so`` is the complete file its build wrote (checked against its digest).
+
+    A truncated shared library must never reach ``dlopen``: the loader maps
+    the pages its header promises and the process dies of SIGBUS.
+    """
+    try:
+        return so.with_suffix(".sha256").read_text().strip() == _digest(so)
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _load(fun: ca.Function, so: Path) -> ca.Function | None:
+    """The Function in library ``so``, or ``None`` if it is damaged, does not load
+    or is another Function."""
+    if not _intact(so):
+        return None
+    try:
+        lib = ca.external(fun.name(), str(so))
+    except RuntimeError:
+        return None
+    same = (lib.n_in() == fun.n_in() and lib.n_out() == fun.n_out()
+            and all(lib.sparsity_in(i) == fun.sparsity_in(i) for i in range(fun.n_in()))
+            and all(lib.sparsity_out(i) == fun.sparsity_out(i) for i in range(fun.n_out())))
+    return lib if same else None
+
+
+def _build(fun: ca.Function, src: str, cc: str, so: Path):
+    """Compile ``src`` and load the result: ``(Function, None)`` or ``(None, what went wrong)``.
+
+    The library is loaded from the private build folder and only then moved
+    into the cache, so another process tidying the cache meanwhile cannot
+    take it away.  Raises OSError if the cache folder cannot be written.
+    """
+    name = fun.name()
+    tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=so.parent))
+    try:
+        (tmp / f"{name}.c").write_text(src)
+        out = tmp / so.name
+        try:  # relative names: the library does not depend on the build folder (reproducible)
+            r = subprocess.run([cc, *_FLAGS, f"{name}.c", "-o", so.name, "-lm"], cwd=tmp,
+                               capture_output=True, text=True)
+        except (OSError, subprocess.SubprocessError) as e:
+            return None, f"{cc} could not be run: {e}"
+        if r.returncode != 0 or not out.is_file():
+            return None, f"{cc} failed (exit status {r.returncode}): {r.stderr[-500:]}"
+        digest = out.with_suffix(".sha256")
+        digest.write_text(_digest(out) + "\n")
+        lib = _load(fun, out)
+        if lib is None:
+            return None, f"the library {cc} built does not load"
+        # atomic moves, digest first: a reader sees no library, or a whole one
+        # with its digest; the loaded library stays mapped when its name moves
+        try:
+            os.replace(digest, so.with_suffix(".sha256"))
+            os.replace(out, so)
+        except OSError:  # not cached (the next process builds again), but it works
+            pass
+        return lib, None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def compile_function(fun: ca.Function) -> ca.Function | None:
-    """C-compiled equivalent of ``fun`` (cached), or ``None`` if impossible."""
+    """C-compiled equivalent of ``fun`` (cached on disk), or ``None``.
+
+    ``None`` means "not compiled": the caller runs ``fun`` itself on CasADi's
+    virtual machine.  See the module docstring for when that happens and what
+    is warned.
+
+    Parameters
+    ----------
+    fun : casadi.Function
+
+    Returns
+    -------
+    casadi.Function or None
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> x = ca.SX.sym("x")
+    >>> f = ca.Function("qc_doc_square", [x], [x * x])
+    >>> cf = compile_function(f)
+    >>> float((cf or f)(3.0))
+    9.0
+    """
     cc = compiler()
     if cc is None:
         return None
     name = fun.name()
-    with tempfile.TemporaryDirectory() as tmp:
-        cwd = os.getcwd()
-        try:
-            os.chdir(tmp)
-            fun.generate(f"{name}.c", {"with_header": False})
-        finally:
-            os.chdir(cwd)
-        src = Path(tmp, f"{name}.c").read_bytes()
-    h = hashlib.sha256(src + " ".join([cc] + _FLAGS + [platform.machine()]).encode()).hexdigest()[:20]
-    so = cache_dir() / f"{name}_{h}.so"
-    with _LOCK:
-        if not so.exists():
-            with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
-                c = Path(tmp, f"{name}.c")
-                c.write_bytes(src)
-                out = Path(tmp, "lib.so")
-                r = subprocess.run([cc, *_FLAGS, str(c), "-o", str(out), "-lm"],
-                                   capture_output=True, text=True)
-                if r.returncode != 0:
-                    warnings.warn(f"C compilation failed, using CasADi's VM: {r.stderr[-500:]}",
-                                  RuntimeWarning, stacklevel=3)
-                    return None
-                os.replace(out, so)  # atomic: concurrent processes never see half a file
-    return ca.external(name, str(so))
+    src = c_source(fun)
+    key = "\0".join([src, ca.__version__, cc, *_FLAGS, _target(cc)])
+    folder = cache_dir()
+    so = folder / f"{name}_{hashlib.sha256(key.encode()).hexdigest()[:20]}.so"
+    with _lock_for(so):
+        if so.is_file():
+            lib = _load(fun, so)
+            if lib is not None:
+                return lib
+            del lib  # damaged or foreign: rebuilt below
+            for stale in (so, so.with_suffix(".sha256")):
+                try:
+                    stale.unlink()
+                except OSError:
+                    pass
+        if ("failed", str(so)) in _WARNED:  # tried in this process already
+            return None
+        reason = _writable(folder)
+        if reason is None:
+            try:
+                lib, failure = _build(fun, src, cc, so)
+            except OSError as e:
+                reason = e.strerror or str(e)
+        if reason is not None:
+            _warn_once(("folder", str(folder)),
+                       f"quadctl cannot write compiled code into the cache folder {str(folder)!r} "
+                       f"({reason}); running CasADi's virtual machine instead (slower, same "
+                       f"results). Set QUADCTL_CACHE to a writable folder.")
+            return None
+        if failure is not None:
+            _warn_once(("failed", str(so)),
+                       f"C compilation of {name} failed, using CasADi's virtual machine "
+                       f"(slower, same results): {failure}")
+        return lib

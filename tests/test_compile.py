@@ -1,0 +1,187 @@
+"""The compiled-code cache: string code generation, and every failure ends on the VM.
+
+Each test points ``QUADCTL_CACHE`` at its own folder.  The oracle is CasADi's
+virtual machine evaluating the same Function (and, for the small Function used
+here, its closed form): whatever goes wrong with the cache, the numbers a
+caller gets are those numbers.
+"""
+
+import hashlib
+import os
+import threading
+import warnings
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from quadctl import _compile
+
+needs_cc = pytest.mark.skipif(_compile.compiler() is None, reason="no C compiler")
+X = np.array([0.3, -1.2, 2.5])
+
+
+def small(tag):
+    """A small Function with a closed form: f(x) = sin(x) * x0 + x^2."""
+    x = ca.SX.sym("x", 3)
+    return ca.Function(f"qc_test_{tag}", [x], [ca.sin(x) * x[0] + x ** 2], ["x"], ["y"])
+
+
+def exact(x):
+    return np.sin(x) * x[0] + x ** 2
+
+
+def value(fun):
+    return np.asarray(fun(X)).ravel()
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    folder = tmp_path / "cache"
+    monkeypatch.setenv("QUADCTL_CACHE", str(folder))
+    return folder
+
+
+def libraries(folder):
+    return sorted(p.name for p in folder.glob("*.so"))
+
+
+def runtime_warnings(record):
+    return [w for w in record if issubclass(w.category, RuntimeWarning)]
+
+
+def test_c_source_is_a_string_and_nothing_touches_the_working_directory(cache, tmp_path,
+                                                                        monkeypatch):
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    f = small("source")
+    src = _compile.c_source(f)
+    assert isinstance(src, str) and "int qc_test_source(" in src
+    if _compile.compiler() is not None:
+        assert _compile.compile_function(f) is not None
+    assert os.getcwd() == str(work) and list(work.iterdir()) == []
+    with pytest.raises(TypeError, match="fun"):
+        _compile.c_source("not a function")
+
+
+@needs_cc
+def test_compiled_equals_vm_and_is_reused(cache):
+    f = small("reuse")
+    cf = _compile.compile_function(f)
+    assert cf is not None and "External" in repr(cf)
+    np.testing.assert_allclose(value(cf), value(f), rtol=1e-14)
+    np.testing.assert_allclose(value(f), exact(X), rtol=1e-14)
+    (name,) = libraries(cache)
+    stamp = (cache / name).stat().st_mtime_ns
+    again = _compile.compile_function(f)
+    np.testing.assert_allclose(value(again), value(f), rtol=1e-14)
+    assert libraries(cache) == [name] and (cache / name).stat().st_mtime_ns == stamp
+    assert not [p for p in cache.iterdir() if p.is_dir()]  # no build folders left behind
+
+
+@needs_cc
+@pytest.mark.parametrize("where", ["file", "under a file"])
+def test_unwritable_cache_falls_back_with_one_warning(tmp_path, monkeypatch, where):
+    # the tests may run as root, where permissions stop no write: a path that is,
+    # or lies under, a regular file cannot be a folder for anyone
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("a file")
+    folder = blocker if where == "file" else blocker / "cache"
+    monkeypatch.setenv("QUADCTL_CACHE", str(folder))
+    f, g = small("ro_a"), small("ro_b")
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        results = [_compile.compile_function(h) for h in (f, g, f)]
+    assert results == [None, None, None]
+    (w,) = runtime_warnings(record)
+    assert str(folder) in str(w.message) and "QUADCTL_CACHE" in str(w.message)
+    assert blocker.read_text() == "a file"
+    np.testing.assert_allclose(value(f), exact(X), rtol=1e-14)  # what the caller runs
+
+
+@needs_cc
+@pytest.mark.parametrize("damage", ["truncated", "truncated, digest kept", "foreign"])
+def test_damaged_library_is_rebuilt(tmp_path, monkeypatch, damage):
+    good = tmp_path / "good"
+    monkeypatch.setenv("QUADCTL_CACHE", str(good))
+    f = small("damaged")
+    reference = value(_compile.compile_function(f))
+    (name,) = libraries(good)
+    data = (good / name).read_bytes()
+    digest = (good / name).with_suffix(".sha256")
+
+    planted = tmp_path / "planted"  # a fresh path: nothing of it is loaded yet
+    planted.mkdir()
+    so = planted / name
+    if damage == "foreign":  # loads nowhere, and its digest matches
+        so.write_bytes(b"\x7fELF" + b"\0" * 60)
+        so.with_suffix(".sha256").write_text(hashlib.sha256(so.read_bytes()).hexdigest())
+    else:
+        so.write_bytes(data[:len(data) // 3])
+        if damage == "truncated, digest kept":
+            so.with_suffix(".sha256").write_text(digest.read_text())
+    monkeypatch.setenv("QUADCTL_CACHE", str(planted))
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        cf = _compile.compile_function(f)
+    assert not runtime_warnings(record)
+    assert cf is not None
+    np.testing.assert_allclose(value(cf), reference, rtol=1e-14)
+    np.testing.assert_allclose(value(cf), value(f), rtol=1e-14)
+    assert so.stat().st_size == len(data)
+
+
+def fake_compiler(tmp_path, body):
+    cc = tmp_path / "fakecc"
+    cc.write_text("#!/bin/sh\n" + body)
+    cc.chmod(0o755)
+    return str(cc)
+
+
+@pytest.mark.parametrize("kind", ["writes junk", "fails"])
+def test_a_compiler_that_cannot_build_ends_on_the_vm(cache, tmp_path, monkeypatch, kind):
+    body = ('while [ $# -gt 0 ]; do [ "$1" = -o ] && echo junk > "$2"; shift; done\n'
+            if kind == "writes junk" else "echo 'no such thing' >&2; exit 1\n")
+    monkeypatch.setattr(_compile, "compiler", lambda: fake_compiler(tmp_path, body))
+    f = small(f"badcc_{kind.split()[0]}")
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        assert _compile.compile_function(f) is None
+        assert _compile.compile_function(f) is None
+    (w,) = runtime_warnings(record)
+    assert f.name() in str(w.message)
+    np.testing.assert_allclose(value(f), exact(X), rtol=1e-14)
+
+
+def test_no_compiler_is_silent(cache, monkeypatch):
+    monkeypatch.setattr(_compile, "compiler", lambda: None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert _compile.compile_function(small("nocc")) is None
+    assert not cache.exists()
+    monkeypatch.undo()
+    monkeypatch.setenv("QUADCTL_NO_COMPILE", "1")
+    assert _compile.compiler() is None
+
+
+@needs_cc
+def test_threads_compile_one_library(cache):
+    f = small("threads")
+    out = [None] * 4
+    go = threading.Barrier(len(out))
+
+    def work(i):
+        go.wait()
+        out[i] = _compile.compile_function(f)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(len(out))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(cf is not None for cf in out)
+    for cf in out:
+        np.testing.assert_allclose(value(cf), value(f), rtol=1e-14)
+    assert len(libraries(cache)) == 1
+    assert not [p for p in cache.iterdir() if p.is_dir()]
