@@ -12,8 +12,6 @@ machine.
 
 from __future__ import annotations
 
-import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 
@@ -21,7 +19,9 @@ import casadi as ca
 import numpy as np
 
 from . import _compile
+from .channels import channel
 from .controllers.base import REF_CHANNELS, Controller, RefView
+from .tables import Table
 
 __all__ = ["EmbeddedCost", "embedded_cost", "embedded_table", "OP_KINDS"]
 
@@ -90,6 +90,13 @@ def _law(controller, model, gains, params):
     return ca.Function("qc_law", [x, xc, R], [ca.cse(ca.vertcat(*outs))], ["x", "xc", "R"], ["u"])
 
 
+def _body_lines(source: str) -> int:
+    """Lines of the law's own C function (closing brace aside) in CasADi's ``source``."""
+    start = source.find("static int casadi_f0")
+    end = source.find("\n}\n", start)
+    return 0 if start < 0 or end < 0 else source[start:end].count("\n") + 1
+
+
 def embedded_cost(controller: Controller, model, *, gains=None, params=None,
                   measure: bool = True, repeat: int = 20000) -> EmbeddedCost:
     """Operation counts, memory and time of one evaluation of a control law.
@@ -131,19 +138,7 @@ def embedded_cost(controller: Controller, model, *, gains=None, params=None,
         if op in _IGNORED:
             continue
         ops[_CODE.get(op, "other")] += 1
-    try:
-        with tempfile.TemporaryDirectory() as tmp:
-            cwd = os.getcwd()
-            os.chdir(tmp)
-            try:
-                f.generate("law.c")
-                text = open("law.c").read()
-            finally:
-                os.chdir(cwd)
-        start = text.index("static int casadi_f0")
-        c_lines = text[start:text.index("\n}\n", start)].count("\n") + 1
-    except (ValueError, OSError):
-        c_lines = 0
+    c_lines = _body_lines(_compile.c_source(f))
     t_ns = float("nan")
     if measure and _compile.compiler() is not None:
         ins = f.mx_in()
@@ -151,7 +146,7 @@ def embedded_cost(controller: Controller, model, *, gains=None, params=None,
         cf = _compile.compile_function(loop)
         if cf is not None:
             args = [np.zeros(a.shape) for a in f.mx_in()]
-            args[0][6] = 3.0
+            args[0][channel("altitude").index] = 3.0  # hover height, away from the ground
             cf(*args)
             best = np.inf
             for _ in range(5):
@@ -185,15 +180,14 @@ def embedded_table(laws: dict, **kwargs):
     >>> t.header[:3]
     ('law', 'flops', 'add/sub')
     """
-    from .metrics import Table
-
     rows = []
     for label, (ctrl, model) in laws.items():
         r = embedded_cost(ctrl, model, **kwargs).row()
         r[0] = label
         rows.append(r)
-    return Table(["law", "flops", *OP_KINDS, "inputs", "work (doubles)", "C lines",
-                  "time per evaluation (ns)"], rows, title="Embedded cost of each law",
+    header = ["law", "flops", *OP_KINDS, "inputs", "work", "C lines", "time per evaluation"]
+    units = [""] * (len(header) - 3) + ["doubles", "", "ns"]
+    return Table(header, rows, units=units, title="Embedded cost of each law",
                  caption="Gains and parameters built in as constants; operations of the "
                          "generated code after common-subexpression elimination; time of the "
-                         "compiled code on this machine.", fmt=".4g")
+                         "compiled code on this machine (n/a without a C compiler).", fmt=".4g")

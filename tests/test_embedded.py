@@ -1,6 +1,8 @@
 """Embedded cost of the laws: operation counts against hand counts."""
 
 import math
+import os
+import warnings
 
 import casadi as ca
 import numpy as np
@@ -9,6 +11,7 @@ import pytest
 import quadctl as qc
 from quadctl import _compile
 from quadctl.embedded import OP_KINDS, embedded_cost, embedded_table
+from quadctl.tables import Table
 
 
 def test_pid_counts_by_hand():
@@ -64,3 +67,33 @@ def test_bad_input():
     with pytest.raises(ValueError, match="repeat"):
         embedded_cost(qc.PID(), qc.QuadrotorModel(), repeat=0)
     assert np.isnan(embedded_cost(qc.PID(), qc.QuadrotorModel(), measure=False).time_ns)
+
+
+def test_table_is_the_one_table_with_units():
+    laws = {"PID": (qc.PID(), qc.QuadrotorModel()), "SMC": (qc.SlidingMode(), qc.QuadrotorModel())}
+    t = embedded_table(laws, measure=False)
+    assert isinstance(t, Table)
+    assert t.headings[-3:] == ("work [doubles]", "C lines", "time per evaluation [ns]")
+    pid, smc = (embedded_cost(c, m, measure=False) for c, m in laws.values())
+    assert [row[1] for row in t.rows] == [pid.flops, smc.flops]
+    assert 0 < pid.c_lines < smc.c_lines  # the generated function grows with the law
+    assert "n/a" in t.to_markdown() and "SMC" in t.to_csv()
+
+
+def test_no_side_effects_and_a_broken_cache_only_loses_the_timing(tmp_path, monkeypatch):
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    monkeypatch.setenv("QUADCTL_CACHE", str(blocker / "cache"))
+    reference = embedded_cost(qc.PID(), qc.QuadrotorModel(), measure=False)
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        c = embedded_cost(qc.PID(), qc.QuadrotorModel(), repeat=7)
+    assert os.getcwd() == str(work) and list(work.iterdir()) == []
+    assert c.ops == reference.ops and c.c_lines == reference.c_lines
+    assert math.isnan(c.time_ns)
+    if _compile.compiler() is not None:
+        assert [str(blocker / "cache") in str(w.message) for w in record
+                if issubclass(w.category, RuntimeWarning)] == [True]
