@@ -185,3 +185,23 @@ def test_threads_compile_one_library(cache):
         np.testing.assert_allclose(value(cf), value(f), rtol=1e-14)
     assert len(libraries(cache)) == 1
     assert not [p for p in cache.iterdir() if p.is_dir()]
+
+
+@needs_cc
+def test_simulate_through_an_unwritable_cache_warns_once_and_matches_the_vm(tmp_path,
+                                                                          monkeypatch):
+    import quadctl as qc
+
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    monkeypatch.setenv("QUADCTL_CACHE", str(blocker / "cache"))
+    model = qc.QuadrotorModel()
+    sc = qc.Scenario.tilt(15, t_final=0.137)  # a horizon no other test builds
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        runs = [qc.simulate(model, qc.PID(), sc) for _ in range(2)]
+    assert len(runs[0].t) == len(runs[1].t)
+    assert len([w for w in runtime_warnings(record) if "cache folder" in str(w.message)]) == 1
+    vm = qc.simulate(model, qc.PID(), sc, backend="vm")
+    for r in runs:
+        np.testing.assert_array_equal(r.x, vm.x)
