@@ -164,18 +164,25 @@ def _intact(so: Path) -> bool:
         return False
 
 
-def _load(fun: ca.Function, so: Path) -> ca.Function | None:
+def _load(fun: ca.Function, so: Path, why: list | None = None) -> ca.Function | None:
     """The Function in library ``so``, or ``None`` if it is damaged, does not load
-    or is another Function."""
+    or is another Function (then the reason is appended to ``why``)."""
+    why = [] if why is None else why
     if not _intact(so):
+        why.append("its digest does not match")
         return None
     try:
         lib = ca.external(fun.name(), str(so))
-    except RuntimeError:
+    except RuntimeError as e:  # the loader's own words, without CasADi's search-path notes
+        tag = f"Error code: {so}:"
+        line = next((ln for ln in str(e).splitlines() if ln.strip().startswith(tag)), "")
+        why.append(line.strip()[len(tag):].strip() or "the dynamic loader refused it")
         return None
     same = (lib.n_in() == fun.n_in() and lib.n_out() == fun.n_out()
             and all(lib.sparsity_in(i) == fun.sparsity_in(i) for i in range(fun.n_in()))
             and all(lib.sparsity_out(i) == fun.sparsity_out(i) for i in range(fun.n_out())))
+    if not same:
+        why.append("it holds another Function of that name")
     return lib if same else None
 
 
@@ -200,9 +207,10 @@ def _build(fun: ca.Function, src: str, cc: str, so: Path):
             return None, f"{cc} failed (exit status {r.returncode}): {r.stderr[-500:]}"
         digest = out.with_suffix(".sha256")
         digest.write_text(_digest(out) + "\n")
-        lib = _load(fun, out)
-        if lib is None:
-            return None, f"the library {cc} built does not load"
+        why: list = []
+        lib = _load(fun, out, why)
+        if lib is None:  # e.g. a cache folder on a noexec mount
+            return None, f"the library {cc} built does not load ({'; '.join(why)})"
         # atomic moves, digest first: a reader sees no library, or a whole one
         # with its digest; the loaded library stays mapped when its name moves
         try:

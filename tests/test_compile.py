@@ -8,6 +8,7 @@ caller gets are those numbers.
 
 import hashlib
 import os
+import sys
 import threading
 import warnings
 
@@ -151,6 +152,10 @@ def test_a_compiler_that_cannot_build_ends_on_the_vm(cache, tmp_path, monkeypatc
         assert _compile.compile_function(f) is None
     (w,) = runtime_warnings(record)
     assert f.name() in str(w.message)
+    if kind == "fails":
+        assert "no such thing" in str(w.message)  # the compiler's own words
+    elif sys.platform.startswith("linux"):
+        assert "does not load (" in str(w.message) and "file too short" in str(w.message)
     np.testing.assert_allclose(value(f), exact(X), rtol=1e-14)
 
 
