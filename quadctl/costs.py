@@ -17,7 +17,7 @@ over the samples times the sample time.
 Inside a compiled closed loop the integral is an extra state integrated by
 the same RK4 steps as the plant, so a tuning run's cost is exactly the cost
 of the corresponding simulation.  :meth:`Cost.evaluate` integrates a sampled
-:class:`~quadctl.simulate.SimulationResult` with the trapezoidal rule
+:class:`~quadctl.simulation.SimulationResult` with the trapezoidal rule
 (agreeing with the in-loop value to O(dt^2)).  A diverged run costs ``inf``.
 """
 
@@ -29,10 +29,13 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from . import channels as _channels
+
 __all__ = ["Cost", "COST_KINDS", "get_cost"]
 
 COST_KINDS = ("ise", "iae", "itae", "itse")
-_CHANNELS = ("phi", "theta", "psi", "z")
+_CHANNELS: tuple[str, ...] = _channels.state_names(_channels.ATTITUDE_ALTITUDE)
+"""States whose errors a cost weighs (roll, pitch, yaw, altitude), in weight-vector order."""
 
 
 def _default_weights():
@@ -80,15 +83,17 @@ class Cost:
     name: str = ""
 
     def __post_init__(self):
-        from .controllers.base import channel_name
-
         if self.kind not in COST_KINDS:
             raise ValueError(f"Cost.kind must be one of {COST_KINDS}, got {self.kind!r}")
         w = {}
         for k, v in dict(self.weights).items():
-            c = channel_name(k)
+            try:
+                c = _channels.state_name(k)
+            except (TypeError, ValueError):
+                c = None
             if c not in _CHANNELS:
-                raise ValueError(f"Cost.weights: channel {k!r} is not one of {_CHANNELS}")
+                raise ValueError(f"Cost.weights: channel {k!r} is not one of {_CHANNELS} "
+                                 f"(or {_channels.ATTITUDE_ALTITUDE})")
             v = float(v)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"Cost.weights[{k!r}] must be finite and >= 0, got {v!r}")
@@ -170,7 +175,7 @@ class Cost:
 
     # -- numeric evaluation on results -----------------------------------------
     def evaluate(self, result) -> float | np.ndarray:
-        """Cost of a :class:`~quadctl.simulate.SimulationResult` (or a list of them).
+        """Cost of a :class:`~quadctl.simulation.SimulationResult` (or a list of them).
 
         Parameters
         ----------

@@ -15,11 +15,15 @@ import re
 
 import casadi as ca
 
+from . import channels as _channels
+
 __all__ = ["to_latex", "symbol_latex"]
 
-_GREEK = {"phi": r"\phi", "theta": r"\theta", "psi": r"\psi", "Omega": r"\Omega",
-          "omega": r"\omega"}
-_CHANNEL = {"roll": r"\phi", "pitch": r"\theta", "yaw": r"\psi", "altitude": "z"}
+_SYMBOL = {c.state: c.symbol for c in _channels.CHANNELS}
+"""State name -> LaTeX symbol (``phi`` -> ``\\phi``), from the channel table."""
+_GREEK = {**_SYMBOL, "Omega": r"\Omega", "omega": r"\omega"}
+_CHANNEL_NAMES = "|".join(c.name for c in _channels.CHANNELS)
+_STATE_NAMES = "|".join(_SYMBOL)
 _PARAMS = {"Ixx": "I_{xx}", "Iyy": "I_{yy}", "Izz": "I_{zz}", "Jr": "J_r", "Kf": "K_f",
            "Km": "K_M", "l": "l", "m": "m", "g": "g", "Omega_r": r"\Omega_r"}
 
@@ -48,18 +52,18 @@ def symbol_latex(name: str) -> str:
     """
     if name in _PARAMS:
         return _PARAMS[name]
-    m = re.fullmatch(r"(roll|pitch|yaw|altitude)_(c|k1|k2|kp|ki|kd)", name)
+    m = re.fullmatch(rf"({_CHANNEL_NAMES})_(c|k1|k2|kp|ki|kd)", name)
     if m:
-        ch, g = _CHANNEL[m.group(1)], m.group(2)
+        ch, g = _channels.channel(m.group(1)).symbol, m.group(2)
         base, sub = (g[0], g[1:]) if len(g) > 1 else (g, "")
         return f"{base}_{{{sub + ',' if sub else ''}{ch}}}"
-    m = re.fullmatch(r"(d{0,3})(phi|theta|psi|x|y|z)(_d)?", name)
+    m = re.fullmatch(rf"(d{{0,3}})({_STATE_NAMES})(_d)?", name)
     if m:
         core = _GREEK.get(m.group(2), m.group(2))
         dots = {"": "", "d": r"\dot", "dd": r"\ddot", "ddd": r"\dddot"}[m.group(1)]
         s = f"{dots}{{{core}}}" if dots else core
         return s + ("_d" if m.group(3) else "")
-    m = re.fullmatch(r"a(\d)_(phi|theta|psi|z|\d)", name)
+    m = re.fullmatch(rf"a(\d)_({_STATE_NAMES}|\d)", name)
     if m:
         return f"a_{{{m.group(1)},{_GREEK.get(m.group(2), m.group(2))}}}"
     m = re.fullmatch(r"(k[rt])_([xyz])", name)

@@ -6,14 +6,13 @@ import math
 
 import numpy as np
 
+from . import channels as _channels
+
 __all__ = ["plot_response", "CHANNEL_LABELS"]
 
-CHANNEL_LABELS = {
-    "phi": ("Roll angle φ", "deg"), "theta": ("Pitch angle θ", "deg"),
-    "psi": ("Yaw angle ψ", "deg"), "z": ("Altitude z", "m"),
-    "x": ("Position x", "m"), "y": ("Position y", "m"),
-}
-_ALIASES = {"roll": "phi", "pitch": "theta", "yaw": "psi", "altitude": "z"}
+CHANNEL_LABELS: dict[str, tuple[str, str]] = {
+    c.state: (c.title, c.display_unit) for c in _channels.CHANNELS}
+"""State name -> (axis title, display unit), from :data:`quadctl.channels.CHANNELS`."""
 
 
 def plot_response(results, channels=None, axes=None, *, reference=True, title=None,
@@ -26,9 +25,10 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
     Parameters
     ----------
     results : dict
-        Label -> :class:`~quadctl.simulate.SimulationResult`.
+        Label -> :class:`~quadctl.SimulationResult`.
     channels : sequence of str, optional
-        Default ``("phi", "theta", "psi", "z")``.
+        Channel names, states or aliases (:func:`quadctl.channels.channel`);
+        default the four of the thesis (roll, pitch, yaw, altitude).
     axes : sequence of matplotlib Axes, optional
         One per channel; created if omitted.
     reference : bool
@@ -56,12 +56,11 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
 
     if not isinstance(results, dict) or not results:
         raise ValueError("results must be a non-empty dict label -> SimulationResult")
-    channels = [_ALIASES.get(c, c) for c in (channels or ("phi", "theta", "psi", "z"))]
-    for c in channels:
-        if c not in CHANNEL_LABELS:
-            raise ValueError(f"unknown channel {c!r}; choose from {sorted(CHANNEL_LABELS)}")
+    if layout not in ("grid", "column"):
+        raise ValueError(f"layout must be 'grid' or 'column', got {layout!r}")
+    chans = _channels.channels(channels or None)
     if axes is None:
-        n = len(channels)
+        n = len(chans)
         if layout == "grid" and n > 1:
             rows = math.ceil(n / 2)
             fig, ax = plt.subplots(rows, 2, figsize=(11, 3.4 * rows), squeeze=False)
@@ -75,9 +74,8 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
         axes = list(np.atleast_1d(axes))
         fig = axes[0].figure
     styles = styles or {}
-    for c, ax in zip(channels, axes):
-        name, unit = CHANNEL_LABELS[c]
-        scale = 180 / math.pi if unit == "deg" else 1.0
+    for ch, ax in zip(chans, axes):
+        c, name, unit, scale = ch.state, ch.title, ch.display_unit, ch.scale
         for i, (label, r) in enumerate(results.items()):
             lab = label
             if r.diverged:

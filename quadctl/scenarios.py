@@ -17,9 +17,12 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .controllers.base import REF_CHANNELS, channel_name
+from . import channels as _channels
 from .model import DISTURBANCE_NAMES, STATE_NAMES
 from .params import QuadrotorParams
+
+_REF_STATES: tuple[str, ...] = tuple(c.state for c in _channels.CHANNELS)
+"""The states a reference is kept for, in the order of the laws' reference matrix."""
 
 __all__ = [
     "Reference", "Constant", "Step", "SmoothStep", "Sine",
@@ -332,9 +335,23 @@ class Sine(Reference):
         return q[3] + q[0] * ca.sin(2 * math.pi * q[1] * t + q[2])
 
 
-_DIST_ALIASES = {"x": "fx", "y": "fy", "z": "fz", "altitude": "fz",
-                 "roll": "tx", "phi": "tx", "pitch": "ty", "theta": "ty",
-                 "yaw": "tz", "psi": "tz"}
+def _disturbance_aliases() -> dict[str, str]:
+    """Channel name/alias -> the disturbance input acting on it: a position
+    channel's force along its axis (``z`` -> ``fz``), an angle's body torque
+    about its axis (roll, pitch, yaw -> ``tx``, ``ty``, ``tz``)."""
+    axes = "xyz"  # body / inertial axes, in the order of the angles' table rows
+    out = {}
+    for c in _channels.CHANNELS:
+        if c.is_angle:
+            target = "t" + axes[_channels.ANGLE_CHANNELS.index(c.name)]
+        else:
+            target = "f" + c.state
+        if target in DISTURBANCE_NAMES:
+            out.update(dict.fromkeys(c.names, target))
+    return out
+
+
+_DIST_ALIASES = _disturbance_aliases()
 
 
 @dataclass(frozen=True)
@@ -498,16 +515,16 @@ class Scenario:
         object.__setattr__(self, "x0", tuple(x0.tolist()))
         refs = {}
         for ch, r in dict(self.references).items():
-            c = channel_name(ch)
+            c = _channels.state_name(ch)
             if isinstance(r, (int, float, np.floating)) and not isinstance(r, bool):
                 r = Constant(float(r))
             if not isinstance(r, Reference):
                 raise TypeError(f"Scenario.references[{ch!r}] must be a Reference or a float, "
                                 f"got {type(r).__name__}")
             refs[c] = r
-        for c in REF_CHANNELS:
+        for c in _REF_STATES:
             refs.setdefault(c, Constant(x0[STATE_NAMES.index(c)]))
-        object.__setattr__(self, "references", {c: refs[c] for c in REF_CHANNELS})
+        object.__setattr__(self, "references", {c: refs[c] for c in _REF_STATES})
         dist = tuple(self.disturbances)
         for d in dist:
             if not isinstance(d, Disturbance):
@@ -618,9 +635,9 @@ class Scenario:
         Returns
         -------
         tuple
-            The reference class per channel (in :data:`REF_CHANNELS`
-            order), the disturbances' channels, the bounded states and
-            ``sample_and_hold``.  Together with ``dt`` and
+            The reference class per channel (in the order of
+            :data:`quadctl.channels.CHANNELS`), the disturbances' channels,
+            the bounded states and ``sample_and_hold``.  Together with ``dt`` and
             :attr:`n_steps` it is part of :func:`quadctl.closed_loop`'s
             cache key; setpoints, disturbance sizes and times, bound values
             and ``x0`` are not.
@@ -631,7 +648,7 @@ class Scenario:
         True
         """
         return (tuple(f"{type(r).__module__}.{type(r).__qualname__}"
-                      for r in (self.references[c] for c in REF_CHANNELS)),
+                      for r in (self.references[c] for c in _REF_STATES)),
                 tuple(d.channel for d in self.disturbances), tuple(sorted(self.bounds)),
                 self.sample_and_hold)
 
@@ -645,7 +662,7 @@ class Scenario:
             :meth:`Reference.values` (rad or m, s, Hz as the reference
             class documents).
         """
-        return {c: self.references[c].values() for c in REF_CHANNELS}
+        return {c: self.references[c].values() for c in _REF_STATES}
 
     def __repr__(self):
         refs = ", ".join(f"{c}={r}" for c, r in self.references.items()
