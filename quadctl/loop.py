@@ -6,7 +6,7 @@ For each PID loop (roll, pitch, yaw, altitude) :func:`loop_report` forms
 * the controller ``C(s) = Kp + Ki/s + Kd s`` (``Kd s N/(s + N)`` with the
   PID's ``derivative_filter`` ``N``),
 * the plant ``G(s)``, the channel transfer function of the hover
-  linearization (:func:`quadctl.linearize.channel_tf`),
+  linearization (:func:`quadctl.linearization.channel_tf`),
 * the loop ``L = C G`` and the complementary sensitivity
   ``T = feedback(L, 1)``,
 
@@ -39,48 +39,46 @@ closed loop from the same initial condition.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import html
-import io
 import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 
-from .controllers.base import REF_CHANNELS, RefView
+from . import channels as _chan
 from .controllers.pid import PID, PIDGains
 from .model import QuadrotorModel
 from .params import QuadrotorParams
+from .tables import Table
 
 __all__ = [
     "loop_report", "LoopReport", "LoopChannel", "LoopMargins", "loop_margins", "pid_tf",
     "nonlinear_comparison", "NonlinearComparison", "ComparisonRow", "LOOP_CHANNELS",
 ]
 
-LOOP_CHANNELS: dict[str, tuple[str, str]] = {
-    "roll": ("phi", "U2"),
-    "pitch": ("theta", "U3"),
-    "yaw": ("psi", "U4"),
-    "altitude": ("z", "U1"),
-}
-"""PID loop -> (controlled state, input).  State names are aliases."""
-
-_ALIASES = {"phi": "roll", "theta": "pitch", "psi": "yaw", "z": "altitude"}
 _DEG = 180.0 / math.pi
+_REF_STATES: tuple[str, ...] = tuple(c.state for c in _chan.CHANNELS)
+"""Reference rows of the laws' reference matrix, in order."""
+
+LOOP_CHANNELS: dict[str, tuple[str, str]] = {
+    c.name: (c.state, c.input) for c in _chan.channels(_chan.ATTITUDE_ALTITUDE)}
+"""PID loop -> (controlled state, input), from :data:`quadctl.channels.CHANNELS`.
+Any name of a channel (its state, an alias) selects its loop."""
 
 
 # ----------------------------------------------------------------------------
 # argument checking
 # ----------------------------------------------------------------------------
 def _loop_channel(name) -> str:
-    ch = _ALIASES.get(name, name) if isinstance(name, str) else None
+    try:
+        ch = _chan.channel(name).name if isinstance(name, str) else None
+    except ValueError:
+        ch = None
     if ch not in LOOP_CHANNELS:
         raise ValueError(f"unknown loop channel {name!r}; expected one of {list(LOOP_CHANNELS)} "
-                         f"(aliases {list(_ALIASES)})")
+                         f"(or their states {[s for s, _ in LOOP_CHANNELS.values()]})")
     return ch
 
 
@@ -397,12 +395,13 @@ def _pi_part(pid, ch):
 # ----------------------------------------------------------------------------
 def _step_metrics(sys):
     """(rise time, settling time, overshoot, source) of the unit step of a stable SISO
-    system, by :func:`quadctl.metrics.stepinfo` (exact on stiff loops, whose poles
+    system, by :func:`quadctl.stepresponse.stepinfo` (exact on stiff loops, whose poles
     lie five decades apart)."""
-    from .metrics import stepinfo
+    from .stepresponse import stepinfo
 
     s = stepinfo(sys)
-    return float(s.RiseTime), float(s.SettlingTime), float(s.Overshoot), "quadctl.metrics.stepinfo"
+    return (float(s.RiseTime), float(s.SettlingTime), float(s.Overshoot),
+            "quadctl.stepresponse.stepinfo")
 
 
 # ----------------------------------------------------------------------------
@@ -464,7 +463,7 @@ class LoopChannel:
     overshoot : float
         Its overshoot [%].
     step_metrics_source : str
-        Always ``"quadctl.metrics.stepinfo"``.
+        ``"quadctl.stepresponse.stepinfo"`` (empty if unstable).
     """
 
     channel: str
@@ -500,21 +499,21 @@ class LoopChannel:
         return LoopMargins(**{n: getattr(self, n) for n in names}, closed_loop_stable=self.stable)
 
 
-# (column title, attribute, format) of the report table
+# (column title, unit, attribute, number format) of the report table
 _COLUMNS = (
-    ("channel", "channel", "{}"),
-    ("GM [dB]", "gain_margin_db", "{:.4g}"),
-    ("GM upper [-]", "gain_margin_upper", "{:.4g}"),
-    ("PM [deg]", "phase_margin", "{:.4g}"),
-    ("w_GM [rad/s]", "phase_crossover", "{:.4g}"),
-    ("w_PM = wc [rad/s]", "gain_crossover", "{:.4g}"),
-    ("delay margin [s]", "delay_margin", "{:.4g}"),
-    ("stability margin [-]", "stability_margin", "{:.4g}"),
-    ("bandwidth [rad/s]", "bandwidth", "{:.4g}"),
-    ("rise [s]", "rise_time", "{:.4g}"),
-    ("settling [s]", "settling_time", "{:.4g}"),
-    ("overshoot [%]", "overshoot", "{:.3g}"),
-    ("stable", "stable", "{}"),
+    ("channel", "", "channel", None),
+    ("GM", "dB", "gain_margin_db", ".4g"),
+    ("GM upper", "-", "gain_margin_upper", ".4g"),
+    ("PM", "deg", "phase_margin", ".4g"),
+    ("w_GM", "rad/s", "phase_crossover", ".4g"),
+    ("w_PM = wc", "rad/s", "gain_crossover", ".4g"),
+    ("delay margin", "s", "delay_margin", ".4g"),
+    ("stability margin", "-", "stability_margin", ".4g"),
+    ("bandwidth", "rad/s", "bandwidth", ".4g"),
+    ("rise", "s", "rise_time", ".4g"),
+    ("settling", "s", "settling_time", ".4g"),
+    ("overshoot", "%", "overshoot", ".3g"),
+    ("stable", "", "stable", None),
 )
 _CSV_FIELDS = ("channel", "state", "input", "gain_margin", "gain_margin_db", "gain_margin_lower",
                "gain_margin_upper", "phase_margin", "phase_crossover", "gain_crossover",
@@ -522,12 +521,29 @@ _CSV_FIELDS = ("channel", "state", "input", "gain_margin", "gain_margin_db", "ga
                "stable", "rise_time", "settling_time", "overshoot", "step_metrics_source")
 
 
-def _fmt(fmt, v):
+def _cell(v):
+    """A report value as a Table cell (verdicts as words, numbers as floats)."""
     if isinstance(v, (bool, np.bool_)):
         return "yes" if v else "NO"
-    if isinstance(v, float) and math.isnan(v):
-        return "-"
-    return fmt.format(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v)
+    return v
+
+
+def _full_precision(x: float) -> str:
+    return repr(float(x))
+
+
+def _record_table(names, records, title="") -> Table:
+    """Every named field of every record at full precision: the CSV form of a report."""
+    return Table(names, [[getattr(r, n) for n in names] for r in records], title=title,
+                 fmt=_full_precision, na_rep="nan")
+
+
+def _write_markdown(path, table: Table) -> None:
+    """A Markdown file: the table's title as the heading, then the table."""
+    body = dataclasses.replace(table, title="").to_markdown()
+    Path(path).write_text(f"# {table.title}\n\n{body}\n" if table.title else body + "\n")
 
 
 def _omega_limits(c) -> tuple[float, float]:
@@ -584,30 +600,38 @@ class LoopReport:
         return len(self.channels)
 
     # -- tables -----------------------------------------------------------------
-    def _rows(self):
-        return [[_fmt(fmt, getattr(c, attr)) for _, attr, fmt in _COLUMNS] for c in self.channels]
-
-    def table(self) -> str:
-        """The margins as a Markdown table (one row per channel).
+    def table(self) -> Table:
+        """The margins as a :class:`~quadctl.tables.Table` (one row per channel).
 
         Returns
         -------
-        str
+        Table
+            Columns channel, GM [dB], GM upper, PM [deg], the two crossovers,
+            delay, stability margin, bandwidth, rise, settling, overshoot,
+            stable; the report's notes as its notes.  ``print`` it for
+            Markdown, or call ``to_csv``/``to_latex``/``to_html``/``to_pandas``.
 
         Examples
         --------
         >>> import quadctl as qc
         >>> rep = loop_report(qc.PID.preset("apso"), channels=("roll",))
-        >>> print(rep.table().splitlines()[0])
+        >>> print(rep.table().to_markdown().splitlines()[2])
         | channel | GM [dB] | GM upper [-] | PM [deg] | w_GM [rad/s] | w_PM = wc [rad/s] | delay margin [s] | stability margin [-] | bandwidth [rad/s] | rise [s] | settling [s] | overshoot [%] | stable |
         """
-        head = [t for t, _, _ in _COLUMNS]
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        lines += ["| " + " | ".join(r) + " |" for r in self._rows()]
-        if self.notes:
-            lines.append("")
-            lines += [f"Note: {n}" for n in self.notes]
-        return "\n".join(lines)
+        return Table([h for h, _, _, _ in _COLUMNS],
+                     [[_cell(getattr(c, a)) for _, _, a, _ in _COLUMNS] for c in self.channels],
+                     title=f"Loop analysis of {self.pid!r}", notes=self.notes,
+                     units=[u for _, u, _, _ in _COLUMNS], fmt=[f for _, _, _, f in _COLUMNS],
+                     na_rep="-")
+
+    def to_markdown(self) -> str:
+        """The margins as Markdown (``self.table().to_markdown()``).
+
+        Returns
+        -------
+        str
+        """
+        return self.table().to_markdown()
 
     def to_csv(self, path=None) -> str:
         """Write the report's numbers as CSV (full precision, GM as factor and dB).
@@ -629,24 +653,10 @@ class LoopReport:
         >>> rep.to_csv().splitlines()[0].split(",")[:4]
         ['channel', 'state', 'input', 'gain_margin']
         """
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(_CSV_FIELDS)
-        for c in self.channels:
-            w.writerow([repr(float(v)) if isinstance(v, float) else v
-                        for v in (getattr(c, f) for f in _CSV_FIELDS)])
-        text = buf.getvalue()
-        if path is not None:
-            Path(path).write_text(text)
-        return text
+        return _record_table(_CSV_FIELDS, self.channels).to_csv(path)
 
     def _repr_html_(self):
-        head = "".join(f"<th>{html.escape(t)}</th>" for t, _, _ in _COLUMNS)
-        body = "".join("<tr>" + "".join(f"<td>{html.escape(v)}</td>" for v in r) + "</tr>"
-                       for r in self._rows())
-        notes = "".join(f"<p>{html.escape(n)}</p>" for n in self.notes)
-        return (f"<table><caption>Loop analysis of {html.escape(repr(self.pid))}</caption>"
-                f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{notes}")
+        return self.table().to_html()
 
     def __repr__(self):
         return f"<LoopReport {repr(self.pid)}: {', '.join(c.channel for c in self.channels)}>"
@@ -732,7 +742,7 @@ class LoopReport:
         out = Path(os.fspath(out_dir))
         out.mkdir(parents=True, exist_ok=True)
         files = {"md": out / "loop_report.md", "csv": out / "loop_report.csv"}
-        files["md"].write_text(f"# Loop analysis of {self.pid!r}\n\n" + self.table() + "\n")
+        _write_markdown(files["md"], self.table())
         self.to_csv(files["csv"])
         for c in self.channels:
             fig = self.bode(c.channel)
@@ -771,7 +781,7 @@ class LoopReport:
                                     params=self.params)
 
 
-def loop_report(pid, model=None, channels=("roll", "pitch", "yaw", "altitude"), *, params=None,
+def loop_report(pid, model=None, channels=_chan.ATTITUDE_ALTITUDE, *, params=None,
                 out_dir=None, scenario=None) -> LoopReport:
     """Margins, crossovers, bandwidth and step metrics of a PID's loops at hover.
 
@@ -808,7 +818,7 @@ def loop_report(pid, model=None, channels=("roll", "pitch", "yaw", "altitude"), 
     -----
     The gravity compensation of the PID vanishes from the linearization at
     hover; ``output_limits`` are ignored (listed in ``notes``).  The step
-    metrics are computed by :func:`quadctl.metrics.stepinfo` on the exact
+    metrics are computed by :func:`quadctl.stepresponse.stepinfo` on the exact
     step response of ``T_ref``.
 
     Examples
@@ -823,7 +833,7 @@ def loop_report(pid, model=None, channels=("roll", "pitch", "yaw", "altitude"), 
     """
     import control
 
-    from .linearize import channel_tf
+    from .linearization import channel_tf
 
     pid = _as_pid(pid)
     model = _as_model(model)
@@ -886,84 +896,6 @@ def loop_report(pid, model=None, channels=("roll", "pitch", "yaw", "altitude"), 
 # ----------------------------------------------------------------------------
 # what linear analysis misses: nonlinear vs linearized closed loop
 # ----------------------------------------------------------------------------
-_ORDERS = RefView.ORDERS
-
-
-def _ref_input_names():
-    return [f"ref_{c}" if o == 0 else f"ref_{c}_d{o}" for o in range(_ORDERS) for c in REF_CHANNELS]
-
-
-def _ref_matrix(scenario, t):
-    """References and derivatives, shape (len(t), 6 * ORDERS) in ``vec(R)`` order."""
-    t = np.atleast_1d(np.asarray(t, float))
-    cols = []
-    for o in range(_ORDERS):
-        for c in REF_CHANNELS:
-            cols.append(np.atleast_1d(scenario.references[c](t, o)))
-    return np.stack(cols, axis=1)
-
-
-def _closed_loop_linearization(model, controller, scenario, params):
-    """Jacobian linearization of plant + control law about the hover
-    equilibrium at the scenario's final references.
-
-    Returns (StateSpace in deviation variables, z_eq, R_eq in ``vec(R)`` order).
-    """
-    import control
-
-    nx, nc = model.nx, controller.n_states
-    x = ca.SX.sym("x", nx)
-    xc = ca.SX.sym("xc", nc)
-    R = ca.SX.sym("R", len(REF_CHANNELS), _ORDERS)
-    k = ca.SX.sym("k", len(controller.gains_type.names()))
-    p = ca.SX.sym("p", model.np)
-    pc = ca.SX.sym("pc", model.np)
-    law = controller.law(model, x, xc, RefView(R), k, pc)
-    u = ca.vec(law.u)
-    if controller.output != model.actuation:
-        raise ValueError(f"the linear comparison needs a controller whose output "
-                         f"({controller.output!r}) is the model's actuation ({model.actuation!r})")
-    xcd = ca.vec(law.xc_dot) if nc else ca.SX(0, 1)
-    xdot = model.f(x, u, p, ca.DM.zeros(model.nd))
-    z = ca.vertcat(x, xc)
-    F = ca.vertcat(xdot, xcd)
-    Rv = ca.vec(R)
-    fun = ca.Function("cl_lin", [z, Rv, k, p, pc],
-                      [F, ca.jacobian(F, z), ca.jacobian(F, Rv)])
-    K = controller.gains.to_vector()
-    P = params.to_vector()
-    PC = model.params.to_vector()
-    # equilibrium: hover at the final references (derivatives zero)
-    r_end = _ref_matrix(scenario, [scenario.t_final])[0]
-    r_eq = np.zeros_like(r_end)
-    r_eq[:len(REF_CHANNELS)] = r_end[:len(REF_CHANNELS)]
-    x_eq = np.zeros(nx)
-    for c in REF_CHANNELS:
-        x_eq[model.state_names.index(c)] = r_eq[REF_CHANNELS.index(c)]
-    xc_eq = np.zeros(nc)
-    if nc:
-        for _ in range(30):
-            Fv, Jz, _ = (np.array(v, dtype=float) for v in fun(np.r_[x_eq, xc_eq], r_eq, K, P, PC))
-            Fv = Fv.ravel()
-            if np.linalg.norm(Fv) < 1e-12 * max(1.0, params.mass * params.g):
-                break
-            step = np.linalg.lstsq(Jz[:, nx:], -Fv, rcond=None)[0]
-            xc_eq = xc_eq + step
-            if np.linalg.norm(step) < 1e-14 * max(1.0, np.linalg.norm(xc_eq)):
-                break
-    Fv, Jz, Jr = (np.array(v, dtype=float) for v in fun(np.r_[x_eq, xc_eq], r_eq, K, P, PC))
-    res = float(np.linalg.norm(Fv))
-    if res > 1e-6 * max(1.0, params.mass * params.g):
-        raise ValueError(
-            f"the closed loop has no equilibrium at the scenario's final references "
-            f"(residual {res:.3g}); the linear comparison needs a hover equilibrium "
-            f"(zero final roll/pitch references, an integrator that can hold the thrust)")
-    names = list(model.state_names) + list(controller.state_names)
-    sys = control.ss(Jz, Jr, np.eye(nx + nc), 0, states=names, inputs=_ref_input_names(),
-                     outputs=names, name="closed_loop_lin")
-    return sys, np.r_[x_eq, xc_eq], r_eq
-
-
 @dataclass(frozen=True)
 class ComparisonRow:
     """Nonlinear against linear prediction for one channel.
@@ -1002,15 +934,17 @@ class ComparisonRow:
     overshoot_linear: float
 
 
+# (column title, unit, attribute, number format) of the comparison table; "unit" is
+# the row's channel unit (deg or m)
 _ROW_COLUMNS = (
-    ("channel", "channel", "{}"), ("unit", "unit", "{}"),
-    ("peak |nl - lin|", "peak_deviation", "{:.3g}"), ("at [s]", "peak_deviation_time", "{:.3g}"),
-    ("rms |nl - lin|", "rms_deviation", "{:.3g}"),
-    ("final nl", "final_nonlinear", "{:.4g}"), ("final lin", "final_linear", "{:.4g}"),
-    ("settling nl [s]", "settling_nonlinear", "{:.3g}"),
-    ("settling lin [s]", "settling_linear", "{:.3g}"),
-    ("overshoot nl [%]", "overshoot_nonlinear", "{:.3g}"),
-    ("overshoot lin [%]", "overshoot_linear", "{:.3g}"),
+    ("channel", "", "channel", None), ("unit", "", "unit", None),
+    ("peak |nl - lin|", "", "peak_deviation", ".3g"), ("at", "s", "peak_deviation_time", ".3g"),
+    ("rms |nl - lin|", "", "rms_deviation", ".3g"),
+    ("final nl", "", "final_nonlinear", ".4g"), ("final lin", "", "final_linear", ".4g"),
+    ("settling nl", "s", "settling_nonlinear", ".3g"),
+    ("settling lin", "s", "settling_linear", ".3g"),
+    ("overshoot nl", "%", "overshoot_nonlinear", ".3g"),
+    ("overshoot lin", "%", "overshoot_linear", ".3g"),
 )
 
 
@@ -1047,33 +981,44 @@ class NonlinearComparison:
     equilibrium: np.ndarray
     saturation_fraction: float
 
-    def table(self) -> str:
-        """The differences as a Markdown table.
+    def table(self) -> Table:
+        """The differences as a :class:`~quadctl.tables.Table` (one row per channel).
 
         Returns
         -------
-        str
+        Table
+            Peak and RMS deviation, final values, settling and overshoot of
+            both runs, in each channel's display unit (the ``unit`` column);
+            the rotor clipping of the nonlinear run as a note.
 
         Examples
         --------
         >>> import quadctl as qc
         >>> c = nonlinear_comparison(qc.PID(), scenario=qc.Scenario.tilt(15, t_final=1.0),
         ...                          channels=("yaw",))
-        >>> c.table().splitlines()[2].startswith("| yaw | deg |")
-        True
+        >>> c.table().cells[0][:2]
+        ('yaw', 'deg')
         """
-        head = [t for t, _, _ in _ROW_COLUMNS]
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        for r in self.rows:
-            lines.append("| " + " | ".join(_fmt(f, getattr(r, a)) for _, a, f in _ROW_COLUMNS)
-                         + " |")
-        lines.append("")
-        lines.append(f"Rotor clipping in the nonlinear run: {100 * self.saturation_fraction:.2f} % "
-                     f"of samples.")
-        return "\n".join(lines)
+        return Table([h for h, _, _, _ in _ROW_COLUMNS],
+                     [[_cell(getattr(r, a)) for _, _, a, _ in _ROW_COLUMNS] for r in self.rows],
+                     title="Nonlinear closed loop vs its hover linearization",
+                     notes=[f"Rotor clipping in the nonlinear run: "
+                            f"{100 * self.saturation_fraction:.2f} % of samples."],
+                     units=[u for _, u, _, _ in _ROW_COLUMNS],
+                     fmt=[f for _, _, _, f in _ROW_COLUMNS], na_rep="-")
+
+    def to_markdown(self) -> str:
+        """The differences as Markdown (``self.table().to_markdown()``).
+
+        Returns
+        -------
+        str
+        """
+        return self.table().to_markdown()
 
     def to_csv(self, path=None) -> str:
-        """The rows as CSV; written to ``path`` if given.
+        """The rows as CSV (every field of :class:`ComparisonRow`, full precision);
+        written to ``path`` if given.
 
         Parameters
         ----------
@@ -1091,22 +1036,11 @@ class NonlinearComparison:
         >>> c.to_csv().splitlines()[0].split(",")[:3]
         ['channel', 'unit', 'peak_deviation']
         """
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
         names = [f.name for f in dataclasses.fields(ComparisonRow)]
-        w.writerow(names)
-        for r in self.rows:
-            w.writerow([getattr(r, n) for n in names])
-        text = buf.getvalue()
-        if path is not None:
-            Path(path).write_text(text)
-        return text
+        return _record_table(names, self.rows).to_csv(path)
 
     def _repr_html_(self):
-        head = "".join(f"<th>{html.escape(t)}</th>" for t, _, _ in _ROW_COLUMNS)
-        body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(f, getattr(r, a)))}</td>"
-                                        for _, a, f in _ROW_COLUMNS) + "</tr>" for r in self.rows)
-        return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+        return self.table().to_html()
 
     def plot(self):
         """Nonlinear and linear responses (top) and their difference (bottom) per channel.
@@ -1131,8 +1065,9 @@ class NonlinearComparison:
         fig, axes = plt.subplots(2, n, figsize=(4.2 * n, 5.6), squeeze=False, sharex=True,
                                  gridspec_kw={"height_ratios": [2, 1]})
         for j, (ch, row) in enumerate(zip(self.channels, self.rows)):
-            scale = _DEG if row.unit == "deg" else 1.0
-            y_nl = self.nonlinear[LOOP_CHANNELS[ch][0]] * scale
+            c = _chan.channel(ch)
+            scale = c.scale
+            y_nl = self.nonlinear[c.state] * scale
             y_l = self.linear[ch] * scale
             ax, axd = axes[0, j], axes[1, j]
             ax.plot(self.t, y_nl, label="nonlinear", lw=1.6)
@@ -1178,8 +1113,7 @@ class NonlinearComparison:
         out.mkdir(parents=True, exist_ok=True)
         files = {"md": out / "nonlinear_comparison.md", "csv": out / "nonlinear_comparison.csv",
                  "png": out / "nonlinear_comparison.png"}
-        files["md"].write_text("# Nonlinear closed loop vs its hover linearization\n\n"
-                               + self.table() + "\n")
+        _write_markdown(files["md"], self.table())
         self.to_csv(files["csv"])
         fig = self.plot()
         fig.savefig(files["png"], dpi=110)
@@ -1189,8 +1123,8 @@ class NonlinearComparison:
 
 def _settle_overshoot(y, t, y0, yf):
     try:
-        from .metrics import stepinfo
-    except ImportError:  # pragma: no cover - metrics is part of quadctl
+        from .stepresponse import stepinfo
+    except ImportError:  # pragma: no cover - stepresponse is part of quadctl
         return math.nan, math.nan
     if abs(yf - y0) < 1e-12:
         return math.nan, math.nan
@@ -1199,7 +1133,7 @@ def _settle_overshoot(y, t, y0, yf):
 
 
 def nonlinear_comparison(pid, model=None, scenario=None,
-                         channels=("roll", "pitch", "yaw", "altitude"), *,
+                         channels=_chan.ATTITUDE_ALTITUDE, *,
                          params=None) -> NonlinearComparison:
     """Simulate the nonlinear closed loop and its hover linearization from the same state.
 
@@ -1246,7 +1180,7 @@ def nonlinear_comparison(pid, model=None, scenario=None,
     import control
 
     from .scenarios import Scenario
-    from .simulate import simulate
+    from .simulation import closed_loop, simulate
 
     pid = _as_pid(pid)
     model = _as_model(model)
@@ -1259,15 +1193,19 @@ def nonlinear_comparison(pid, model=None, scenario=None,
         params = scenario.params or model.params
     elif not isinstance(params, QuadrotorParams):
         raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
-    sys, z_eq, r_eq = _closed_loop_linearization(model, pid, scenario, params)
+    # the closed loop's linearization about hover at the final references
+    cl = closed_loop(model, pid, scenario)
+    r_eq = cl.reference_inputs(scenario.t_final)[0]
+    r_eq[len(_REF_STATES):] = 0.0
+    z_eq = cl.equilibrium(r_eq, params=params)
+    sys = cl.linearize(r_eq, z_eq, params=params)
     res = simulate(model, pid, scenario, params=params)
     t = res.t
     x0 = np.asarray(scenario.initial_state(), float)[:model.nx]
-    R0 = _ref_matrix(scenario, [0.0])[0]
-    nrc = len(REF_CHANNELS)
-    ref0 = {c: tuple(R0[o * nrc + i] for o in range(_ORDERS)) for i, c in enumerate(REF_CHANNELS)}
+    R0 = cl.reference_inputs(0.0)[0].reshape(-1, len(_REF_STATES))
+    ref0 = {c: tuple(R0[:, i]) for i, c in enumerate(_REF_STATES)}
     z0 = np.r_[x0, pid.initial_state(x0, ref0)]
-    U = (_ref_matrix(scenario, t) - r_eq).T
+    U = (cl.reference_inputs(t) - r_eq).T
     lin = control.forced_response(sys, T=t, U=U, X0=z0 - z_eq)
     Y = np.asarray(lin.states) + z_eq[:, None]
     linear, rows = {}, []
@@ -1278,7 +1216,7 @@ def nonlinear_comparison(pid, model=None, scenario=None,
         linear[ch] = y_l
         y_nl = res[state]
         n = min(len(y_nl), len(y_l))
-        scale, unit = (_DEG, "deg") if ch != "altitude" else (1.0, "m")
+        scale, unit = _chan.channel(ch).scale, _chan.channel(ch).display_unit
         d = (y_nl[:n] - y_l[:n]) * scale
         k = int(np.argmax(np.abs(d)))
         yf = float(res.reference(state)[-1])

@@ -113,6 +113,9 @@ class Table:
     units : sequence of str, optional
         One unit per column (``""`` for none), shown in the headings as
         ``"margin [deg]"``.  Default: no units.
+    na_rep : str, optional
+        What a NaN cell shows (default ``"n/a"``; e.g. ``"nan"`` for a
+        machine-read CSV).
 
     Attributes
     ----------
@@ -124,6 +127,7 @@ class Table:
     fmt : str, callable, tuple or None
     units : tuple of str
         Empty, or one entry per column.
+    na_rep : str
 
     Examples
     --------
@@ -146,6 +150,7 @@ class Table:
     notes: tuple[str, ...] = ()
     fmt: Any = field(default=None, compare=False)
     units: tuple[str, ...] = ()
+    na_rep: str = "n/a"
 
     def __post_init__(self):
         if isinstance(self.header, str):
@@ -181,6 +186,8 @@ class Table:
         object.__setattr__(self, "notes", tuple(str(n) for n in self.notes))
         object.__setattr__(self, "caption", str(self.caption or ""))
         object.__setattr__(self, "title", str(self.title or ""))
+        if not isinstance(self.na_rep, str):
+            raise TypeError(f"na_rep must be a str, got {self.na_rep!r}")
 
     # -- cells ---------------------------------------------------------------
     @property
@@ -234,7 +241,7 @@ class Table:
         if isinstance(value, (int, float, np.integer, np.floating)):
             x = float(value)
             if math.isnan(x):
-                return "n/a"
+                return self.na_rep
             if math.isinf(x):
                 return "inf" if x > 0 else "-inf"
             if isinstance(value, (int, np.integer)):

@@ -15,18 +15,19 @@ functions are interchangeable.
 from __future__ import annotations
 
 import math
-import sys
 import time
 import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._progress import Progress
 from .controllers.base import Controller
 from .costs import get_cost
 from .model import QuadrotorModel
 from .scenarios import Scenario
-from .simulate import evaluate_cost, simulate
+from .simulation import evaluate_cost, simulate
+from .tables import Table
 
 __all__ = ["tune", "TuningResult", "GainSpace"]
 
@@ -158,7 +159,7 @@ class TuningResult:
     optimizer_result : scipy.optimize.OptimizeResult
         The optimizer's result, with its ``history``.
     stepinfo : dict
-        Channel -> :class:`~quadctl.metrics.StepInfo` of the tuned controller
+        Channel -> :class:`~quadctl.stepresponse.StepInfo` of the tuned controller
         on the first scenario.
     space : GainSpace
         The tuned gains and their bounds.
@@ -193,9 +194,11 @@ class TuningResult:
     ('PIDGains', ['cost', 'cost_fine', 'dt_fine', 'rel_diff'])
     >>> print(res.table())                                   # doctest: +ELLIPSIS
     | gain | value | bounds |
-    |---|---|---|
+    | --- | --- | --- |
     | roll_kp | ... | [1, 100] |
     | roll_kd | ... | [1, 50] |
+    <BLANKLINE>
+    Table: pso: cost ... after 12 simulations
     """
 
     gains: object
@@ -222,20 +225,21 @@ class TuningResult:
         optimizers), or ``None`` if its result has none."""
         return getattr(self.optimizer_result, "history", None)
 
-    def table(self):
-        """Markdown table of the tuned gains.
+    def table(self) -> Table:
+        """The tuned gains as a :class:`~quadctl.tables.Table`.
 
         Returns
         -------
-        str
+        Table
             One row per tuned gain: value and bounds (``log`` marks a
-            log-scale bound).
+            log-scale bound); the caption gives the method and the cost.
+            ``print`` it for Markdown.
         """
-        lines = ["| gain | value | bounds |", "|---|---|---|"]
-        for n, (lo, hi, s) in self.space.bounds.items():
-            lines.append(f"| {n} | {getattr(self.gains, n):.5g} | [{lo:g}, {hi:g}]"
-                         f"{' log' if s == 'log' else ''} |")
-        return "\n".join(lines)
+        rows = [[n, float(getattr(self.gains, n)), f"[{lo:g}, {hi:g}]{' log' if s == 'log' else ''}"]
+                for n, (lo, hi, s) in self.space.bounds.items()]
+        return Table(["gain", "value", "bounds"], rows, fmt=[None, ".5g", None],
+                     caption=f"{self.method}: cost {self.cost:.6g} after {self.n_simulations} "
+                             f"simulations")
 
     def __repr__(self):
         msg = getattr(self.optimizer_result, "message", "")
@@ -256,40 +260,6 @@ def _method(method):
     if method not in table:
         raise ValueError(f"method must be one of {sorted(table)} or a callable, got {method!r}")
     return method, table[method]
-
-
-class _Progress:
-    """tqdm if available, else a plain line on stderr; silent when quiet."""
-
-    def __init__(self, total, enabled, label):
-        self.bar, self.enabled, self.total, self.label = None, enabled, total, label
-        self.t0 = time.perf_counter()
-        if enabled and sys.stderr.isatty():
-            try:
-                from tqdm.auto import tqdm
-
-                self.bar = tqdm(total=total, desc=label, leave=False)
-            except ImportError:
-                pass
-
-    def update(self, nit, best):
-        if not self.enabled:
-            return
-        if self.bar is not None:
-            self.bar.n = nit
-            self.bar.set_postfix(best=f"{best:.4g}")
-            self.bar.refresh()
-        elif nit % max(1, self.total // 10) == 0 or nit == self.total:
-            end = "\r" if sys.stderr.isatty() else "\n"
-            sys.stderr.write(f"{self.label}: iteration {nit}/{self.total}, best cost {best:.5g}, "
-                             f"{time.perf_counter() - self.t0:.1f} s{end}")
-            sys.stderr.flush()
-
-    def close(self):
-        if self.bar is not None:
-            self.bar.close()
-        elif self.enabled and sys.stderr.isatty():
-            sys.stderr.write("\n")
 
 
 def tune(controller: Controller, space, scenarios=None, cost="thesis", method="apso", *,
@@ -384,7 +354,7 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
             n_sims[0] += X.shape[0]
         return total
 
-    bar = _Progress(maxiter, progress, f"tune {mname}")
+    bar = Progress(f"tune {mname}", total=maxiter, enabled=progress)
 
     def cb(intermediate_result):
         bar.update(int(getattr(intermediate_result, "nit", 0)),

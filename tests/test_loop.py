@@ -191,10 +191,10 @@ def test_bandwidth_is_minus_3_db(reports):
 
 
 def test_step_metrics_against_a_fine_uniform_grid(reports):
-    from quadctl.metrics import stepinfo
+    from quadctl.stepresponse import stepinfo
 
     c = reports["trial_and_error"]["altitude"]    # poles -60.3, -0.61 +- 1.74j
-    assert c.step_metrics_source == "quadctl.metrics.stepinfo"
+    assert c.step_metrics_source == "quadctl.stepresponse.stepinfo"
     t = np.linspace(0.0, 20.0, 400001)
     y = ct.step_response(c.T, t).outputs
     s = stepinfo(np.ravel(y), t, yfinal=1.0, yinit=0.0)
@@ -236,9 +236,16 @@ def test_report_other_params_and_model():
 # ---------------------------------------------------------------------------
 def test_table_csv_html(reports, tmp_path):
     rep = reports["apso"]
-    md = rep.table().splitlines()
-    assert md[0].startswith("| channel | GM [dB]") and len(md) == 2 + len(CHANNELS)
-    assert md[2].startswith("| roll |")
+    tab = rep.table()
+    assert isinstance(tab, qc.Table) and tab.shape == (len(CHANNELS), 13)
+    assert tab.headings[:4] == ("channel", "GM [dB]", "GM upper [-]", "PM [deg]")
+    assert [r[0] for r in tab.rows] == list(CHANNELS)
+    # the table holds the report's numbers, not rounded copies
+    pm = tab.header.index("PM")
+    assert [r[pm] for r in tab.rows] == [rep[c].phase_margin for c in CHANNELS]
+    md = rep.to_markdown()
+    assert md == tab.to_markdown() and "| channel | GM [dB] |" in md
+    assert sum(ln.startswith("| ") for ln in md.splitlines()) == 2 + len(CHANNELS)
     text = rep.to_csv(tmp_path / "r.csv")
     assert (tmp_path / "r.csv").read_text() == text
     rows = list(csv.DictReader(io.StringIO(text)))
@@ -249,6 +256,7 @@ def test_table_csv_html(reports, tmp_path):
         assert float(r["gain_margin"]) == c.gain_margin
         assert float(r["bandwidth"]) == c.bandwidth
     h = rep._repr_html_()
+    assert h == tab.to_html()
     assert h.startswith("<table>") and h.count("<tr>") == 1 + len(CHANNELS)
     assert isinstance(rep["phi"].margins, LoopMargins)
     assert "LoopReport" in repr(rep) and len(rep) == 4
@@ -348,9 +356,14 @@ def test_comparison_at_15_degrees(comparison):
         assert rows[ch].peak_deviation < 0.5
     assert rows["altitude"].unit == "m" and rows["altitude"].peak_deviation < 0.01
     assert not comparison.nonlinear.diverged
-    md = comparison.table()
-    assert md.splitlines()[2].startswith("| roll | deg |")
-    assert "Rotor clipping" in md
+    tab = comparison.table()
+    assert isinstance(tab, qc.Table) and tab.shape == (len(CHANNELS), 11)
+    assert [r[:2] for r in tab.rows] == [(r.channel, r.unit) for r in comparison.rows]
+    peak = tab.header.index("peak |nl - lin|")
+    assert [r[peak] for r in tab.rows] == [r.peak_deviation for r in comparison.rows]
+    assert any("Rotor clipping" in n for n in tab.notes)
+    assert "Rotor clipping" in comparison.to_markdown()
+    assert comparison._repr_html_() == tab.to_html()
     fig = comparison.plot()
     assert len(fig.axes) == 2 * len(CHANNELS)
     labels = [ln.get_label() for ln in fig.axes[0].get_lines()]
@@ -400,18 +413,3 @@ def test_bad_input():
     with pytest.raises(ValueError, match="equilibrium"):
         nonlinear_comparison("apso", scenario=qc.Scenario.tilt(15, t_final=1.0).replace(
             references={"phi": 0.2, "theta": 0.0, "psi": 0.0, "z": 4.0}), channels=("roll",))
-
-
-def test_step_metrics_of_a_repeated_pole():
-    # 1/(s+1)^2 (a Jordan block: the Van Loan path): y = 1 - (1 + t) e^{-t}, no overshoot
-    from scipy.optimize import brentq
-
-    from quadctl.loop import _step_metrics
-
-    y = lambda t: 1 - (1 + t) * math.exp(-t)  # noqa: E731
-    t10, t90 = (brentq(lambda t: y(t) - v, 0, 20, xtol=1e-14) for v in (0.1, 0.9))
-    ts = brentq(lambda t: y(t) - 0.98, 0, 20, xtol=1e-14)
-    rise, settle, over, _ = _step_metrics(ct.tf(1, [1, 2, 1]))
-    assert rise == pytest.approx(t90 - t10, rel=1e-4)
-    assert settle == pytest.approx(ts, rel=1e-4)
-    assert over == pytest.approx(0.0, abs=1e-9)

@@ -430,7 +430,7 @@ def test_lti_not_asymptotically_stable(den):
 
 
 class FakeResult:
-    """Duck-typed stand-in for quadctl.simulate.SimulationResult."""
+    """Duck-typed stand-in for quadctl.simulation.SimulationResult."""
 
     def __init__(self, t, series, refs, diverged=False, t_diverged=None, label="run"):
         self.t = np.asarray(t)
@@ -560,3 +560,17 @@ def test_stiff_lti_rise_time_is_resolved():
     assert info.RiseTime == pytest.approx(t90 - t10, rel=1e-3)
     # settling: |y - 1| <= 0.02 for good once the slow 1 % tail is inside the band
     assert info.SettlingTime == pytest.approx(brentq(lambda t: 1 - y(t) - 0.02, 0, 1), rel=1e-3)
+
+
+def test_lti_repeated_pole():
+    # 1/(s+1)^2 (a Jordan block: the Van Loan path): y = 1 - (1 + t) e^{-t}, no overshoot
+    from scipy.optimize import brentq
+
+    y = lambda t: 1 - (1 + t) * math.exp(-t)  # noqa: E731
+    t10, t90 = (brentq(lambda t: y(t) - v, 0, 20, xtol=1e-14) for v in (0.1, 0.9))
+    ts = brentq(lambda t: y(t) - 0.98, 0, 20, xtol=1e-14)
+    s = stepinfo(control.tf(1, [1, 2, 1]))
+    rise, settle, over = s.RiseTime, s.SettlingTime, s.Overshoot
+    assert rise == pytest.approx(t90 - t10, rel=1e-4)
+    assert settle == pytest.approx(ts, rel=1e-4)
+    assert over == pytest.approx(0.0, abs=1e-9)

@@ -36,7 +36,11 @@ def test_small_tuning_improves_and_is_reproducible():
     assert 1 <= a.gains.roll_kp <= 100 and 1 <= a.gains.roll_kd <= 50
     assert a.n_simulations == 8 * 7
     assert set(a.stepinfo) == {"phi", "theta", "psi", "z"}
-    assert "apso" in repr(a) and "roll_kd" in a.table()
+    assert "apso" in repr(a) and "roll_kd" in a.table().to_markdown()
+    tab = a.table()
+    assert isinstance(tab, qc.Table) and tab.header == ("gain", "value", "bounds")
+    assert [r[:2] for r in tab.rows] == [(n, getattr(a.gains, n)) for n in space]
+    assert tab.rows[1][2].endswith("log")
 
 
 @pytest.mark.parametrize("method", ["pso", "de"])
