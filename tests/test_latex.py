@@ -34,6 +34,20 @@ def test_symbol_names():
     assert symbol_latex("a3_psi") == r"a_{3,\psi}"
 
 
+def test_every_channel_gets_its_symbol_and_parses():
+    """Gains and states of every channel of the channel table (x and y included)
+    are named with the channel's symbol, and the result is valid mathtext."""
+    from quadctl.channels import CHANNELS
+
+    parser = MathTextParser("path")
+    for ch in CHANNELS:
+        assert symbol_latex(f"{ch.name}_kp") == f"k_{{p,{ch.symbol}}}"
+        assert symbol_latex(f"{ch.name}_c") == f"c_{{{ch.symbol}}}"
+        assert symbol_latex(f"dd{ch.state}_d") == rf"\ddot{{{ch.symbol}}}_d"
+        for name in (f"{ch.name}_k2", f"d{ch.state}", f"a1_{ch.state}"):
+            parser.parse(f"${symbol_latex(name)}$")
+
+
 @pytest.mark.parametrize("law", [qc.SlidingMode(), qc.Backstepping(level="wrench")],
                          ids=["smc", "backstepping"])
 def test_derived_laws_are_valid_math(law):
