@@ -58,7 +58,7 @@ def main(argv=None):
     os.environ["QUADCTL_CACHE"] = cold.name
     import quadctl as qc
 
-    qsim = sys.modules["quadctl.simulate"]  # the module (qc.simulate is the function)
+    qsim = sys.modules["quadctl.simulation.closedloop"]  # the closed-loop cache lives here
 
     model, pid, sc = qc.QuadrotorModel(), qc.PID.preset("apso"), qc.Scenario.tilt(15)
     # quadctl compiles each rolled loop on first use (trajectory: simulate;

@@ -11,12 +11,12 @@ from .controllers import (Controller, ControlLaw, Gains, PID, PIDGains, PID_PRES
 from .scenarios import Scenario, Reference, Constant, Step, SmoothStep, Sine, Disturbance
 from .costs import Cost
 from .metrics import stepinfo, StepInfo, compare, Table
-from .simulate import (simulate, simulate_batch, evaluate_cost, SimulationResult, CostResult,
+from .simulation import (simulate, simulate_batch, evaluate_cost, SimulationResult, CostResult,
                        closed_loop)
 from .optimize import pso, apso, differential_evolution, OptimizeResult, plot_convergence
 from .tuning import tune, TuningResult, GainSpace
 from .plot import plot_response
-from .linearize import linearize, channel_tf, as_iosystem
+from .linearization import linearize, channel_tf, as_iosystem
 from .loop import loop_report, LoopReport
 from .embedded import embedded_cost, embedded_table, EmbeddedCost
 

@@ -20,7 +20,7 @@ from quadctl.controllers.base import RefView
 from quadctl.model import QuadrotorModel
 from quadctl.params import QuadrotorParams
 from quadctl.scenarios import Constant, Scenario, Sine
-from quadctl.simulate import simulate
+from quadctl.simulation import simulate
 
 DEG = math.pi / 180
 # Crazyflie 2.0: same values and sources as in test_smc.py (Luis & Le Ny,

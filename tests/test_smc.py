@@ -20,7 +20,7 @@ from quadctl.controllers.smc import SMCGains, SlidingMode
 from quadctl.model import QuadrotorModel
 from quadctl.params import QuadrotorParams
 from quadctl.scenarios import Scenario
-from quadctl.simulate import simulate
+from quadctl.simulation import simulate
 
 DEG = math.pi / 180
 CHANNELS = ("roll", "pitch", "yaw", "altitude")

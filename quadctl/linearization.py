@@ -11,9 +11,13 @@ Everything here is derived from the CasADi model :attr:`QuadrotorModel.f`:
   controllability/observability staircase, since python-control's
   ``StateSpace.minreal`` needs slycot), then to a
   :class:`control.TransferFunction` cleaned with ``control.minreal``;
-* :func:`as_iosystem` wraps the compiled CasADi Function as a
-  :class:`control.NonlinearIOSystem` so that ``control.linearize``,
-  ``control.input_output_response`` and ``control.interconnect`` work on it.
+* :func:`as_iosystem` (re-exported from :mod:`quadctl.model`) wraps the
+  CasADi Function as a :class:`control.NonlinearIOSystem` so that
+  ``control.linearize``, ``control.input_output_response`` and
+  ``control.interconnect`` work on it.
+
+The closed loop of a model and a controller is linearized by
+:meth:`quadctl.simulation.ClosedLoop.linearize`.
 
 At hover (``psi = 0``) the channels are the textbook double integrators::
 
@@ -27,32 +31,16 @@ At hover (``psi = 0``) the channels are the textbook double integrators::
 from __future__ import annotations
 
 import math
-import weakref
-from collections.abc import Mapping
 
-import casadi as ca
 import numpy as np
 
-from .model import QuadrotorModel
+from .channels import CHANNELS as _CHANNELS
+from .channels import channel as _channel
+from .model import QuadrotorModel, as_iosystem
 from .params import PARAM_NAMES, QuadrotorParams
+from .simulation.closedloop import named_vector as _vector
 
-__all__ = ["linearize", "channel_tf", "as_iosystem", "CHANNELS"]
-
-CHANNELS: dict[str, tuple[str, str]] = {
-    "roll": ("phi", "U2"),
-    "pitch": ("theta", "U3"),
-    "yaw": ("psi", "U4"),
-    "altitude": ("z", "U1"),
-    "x": ("x", "U3"),
-    "y": ("y", "U2"),
-}
-"""Channel name -> (output state, input) of :func:`channel_tf`.  The state
-names ``phi``, ``theta``, ``psi`` and ``z`` are accepted as aliases."""
-
-_ALIASES = {"phi": "roll", "theta": "pitch", "psi": "yaw", "z": "altitude"}
-
-# CasADi Functions of the Jacobians, built once per model
-_JACOBIANS: "weakref.WeakKeyDictionary[QuadrotorModel, ca.Function]" = weakref.WeakKeyDictionary()
+__all__ = ["linearize", "channel_tf", "as_iosystem"]
 
 
 # ----------------------------------------------------------------------------
@@ -62,40 +50,6 @@ def _check_model(model) -> QuadrotorModel:
     if not isinstance(model, QuadrotorModel):
         raise TypeError(f"model must be a QuadrotorModel, got {type(model).__name__}")
     return model
-
-
-def _vector(value, default: np.ndarray, names, argname: str) -> np.ndarray:
-    """An operating-point vector from ``None``, a mapping name -> value
-    (overriding ``default``) or an array_like of the right length."""
-    n = len(names)
-    if value is None:
-        v = np.array(default, dtype=float)
-    elif isinstance(value, Mapping):
-        v = np.array(default, dtype=float)
-        for k, val in value.items():
-            if k not in names:
-                raise ValueError(f"{argname}: unknown name {k!r}; expected names from "
-                                 f"{list(names)}")
-            try:
-                v[list(names).index(k)] = float(val)
-            except (TypeError, ValueError):
-                raise ValueError(f"{argname}[{k!r}] must be a real number, got {val!r}") from None
-    else:
-        try:
-            v = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"{argname} must be an array of {n} real numbers, "
-                             f"got {value!r}") from None
-        if v.ndim > 1 and v.size == n:
-            v = v.ravel()
-        if v.ndim != 1 or v.size != n:
-            raise ValueError(f"{argname} must have {n} entries ({', '.join(names)}), "
-                             f"got shape {np.shape(value)}")
-    bad = ~np.isfinite(v)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{argname} must be finite; {argname}[{i}] ({names[i]}) is {v[i]!r}")
-    return v
 
 
 def _params(model: QuadrotorModel, params):
@@ -114,18 +68,6 @@ def _operating_point(model, x_op, u_op, params, d_op):
     u = _vector(u_op, model.hover_input(pobj), model.input_names, "u_op")
     d = _vector(d_op, np.zeros(model.nd), model.disturbance_names, "d_op")
     return x, u, p, d
-
-
-def _jacobian_function(model: QuadrotorModel) -> ca.Function:
-    J = _JACOBIANS.get(model)
-    if J is None:
-        xdot = model.f(model.x, model.u, model.p, model.d)
-        J = ca.Function(
-            "jac_f", [model.x, model.u, model.p, model.d],
-            [ca.jacobian(xdot, model.x), ca.jacobian(xdot, model.u), ca.jacobian(xdot, model.d)],
-            ["x", "u", "p", "d"], ["A", "B", "Bd"])
-        _JACOBIANS[model] = J
-    return J
 
 
 # ----------------------------------------------------------------------------
@@ -180,7 +122,7 @@ def linearize(model, x_op=None, u_op=None, params=None, *, d_op=None, outputs=No
     Examples
     --------
     >>> import quadctl as qc
-    >>> from quadctl.linearize import linearize
+    >>> from quadctl.linearization import linearize
     >>> sys = linearize(qc.QuadrotorModel())
     >>> sys.nstates, sys.ninputs, sys.noutputs
     (12, 4, 12)
@@ -194,7 +136,7 @@ def linearize(model, x_op=None, u_op=None, params=None, *, d_op=None, outputs=No
     if not isinstance(disturbances, bool):
         raise TypeError(f"disturbances must be a bool, got {disturbances!r}")
     x, u, p, d = _operating_point(model, x_op, u_op, params, d_op)
-    A, B, Bd = (np.array(M, dtype=float) for M in _jacobian_function(model)(x, u, p, d))
+    A, B, Bd = (np.array(M, dtype=float) for M in model.jacobians(x, u, p, d))
     names = list(model.state_names)
     if outputs is None:
         out = names
@@ -279,15 +221,13 @@ def _siso_tf_coefficients(A, B, C, D, rtol=1e-9):
     return num, den
 
 
-def _canonical_channel(channel) -> str:
-    if not isinstance(channel, str):
-        raise ValueError(f"channel must be a string, one of {list(CHANNELS)} "
-                         f"(or {list(_ALIASES)}), got {channel!r}")
-    ch = _ALIASES.get(channel, channel)
-    if ch not in CHANNELS:
-        raise ValueError(f"unknown channel {channel!r}; expected one of {list(CHANNELS)} "
-                         f"(aliases {list(_ALIASES)})")
-    return ch
+def _tf_channel(name):
+    """The :class:`~quadctl.channels.Channel` of a ``channel_tf`` channel argument."""
+    try:
+        return _channel(name)
+    except (TypeError, ValueError):
+        raise ValueError(f"channel must be one of {[c.name for c in _CHANNELS]} (or a state "
+                         f"name or alias of quadctl.channels), got {name!r}") from None
 
 
 def channel_tf(model, channel: str, x_op=None, u_op=None, params=None, *, tol: float = 1e-9):
@@ -325,7 +265,7 @@ def channel_tf(model, channel: str, x_op=None, u_op=None, params=None, *, tol: f
     Examples
     --------
     >>> import quadctl as qc
-    >>> from quadctl.linearize import channel_tf
+    >>> from quadctl.linearization import channel_tf
     >>> G = channel_tf(qc.QuadrotorModel(), "roll")
     >>> [round(float(c), 4) for c in G.num[0][0]], [float(c) for c in G.den[0][0]]
     ([30.6667], [1.0, 0.0, 0.0])
@@ -333,13 +273,13 @@ def channel_tf(model, channel: str, x_op=None, u_op=None, params=None, *, tol: f
     4
     """
     model = _check_model(model)
-    ch = _canonical_channel(channel)
+    ch = _tf_channel(channel)
     if model.actuation != "wrench":
         raise ValueError(f"channel_tf needs a wrench-level model (inputs U1..U4); this model has "
                          f"actuation={model.actuation!r}")
     if not (isinstance(tol, (int, float)) and 0 < tol < 1):
         raise ValueError(f"tol must be in (0, 1), got {tol!r}")
-    out, inp = CHANNELS[ch]
+    out, inp = ch.state, ch.input
     sys = linearize(model, x_op, u_op, params)
     i, j = model.state_names.index(out), model.input_names.index(inp)
     A, B, C = sys.A, sys.B[:, [j]], sys.C[[i], :]
@@ -354,85 +294,4 @@ def channel_tf(model, channel: str, x_op=None, u_op=None, params=None, *, tol: f
     num = num[nz[0]:] if nz.size else np.array([0.0])
     G = control.tf(num, den)
     G = control.minreal(G, tol=math.sqrt(tol), verbose=False)
-    return control.tf(G.num[0][0], G.den[0][0], inputs=[inp], outputs=[out], name=f"G_{ch}")
-
-
-# ----------------------------------------------------------------------------
-# python-control view of the nonlinear model
-# ----------------------------------------------------------------------------
-def as_iosystem(model, params=None, *, disturbances: bool = False, outputs=None, name=None,
-                **kw):
-    """The nonlinear model as a python-control ``NonlinearIOSystem``.
-
-    The update function evaluates the model's CasADi Function ``f``; the
-    plant parameters are python-control ``params`` (a dict keyed by
-    :data:`~quadctl.params.PARAM_NAMES`), so
-    ``control.input_output_response(sys, ..., params={"mass": 0.55})``
-    simulates another mass without rebuilding anything.
-
-    Parameters
-    ----------
-    model : QuadrotorModel
-    params : QuadrotorParams or array_like, optional
-        Default parameter values (the model's nominal ones by default).
-    disturbances : bool
-        Add the disturbance inputs ``fx, fy, fz, tx, ty, tz`` after the
-        actuation inputs (zero when ``False``).
-    outputs : sequence of str, optional
-        State names to output.  Default: all states.
-    name : str, optional
-        System name (default ``"quadrotor"``).
-    **kw
-        Passed to :func:`control.nlsys`.
-
-    Returns
-    -------
-    control.NonlinearIOSystem
-        States ``model.state_names``, inputs ``model.input_names`` (plus
-        disturbances), outputs the selected states, ``params`` the
-        parameter dict.
-
-    Examples
-    --------
-    >>> import numpy as np, control as ct, quadctl as qc
-    >>> m = qc.QuadrotorModel()
-    >>> sys = m.as_iosystem()
-    >>> sys.state_labels[:3], sys.input_labels
-    (['phi', 'dphi', 'theta'], ['U1', 'U2', 'U3', 'U4'])
-    >>> lin = ct.linearize(sys, m.hover_state(), m.hover_input())
-    >>> round(float(lin.B[7, 0]), 4)                   # z'' = U1 / m
-    1.5385
-    """
-    model = _check_model(model)
-    pobj, pvec = _params(model, params)
-    if not isinstance(disturbances, bool):
-        raise TypeError(f"disturbances must be a bool, got {disturbances!r}")
-    names = list(model.state_names)
-    out = names if outputs is None else ([outputs] if isinstance(outputs, str) else list(outputs))
-    for o in out:
-        if o not in names:
-            raise ValueError(f"outputs: unknown state {o!r}; states are {names}")
-    idx = np.array([names.index(o) for o in out], dtype=int)
-    defaults = dict(zip(PARAM_NAMES, (float(v) for v in pvec)))
-    f = model.f
-    nu, nd = model.nu, model.nd
-    zeros_d = np.zeros(nd)
-
-    def _pv(prm):
-        if not prm:
-            return pvec
-        return np.array([float(prm.get(n, defaults[n])) for n in PARAM_NAMES])
-
-    def updfcn(t, x, u, prm):
-        u = np.asarray(u, dtype=float).ravel()
-        d = u[nu:nu + nd] if disturbances else zeros_d
-        return np.asarray(f(np.asarray(x, dtype=float).ravel(), u[:nu], _pv(prm), d)).ravel()
-
-    def outfcn(t, x, u, prm):
-        return np.asarray(x, dtype=float).ravel()[idx]
-
-    inputs = list(model.input_names) + (list(model.disturbance_names) if disturbances else [])
-    import control
-
-    return control.nlsys(updfcn, outfcn, states=names, inputs=inputs, outputs=out,
-                         params=defaults, name=name or "quadrotor", **kw)
+    return control.tf(G.num[0][0], G.den[0][0], inputs=[inp], outputs=[out], name=f"G_{ch.name}")

@@ -1,18 +1,18 @@
-"""The compiled closed loop against scipy's solve_ivp, itself and hand checks."""
+"""The compiled closed loop against scipy's solve_ivp, python-control, itself and hand checks."""
 
+import importlib
 import math
 
+import control as ct
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-import importlib
-
 import quadctl as qc
+import quadctl.simulation as sim
 from quadctl import _compile
-from quadctl.simulate import _prepare, closed_loop
-
-SIM = importlib.import_module("quadctl.simulate")  # the module (qc.simulate is the function)
+from quadctl.channels import ATTITUDE_ALTITUDE, CHANNELS
+from quadctl.simulation import closed_loop
 
 P = qc.QuadrotorParams()
 # gains within the airframe's authority at 15 degrees (no rotor saturates)
@@ -22,15 +22,21 @@ GENTLE = qc.PIDGains(roll_kp=1.5, roll_ki=0.2, roll_kd=0.4, pitch_kp=1.5, pitch_
 
 
 def _ivp_reference(model, controller, scenario, t_eval):
-    """Integrate the same closed-loop vector field with solve_ivp (rtol 1e-10)."""
-    cl, B, Z0, K, Pv, PC, S, _ = _prepare(model, controller, scenario, None, None, None, None,
-                                          "vm")
-    nz = cl.nx + cl.nc + 1
+    """Integrate the closed-loop vector field with solve_ivp (rtol 1e-10), references
+    evaluated by the scenario."""
+    cl = closed_loop(model, controller, scenario, backend="vm")
+    K = controller.gains.to_vector()
+    params = scenario.params or model.params
+    Pv, PC, d = params.to_vector(), model.params.to_vector(), np.zeros(6)
+    x0 = scenario.initial_state()
+    if x0.size < model.nx:  # rotor-speed states start at hover
+        x0 = np.r_[x0, np.full(model.nx - x0.size, params.hover_speed)]
+    z0 = np.r_[x0, np.zeros(controller.n_states)]
 
     def f(t, z):
-        return np.asarray(cl.ode(t, z, K[0], Pv[0], PC, S)).ravel()
+        return np.asarray(cl.field(z, cl.reference_inputs(t)[0], K, Pv, PC, d)).ravel()
 
-    sol = solve_ivp(f, (0, t_eval[-1]), Z0[0, :nz], method="DOP853", rtol=1e-10, atol=1e-12,
+    sol = solve_ivp(f, (0, t_eval[-1]), z0, method="DOP853", rtol=1e-10, atol=1e-12,
                     t_eval=t_eval)
     assert sol.success
     return sol.y.T
@@ -97,12 +103,13 @@ def test_compiled_equals_vm():
 
 def test_falls_back_to_vm_without_compiler(monkeypatch):
     monkeypatch.setattr(_compile, "compiler", lambda: None)
-    monkeypatch.setattr(SIM, "_CACHE", {})
+    sim.clear_cache()
     sc = qc.Scenario.tilt(15, t_final=0.5)
     cl = closed_loop(qc.QuadrotorModel(), qc.PID(), sc)
     assert cl.backend == "vm"
     r = qc.simulate(qc.QuadrotorModel(), qc.PID(), sc)
     assert r.t[-1] == 0.5
+    sim.clear_cache()  # later tests compile again
 
 
 def test_divergence_is_reported_not_nan():
@@ -170,13 +177,13 @@ def test_disturbance_and_reference_signals():
 
 
 def test_parameter_change_needs_no_rebuild():
-    sim = SIM
     sc = qc.Scenario.tilt(15, t_final=1.0)
-    qc.simulate(qc.QuadrotorModel(), qc.PID(), sc)
-    n = len(sim._CACHE)
-    qc.simulate(qc.QuadrotorModel(), qc.PID(), sc, params=P.replace(mass=0.55))
-    qc.simulate(qc.QuadrotorModel(), qc.PID(qc.PIDGains.preset("pso")), sc)
-    assert len(sim._CACHE) == n
+    traj = closed_loop(qc.QuadrotorModel(), qc.PID(), sc).traj
+    # other gains, masses, setpoints: the same compiled Function
+    assert closed_loop(qc.QuadrotorModel(P.replace(mass=0.55)), qc.PID.preset("pso"),
+                       qc.Scenario.tilt(55, t_final=1.0)).traj is traj
+    # another structure (horizon, actuation): another one
+    assert closed_loop(qc.QuadrotorModel(), qc.PID(), sc.replace(t_final=0.5)).traj is not traj
 
 
 def test_result_access():
@@ -255,3 +262,145 @@ def test_to_pandas():
     assert isinstance(df, pd.DataFrame) and df.index.name == "t" and len(df) == len(r.t)
     np.testing.assert_array_equal(df["phi"].to_numpy(), r["phi"])
     assert set(r.to_dict()) - {"t"} == set(df.columns)
+
+
+# -----------------------------------------------------------------------------
+# the module layout
+# -----------------------------------------------------------------------------
+def test_simulation_is_a_module_and_simulate_a_function():
+    assert sim.SimulationResult is qc.SimulationResult and sim.simulate is qc.simulate
+    assert callable(qc.simulate) and callable(qc.linearize)
+    for gone in ("quadctl.simulate", "quadctl.linearize"):
+        with pytest.raises(ModuleNotFoundError):
+            importlib.import_module(gone)
+
+
+# -----------------------------------------------------------------------------
+# the closed loop as python-control objects
+# -----------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def gentle_loop():
+    sc = qc.Scenario.tilt(15, t_final=1.0)
+    return closed_loop(qc.QuadrotorModel(), qc.PID(GENTLE), sc)
+
+
+def test_iosystem_matches_simulate(gentle_loop):
+    """python-control's own integrator on the nlsys against quadctl's RK4 roll."""
+    cl, sc = gentle_loop, gentle_loop.scenario
+    sys_ = cl.as_iosystem()
+    assert sys_.state_labels == list(cl.state_names)
+    assert sys_.input_labels == list(cl.reference_names)
+    assert sys_.output_labels == list(cl.state_names)
+    r = qc.simulate(cl.model, cl.controller, sc)
+    t = r.t[::10]
+    x0 = np.r_[sc.initial_state(), np.zeros(cl.nc)]
+    resp = ct.input_output_response(sys_, t, cl.reference_inputs(t).T, x0,
+                                    solve_ivp_kwargs={"rtol": 1e-9, "atol": 1e-11})
+    np.testing.assert_allclose(resp.outputs.T, np.c_[r.x, r.xc][::10], atol=1e-4, rtol=0)
+    # the plant parameters are python-control parameters
+    heavy = ct.input_output_response(sys_, t, cl.reference_inputs(t).T, x0,
+                                     params={"mass": 0.6},
+                                     solve_ivp_kwargs={"rtol": 1e-9, "atol": 1e-11})
+    r6 = qc.simulate(cl.model, cl.controller, sc, params=P.replace(mass=0.6))
+    np.testing.assert_allclose(heavy.outputs[6], r6["z"][::10], atol=1e-4)
+    assert abs(heavy.outputs[6, -1] - resp.outputs[6, -1]) > 1e-3  # it did change
+    with pytest.raises(ValueError, match="nope"):
+        ct.input_output_response(sys_, t[:3], cl.reference_inputs(t[:3]).T, x0,
+                                 params={"nope": 1.0})
+
+
+def test_iosystem_linearization_matches_closed_loop_linearization(gentle_loop):
+    cl = gentle_loop
+    z_eq = cl.equilibrium()
+    lin = cl.linearize(z_op=z_eq)
+    assert lin.input_labels == list(cl.reference_names)
+    assert lin.state_labels == list(cl.state_names)
+    r_eq = np.zeros(len(cl.reference_names))
+    r_eq[cl.reference_names.index("ref_z")] = 4.0  # the scenario's final references
+    fd = ct.linearize(cl.as_iosystem(), z_eq, r_eq)
+    scale = np.abs(lin.A).max()
+    np.testing.assert_allclose(fd.A, lin.A, atol=1e-5 * scale)
+    np.testing.assert_allclose(fd.B, lin.B, atol=1e-5 * np.abs(lin.B).max())
+
+
+def test_closed_loop_poles_are_those_of_the_feedback_loops():
+    """At hover each channel's loop is C G in unit feedback (python-control's feedback)."""
+    from quadctl.loop import pid_tf
+
+    model, pid = qc.QuadrotorModel(), qc.PID.preset("apso")
+    cl = closed_loop(model, pid)
+    ev = np.linalg.eigvals(cl.linearize().A)
+    for ch in ATTITUDE_ALTITUDE:
+        T = ct.feedback(pid_tf(pid, ch) * qc.channel_tf(model, ch))
+        for pole in T.poles():
+            assert np.min(np.abs(ev - pole)) < 1e-6 * max(1.0, abs(pole)), (ch, pole)
+
+
+def test_equilibrium_holds_the_references_and_refuses_a_tilt():
+    cl = closed_loop(qc.QuadrotorModel(), qc.PID())
+    z = cl.equilibrium({"altitude": 2.5, "yaw": 0.3})
+    names = cl.state_names
+    assert z[names.index("z")] == 2.5 and z[names.index("psi")] == 0.3
+    r = np.zeros(len(cl.reference_names))
+    r[cl.reference_names.index("ref_z")], r[cl.reference_names.index("ref_psi")] = 2.5, 0.3
+    zdot = cl.field(z, r, cl.controller.gains.to_vector(), P.to_vector(), P.to_vector(),
+                    np.zeros(6))
+    np.testing.assert_allclose(np.asarray(zdot).ravel(), 0, atol=1e-9)
+    with pytest.raises(ValueError, match="no equilibrium"):
+        cl.equilibrium({"roll": 0.2})
+    with pytest.raises(ValueError, match="r_op"):
+        cl.linearize({"ref_nope": 1.0})
+    with pytest.raises(AttributeError, match="no scenario"):
+        cl.traj
+
+
+# -----------------------------------------------------------------------------
+# results
+# -----------------------------------------------------------------------------
+def test_every_dict_key_indexes_the_result():
+    r = qc.simulate(qc.QuadrotorModel(actuation="voltage"), qc.PID(),
+                    qc.Scenario.tilt(15, t_final=0.2))
+    d = r.to_dict()
+    assert tuple(d) == r.keys() and len(set(r.keys())) == len(r.keys())
+    for k, v in d.items():
+        np.testing.assert_array_equal(r[k], v)
+        assert v.shape == r.t.shape
+    # aliases from the channel table
+    for c in CHANNELS:
+        for n in c.names:
+            np.testing.assert_array_equal(r[n], r[c.state])
+            np.testing.assert_array_equal(r[f"ref_{n}"], r.reference(c.state))
+    with pytest.raises(TypeError, match="signal name"):
+        r[0]
+
+
+def test_unpacks_like_time_response_data():
+    r = qc.simulate(qc.QuadrotorModel(), qc.PID(), qc.Scenario.tilt(15, t_final=0.2))
+    t, y = r
+    resp = ct.input_output_response(ct.ss(-1, 1, np.ones((4, 1)), 0), r.t, 0, 1.0)
+    t_ct, y_ct = resp
+    assert y.shape == y_ct.shape == (4, len(t))  # time along the last axis, as python-control
+    np.testing.assert_array_equal(t, r.t)
+    for i, c in enumerate(r.channels):
+        np.testing.assert_array_equal(y[i], r[c])
+
+
+def test_dict_gains_everywhere():
+    model, pid = qc.QuadrotorModel(), qc.PID.preset("apso")
+    sc = qc.Scenario.tilt(15, t_final=0.5)
+    g = pid.gains.replace(roll_kp=10.0)
+    a = qc.simulate(model, pid, sc, gains={"roll_kp": 10.0})
+    b = qc.simulate(model, pid, sc, gains=g)
+    np.testing.assert_array_equal(a.x, b.x)
+    batch = qc.simulate_batch(model, pid, sc, gains=[{"roll_kp": 10.0}, pid.gains])
+    np.testing.assert_array_equal(batch[0].x, b.x)
+    c = qc.evaluate_cost(model, pid, sc, gains=[{"roll_kp": 10.0}, {}])
+    assert c.cost[0] == pytest.approx(b.cost, rel=1e-12)
+    assert c.cost[1] == pytest.approx(qc.simulate(model, pid, sc).cost, rel=1e-12)
+    for call in (lambda: qc.simulate(model, pid, sc, gains={"roll_kq": 1.0}),
+                 lambda: qc.simulate_batch(model, pid, sc, gains=[{"roll_kq": 1.0}]),
+                 lambda: qc.evaluate_cost(model, pid, sc, gains={"roll_kq": 1.0})):
+        with pytest.raises(TypeError, match="roll_kq"):
+            call()
+    with pytest.raises(TypeError, match="SMCGains"):
+        qc.evaluate_cost(model, pid, sc, gains=qc.SMCGains())

@@ -1,4 +1,4 @@
-"""Tests for quadctl.linearize (linearize, channel_tf, as_iosystem).
+"""Tests for quadctl.linearization (linearize, channel_tf, as_iosystem).
 
 Oracles from outside the code under test:
 
@@ -25,7 +25,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import quadctl as qc
-from quadctl.linearize import as_iosystem, channel_tf, linearize
+from quadctl.linearization import as_iosystem, channel_tf, linearize
 from quadctl.params import PARAM_NAMES
 
 P = qc.QuadrotorParams()

@@ -1,0 +1,42 @@
+"""Compiled closed-loop simulation: the closed loop, its runs and their results.
+
+The closed loop (plant + control law + controller states + a running cost)
+is one CasADi expression, built by one builder
+(:class:`~quadctl.simulation.closedloop.ClosedLoop`).  One fixed-step RK4
+step of it is an SX Function; ``mapaccum`` rolls it over the horizon
+(trajectories) and ``fold`` keeps only the final state (costs, for tuning).
+The rolled Function is generated as C, compiled with the system C compiler
+and cached on disk (see ``quadctl._compile``); where no compiler exists
+CasADi's VM runs the same Function.  Batches (many gain vectors, parameter
+sets or initial states) go through ``Function.map`` with threads, one call
+for the whole batch.
+
+Gains ``k``, plant parameters ``p``, controller parameters ``pc`` and the
+scenario's numbers ``s`` are constant inputs of the rolled Function (mapaccum
+broadcasts a single column to every step), so one compiled loop serves any
+gains, masses, setpoints and disturbance sizes.
+
+Divergence: a step whose result has a non-finite entry, ``|phi|`` or
+``|theta|`` at or beyond 90 degrees, or a state outside the scenario's
+``bounds`` is rejected; the run freezes at its last good state and is
+reported as diverged at that time.
+
+Submodules: ``closedloop`` (:class:`ClosedLoop`, :func:`closed_loop`),
+``runs`` (:func:`simulate`, :func:`simulate_batch`, :func:`evaluate_cost`),
+``results`` (:class:`SimulationResult`, :class:`CostResult`).
+
+Examples
+--------
+>>> import quadctl as qc
+>>> import quadctl.simulation as sim
+>>> r = sim.simulate(qc.QuadrotorModel(), qc.PID(), qc.Scenario.tilt(15, t_final=0.5))
+>>> isinstance(r, sim.SimulationResult)
+True
+"""
+
+from .closedloop import ClosedLoop, clear_cache, closed_loop
+from .results import CostResult, SimulationResult
+from .runs import evaluate_cost, simulate, simulate_batch
+
+__all__ = ["simulate", "simulate_batch", "evaluate_cost", "SimulationResult", "CostResult",
+           "ClosedLoop", "closed_loop", "clear_cache"]

@@ -1,0 +1,999 @@
+"""The closed loop: one builder of model + controller (+ scenario structure).
+
+:func:`closed_loop` (or :class:`ClosedLoop`) composes a
+:class:`~quadctl.model.QuadrotorModel` and a
+:class:`~quadctl.controllers.base.Controller` into the closed-loop vector
+field ``F(z, r, k, p, pc, d)``: ``z = [x, xc]`` the plant and controller
+states, ``r`` the references with their time derivatives, ``k`` the gains,
+``p`` the plant parameters, ``pc`` the parameters the controller believes
+in and ``d`` the disturbance.  Everything that needs the closed loop is
+derived from that one composition:
+
+* the RK4 rolls behind :func:`~quadctl.simulate`,
+  :func:`~quadctl.simulate_batch` and :func:`~quadctl.evaluate_cost`
+  (references and disturbances given by the scenario as functions of time);
+* :meth:`ClosedLoop.linearize`, the Jacobian linearization of the whole
+  closed loop (a labelled python-control ``StateSpace``) about
+  :meth:`ClosedLoop.equilibrium`;
+* :meth:`ClosedLoop.as_iosystem`, the closed loop as a python-control
+  ``NonlinearIOSystem``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import threading
+from collections.abc import Mapping
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from .. import _compile
+from ..channels import channel as _channel
+from ..channels import channels as _channels
+from ..controllers.base import REF_CHANNELS, Controller, RefView
+from ..costs import Cost, get_cost
+from ..model import DISTURBANCE_NAMES, STATE_NAMES, QuadrotorModel
+from ..params import PARAM_NAMES
+from ..scenarios import Scenario
+from ._args import check_model_controller, gain_matrix, param_list
+
+__all__ = ["ClosedLoop", "closed_loop", "clear_cache", "named_vector"]
+
+_BIG = 1e10
+_ORDERS = RefView.ORDERS
+# the plant states whose |value| must stay below 90 degrees (the Euler singularity)
+_TILT = (_channel("roll").index, _channel("pitch").index)
+
+
+def named_vector(value, default, names, argname: str) -> np.ndarray:
+    """A vector from ``None`` (``default``), a mapping name -> value
+    (overriding ``default``) or an array_like with one entry per name.
+
+    Raises ``ValueError`` naming ``argname`` for a wrong length, an unknown
+    name or a non-finite entry.
+
+    Examples
+    --------
+    >>> named_vector({"b": 2}, [0.0, 0.0], ("a", "b"), "v").tolist()
+    [0.0, 2.0]
+    """
+    n = len(names)
+    names = list(names)
+    if value is None:
+        v = np.array(default, dtype=float)
+    elif isinstance(value, Mapping):
+        v = np.array(default, dtype=float)
+        for k, val in value.items():
+            if k not in names:
+                raise ValueError(f"{argname}: unknown name {k!r}; expected names from {names}")
+            try:
+                v[names.index(k)] = float(val)
+            except (TypeError, ValueError):
+                raise ValueError(f"{argname}[{k!r}] must be a real number, got {val!r}") from None
+    else:
+        try:
+            v = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{argname} must be an array of {n} real numbers, "
+                             f"got {value!r}") from None
+        if v.ndim > 1 and v.size == n:
+            v = v.ravel()
+        if v.ndim != 1 or v.size != n:
+            raise ValueError(f"{argname} must have {n} entries ({', '.join(names)}), "
+                             f"got shape {np.shape(value)}")
+    bad = ~np.isfinite(v)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{argname} must be finite; {argname}[{i}] ({names[i]}) is {v[i]!r}")
+    return v
+
+
+def _compose(model: QuadrotorModel, controller: Controller, x, xc, R, k, p, pc, d):
+    """The closed loop's expressions: the one place where law and plant meet.
+
+    ``R`` (``len(REF_CHANNELS) x ORDERS``) and ``d`` (6) may be symbols
+    (linearization, python-control) or expressions of time (the rolled
+    simulation).  Returns ``(u_cmd, xc_dot, uh, U, omega, sat, xdot)``: the
+    law's command and controller-state derivative, and the plant driven by
+    a command symbol ``uh`` (the law's output, or its held value):
+    applied wrench, rotor speeds, saturation flags and ``x'``.
+    """
+    nc = controller.n_states
+    law = controller.law(model, x, xc, RefView(R), k, pc)
+    u_cmd = ca.vec(law.u)
+    if u_cmd.shape[0] != 4:
+        raise ValueError(f"{type(controller).__name__}.law returned u of shape {u_cmd.shape}")
+    xcd = ca.vec(law.xc_dot) if nc else ca.SX(0, 1)
+    if xcd.shape[0] != nc:
+        raise ValueError(f"{type(controller).__name__}.law returned xc_dot with "
+                         f"{xcd.shape[0]} entries for {nc} states")
+    uh = ca.SX.sym("uh", 4)
+    u_model = model.adapt_command(uh, controller.output, pc)
+    U, omega, sat = model.actuate(x, u_model, p)
+    xdot = model.dynamics(x, U, omega, p, d, u=model.apply_input_limits(u_model, p))
+    return u_cmd, xcd, uh, U, omega, sat, xdot
+
+
+def _model_key(model: QuadrotorModel) -> tuple:
+    """What of a model changes the closed loop's expressions (not its parameters)."""
+    return (model.actuation, model.fidelity, model.ideal_actuators, model.allocation)
+
+
+def _carried_step(z, z_next, consts, name):
+    """A fold step that carries its loop constants in its state.
+
+    The subexpressions of ``z_next`` that depend on ``consts`` only (``1/Ixx``,
+    ``m g``, ...) are hoisted out of the loop (``extract_parametric``); their
+    values and the constants still used directly ride along in the fold's
+    state, so no input is broadcast (and copied) to every step.
+
+    Returns ``(step, cexpr, n_hoisted)``: ``step([z; c]) -> [z_next; c]`` and
+    the expression of the carried values ``c`` in terms of ``consts``.
+    """
+    body, wsym, wexpr = ca.extract_parametric(z_next, consts)
+    wsym = ca.vertcat(*wsym) if len(wsym) else ca.SX(0, 1)
+    wexpr = ca.vertcat(*wexpr) if len(wexpr) else ca.SX(0, 1)
+    rest = ca.symvar(body)
+    extra = [v for v in ca.vertsplit(consts) if any(ca.is_equal(v, r) for r in rest)]
+    csym = ca.vertcat(wsym, *extra) if extra else wsym
+    cexpr = ca.vertcat(wexpr, *extra) if extra else wexpr
+    carry = ca.SX.sym("carry", csym.shape[0])
+    body = ca.substitute(body, csym, carry)
+    step = ca.Function(name, [ca.vertcat(z, carry)], [ca.vertcat(body, carry)])
+    return step, cexpr, wsym.shape[0]
+
+
+class _Rolled:
+    """The RK4 rolls of one closed-loop structure (cached by :func:`closed_loop`).
+
+    Attributes are documented on :class:`ClosedLoop`, which forwards them.
+    """
+
+    def __init__(self, model: QuadrotorModel, controller: Controller, scenario: Scenario,
+                 cost: Cost, backend: str = "auto"):
+        self.dt, self.N = scenario.dt, scenario.n_steps
+        nx, nc = model.nx, controller.n_states
+        self.nx, self.nc = nx, nc
+        k = ca.SX.sym("k", len(controller.gains_type.names()))
+        p = ca.SX.sym("p", model.np)
+        pc = ca.SX.sym("pc", model.np)
+        # scenario numbers: references, disturbances, bounds (nx), cost weights (5)
+        self._ref_sizes = [scenario.references[c].n_params for c in REF_CHANNELS]
+        self._dist_sizes = [3] * len(scenario.disturbances)
+        ns = sum(self._ref_sizes) + sum(self._dist_sizes) + nx + 5
+        s = ca.SX.sym("s", ns)
+        self.ns = ns
+        t = ca.SX.sym("t")
+        # references with derivatives by AD in t
+        rows, off = [], 0
+        for c, n in zip(REF_CHANNELS, self._ref_sizes):
+            e = scenario.references[c].expression(t, s[off:off + n])
+            off += n
+            ders = [e]
+            for _ in range(_ORDERS - 1):
+                ders.append(ca.jacobian(ders[-1], t))
+            rows.append(ca.horzcat(*ders))
+        R = ca.vertcat(*rows)
+        self.ref_fn = ca.Function("qc_ref", [t, s], [R])
+        d = ca.SX.zeros(6)
+        for dist in scenario.disturbances:
+            i = DISTURBANCE_NAMES.index(dist.channel)
+            d[i] = d[i] + dist.expression(t, s[off:off + 3])
+            off += 3
+        bounds = s[off:off + nx]
+        off += nx
+        w = s[off:off + 5]
+
+        x = ca.SX.sym("x", nx)
+        xc = ca.SX.sym("xc", nc)
+        q = ca.SX.sym("q")
+        u_cmd, xcd, uh, U, omega, sat, xdot = _compose(model, controller, x, xc, R, k, p, pc, d)
+        P = model.param_dict(p)
+        e = ca.vertcat(*[R[REF_CHANNELS.index(c.state), 0] - x[c.index] for c in _channels()])
+        dU = U - ca.vertcat(P["mass"] * P["g"], 0, 0, 0)
+        L = cost.integrand(t, e, dU, w)
+        zc = ca.vertcat(x, xc, q)
+        ode_expr = ca.vertcat(xdot, xcd, L)  # in terms of uh
+        law_fn = ca.Function("law", [t, zc, k, pc, s], [u_cmd])
+        ode_u = ca.Function("ode_u", [t, zc, uh, k, p, pc, s], [ode_expr])
+        self.ode = ca.Function("ode", [t, zc, k, p, pc, s],
+                               [ode_u(t, zc, law_fn(t, zc, k, pc, s), k, p, pc, s)],
+                               ["t", "z", "k", "p", "pc", "s"], ["zdot"])
+        out = ca.Function("out", [t, zc, k, p, pc, s],
+                          [ca.substitute(ca.vertcat(uh, U, omega, sat, R[:, 0], d), uh, u_cmd)])
+        hold = scenario.sample_and_hold
+        nz = nx + nc + 1
+        h = self.dt
+        # which states each derivative depends on (through the law as well)
+        cont_expr = ca.substitute(ode_expr, uh, u_cmd)
+
+        def rk4_step(keep):
+            """One RK4 step of z = [zc[keep], alive, idx]; states outside ``keep``
+            must not influence those inside (they are held at zero)."""
+            nk_ = len(keep)
+            z = ca.SX.sym("z", nk_ + 2)
+            full = ca.SX.zeros(nz)
+            for j, i in enumerate(keep):
+                full[i] = z[j]
+            f = ca.Function("ode_r", [t, zc, uh, k, p, pc, s], [ode_expr[keep]])
+            zr, alive, idx = z[:nk_], z[nk_], z[nk_ + 1]
+
+            def expand(v):
+                fz = ca.SX(full)
+                for j, i in enumerate(keep):
+                    fz[i] = v[j]
+                return fz
+
+            tk = idx * h
+            u_k = law_fn(tk, expand(zr), k, pc, s)  # the command at the sample
+
+            def F(tt, v):
+                fz = expand(v)
+                u = u_k if hold else law_fn(tt, fz, k, pc, s)
+                return f(tt, fz, u, k, p, pc, s)
+
+            k1 = F(tk, zr)
+            k2 = F(tk + h / 2, zr + h / 2 * k1)
+            k3 = F(tk + h / 2, zr + h / 2 * k2)
+            k4 = F(tk + h, zr + h * k3)
+            zn = zr + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            xi = [j for j, i in enumerate(keep) if i < nx]
+            ok = ca.logic_and(alive > 0.5, ca.mmax(ca.fabs(zn)) < _BIG)
+            ok = ca.logic_and(ok, ca.mmax(ca.fabs(zn[xi]) - bounds[[keep[j] for j in xi]]) < 0)
+            z_next = ca.if_else(ok, ca.vertcat(zn, 1.0, idx + 1), z)
+            # share repeated subexpressions (the same sin/cos in plant and law)
+            return z, ca.cse(z_next), tk, zr
+
+        # trajectories: every state
+        z, z_next, tk, zr = rk4_step(list(range(nz)))
+        # one elimination over both, so the sample's outputs share the first RK4 stage
+        both = ca.cse(ca.vertcat(z_next, out(tk, zr, k, p, pc, s)))
+        z_next, y = both[:nz + 2], both[nz + 2:]
+        self.step = ca.Function("qc_step", [z, k, p, pc, s], [z_next, y],
+                                ["z", "k", "p", "pc", "s"], ["z_next", "y"])
+        self.nz = nz + 2
+        self.ny = y.shape[0]
+
+        # costs: only the states the cost, the law or a divergence check can see
+        # (e.g. x and y for attitude/altitude control), found from the
+        # structural sparsity of the closed-loop Jacobian
+        dep = ca.jacobian(cont_expr, zc).sparsity()
+        rows, cols = dep.get_triplet()
+        needs = {}
+        for r_, c_ in zip(rows, cols):
+            needs.setdefault(r_, set()).add(c_)
+        keep = {nz - 1, *_TILT}
+        keep |= {STATE_NAMES.index(n) for n in scenario.bounds}
+        stack = list(keep)
+        while stack:
+            i = stack.pop()
+            for j in needs.get(i, ()):
+                if j not in keep:
+                    keep.add(j)
+                    stack.append(j)
+        keep = sorted(keep)
+        zf, zf_next, _, _ = rk4_step(keep)
+        self.final_index = np.array(keep + [nz, nz + 1])
+        # Hoist what depends only on the constants (1/Ixx, m g, ...) out of the
+        # loop, and carry the hoisted values in the fold's state: no per-step
+        # copy of broadcast inputs (mapaccum would repmat them N times).
+        consts = ca.vertcat(k, p, pc, s)
+        step_c, cexpr, self.n_hoisted = _carried_step(zf, zf_next, consts, "qc_stepc")
+        hoist = ca.Function("qc_hoist", [k, p, pc, s], [cexpr])
+        self._cost_parts = (zf, zf_next, k, p, pc, s)
+        self._special = {}
+
+        Z0 = ca.MX.sym("z0", nz + 2)
+        K, Pm, PC, S = (ca.MX.sym(n, v.shape[0]) for n, v in
+                        (("k", k), ("p", p), ("pc", pc), ("s", s)))
+        # trajectories: chunks of M steps (mapaccum broadcasts the constants over
+        # the M steps of a chunk only, which stays in cache), the chunks rolled by
+        # an outer mapaccum that carries the constants in its state
+        M = max(m for m in range(1, 251) if self.N % m == 0)
+        inner = self.step.mapaccum("qc_inner", M)
+        nconst = consts.shape[0]
+        zcar = ca.MX.sym("zc", nz + 2 + nconst)
+        cpart = zcar[nz + 2:]
+        sizes = np.cumsum([0, k.shape[0], p.shape[0], pc.shape[0], s.shape[0]]).tolist()
+        parts = [cpart[sizes[i]:sizes[i + 1]] for i in range(4)]
+        Zc, Yc = inner(zcar[:nz + 2], *parts)
+        chunk = ca.Function("qc_chunk", [zcar], [ca.vertcat(Zc[:, -1], cpart), Zc, Yc])
+        _, Zs, Ys = chunk.mapaccum("qc_outer", self.N // M)(ca.vertcat(Z0, K, Pm, PC, S))
+        last = ca.Function("qc_out", [z, k, p, pc, s], [y])(Zs[:, -1], K, Pm, PC, S)
+        tag = f"{abs(hash((self.N, self.dt))) % 10**8}"
+        traj = ca.Function(f"qc_traj_{tag}", [Z0, K, Pm, PC, S],
+                           [ca.horzcat(Z0, Zs), ca.horzcat(Ys, last)],
+                           ["z0", "k", "p", "pc", "s"], ["Z", "Y"])
+        zc0 = ca.vertcat(Z0[self.final_index.tolist()], hoist(K, Pm, PC, S))
+        final = ca.Function(f"qc_final_{tag}", [Z0, K, Pm, PC, S],
+                            [step_c.fold(self.N)(zc0)[:len(self.final_index)]],
+                            ["z0", "k", "p", "pc", "s"], ["zN"])
+        if backend not in ("auto", "c", "vm"):
+            raise ValueError(f"backend must be 'auto', 'c' or 'vm', got {backend!r}")
+        self._want = backend
+        self._fun = {"traj": traj, "final": final}
+        self._compiled = {}
+        self._maps = {}
+        self.backend = "vm" if backend == "vm" or _compile.compiler() is None else "c"
+
+    def _get(self, which):
+        """The rolled Function, compiled to C on first use (cached on disk)."""
+        f = self._compiled.get(which)
+        if f is None:
+            f = self._fun[which]
+            if self._want in ("auto", "c") and self.backend == "c":
+                cf = _compile.compile_function(f)
+                if cf is not None:
+                    f = cf
+                elif self._want == "c":
+                    raise RuntimeError("backend='c' requested but no working C compiler was found")
+                else:
+                    self.backend = "vm"
+            elif self._want == "c":
+                raise RuntimeError("backend='c' requested but no C compiler was found")
+            self._compiled[which] = f
+        return f
+
+    @property
+    def traj(self):
+        """``traj(z0, k, p, pc, s) -> (Z, Y)``, compiled on first use."""
+        return self._get("traj")
+
+    @property
+    def final(self):
+        """``final(z0, k, p, pc, s) -> zN``, compiled on first use."""
+        return self._get("final")
+
+    # -- numbers ----------------------------------------------------------------
+    def scenario_vector(self, scenario: Scenario, cost: Cost) -> np.ndarray:
+        """The numbers ``s`` of a scenario and a cost, as the loop reads them.
+
+        Parameters
+        ----------
+        scenario : Scenario
+            Must have this loop's structure (:meth:`Scenario.structure_key`).
+        cost : Cost
+            Must be of this loop's kind; its weights are used.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(ns,)``: every reference's values (channels in
+            ``REF_CHANNELS`` order), every disturbance's values, the
+            absolute-value bound of each state (``inf`` where unbounded,
+            at most pi/2 for ``phi`` and ``theta``) and the cost's
+            :meth:`~quadctl.costs.Cost.weight_vector`.
+        """
+        v = []
+        for c in REF_CHANNELS:
+            v.extend(scenario.references[c].values())
+        for dist in scenario.disturbances:
+            v.extend(dist.values())
+        b = np.full(self.nx, math.inf)
+        b[list(_TILT)] = math.pi / 2
+        for n, val in scenario.bounds.items():
+            i = STATE_NAMES.index(n)
+            b[i] = min(b[i], val)
+        v.extend(b.tolist())
+        v.extend(cost.weight_vector().tolist())
+        return np.array(v, dtype=float)
+
+    def specialized_final(self, P, PC, S, B: int, workers: int):
+        """The cost fold with the plant, controller and scenario numbers built in.
+
+        For tuning, where only the gains change: the numbers become constants
+        of the generated code (zero drag or disturbance terms vanish, inverse
+        inertias fold), so each step is cheaper.  Compiled once per distinct
+        ``(P, PC, S)`` and batch size (cached in memory and on disk).
+
+        Parameters
+        ----------
+        P, PC, S : numpy.ndarray
+            Plant parameters, controller parameters and scenario numbers.
+        B : int
+            Batch size.
+        workers : int
+            Threads.
+
+        Returns
+        -------
+        casadi.Function
+            ``f(z0, k) -> zN`` mapped over ``B``.
+        """
+        key = (np.asarray(P, float).tobytes(), np.asarray(PC, float).tobytes(),
+               np.asarray(S, float).tobytes())
+        base = self._special.get(key)
+        if base is None:
+            zf, zf_next, k, p, pc, s = self._cost_parts
+            const = ca.DM(np.concatenate([P, PC, S]))
+            body = ca.substitute(zf_next, ca.vertcat(p, pc, s), const)
+            step, cexpr, _ = _carried_step(zf, body, k, "qc_steps")
+            hoist = ca.Function("qc_hoists", [k], [cexpr])
+            Z0 = ca.MX.sym("z0", self.nz)
+            K = ca.MX.sym("k", k.shape[0])
+            zc0 = ca.vertcat(Z0[self.final_index.tolist()], hoist(K))
+            tag = hashlib.sha256(b"".join(key)).hexdigest()[:10]
+            f = ca.Function(f"qc_special_{tag}_{self.N}", [Z0, K],
+                            [step.fold(self.N)(zc0)[:len(self.final_index)]], ["z0", "k"], ["zN"])
+            if self.backend == "c":
+                f = _compile.compile_function(f) or f
+            base = self._special[key] = {"f": f}
+        maps = base.setdefault("maps", {})
+        if (B, workers) not in maps:
+            f = base["f"]
+            maps[(B, workers)] = f if B == 1 else (
+                f.map(B, "thread", workers) if workers > 1 else f.map(B, "serial"))
+        return maps[(B, workers)]
+
+    def mapped(self, which: str, B: int, workers: int):
+        """The rolled Function mapped over a batch (cached).
+
+        Parameters
+        ----------
+        which : {"traj", "final"}
+        B : int
+            Batch size; 1 returns the Function itself.
+        workers : int
+            Threads (``Function.map(B, "thread", workers)``); 1 maps
+            serially.
+
+        Returns
+        -------
+        casadi.Function
+        """
+        key = (which, B, workers)
+        if key not in self._maps:
+            f = self.traj if which == "traj" else self.final
+            self._maps[key] = f if B == 1 else (
+                f.map(B, "thread", workers) if workers > 1 else f.map(B, "serial"))
+        return self._maps[key]
+
+
+_BUFFERS = threading.local()
+
+
+def _call(f: ca.Function, args, res_shapes):
+    """Evaluate ``f`` on numpy buffers without DM conversions.
+
+    CasADi matrices are column-major, so an ``(n, m)`` CasADi argument is a
+    C-contiguous numpy array of shape ``(m, n)``.
+    """
+    # a FunctionBuffer holds the work memory: reuse it (one per thread and Function)
+    cache = _BUFFERS.__dict__.setdefault("cache", {})
+    entry = cache.get(id(f))
+    if entry is None or entry[0] is not f:
+        entry = cache[id(f)] = (f, *f.buffer())
+    _, buf, run = entry
+    keep = [np.ascontiguousarray(a, dtype=float) for a in args]
+    for i, a in enumerate(keep):
+        buf.set_arg(i, memoryview(a))
+    res = [np.empty(sh) for sh in res_shapes]
+    for i, r in enumerate(res):
+        buf.set_res(i, memoryview(r))
+    run()
+    return res
+
+
+_CACHE: dict = {}
+"""Rolled closed loops by structure (see :func:`closed_loop`)."""
+
+_FIELDS: dict = {}
+"""Closed-loop vector fields by model and controller structure."""
+
+
+def clear_cache() -> None:
+    """Forget the closed loops built in this process (the compiled code on disk stays).
+
+    The next :func:`closed_loop` of each structure builds its expressions
+    again and loads the compiled code from the disk cache.
+
+    Examples
+    --------
+    >>> clear_cache()
+    """
+    _CACHE.clear()
+    _FIELDS.clear()
+
+
+class _Field:
+    """The closed-loop vector field with symbolic references and disturbance."""
+
+    def __init__(self, model: QuadrotorModel, controller: Controller):
+        nx, nc = model.nx, controller.n_states
+        x = ca.SX.sym("x", nx)
+        xc = ca.SX.sym("xc", nc)
+        R = ca.SX.sym("R", len(REF_CHANNELS), _ORDERS)
+        k = ca.SX.sym("k", len(controller.gains_type.names()))
+        p = ca.SX.sym("p", model.np)
+        pc = ca.SX.sym("pc", model.np)
+        d = ca.SX.sym("d", len(DISTURBANCE_NAMES))
+        u_cmd, xcd, uh, _, _, _, xdot = _compose(model, controller, x, xc, R, k, p, pc, d)
+        z = ca.vertcat(x, xc)
+        F = ca.substitute(ca.vertcat(xdot, xcd), uh, u_cmd)
+        r = ca.vec(R)
+        self.F = ca.Function("qc_closed_loop", [z, r, k, p, pc, d], [F],
+                             ["z", "r", "k", "p", "pc", "d"], ["zdot"])
+        self.J = ca.Function("qc_closed_loop_jac", [z, r, k, p, pc, d],
+                             [F, ca.jacobian(F, z), ca.jacobian(F, r), ca.jacobian(F, d)],
+                             ["z", "r", "k", "p", "pc", "d"], ["zdot", "A", "B", "Bd"])
+
+
+class ClosedLoop:
+    """A model and a controller in closed loop (see the module docstring).
+
+    Building one is cheap after the first of its structure: the symbolic
+    expressions and the rolled, compiled Functions are cached by
+    structure (:func:`closed_loop`), while the object itself holds the
+    numbers of this loop (the controller's gains, the scenario, the cost).
+
+    Parameters
+    ----------
+    model : QuadrotorModel
+        The plant (and the controller's design model).
+    controller : Controller
+        The control law; its gains are the default of :meth:`linearize`,
+        :meth:`equilibrium` and :meth:`as_iosystem` (the rolled Functions
+        take gains as an input ``k``).
+    scenario : Scenario, optional
+        Gives the structure of the references and disturbances, ``dt`` and
+        the horizon of the RK4 rolls (its numbers are the input ``s``, see
+        :meth:`scenario_vector`), the default plant parameters and the
+        default operating reference.  Without one, only the vector field
+        (:attr:`field`, :meth:`linearize`, :meth:`as_iosystem`) is available.
+    cost : Cost or str, optional
+        Running cost of the rolls (default ``"thesis"``, eq 5.1 integrated);
+        only its kind shapes the code, the weights are in ``s``.
+    backend : {"auto", "c", "vm"}
+        ``"auto"``: compile the rolls to C where a compiler works, else
+        CasADi's VM.
+
+    Attributes
+    ----------
+    model, controller, scenario, cost
+        As given (``cost`` as a :class:`~quadctl.costs.Cost`).
+    field : casadi.Function
+        The closed-loop vector field ``field(z, r, k, p, pc, d) -> zdot``
+        with ``z = [x, xc]`` and ``r`` the references in
+        :attr:`reference_names` order.
+    state_names : tuple of str
+        The plant's then the controller's state names: the states of
+        :meth:`linearize` and :meth:`as_iosystem`.
+    reference_names : tuple of str
+        The reference inputs ``r``: ``ref_phi .. ref_y`` (values), then
+        ``ref_phi_d1 .. ref_y_d1`` (first derivatives), up to the third.
+    traj : casadi.Function
+        ``traj(z0, k, p, pc, s) -> (Z, Y)``: augmented states and outputs at
+        each of the ``N + 1`` samples (compiled on first use).
+    final : casadi.Function
+        ``final(z0, k, p, pc, s) -> zN`` (compiled on first use).
+    step : casadi.Function
+        One RK4 step ``step(z, k, p, pc, s) -> (z_next, y)``.
+    ode : casadi.Function
+        The rolled vector field ``ode(t, [x, xc, q], k, p, pc, s)`` with the
+        scenario's references and disturbances and the running cost ``q``.
+    backend : str
+        ``"c"`` or ``"vm"``.
+    dt : float
+        Step [s].
+    N : int
+        Number of steps.
+    nx, nc : int
+        Numbers of plant and controller states.
+    nz, ny, ns : int
+        Sizes of the augmented state ``[x, xc, cost, alive, step index]``,
+        of the outputs ``y`` per sample and of the scenario vector ``s``.
+
+    Examples
+    --------
+    >>> import quadctl as qc
+    >>> cl = qc.closed_loop(qc.QuadrotorModel(), qc.PID.preset("apso"))
+    >>> cl.state_names[-4:], cl.reference_names[:2], len(cl.reference_names)
+    (('int_phi', 'int_theta', 'int_psi', 'int_z'), ('ref_phi', 'ref_theta'), 24)
+    >>> sys = cl.linearize({"altitude": 4.0})           # about hover at z = 4 m
+    >>> poles = sys.poles()
+    >>> int((abs(poles) < 1e-9).sum()), bool((poles.real[abs(poles) >= 1e-9] < 0).all())
+    (4, True)
+
+    The four poles at zero are the uncontrolled ``x, dx, y, dy``; the
+    loops of roll, pitch, yaw and altitude are stable.
+    """
+
+    def __init__(self, model: QuadrotorModel, controller: Controller, scenario=None, cost=None,
+                 backend: str = "auto"):
+        check_model_controller(model, controller)
+        if scenario is not None and not isinstance(scenario, Scenario):
+            raise TypeError(f"scenario must be a Scenario or None, got {type(scenario).__name__}")
+        if backend not in ("auto", "c", "vm"):
+            raise ValueError(f"backend must be 'auto', 'c' or 'vm', got {backend!r}")
+        self.model, self.controller, self.scenario = model, controller, scenario
+        self.cost = get_cost(cost if cost is not None else "thesis")
+        self._backend = backend
+        self.nx, self.nc = model.nx, controller.n_states
+        self._rolled = None
+        if scenario is not None:
+            key = (_model_key(model), controller.structure_key(), scenario.structure_key(),
+                   scenario.dt, scenario.n_steps, self.cost.kind, backend)
+            rolled = _CACHE.get(key)
+            if rolled is None:
+                rolled = _CACHE[key] = _Rolled(model, controller, scenario, self.cost, backend)
+            self._rolled = rolled
+
+    def __getattr__(self, name):
+        # the rolled Functions and their sizes (documented on the class)
+        if name.startswith("__") or name == "_rolled":
+            raise AttributeError(name)
+        rolled = self.__dict__.get("_rolled")
+        if rolled is None:
+            raise AttributeError(f"{name!r}: this closed loop has no scenario (only the vector "
+                                 f"field); build it with closed_loop(model, controller, scenario)")
+        return getattr(rolled, name)
+
+    def __repr__(self):
+        sc = f", scenario {self.scenario.name!r}" if self.scenario is not None else ""
+        return (f"<ClosedLoop {type(self.controller).__name__} on {self.model.actuation} "
+                f"model{sc}>")
+
+    # -- the vector field ------------------------------------------------------
+    @property
+    def _field(self) -> _Field:
+        key = (_model_key(self.model), self.controller.structure_key())
+        f = _FIELDS.get(key)
+        if f is None:
+            f = _FIELDS[key] = _Field(self.model, self.controller)
+        return f
+
+    @property
+    def field(self) -> ca.Function:
+        """``field(z, r, k, p, pc, d) -> zdot``: the closed-loop vector field."""
+        return self._field.F
+
+    @cached_property
+    def state_names(self) -> tuple:
+        """Plant then controller state names."""
+        return tuple(self.model.state_names) + tuple(self.controller.state_names)
+
+    @cached_property
+    def reference_names(self) -> tuple:
+        """Reference inputs: values, then first to third derivatives, per channel."""
+        return tuple(f"ref_{c}" if o == 0 else f"ref_{c}_d{o}"
+                     for o in range(_ORDERS) for c in REF_CHANNELS)
+
+    def reference_inputs(self, t, scenario=None) -> np.ndarray:
+        """The references and their derivatives of a scenario, as the inputs ``r``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s].
+        scenario : Scenario, optional
+            Default: this loop's.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(len(t), len(reference_names))``.
+
+        Examples
+        --------
+        >>> import quadctl as qc
+        >>> cl = qc.closed_loop(qc.QuadrotorModel(), qc.PID(), qc.Scenario.tilt(15))
+        >>> r = cl.reference_inputs([0.0, 10.0])
+        >>> float(r[1, cl.reference_names.index("ref_z")])
+        4.0
+        """
+        scenario = self._scenario(scenario)
+        t = np.atleast_1d(np.asarray(t, float))
+        return np.stack([np.atleast_1d(scenario.references[c](t, o)) * np.ones_like(t)
+                         for o in range(_ORDERS) for c in REF_CHANNELS], axis=1)
+
+    def _scenario(self, scenario):
+        scenario = self.scenario if scenario is None else scenario
+        if not isinstance(scenario, Scenario):
+            raise TypeError("a scenario is needed (this closed loop has none): pass "
+                            f"scenario=..., got {type(scenario).__name__}")
+        return scenario
+
+    # -- numbers of the vector field ------------------------------------------------
+    def _numbers(self, gains, params, d):
+        """(k, p, pc, d, QuadrotorParams) vectors for the vector field."""
+        K = gain_matrix(self.controller, gains)
+        if len(K) != 1:
+            raise ValueError(f"gains: one gain set expected, got {len(K)}")
+        plist = param_list(self.model, self.scenario, params)
+        if len(plist) != 1:
+            raise ValueError(f"params: one parameter set expected, got {len(plist)}")
+        dv = named_vector(d, np.zeros(len(DISTURBANCE_NAMES)), DISTURBANCE_NAMES, "d_op")
+        return K[0], plist[0].to_vector(), self.model.params.to_vector(), dv, plist[0]
+
+    def _reference_vector(self, r) -> np.ndarray:
+        """``r`` from None (the scenario's final references, or zeros), a
+        mapping (channel names, aliases or reference names) or an array of
+        6 values or all reference inputs."""
+        names = self.reference_names
+        nr = len(REF_CHANNELS)
+        if r is None:
+            v = np.zeros(len(names))
+            if self.scenario is not None:
+                v[:nr] = self.reference_inputs(self.scenario.t_final)[0, :nr]
+            return v
+        if isinstance(r, Mapping):
+            v = np.zeros(len(names))
+            rest = {}
+            for key, val in r.items():
+                try:
+                    c = _channel(key).state
+                except (ValueError, TypeError):
+                    rest[key] = val
+                    continue
+                i = REF_CHANNELS.index(c)
+                vals = np.atleast_1d(np.asarray(val, dtype=float))
+                if vals.ndim != 1 or not 1 <= vals.size <= _ORDERS:
+                    raise ValueError(f"r_op[{key!r}] must be a value or up to {_ORDERS} "
+                                     f"values (derivatives), got {val!r}")
+                for o, x in enumerate(vals):
+                    v[o * nr + i] = x
+            return named_vector(rest, v, names, "r_op") if rest else \
+                named_vector(v, v, names, "r_op")
+        a = np.asarray(r, dtype=float).ravel() if not isinstance(r, str) else None
+        if a is not None and a.size == nr:
+            a = np.concatenate([a, np.zeros(len(names) - nr)])
+        return named_vector(a if a is not None else r, np.zeros(len(names)), names, "r_op")
+
+    def equilibrium(self, r_op=None, *, gains=None, params=None, d_op=None) -> np.ndarray:
+        """The closed loop's equilibrium at constant references.
+
+        The plant holds the reference values (rates zero; rotor speeds, if
+        they are states, and the controller states such as integrators
+        solved by Newton's method so that the vector field vanishes).
+
+        Parameters
+        ----------
+        r_op : mapping or array_like, optional
+            Operating references: a dict channel (name or alias) -> value,
+            or reference name -> value, or an array of the 6 reference
+            values or of all :attr:`reference_names`.  Default: the
+            scenario's final references, or zero.
+        gains : Gains, dict or array_like, optional
+            Default: the controller's gains.
+        params : QuadrotorParams, optional
+            Plant parameters (default: the scenario's, else the model's).
+        d_op : mapping or array_like, optional
+            Constant disturbance ``fx .. tz`` [N, N m] (default zero).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``z_eq``, shape ``(nx + nc,)`` in :attr:`state_names` order.
+
+        Raises
+        ------
+        ValueError
+            If no equilibrium exists there (e.g. a nonzero roll reference, or
+            derivatives of the references that are not zero).
+
+        Examples
+        --------
+        >>> import quadctl as qc
+        >>> cl = qc.closed_loop(qc.QuadrotorModel(), qc.PID())
+        >>> z = cl.equilibrium({"z": 2.0})
+        >>> float(z[cl.state_names.index("z")]), float(z[cl.state_names.index("dz")])
+        (2.0, 0.0)
+        """
+        r = self._reference_vector(r_op)
+        k, p, pc, d, pobj = self._numbers(gains, params, d_op)
+        model, nx, nc = self.model, self.nx, self.nc
+        x = np.asarray(model.hover_state(0.0, params=pobj), dtype=float)
+        for i, c in enumerate(REF_CHANNELS):
+            x[model.state_names.index(c)] = r[i]
+        z = np.r_[x, np.zeros(nc)]
+        rigid = len(STATE_NAMES)
+        free = [i for i in range(nx + nc) if i >= rigid]
+        J = self._field.J
+        scale = max(1.0, pobj.mass * pobj.g)
+        if free:
+            for _ in range(30):
+                Fv, Jz = (np.array(v, dtype=float) for v in J(z, r, k, p, pc, d)[:2])
+                Fv = Fv.ravel()
+                if np.linalg.norm(Fv) < 1e-12 * scale:
+                    break
+                step = np.linalg.lstsq(Jz[:, free], -Fv, rcond=None)[0]
+                z[free] = z[free] + step
+                if np.linalg.norm(step) < 1e-14 * max(1.0, np.linalg.norm(z[free])):
+                    break
+        res = float(np.linalg.norm(np.array(self.field(z, r, k, p, pc, d), dtype=float)))
+        if not res <= 1e-6 * scale:
+            raise ValueError(
+                f"the closed loop has no equilibrium at these references (residual "
+                f"{res:.3g}): an equilibrium needs hover (zero roll and pitch references, "
+                f"zero reference derivatives) and controller states that can hold it")
+        return z
+
+    def linearize(self, r_op=None, z_op=None, *, gains=None, params=None, d_op=None,
+                  disturbances: bool = False):
+        """Jacobian linearization of the whole closed loop (plant and law).
+
+        ``dz' = A dz + B dr (+ Bd dd)`` in deviation variables about
+        ``(z_op, r_op, d_op)``, with CasADi's exact derivatives of
+        :attr:`field`.
+
+        Parameters
+        ----------
+        r_op : mapping or array_like, optional
+            Operating references, as :meth:`equilibrium`.
+        z_op : mapping or array_like, optional
+            Operating state (plant then controller states, or a dict
+            state name -> value).  Default: :meth:`equilibrium` at ``r_op``.
+        gains, params, d_op
+            As :meth:`equilibrium`.
+        disturbances : bool
+            Also return the disturbance inputs ``fx .. tz`` (after the
+            references).
+
+        Returns
+        -------
+        control.StateSpace
+            States and outputs :attr:`state_names` (``C = I``, ``D = 0``),
+            inputs :attr:`reference_names` (plus the disturbance names),
+            named ``"closed_loop_lin"``.
+
+        Examples
+        --------
+        >>> import quadctl as qc
+        >>> cl = qc.closed_loop(qc.QuadrotorModel(), qc.PID())
+        >>> sys = cl.linearize()
+        >>> sys.nstates, sys.ninputs, sys.input_labels[3]
+        (16, 24, 'ref_z')
+        """
+        import control
+
+        if not isinstance(disturbances, bool):
+            raise TypeError(f"disturbances must be a bool, got {disturbances!r}")
+        r = self._reference_vector(r_op)
+        k, p, pc, d, _ = self._numbers(gains, params, d_op)
+        if z_op is None:
+            z = self.equilibrium(r, gains=gains, params=params, d_op=d_op)
+        else:
+            z = named_vector(z_op, np.zeros(self.nx + self.nc), self.state_names, "z_op")
+        _, A, B, Bd = (np.array(v, dtype=float) for v in self._field.J(z, r, k, p, pc, d))
+        inputs = list(self.reference_names)
+        if disturbances:
+            B = np.hstack([B, Bd])
+            inputs += list(DISTURBANCE_NAMES)
+        names = list(self.state_names)
+        return control.ss(A, B, np.eye(len(names)), np.zeros((len(names), len(inputs))),
+                          states=names, inputs=inputs, outputs=names, name="closed_loop_lin")
+
+    def as_iosystem(self, gains=None, params=None, *, disturbances: bool = False, name=None,
+                    **kw):
+        """The closed loop as a python-control ``NonlinearIOSystem``.
+
+        Its update function evaluates :attr:`field`.  Inputs are the
+        references and their derivatives (:attr:`reference_names`, plus the
+        disturbances ``fx .. tz`` if asked for), states and outputs the
+        plant's and the controller's (:attr:`state_names`).  The gains and
+        the plant parameters are python-control ``params`` (keyed by gain
+        name and :data:`~quadctl.params.PARAM_NAMES`), so
+        ``control.input_output_response(sys, ..., params={"mass": 0.55})``
+        simulates another mass without rebuilding; the controller believes
+        in the model's nominal parameters, as in :func:`~quadctl.simulate`.
+
+        Parameters
+        ----------
+        gains : Gains, dict or array_like, optional
+            Default gains (the controller's).
+        params : QuadrotorParams, optional
+            Default plant parameters (the scenario's, else the model's).
+        disturbances : bool
+            Add the disturbance inputs.
+        name : str, optional
+            System name (default ``"closed_loop"``).
+        **kw
+            Passed to :func:`control.nlsys`.
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+
+        Examples
+        --------
+        >>> import numpy as np, control as ct, quadctl as qc
+        >>> sc = qc.Scenario.tilt(15, t_final=1.0)
+        >>> cl = qc.closed_loop(qc.QuadrotorModel(), qc.PID.preset("apso"), sc)
+        >>> sys = cl.as_iosystem()
+        >>> sys.ninputs, sys.nstates
+        (24, 16)
+        >>> t = np.linspace(0, 1, 101)
+        >>> x0 = np.r_[sc.initial_state(), np.zeros(4)]
+        >>> resp = ct.input_output_response(sys, t, cl.reference_inputs(t).T, x0,
+        ...                                 solve_ivp_kwargs={"rtol": 1e-8, "atol": 1e-10})
+        >>> r = qc.simulate(cl.model, cl.controller, sc)
+        >>> bool(abs(resp.outputs[0, -1] - r["phi"][-1]) < 1e-4)
+        True
+        """
+        import control
+
+        if not isinstance(disturbances, bool):
+            raise TypeError(f"disturbances must be a bool, got {disturbances!r}")
+        k, p, pc, _, _ = self._numbers(gains, params, None)
+        gnames = self.controller.gains_type.names()
+        clash = set(gnames) & set(PARAM_NAMES)
+        if clash:  # pragma: no cover - a gains class would have to reuse a parameter name
+            raise ValueError(f"gain names {sorted(clash)} are also plant parameter names")
+        defaults = dict(zip(gnames, (float(v) for v in k)))
+        defaults.update(zip(PARAM_NAMES, (float(v) for v in p)))
+        F = self.field
+        nr, nd = len(self.reference_names), len(DISTURBANCE_NAMES)
+        zeros_d = np.zeros(nd)
+
+        def _vectors(prm):
+            if not prm:
+                return k, p
+            unknown = set(prm) - set(defaults)
+            if unknown:
+                raise ValueError(f"params: unknown name(s) {sorted(unknown)}; expected gain "
+                                 f"names {list(gnames)} or plant parameters")
+            return (np.array([float(prm.get(n, defaults[n])) for n in gnames]),
+                    np.array([float(prm.get(n, defaults[n])) for n in PARAM_NAMES]))
+
+        def updfcn(t, z, u, prm):
+            u = np.asarray(u, dtype=float).ravel()
+            kv, pv = _vectors(prm)
+            dv = u[nr:nr + nd] if disturbances else zeros_d
+            return np.asarray(F(np.asarray(z, dtype=float).ravel(), u[:nr], kv, pv, pc, dv)
+                              ).ravel()
+
+        def outfcn(t, z, u, prm):
+            return np.asarray(z, dtype=float).ravel()
+
+        names = list(self.state_names)
+        inputs = list(self.reference_names) + (list(DISTURBANCE_NAMES) if disturbances else [])
+        return control.nlsys(updfcn, outfcn, states=names, inputs=inputs, outputs=names,
+                             params=defaults, name=name or "closed_loop", **kw)
+
+
+def closed_loop(model, controller, scenario=None, cost=None, backend="auto") -> ClosedLoop:
+    """The :class:`ClosedLoop` of a model and a controller (for a scenario).
+
+    The expensive parts are cached by structure: the key holds only what
+    changes the expressions -- the model's actuation, fidelity and actuator
+    options, the controller's
+    :meth:`~quadctl.controllers.base.Controller.structure_key`, the
+    scenario's :meth:`~quadctl.scenarios.Scenario.structure_key`, ``dt``,
+    the number of steps, the cost's kind and the backend.  Gains, plant
+    parameters, setpoints, disturbance sizes and cost weights are inputs of
+    the compiled loop, so any of them reuses it.
+
+    Parameters
+    ----------
+    model : QuadrotorModel
+        The plant (and the controller's design model).
+    controller : Controller
+        The control law.
+    scenario : Scenario, optional
+        Gives the structure of the references and disturbances, ``dt`` [s]
+        and the horizon of the simulation rolls; without one, the loop
+        offers its vector field, linearization and python-control system.
+    cost : Cost or str, optional
+        Running cost (default ``"thesis"``, eq 5.1 integrated); only its
+        kind shapes the code.
+    backend : {"auto", "c", "vm"}
+        Compiled C (cached on disk), or CasADi's VM.
+
+    Returns
+    -------
+    ClosedLoop
+
+    Examples
+    --------
+    >>> import quadctl as qc
+    >>> cl = qc.closed_loop(qc.QuadrotorModel(), qc.PID(), qc.Scenario.tilt(15, t_final=1.0))
+    >>> cl.N, cl.nx, cl.nc, cl.backend in ("c", "vm")
+    (1000, 12, 4, True)
+    >>> cl.step is qc.closed_loop(qc.QuadrotorModel(), qc.PID.preset("pso"),
+    ...                           qc.Scenario.tilt(55, t_final=1.0)).step   # same structure
+    True
+    """
+    return ClosedLoop(model, controller, scenario, cost, backend)
