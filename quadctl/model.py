@@ -20,10 +20,13 @@ Frames and signs (see ``docs/conventions.rst``):
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from functools import cached_property
+
 import numpy as np
 import casadi as ca
 
-from .params import PARAM_NAMES, QuadrotorParams
+from .params import PARAM_NAMES, QuadrotorParams, motor_coefficients_of
 
 __all__ = [
     "QuadrotorModel",
@@ -32,6 +35,7 @@ __all__ = [
     "ACTUATIONS",
     "FIDELITIES",
     "mixer_matrix",
+    "as_iosystem",
 ]
 
 STATE_NAMES: tuple[str, ...] = (
@@ -93,6 +97,15 @@ def _mixer_inverse_matrix(Kf, Km):
     if isinstance(Kf, (ca.SX, ca.MX)) or isinstance(Km, (ca.SX, ca.MX)):
         return ca.vertcat(*[ca.horzcat(*r) for r in rows])
     return np.array(rows, dtype=float)
+
+
+def _clip_omega_sq(w2, P):
+    """Squared rotor speeds clipped to ``[omega_min^2, omega_max^2]``."""
+    return ca.fmin(ca.fmax(w2, P["omega_min"] ** 2), P["omega_max"] ** 2)
+
+
+def _is_casadi(*values) -> bool:
+    return any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in values)
 
 
 def rotation_matrix(phi, theta, psi):
@@ -244,6 +257,35 @@ class QuadrotorModel:
             "mixer_inverse", [Uc, self.p],
             [ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"]), Uc)], ["U", "p"], ["omega_sq"])
 
+    @cached_property
+    def jacobians(self) -> ca.Function:
+        """The Jacobians of :attr:`f`, built once per model and cached.
+
+        ``jacobians(x, u, p, d) -> (A, B, Bd)`` with ``A = df/dx``,
+        ``B = df/du`` and ``Bd = df/dd``: what linearization evaluates at an
+        operating point.
+
+        Returns
+        -------
+        casadi.Function
+            Named ``"jacobians"``, inputs ``x, u, p, d``, outputs ``A, B, Bd``.
+
+        Examples
+        --------
+        >>> m = QuadrotorModel()
+        >>> J = m.jacobians
+        >>> J.name_out(), J is m.jacobians
+        (['A', 'B', 'Bd'], True)
+        >>> B = J(m.hover_state(), m.hover_input(), m.params.to_vector(), [0] * 6)[1]
+        >>> round(float(B[7, 0]), 4)                     # z'' = U1 / m at hover
+        1.5385
+        """
+        xdot = self.f(self.x, self.u, self.p, self.d)
+        return ca.Function(
+            "jacobians", [self.x, self.u, self.p, self.d],
+            [ca.jacobian(xdot, self.x), ca.jacobian(xdot, self.u), ca.jacobian(xdot, self.d)],
+            ["x", "u", "p", "d"], ["A", "B", "Bd"])
+
     # -- symbolic building blocks -------------------------------------------
     def param_dict(self, p) -> dict:
         """Name -> entry of a parameter vector (symbolic or numeric).
@@ -321,15 +363,15 @@ class QuadrotorModel:
             sat = ca.logic_or(w2_cmd < lo**2 - tol, w2_cmd > hi**2 + tol)
             if self.ideal_actuators:
                 return u, ca.sign(w2_cmd) * ca.sqrt(ca.fabs(w2_cmd)), ca.if_else(sat, 1.0, 0.0)
-            lo2, hi2 = lo**2, hi**2
             if self.allocation == "priority":
+                lo2, hi2 = lo**2, hi**2
                 a = u[0] / (4 * P["Kf"])  # collective share: w2_cmd = a + t
                 tq = w2_cmd - a
                 tmin, tmax = ca.mmin(tq), ca.mmax(tq)
                 scale = ca.fmin(1.0, (hi2 - lo2) / ca.fmax(tmax - tmin, 1e-300))
                 a = ca.fmin(ca.fmax(a, lo2 - scale * tmin), hi2 - scale * tmax)
                 w2_cmd = a + scale * tq
-            w2 = ca.fmin(ca.fmax(w2_cmd, lo2), hi2)
+            w2 = _clip_omega_sq(w2_cmd, P)
             omega = ca.sqrt(w2)
         elif self.actuation == "rotor_speed":
             omega = ca.fmin(ca.fmax(u, lo), hi)
@@ -383,15 +425,105 @@ class QuadrotorModel:
         v_lo, v_hi = self._voltage_limits(self.param_dict(p))
         return ca.fmin(ca.fmax(u, v_lo), v_hi)
 
-    @staticmethod
-    def _motor_coefficients(P):
-        J = P["Jr"]
-        return (P["Ks"] / J, P["Kmot"] ** 2 / (P["Rmot"] * J), P["Kr_motor"] / J,
-                P["Kmot"] / (P["Rmot"] * J))
+    def rotor_speeds(self, U, p):
+        """Rotor speeds for a wrench command: the clipped inverse mixer.
+
+        ``Omega = sqrt(clip(M^-1 U, omega_min^2, omega_max^2))`` with
+        ``M^-1`` the inverse mixer of eq 3.27.  The one clipped inverse of
+        the package: :meth:`adapt_command` and the derived laws' rotor-speed
+        estimate use it (at the wrench level, :meth:`actuate` clips the same
+        way unless ``ideal_actuators`` or ``allocation="priority"``).
+
+        Parameters
+        ----------
+        U : casadi.SX or array_like
+            Wrench ``U1..U4`` [N, N, N, N m], shape (4,).
+        p : casadi.SX or array_like
+            Parameter vector, shape ``(np,)``.
+
+        Returns
+        -------
+        casadi.SX or numpy.ndarray
+            ``Omega1..Omega4`` [rad/s], shape (4,) (numpy for numeric
+            arguments).
+
+        Examples
+        --------
+        >>> m = QuadrotorModel()
+        >>> m.rotor_speeds(m.hover_input(), m.params.to_vector()).round(1).tolist()
+        [225.7, 225.7, 225.7, 225.7]
+        """
+        if isinstance(p, ca.DM):
+            p = np.asarray(p, dtype=float).ravel()
+        if _is_casadi(U, p):
+            P = self.param_dict(p)
+            return ca.sqrt(_clip_omega_sq(ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"]),
+                                                    ca.vec(ca.vertcat(U))), P))
+        P = self.param_dict(np.asarray(p, dtype=float).ravel())
+        w2 = _mixer_inverse_matrix(P["Kf"], P["Km"]) @ np.asarray(U, dtype=float).ravel()
+        return np.sqrt(np.clip(w2, P["omega_min"] ** 2, P["omega_max"] ** 2))
+
+    def adapt_command(self, u, output: str, p):
+        """This model's input for a command given at level ``output``.
+
+        A controller that outputs the wrench can drive a rotor-speed or a
+        voltage-level model: the wrench goes through the clipped inverse
+        mixer (:meth:`rotor_speeds`) and, at the voltage level, an ideal
+        speed controller applies the steady-state voltage of eq 3.24 for
+        those speeds, ``v = (r0 + r1 Omega + r2 Omega^2) / r3``.  A command
+        already at the model's level is returned as it is.
+
+        Parameters
+        ----------
+        u : casadi.SX
+            The command, shape (4,), in the units of ``output``.
+        output : {"wrench", "rotor_speed", "voltage"}
+            The level of the command (a controller's ``output``).
+        p : casadi.SX
+            Parameter vector, shape ``(np,)`` (the parameters the adaptation
+            believes, normally the controller's).
+
+        Returns
+        -------
+        casadi.SX
+            The model's input, shape (4,), in :attr:`input_units`.
+
+        Raises
+        ------
+        ValueError
+            For an unknown level, or a command that cannot drive this
+            model (e.g. voltages for a wrench-level model); the message
+            names both levels.
+
+        Examples
+        --------
+        >>> import casadi as ca
+        >>> mv = QuadrotorModel(actuation="rotor_speed")
+        >>> w = mv.adapt_command([mv.params.mass * mv.params.g, 0, 0, 0], "wrench",
+        ...                      mv.params.to_vector())
+        >>> [round(float(v), 1) for v in ca.DM(w).full().ravel()]
+        [225.7, 225.7, 225.7, 225.7]
+        """
+        if output not in ACTUATIONS:
+            raise ValueError(f"output must be one of {ACTUATIONS}, got {output!r}")
+        dst = self.actuation
+        if output == dst:
+            return u
+        if output == "wrench":
+            p = p if _is_casadi(p) else ca.DM(np.asarray(p, dtype=float).ravel())
+            u = u if _is_casadi(u) else ca.DM(np.asarray(u, dtype=float).ravel())
+            omega = self.rotor_speeds(u, p)
+            if dst == "rotor_speed":
+                return omega
+            # an ideal speed controller: the steady-state voltage of eq 3.24
+            r0, r1, r2, r3 = motor_coefficients_of(self.param_dict(p))
+            return (r0 + r1 * omega + r2 * omega**2) / r3
+        raise ValueError(f"a controller with {output!r} output cannot drive a model with "
+                         f"actuation={dst!r}")
 
     def _voltage_limits(self, P):
         """Motor voltage range ``(v(omega_min), v(omega_max))``, eq 3.24 in steady state."""
-        r0, r1, r2, r3 = self._motor_coefficients(P)
+        r0, r1, r2, r3 = motor_coefficients_of(P)
         lo, hi = P["omega_min"], P["omega_max"]
         v_lo = (r0 + r1 * lo + r2 * lo**2) / r3
         finite = hi < 1e300
@@ -569,7 +701,7 @@ class QuadrotorModel:
                           x[7], r_dd[0], x[9], r_dd[1], x[11], r_dd[2])
         if self.actuation == "voltage":
             P = self.param_dict(p)
-            r0, r1, r2, r3 = self._motor_coefficients(P)
+            r0, r1, r2, r3 = motor_coefficients_of(P)
             W = x[12:16]
             xdot = ca.vertcat(xdot, -r0 - r1 * W - r2 * W**2 + r3 * u)  # eq 3.24
         return xdot
@@ -666,18 +798,17 @@ class QuadrotorModel:
     def as_iosystem(self, params=None, **kw):
         """This model as a python-control ``NonlinearIOSystem``.
 
-        A shortcut for :func:`quadctl.linearize.as_iosystem` (needs the
+        The same as :func:`as_iosystem` ``(self, params, **kw)`` (needs the
         ``control`` package).
 
         Parameters
         ----------
-        params : QuadrotorParams or array_like, optional
+        params : QuadrotorParams, mapping or array_like, optional
             Default parameter values of the system (the model's nominal ones
             by default); python-control's ``params`` override them per call.
         **kw
-            Passed to :func:`quadctl.linearize.as_iosystem`:
-            ``disturbances``, ``outputs``, ``name`` and keywords of
-            :func:`control.nlsys`.
+            Passed to :func:`as_iosystem`: ``disturbances``, ``outputs``,
+            ``name`` and keywords of :func:`control.nlsys`.
 
         Returns
         -------
@@ -691,8 +822,6 @@ class QuadrotorModel:
         >>> sys.nstates, sys.input_labels, sys.output_labels
         (12, ['U1', 'U2', 'U3', 'U4'], ['z'])
         """
-        from .linearize import as_iosystem
-
         return as_iosystem(self, params=params, **kw)
 
     def __repr__(self):
@@ -703,3 +832,107 @@ class QuadrotorModel:
 
     def _repr_html_(self):
         return "<pre>" + repr(self) + "</pre>"
+
+
+def _param_vector(model: QuadrotorModel, params) -> np.ndarray:
+    """Parameter vector of a ``params`` argument: ``None`` (nominal), a
+    :class:`QuadrotorParams`, a mapping name -> value (overriding the
+    nominal ones) or an array in :data:`PARAM_NAMES` order."""
+    if params is None:
+        return model.params.to_vector()
+    if isinstance(params, QuadrotorParams):
+        return params.to_vector()
+    if isinstance(params, Mapping):
+        unknown = sorted(set(params) - set(PARAM_NAMES))
+        if unknown:
+            raise ValueError(f"params: unknown parameter(s) {unknown}; parameters are "
+                             f"{list(PARAM_NAMES)}")
+        return model.params.replace(**params).to_vector()
+    try:
+        v = np.asarray(params, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise TypeError(f"params must be a QuadrotorParams, a mapping or an array of "
+                        f"{model.np} numbers, got {params!r}") from None
+    if v.size != model.np:
+        raise ValueError(f"params must have {model.np} entries, got {v.size}")
+    QuadrotorParams.from_vector(v)  # validates the values
+    return v
+
+
+def as_iosystem(model, params=None, *, disturbances: bool = False, outputs=None, name=None,
+                **kw):
+    """The nonlinear model as a python-control ``NonlinearIOSystem``.
+
+    The update function evaluates the model's CasADi Function ``f``; the
+    plant parameters are python-control ``params`` (a dict keyed by
+    :data:`~quadctl.params.PARAM_NAMES`), so
+    ``control.input_output_response(sys, ..., params={"mass": 0.55})``
+    simulates another mass without rebuilding anything.
+
+    Parameters
+    ----------
+    model : QuadrotorModel
+    params : QuadrotorParams, mapping or array_like, optional
+        Default parameter values (the model's nominal ones by default).
+    disturbances : bool
+        Add the disturbance inputs ``fx, fy, fz, tx, ty, tz`` after the
+        actuation inputs (zero when ``False``).
+    outputs : sequence of str, optional
+        State names to output.  Default: all states.
+    name : str, optional
+        System name (default ``"quadrotor"``).
+    **kw
+        Passed to :func:`control.nlsys`.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        States ``model.state_names``, inputs ``model.input_names`` (plus
+        disturbances), outputs the selected states, ``params`` the
+        parameter dict.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct
+    >>> m = QuadrotorModel()
+    >>> sys = as_iosystem(m)
+    >>> sys.state_labels[:3], sys.input_labels
+    (['phi', 'dphi', 'theta'], ['U1', 'U2', 'U3', 'U4'])
+    >>> lin = ct.linearize(sys, m.hover_state(), m.hover_input())
+    >>> round(float(lin.B[7, 0]), 4)                   # z'' = U1 / m
+    1.5385
+    """
+    if not isinstance(model, QuadrotorModel):
+        raise TypeError(f"model must be a QuadrotorModel, got {type(model).__name__}")
+    pvec = _param_vector(model, params)
+    if not isinstance(disturbances, bool):
+        raise TypeError(f"disturbances must be a bool, got {disturbances!r}")
+    names = list(model.state_names)
+    out = names if outputs is None else ([outputs] if isinstance(outputs, str) else list(outputs))
+    for o in out:
+        if o not in names:
+            raise ValueError(f"outputs: unknown state {o!r}; states are {names}")
+    idx = np.array([names.index(o) for o in out], dtype=int)
+    defaults = dict(zip(PARAM_NAMES, (float(v) for v in pvec)))
+    f = model.f
+    nu, nd = model.nu, model.nd
+    zeros_d = np.zeros(nd)
+
+    def _pv(prm):
+        if not prm:
+            return pvec
+        return np.array([float(prm.get(n, defaults[n])) for n in PARAM_NAMES])
+
+    def updfcn(t, x, u, prm):
+        u = np.asarray(u, dtype=float).ravel()
+        d = u[nu:nu + nd] if disturbances else zeros_d
+        return np.asarray(f(np.asarray(x, dtype=float).ravel(), u[:nu], _pv(prm), d)).ravel()
+
+    def outfcn(t, x, u, prm):
+        return np.asarray(x, dtype=float).ravel()[idx]
+
+    inputs = list(model.input_names) + (list(model.disturbance_names) if disturbances else [])
+    import control
+
+    return control.nlsys(updfcn, outfcn, states=names, inputs=inputs, outputs=out,
+                         params=defaults, name=name or "quadrotor", **kw)

@@ -13,7 +13,38 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["QuadrotorParams", "PARAM_NAMES"]
+__all__ = ["QuadrotorParams", "PARAM_NAMES", "motor_coefficients_of"]
+
+
+def motor_coefficients_of(P):
+    """``(r0, r1, r2, r3)`` of the motor law eq 3.24, ``Omega' = -r0 - r1 Omega
+    - r2 Omega^2 + r3 v``, from a parameter mapping.
+
+    The one place these coefficients are computed: :class:`QuadrotorParams`,
+    the model's dynamics, voltage limits, hover input and command adaptation
+    all call it.  Works on floats and on CasADi symbols.
+
+    Parameters
+    ----------
+    P : mapping
+        Parameter name -> value (at least ``Jr``, ``Ks``, ``Kmot``, ``Rmot``,
+        ``Kr_motor``), e.g. ``QuadrotorModel.param_dict(p)``.
+
+    Returns
+    -------
+    tuple
+        ``r0 = Ks/Jr`` [rad/s^2], ``r1 = Kmot^2/(Rmot Jr)`` [1/s],
+        ``r2 = Kr_motor/Jr`` [1], ``r3 = Kmot/(Rmot Jr)`` [rad/(V s^2)].
+
+    Examples
+    --------
+    >>> P = dict(Jr=1.0, Ks=0.0, Kmot=2.0, Rmot=4.0, Kr_motor=0.5)
+    >>> motor_coefficients_of(P)
+    (0.0, 1.0, 0.5, 0.5)
+    """
+    J = P["Jr"]
+    return (P["Ks"] / J, P["Kmot"] ** 2 / (P["Rmot"] * J), P["Kr_motor"] / J,
+            P["Kmot"] / (P["Rmot"] * J))
 
 
 def _f(default, doc, unit, *, positive=False, nonnegative=False):
@@ -206,11 +237,9 @@ class QuadrotorParams:
     def motor_coefficients(self) -> tuple[float, float, float, float]:
         """``(r0, r1, r2, r3)`` of the motor law eq 3.24,
         ``Omega' = -r0 - r1 Omega - r2 Omega^2 + r3 v``."""
-        J = self.Jr
-        if J <= 0:
-            raise ValueError("the voltage-level motor model needs Jr > 0")
-        return (self.Ks / J, self.Kmot**2 / (self.Rmot * J), self.Kr_motor / J,
-                self.Kmot / (self.Rmot * J))
+        if self.Jr <= 0:
+            raise ValueError(f"the voltage-level motor model needs Jr > 0, got Jr={self.Jr!r}")
+        return motor_coefficients_of({n: getattr(self, n) for n in PARAM_NAMES})
 
     @property
     def motor_time_constant(self) -> float:

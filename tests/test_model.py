@@ -5,7 +5,13 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import quadctl as qc
-from quadctl.model import mixer_matrix, rotation_matrix, _mixer_inverse_matrix
+from quadctl.model import mixer_matrix, rotation_matrix
+
+
+def _eq_3_27(Kf, Km):
+    """The inverse mixer as eq 3.27 prints it."""
+    a, b, c = 1 / (4 * Kf), 1 / (2 * Kf), 1 / (4 * Km)
+    return np.array([[a, 0, b, c], [a, -b, 0, -c], [a, 0, -b, c], [a, b, 0, -c]])
 
 P = qc.QuadrotorParams()
 RNG = np.random.default_rng(0)
@@ -50,7 +56,7 @@ def test_rotational_coupling_matches_eqs_3_33_to_3_35():
     for _ in range(50):
         x = random_state(RNG)
         U = np.array([P.mass * P.g, 0, 0, 0]) + RNG.uniform(-0.5, 0.5, 4) * [4, 1, 1, 0.02]
-        w2 = _mixer_inverse_matrix(P.Kf, P.Km) @ U
+        w2 = _eq_3_27(P.Kf, P.Km) @ U
         assert np.all(w2 > 0)
         Om = np.sqrt(w2)
         Or = -Om[0] + Om[1] - Om[2] + Om[3]
@@ -100,7 +106,7 @@ def test_exact_fidelity_is_rigid_body():
     for _ in range(20):
         x = random_state(RNG)
         U = np.array([7.0, 0.1, -0.1, 0.003])
-        Om = np.sqrt(_mixer_inverse_matrix(P.Kf, P.Km) @ U)
+        Om = np.sqrt(_eq_3_27(P.Kf, P.Km) @ U)
         Or = -Om[0] + Om[1] - Om[2] + Om[3]
         phi, th = x[0], x[2]
 
@@ -124,7 +130,7 @@ def test_exact_fidelity_is_rigid_body():
 @given(st.lists(st.floats(0.0, 1e6), min_size=4, max_size=4))
 def test_mixer_roundtrip(w2):
     M = mixer_matrix(P.Kf, P.Km)
-    Minv = _mixer_inverse_matrix(P.Kf, P.Km)
+    Minv = _eq_3_27(P.Kf, P.Km)
     w2 = np.array(w2)
     U = M @ w2
     np.testing.assert_allclose(Minv @ U, w2, rtol=1e-12, atol=1e-12 * max(1.0, w2.max()))
@@ -136,8 +142,67 @@ def test_mixer_roundtrip(w2):
 
 
 def test_mixer_inverse_is_eq_3_27():
-    np.testing.assert_allclose(_mixer_inverse_matrix(P.Kf, P.Km) @ mixer_matrix(P.Kf, P.Km),
+    np.testing.assert_allclose(_eq_3_27(P.Kf, P.Km) @ mixer_matrix(P.Kf, P.Km),
                                np.eye(4), atol=1e-12)
+    m = qc.QuadrotorModel()
+    U = np.array([7.0, 0.1, -0.2, 0.003])
+    np.testing.assert_allclose(np.asarray(m.mixer_inverse(U, P.to_vector())).ravel(),
+                               _eq_3_27(P.Kf, P.Km) @ U, rtol=1e-12)
+
+
+def test_rotor_speeds_are_the_clipped_inverse_mixer():
+    m = qc.QuadrotorModel()
+    p = P.replace(omega_min=100.0, omega_max=300.0)
+    for U in ([P.mass * P.g, 0, 0, 0], [7.0, 0.3, -0.2, 0.002], [1.0, 2.0, 0, 0],
+              [40.0, 0, 0, 0]):
+        w2 = _eq_3_27(P.Kf, P.Km) @ np.asarray(U, float)
+        expected = np.sqrt(np.clip(w2, 100.0**2, 300.0**2))
+        np.testing.assert_allclose(m.rotor_speeds(U, p.to_vector()), expected, rtol=1e-12)
+        sym = m.rotor_speeds(m.u, m.p)                       # the same map, symbolically
+        f = __import__("casadi").Function("w", [m.u, m.p], [sym])
+        np.testing.assert_allclose(np.asarray(f(U, p.to_vector())).ravel(), expected,
+                                   rtol=1e-12)
+
+
+def test_adapt_command_levels():
+    """wrench -> rotor speeds (clipped inverse mixer) -> steady-state voltage of eq 3.24."""
+    import casadi as ca
+
+    U = np.array([7.0, 0.05, -0.05, 0.001])
+    om = np.sqrt(_eq_3_27(P.Kf, P.Km) @ U)
+    rs = qc.QuadrotorModel(actuation="rotor_speed")
+    np.testing.assert_allclose(np.asarray(ca.DM(rs.adapt_command(U, "wrench", P.to_vector())))
+                               .ravel(), om, rtol=1e-12)
+    mv = qc.QuadrotorModel(actuation="voltage")
+    # eq 3.24 at rest: 0 = -Ks/Jr - Kmot^2/(Rmot Jr) Om - Kr Om^2/Jr + Kmot/(Rmot Jr) v
+    v_expected = (P.Ks + P.Kmot**2 / P.Rmot * om + P.Kr_motor * om**2) * P.Rmot / P.Kmot
+    v = np.asarray(ca.DM(mv.adapt_command(U, "wrench", P.to_vector()))).ravel()
+    np.testing.assert_allclose(v, v_expected, rtol=1e-12)
+    assert mv.adapt_command(m_u := ca.SX.sym("v", 4), "voltage", mv.p) is m_u
+    with pytest.raises(ValueError, match="'rotor_speed' output .*actuation='wrench'"):
+        qc.QuadrotorModel().adapt_command(U, "rotor_speed", P.to_vector())
+    with pytest.raises(ValueError, match="output must be one of"):
+        rs.adapt_command(U, "thrust", P.to_vector())
+
+
+def test_jacobians_are_cached_and_match_finite_differences():
+    m = qc.QuadrotorModel()
+    J = m.jacobians
+    assert J is m.jacobians and J.name() == "jacobians"
+    assert J.name_in() == ["x", "u", "p", "d"] and J.name_out() == ["A", "B", "Bd"]
+    x = random_state(RNG)
+    u = np.array([7.0, 0.05, -0.05, 0.001])
+    d = RNG.uniform(-0.1, 0.1, 6)
+    A, B, Bd = (np.asarray(M) for M in J(x, u, P.to_vector(), d))
+    h = 1e-6
+    for M, n, shift in ((A, 12, lambda e: (x + e, u, d)), (B, 4, lambda e: (x, u + e, d)),
+                        (Bd, 6, lambda e: (x, u, d + e))):
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = h
+            fp = m.rhs(*shift(e)[:2], d=shift(e)[2])
+            fm = m.rhs(*shift(-e)[:2], d=shift(-e)[2])
+            np.testing.assert_allclose(M[:, j], (fp - fm) / (2 * h), rtol=1e-6, atol=1e-6)
 
 
 def test_infeasible_wrench_is_clipped_and_flagged():

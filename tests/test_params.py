@@ -72,3 +72,21 @@ def test_describe_lists_units():
     text = qc.QuadrotorParams().describe()
     assert "kg m^2" in text and "N s^2" in text
     assert np.all(np.isfinite(qc.QuadrotorParams().to_vector()[:-1]))
+
+
+def test_motor_coefficients_are_eq_3_24_on_floats_and_symbols():
+    import casadi as ca
+    from quadctl.params import motor_coefficients_of
+
+    p = qc.QuadrotorParams(Ks=1e-4)
+    r0, r1, r2, r3 = p.motor_coefficients
+    # eq 3.24: Jr Om' = -Ks - Kmot^2/Rmot Om - Kr Om^2 + Kmot/Rmot v
+    assert r0 == pytest.approx(p.Ks / p.Jr)
+    assert r1 == pytest.approx(p.Kmot**2 / (p.Rmot * p.Jr))
+    assert r2 == pytest.approx(p.Kr_motor / p.Jr)
+    assert r3 == pytest.approx(p.Kmot / (p.Rmot * p.Jr))
+    sym = ca.SX.sym("p", len(PARAM_NAMES))
+    f = ca.Function("r", [sym], [ca.vertcat(*motor_coefficients_of(
+        {n: sym[i] for i, n in enumerate(PARAM_NAMES)}))])
+    np.testing.assert_allclose(np.asarray(f(p.to_vector())).ravel(), [r0, r1, r2, r3],
+                               rtol=1e-15)

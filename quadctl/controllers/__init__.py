@@ -1,10 +1,18 @@
-"""Controllers: the symbolic-law contract and the thesis's control laws."""
+"""Controllers: the symbolic-law contract, the derived-law base and the thesis's laws.
 
-from .base import Controller, ControlLaw, Gains, REF_CHANNELS, RefView
+One law per module: :mod:`~quadctl.controllers.base` (the contract),
+:mod:`~quadctl.controllers.derived` (the toolkit of laws derived from the
+model), :mod:`~quadctl.controllers.pid`, :mod:`~quadctl.controllers.smc`,
+:mod:`~quadctl.controllers.backstepping`.
+"""
+
+from .base import Controller, ControlLaw, Gains, REF_CHANNELS, RefView, gain, channel_gains
+from .derived import DerivedLaw, LyapunovTrace
 from .pid import PID, PIDGains, PID_PRESETS
-from .smc import SlidingMode, SMCGains, SMC_PRESETS, LyapunovTrace
+from .smc import SlidingMode, SMCGains, SMC_PRESETS
 from .backstepping import Backstepping, BacksteppingGains, BACKSTEPPING_PRESETS
 
-__all__ = ["Controller", "ControlLaw", "Gains", "REF_CHANNELS", "RefView",
+__all__ = ["Controller", "ControlLaw", "Gains", "REF_CHANNELS", "RefView", "gain",
+           "channel_gains", "DerivedLaw", "LyapunovTrace",
            "PID", "PIDGains", "PID_PRESETS", "SlidingMode", "SMCGains", "SMC_PRESETS",
-           "Backstepping", "BacksteppingGains", "BACKSTEPPING_PRESETS", "LyapunovTrace"]
+           "Backstepping", "BacksteppingGains", "BACKSTEPPING_PRESETS"]

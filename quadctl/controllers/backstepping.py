@@ -49,7 +49,7 @@ model without the terms eq 4.11 drops (no gyroscopic term, so
 ``u = g3^-1 (J^-1 (G^T z_{2,4} + v_{2,4}' + A5 z5) - f0)`` (the tests check it).
 At the wrench level the gyroscopic ``Omega_r`` depends on the command; it is
 closed by the same symbolic fixed-point iteration as the sliding-mode law
-(see :mod:`quadctl.controllers.smc`).
+(see :mod:`quadctl.controllers.derived`, the toolkit both laws share).
 
 Guards (both documented where they act):
 
@@ -77,12 +77,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .base import REF_CHANNELS, Controller, ControlLaw, Gains, RefView, gain
-from .smc import (CHANNELS, LyapunovTrace, _INPUT_LABEL, _REF_ROW, _STATE_INDEX,
-                  _channel_dynamics, _channel_index, _check_model, _close_omega_r, _ddt,
-                  _evaluate, _guard_altitude, _is_identically_zero, _named_symbols,
-                  _params_vector, _plant_flow, _ref_matrix, _ref_samples, _solve_channels,
-                  _state_samples, _to_channels, _to_wrench)
+from .base import ControlLaw, Gains, RefView, gain
+from .derived import (DerivedLaw, LyapunovTrace, is_identically_zero, params_vector,
+                      reference_row, reference_samples, state_samples, time_derivative,
+                      to_channels)
 
 __all__ = ["Backstepping", "BacksteppingGains", "BACKSTEPPING_PRESETS", "LEVELS"]
 
@@ -164,7 +162,7 @@ BACKSTEPPING_PRESETS = {
 BacksteppingGains.PRESETS = BACKSTEPPING_PRESETS
 
 
-class Backstepping(Controller):
+class Backstepping(DerivedLaw):
     """Backstepping control of roll, pitch, yaw and altitude, derived from the model.
 
     See the module docstring for the derivation, the algebraic loop and the
@@ -208,11 +206,11 @@ class Backstepping(Controller):
     def __init__(self, model=None, gains=None, *, level: str = "voltage",
                  omega_r_iterations: int = 2, tilt_guard: float = 0.2,
                  rotor_guard: float = 0.05, z5: str = "acceleration"):
-        super().__init__(gains)
         if z5 not in ("acceleration", "wrench"):
             raise ValueError(f"z5 must be 'acceleration' or 'wrench', got {z5!r}")
+        super().__init__(model, gains, omega_r_iterations=omega_r_iterations,
+                         tilt_guard=tilt_guard)
         self.z5 = z5
-        self.model = _check_model(model)
         if level not in LEVELS:
             raise ValueError(f"level must be one of {LEVELS}, got {level!r}")
         if level == "voltage" and self.model is not None and self.model.actuation != "voltage":
@@ -220,17 +218,10 @@ class Backstepping(Controller):
                              f"got actuation={self.model.actuation!r}")
         self.level = level
         self.output = level
-        if isinstance(omega_r_iterations, bool) or not isinstance(omega_r_iterations, int) \
-                or omega_r_iterations < 0:
-            raise ValueError(f"omega_r_iterations must be a non-negative int, got "
-                             f"{omega_r_iterations!r}")
-        self.omega_r_iterations = omega_r_iterations
-        for name, v, hi in (("tilt_guard", tilt_guard, 1.0), ("rotor_guard", rotor_guard, 1.0)):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= hi):
-                raise ValueError(f"{name} must be in (0, {hi:g}], got {v!r}")
-        self.tilt_guard = float(tilt_guard)
+        if isinstance(rotor_guard, bool) or not isinstance(rotor_guard, (int, float)) or not (
+                0 < rotor_guard <= 1.0):
+            raise ValueError(f"rotor_guard must be in (0, 1], got {rotor_guard!r}")
         self.rotor_guard = float(rotor_guard)
-
 
     def structure_key(self):
         """Everything that changes the law's structure: level, iterations,
@@ -245,33 +236,67 @@ class Backstepping(Controller):
         >>> Backstepping().structure_key() == Backstepping(level="wrench").structure_key()
         False
         """
-        m = self.model
-        design = None if m is None else (m.actuation, m.fidelity, m.ideal_actuators, m.nx)
-        return super().structure_key() + (self.level, self.omega_r_iterations, self.tilt_guard,
-                                          self.rotor_guard, self.z5, design)
+        return super().structure_key() + (self.level, self.rotor_guard, self.z5)
 
     # -- derivation -------------------------------------------------------------
-    def _design_model(self, model=None):
+    def default_design_model(self):
+        """The design model when none is given: the voltage or the wrench level.
+
+        Returns
+        -------
+        QuadrotorModel
+        """
         from ..model import QuadrotorModel
 
-        if self.model is not None:
-            if model is not None and model.nx != self.model.nx:
-                raise ValueError(f"the design model has {self.model.nx} states but the plant has "
-                                 f"{model.nx}; use design and plant models of the same actuation")
-            dm = self.model
-        elif model is not None:
-            dm = model
-        else:
-            dm = QuadrotorModel(actuation="voltage" if self.level == "voltage" else "wrench")
+        return QuadrotorModel(actuation="voltage" if self.level == "voltage" else "wrench")
+
+    def design_model(self, model=None):
+        """The model the law is derived on (see :meth:`DerivedLaw.design_model`).
+
+        Parameters
+        ----------
+        model : QuadrotorModel, optional
+
+        Returns
+        -------
+        QuadrotorModel
+
+        Raises
+        ------
+        ValueError
+            At ``level="voltage"`` for a model without voltage actuation.
+        """
+        dm = super().design_model(model)
         if self.level == "voltage" and dm.actuation != "voltage":
             raise ValueError("Backstepping(level='voltage') drives motor voltages and needs "
                              "QuadrotorModel(actuation='voltage'); use level='wrench' for a "
                              f"model with actuation={dm.actuation!r}")
         return dm
 
-    def _derive(self, dm, x, R, k, p, u=None):
-        """All steps of the design.  ``u``: a voltage symbol (voltage level),
-        used to express the derivatives along the flow; created if ``None``."""
+    def derive(self, model, x, R, k, p, omega_r=None, *, u=None):
+        """All steps of the design (module docstring).
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+            The design model.
+        x, R, k, p : casadi.SX
+            See :meth:`DerivedLaw.derive`.
+        omega_r : casadi.SX, optional
+            Wrench level: ``Omega_r`` to use instead of the fixed point.
+        u : casadi.SX, optional
+            Input symbol in the model's units (the voltages at the voltage
+            level), used to express the derivatives along the flow; created
+            if ``None``.
+
+        Returns
+        -------
+        cmd : casadi.SX
+            Voltages or the wrench.
+        parts : dict
+            ``z1..z4`` (``z5``), ``v1..v4``, their derivatives, ``G``, ``J``...
+        """
+        dm = model
         K = self.gains_type.symbols(k)
         A = {n: ca.vertcat(*[K[g] for g in names]) for n, names in (
             ("outer", ("a1_phi", "a1_theta", "a3_psi", "a3_z")),
@@ -281,47 +306,45 @@ class Backstepping(Controller):
             u = ca.SX.sym("u", 4)
         Uflow, om, _ = dm.actuate(x, u, p)
         xdot = dm.dynamics(x, Uflow, om, p, None, u=u)
-        y = ca.vertcat(*[x[j] for j in _STATE_INDEX])
-        dy = ca.vertcat(*[x[j + 1] for j in _STATE_INDEX])
-        r = [ca.vertcat(*[R[i, o] for i in _REF_ROW]) for o in range(RefView.ORDERS)]
+        chans = self.law_channels
+        y = ca.vertcat(*[x[c.index] for c in chans])
+        dy = ca.vertcat(*[x[c.rate_index] for c in chans])
+        rows = [reference_row(c) for c in chans]
+        r = [ca.vertcat(*[R[i, o] for i in rows]) for o in range(RefView.ORDERS)]
         # steps 1 and 3
         z13 = r[0] - y
         v13 = r[1] + A["outer"] * z13
-        v13_dot = _ddt(v13, x, xdot, R)
+        v13_dot = time_derivative(v13, x, xdot, R)
         if ca.depends_on(v13_dot, u):
             raise ValueError("v1'/v3' depend on the control in this model (unexpected: the "
                              "angle and altitude kinematics must be x1' = x2, x3' = x4)")
         z24 = v13 - dy
         # steps 2 and 4
-        F, G, Or = _channel_dynamics(dm, x, p)
-        Gs = _guard_altitude(G, x, self.tilt_guard)
-
-        def wstar_of(or_value):
-            Fi, Gi = ca.substitute([F, Gs], [Or], [or_value])
-            return _solve_channels(Gi, z13 + A["inner"] * z24 + v13_dot - Fi)
+        split = self.affine_split(dm, x, p)
+        Gs = split["g_guarded"]
+        vacc = z13 + A["inner"] * z24 + v13_dot          # the accelerations asked for
 
         parts = {"z1": z13[0:2], "z2": z24[0:2], "z3": z13[2:4], "z4": z24[2:4],
                  "v1": v13[0:2], "v3": v13[2:4], "v1_dot": v13_dot[0:2],
                  "v3_dot": v13_dot[2:4], "z13": z13, "z24": z24, "u_sym": u, "xdot": xdot,
                  "G": Gs}
         if self.level == "wrench":
-            U = _close_omega_r(dm, x, p, lambda o: _to_wrench(wstar_of(o)),
-                               self.omega_r_iterations)
-            w = _to_channels(U)
+            U, _ = self.solve_wrench(dm, x, p, vacc, omega_r, split=split)
+            w = to_channels(U)
             parts.update({"v2": w[0:2], "v4": w[2:4], "wstar": w})
             # derivatives of the commands along the flow need the applied wrench
-            parts["wstar_dot"] = _ddt(w, x, xdot, R)
+            parts["wstar_dot"] = time_derivative(w, x, xdot, R)
             parts.update({"v2_dot": parts["wstar_dot"][0:2], "v4_dot": parts["wstar_dot"][2:4]})
             return U, parts
         # step 5 (voltage level): rotor speeds are states, Omega_r is measured
         P = dm.param_dict(p)
         W = x[12:16]
-        wstar = wstar_of(-om[0] + om[1] - om[2] + om[3])
-        wstar_dot = _ddt(wstar, x, xdot, R)
-        w_act = _to_channels(Uflow)                     # the model's wrench of the rotor speeds
+        wstar = to_channels(self.solve_wrench(dm, x, p, vacc, split=split)[0])  # measured Omega_r
+        wstar_dot = time_derivative(wstar, x, xdot, R)
+        w_act = to_channels(Uflow)                     # the model's wrench of the rotor speeds
         Om = ca.SX.sym("Omega", 4)
         Pm = dm.mixer(Om**2, p)                         # eq 3.26, unclipped
-        Jsym = ca.jacobian(_to_channels(Pm), Om)        # eqs 4.38-4.39 by AD
+        Jsym = ca.jacobian(to_channels(Pm), Om)        # eqs 4.38-4.39 by AD
         hover = ca.sqrt(P["mass"] * P["g"] / (4 * P["Kf"]))
         Wsafe = ca.fmax(W, self.rotor_guard * hover)
         J = ca.substitute(Jsym, Om, Wsafe)
@@ -334,12 +357,12 @@ class Backstepping(Controller):
         else:
             # z5 as the acceleration error G (v_(2,4) - w): z_(2,4)' = -z_(1,3) - A2 z_(2,4) + z5
             q = ca.SX.sym("q", 4)
-            Gdot_q = _ddt(ca.mtimes(Gs, q), x, xdot, R)
+            Gdot_q = time_derivative(ca.mtimes(Gs, q), x, xdot, R)
             z5 = ca.mtimes(Gs, z5w)
             z5_dot = ca.substitute(Gdot_q, q, z5w) + ca.mtimes(Gs, Jw)
             target = -A["motor"] * z5 - z24
         Hs = ca.jacobian(ca.jacobian(z5_dot, u), u)
-        if not _is_identically_zero(Hs, [x, p, u, ca.vec(R)], dm, "motor"):
+        if not is_identically_zero(Hs, [x, p, u, ca.vec(R)], dm):
             raise ValueError("z5' is not affine in the motor voltages: the motor model must be "
                              "Omega' = f0(Omega) + g3 u (eq 3.24)")
         B = ca.jacobian(z5_dot, u)
@@ -378,25 +401,44 @@ class Backstepping(Controller):
         >>> law.u.shape
         (4, 1)
         """
-        dm = self._design_model(model)
-        R = ca.SX.sym("R", len(REF_CHANNELS), RefView.ORDERS)
-        u, parts = self._derive(dm, x, R, k, pc)
-        V = self._lyap_expr(parts)
-        names = ["z1", "z2", "z3", "z4"] + (["z5"] if "z5" in parts else [])
-        exprs = ca.substitute([u, V] + [parts[n] for n in names], [R], [_ref_matrix(ref)])
-        signals = {"V": exprs[1]}
-        signals.update({n: e for n, e in zip(names, exprs[2:])})
-        return ControlLaw(exprs[0], ca.SX(0, 1), signals)
+        return super().law(model, x, xc, ref, k, pc)
 
-    @staticmethod
-    def _lyap_terms(parts):
+    def law_signals(self, parts) -> dict:
+        """Signals ``V`` and ``z1..z4`` (and ``z5``).
+
+        Parameters
+        ----------
+        parts : dict
+            As returned by :meth:`derive`.
+
+        Returns
+        -------
+        dict
+        """
+        names = ["z1", "z2", "z3", "z4"] + (["z5"] if "z5" in parts else [])
+        sig = {"V": sum(self.lyapunov_terms(parts).values())}
+        sig.update({n: parts[n] for n in names})
+        return sig
+
+    def lyapunov_terms(self, parts) -> dict:
+        """``0.5 |z_i|^2`` for ``z1..z4`` (and ``z5``), eqs 4.16, 4.21, 4.36.
+
+        Parameters
+        ----------
+        parts : dict
+            As returned by :meth:`derive`.
+
+        Returns
+        -------
+        dict
+        """
         terms = {n: 0.5 * ca.sumsqr(parts[n]) for n in ("z1", "z2", "z3", "z4")}
         if "z5" in parts:
             terms["z5"] = 0.5 * ca.sumsqr(parts["z5"])
         return terms
 
     def _lyap_expr(self, parts):
-        return sum(self._lyap_terms(parts).values())
+        return sum(self.lyapunov_terms(parts).values())
 
     # -- inspection ---------------------------------------------------------------
     def symbols(self, model=None) -> dict:
@@ -418,22 +460,32 @@ class Backstepping(Controller):
         >>> str(Backstepping().symbols()["x"][12])
         'Omega1'
         """
-        dm = self._design_model(model)
-        cache = self.__dict__.setdefault("_sym_cache", {})
-        key = (dm.state_names, dm.input_names)
-        if key not in cache:
-            S = _named_symbols(dm, self.gains_type)
-            S["u"] = ca.vertcat(*[ca.SX.sym(n) for n in dm.input_names])
-            cache[key] = S
-        return cache[key]
+        return super().symbols(model)
 
-    def _named(self, model):
-        dm = self._design_model(model)
+    def named(self, model=None, omega_r: str = "closed"):
+        """:meth:`derive` in the named symbols, with the input symbols ``S["u"]``.
+
+        Parameters
+        ----------
+        model : QuadrotorModel, optional
+        omega_r : {"closed"}
+            Backstepping prints the fixed point (wrench level) or the
+            measured rotor speeds (voltage level); only ``"closed"``.
+
+        Returns
+        -------
+        dm, S, cmd, parts
+            As :meth:`DerivedLaw.named`.
+        """
+        if omega_r != "closed":
+            raise ValueError(f"Backstepping prints the closed-loop Omega_r only; "
+                             f"omega_r must be 'closed', got {omega_r!r}")
+        dm = self.design_model(model)
         S = self.symbols(dm)
-        u, parts = self._derive(dm, S["x"], S["R"], S["k"], S["p"], S["u"])
+        u, parts = self.derive(dm, S["x"], S["R"], S["k"], S["p"], u=S["u"])
         return dm, S, u, parts
 
-    def expression(self, channel: str, *, model=None):
+    def expression(self, channel: str, *, omega_r: str = "closed", model=None):
         """The derived command as a CasADi expression.
 
         Parameters
@@ -444,6 +496,8 @@ class Backstepping(Controller):
             additionally ``"v1".."v4"`` / ``"motor1".."motor4"`` for the motor
             voltages; a channel name then gives its virtual wrench
             ``v_{2,4}`` entry (eqs 4.23, 4.33).
+        omega_r : {"closed"}
+            See :meth:`named`.
         model : QuadrotorModel, optional
 
         Returns
@@ -457,7 +511,7 @@ class Backstepping(Controller):
         >>> "a4_z" in str(e)
         True
         """
-        dm, S, u, parts = self._named(model)
+        dm, S, u, parts = self.named(model, omega_r)
         motor = {"v1": 0, "v2": 1, "v3": 2, "v4": 3, "motor1": 0, "motor2": 1, "motor3": 2,
                  "motor4": 3}
         if channel in motor:
@@ -465,14 +519,16 @@ class Backstepping(Controller):
                 raise ValueError(f"channel {channel!r} is a motor voltage; this design has "
                                  f"level={self.level!r}")
             return u[motor[channel]]
-        i = _channel_index(channel)
+        i = self.channel_position(channel)
         return parts["wstar"][i]
 
-    def function(self, *, model=None) -> ca.Function:
+    def function(self, *, omega_r: str = "closed", model=None) -> ca.Function:
         """The derived command and the virtual controls as a named CasADi Function.
 
         Parameters
         ----------
+        omega_r : {"closed"}
+            See :meth:`named`.
         model : QuadrotorModel, optional
 
         Returns
@@ -489,7 +545,7 @@ class Backstepping(Controller):
         >>> Backstepping(level="wrench").function().name_out()[:3]
         ['cmd', 'v1', 'v2']
         """
-        dm, S, u, parts = self._named(model)
+        dm, S, u, parts = self.named(model, omega_r)
         names = ["v1", "v2", "v3", "v4", "v1_dot", "v2_dot", "v3_dot", "v4_dot",
                  "z1", "z2", "z3", "z4"]
         if self.level == "voltage":
@@ -516,7 +572,7 @@ class Backstepping(Controller):
         >>> "v1 = " in Backstepping(level="wrench").describe()
         True
         """
-        dm, S, u, parts = self._named(model)
+        dm, S, u, parts = self.named(model)
 
         def txt(e):
             s = str(ca.simplify(e))
@@ -539,8 +595,8 @@ class Backstepping(Controller):
             for i, n in enumerate(dm.input_names):
                 lines.append(f"motor voltage {n} = {txt(u[i])}")
         else:
-            for i, ch in enumerate(CHANNELS):
-                lines.append(f"{_INPUT_LABEL[i]} ({ch}) = {txt(parts['wstar'][i])}")
+            for i, c in enumerate(self.law_channels):
+                lines.append(f"{c.input} ({c.name}) = {txt(parts['wstar'][i])}")
         return "\n".join(lines)
 
     # -- numeric evaluation ---------------------------------------------------------
@@ -572,11 +628,11 @@ class Backstepping(Controller):
         >>> out["v1"].round(3).tolist()
         [[0.1, 0.0]]
         """
-        dm = self._design_model(model)
-        X, t, result = _state_samples(x, dm.nx)
+        dm = self.design_model(model)
+        X, t, result = state_samples(x, dm.nx)
         n = X.shape[0]
-        Rn = _ref_samples(ref, n, t, result)
-        p = _params_vector(params, result.params if result is not None else dm.params)
+        Rn = reference_samples(ref, n, t, result)
+        p = params_vector(params, result.params if result is not None else dm.params)
         if u is None:
             u = result.u if result is not None else np.zeros((n, 4))
         Uin = np.asarray(u, dtype=float).reshape(n, 4)
@@ -628,27 +684,8 @@ class Backstepping(Controller):
         >>> round(float(tr.V[0]), 6), bool(tr.dV[0] < 0)
         (0.01, True)
         """
-        dm = self._design_model(model)
-        X, t, result = _state_samples(x, dm.nx)
-        n = X.shape[0]
-        Rn = _ref_samples(ref, n, t, result)
-        default = result.params if result is not None else dm.params
-        p = _params_vector(params, default)
-        pc = _params_vector(controller_params, default) if controller_params is not None else p
-        xs = ca.SX.sym("x", dm.nx)
-        R = ca.SX.sym("R", len(REF_CHANNELS), RefView.ORDERS)
-        k = ca.SX.sym("k", len(self.gains_type.names()))
-        ps, pcs = ca.SX.sym("p", dm.np), ca.SX.sym("pc", dm.np)
-        cmd, parts = self._derive(dm, xs, R, k, pcs)
-        xdot = _plant_flow(dm, xs, cmd, ps, self.output)
-        terms = self._lyap_terms(parts)
-        names = list(terms)
-        Vs = ca.vertcat(*[terms[nm] for nm in names])
-        dVs = ca.vertcat(*[_ddt(terms[nm], xs, xdot, R) for nm in names])
-        f = ca.Function("bs_lyap", [xs, ca.vec(R), k, ps, pcs], [Vs, dVs])
-        V, dV = _evaluate(f, X, Rn, self.gains.to_vector(), p, pc)
-        parts_out = {nm: (V[i].ravel(), dV[i].ravel()) for i, nm in enumerate(names)}
-        return LyapunovTrace(t, V.sum(axis=0).ravel(), dV.sum(axis=0).ravel(), parts_out)
+        return super().lyapunov(x, ref, params=params, controller_params=controller_params,
+                                model=model)
 
     def __repr__(self):
         g = ", ".join(f"{k}={v:g}" for k, v in self.gains.to_dict().items())

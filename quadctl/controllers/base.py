@@ -22,22 +22,37 @@ from typing import ClassVar
 import numpy as np
 import casadi as ca
 
+from ..channels import CHANNELS as _CHANNELS
+from ..channels import state_name as _state_name
+
 __all__ = ["Gains", "Controller", "ControlLaw", "REF_CHANNELS", "RefView", "gain",
-           "channel_gains"]
+           "channel_gains", "channel_name", "reference_input_names"]
 
-REF_CHANNELS: tuple[str, ...] = ("phi", "theta", "psi", "z", "x", "y")
-"""Channels a reference can be given for (state names)."""
+REF_CHANNELS: tuple[str, ...] = tuple(c.state for c in _CHANNELS)
+"""Channels a reference can be given for (state names), the rows of the
+reference matrix a law sees; from :data:`quadctl.channels.CHANNELS`."""
 
-_ALIASES = {"roll": "phi", "pitch": "theta", "yaw": "psi", "altitude": "z"}
+channel_name = _state_name
+"""State name of a channel (``"roll"`` -> ``"phi"``): :func:`quadctl.channels.state_name`."""
 
 
-def channel_name(name: str) -> str:
-    """Canonical state name of a channel (``"roll"`` -> ``"phi"``)."""
-    n = _ALIASES.get(name, name)
-    if n not in REF_CHANNELS:
-        raise ValueError(f"unknown channel {name!r}; expected one of "
-                         f"{REF_CHANNELS + tuple(_ALIASES)}")
-    return n
+def reference_input_names() -> list[str]:
+    """Names of the entries of ``vec(R)``, the flattened reference matrix.
+
+    Column-major: the values ``ref_phi, ..., ref_y`` first, then the first
+    derivatives ``ref_phi_d1, ...``, up to order ``RefView.ORDERS - 1``.
+
+    Returns
+    -------
+    list of str
+
+    Examples
+    --------
+    >>> reference_input_names()[:2], reference_input_names()[6]
+    (['ref_phi', 'ref_theta'], 'ref_phi_d1')
+    """
+    return [f"ref_{c}" if o == 0 else f"ref_{c}_d{o}"
+            for o in range(RefView.ORDERS) for c in REF_CHANNELS]
 
 
 class RefView:
@@ -507,6 +522,93 @@ class Controller(abc.ABC):
         xcd = ca.vec(law.xc_dot) if self.n_states else ca.SX(0, 1)
         return ca.Function("law", [x, xc, R, k, pc], [ca.vec(law.u), xcd],
                            ["x", "xc", "R", "k", "pc"], ["u", "xc_dot"])
+
+    def as_iosystem(self, model, *, params=None, name=None):
+        """This law as a python-control ``NonlinearIOSystem``.
+
+        So a quadctl law can be ``control.interconnect``-ed with
+        :meth:`QuadrotorModel.as_iosystem <quadctl.model.QuadrotorModel.as_iosystem>`
+        and python-control blocks (filters, delays, estimators).
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+            The plant the law drives.  A wrench law driving a rotor-speed or
+            voltage-level model outputs that model's input
+            (:meth:`~quadctl.model.QuadrotorModel.adapt_command`).
+        params : QuadrotorParams, optional
+            The parameters the law believes (default: the model's nominal ones).
+        name : str, optional
+            System name (default: the class name, lowercase).
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+            States :attr:`state_names` (none for a static law; python-control
+            then calls them ``states=0``); inputs the plant states
+            (``model.state_names``) followed by the reference entries
+            :func:`reference_input_names` (``ref_phi, ..., ref_phi_d1, ...``);
+            outputs the model's input names (``U1..U4`` at the wrench
+            level); ``params`` the gains (``control.input_output_response(...,
+            params={"roll_kp": 10})`` changes one without rebuilding).
+
+        Examples
+        --------
+        >>> import quadctl as qc
+        >>> m = qc.QuadrotorModel()
+        >>> sys = qc.PID().as_iosystem(m)
+        >>> sys.nstates, sys.ninputs, sys.output_labels
+        (4, 36, ['U1', 'U2', 'U3', 'U4'])
+        >>> sys.input_labels[12], sys.input_labels[18]
+        ('ref_phi', 'ref_phi_d1')
+        """
+        import control
+
+        from ..model import QuadrotorModel
+
+        if not isinstance(model, QuadrotorModel):
+            raise TypeError(f"model must be a QuadrotorModel, got {type(model).__name__}")
+        if params is None:
+            params = model.params
+        if not hasattr(params, "to_vector") or not hasattr(params, "replace"):
+            raise TypeError(f"params must be a QuadrotorParams or None, got "
+                            f"{type(params).__name__}")
+        pc_val = params.to_vector()
+        nx, nc = model.nx, self.n_states
+        x = ca.SX.sym("x", nx)
+        xc = ca.SX.sym("xc", nc)
+        R = ca.SX.sym("R", len(REF_CHANNELS), RefView.ORDERS)
+        k = ca.SX.sym("k", len(self.gains_type.names()))
+        pc = ca.SX.sym("pc", model.np)
+        law = self.law(model, x, xc, RefView(R), k, pc)
+        u = model.adapt_command(ca.vec(law.u), self.output, pc)
+        xcd = ca.vec(law.xc_dot) if nc else ca.SX(0, 1)
+        fun = ca.Function("controller", [x, xc, ca.vec(R), k, pc], [u, xcd],
+                          ["x", "xc", "R", "k", "pc"], ["u", "xc_dot"])
+        gain_names = self.gains_type.names()
+        defaults = self.gains.to_dict()
+        k0 = self.gains.to_vector()
+
+        def _k(prm):
+            if not prm:
+                return k0
+            return np.array([float(prm.get(n, defaults[n])) for n in gain_names])
+
+        def _eval(xcv, inp, prm):
+            inp = np.asarray(inp, dtype=float).ravel()
+            return fun(inp[:nx], np.asarray(xcv, dtype=float).ravel(), inp[nx:], _k(prm), pc_val)
+
+        def updfcn(t, xcv, inp, prm):
+            return np.asarray(_eval(xcv, inp, prm)[1], dtype=float).ravel()
+
+        def outfcn(t, xcv, inp, prm):
+            return np.asarray(_eval(xcv, inp, prm)[0], dtype=float).ravel()
+
+        inputs = list(model.state_names) + reference_input_names()
+        kw = {"states": list(self.state_names)} if nc else {}
+        return control.nlsys(updfcn if nc else None, outfcn, inputs=inputs,
+                             outputs=list(model.input_names), params=defaults,
+                             name=name or type(self).__name__.lower(), **kw)
 
     def initial_state(self, x0, ref0) -> np.ndarray:
         """Initial controller state (zeros by default).

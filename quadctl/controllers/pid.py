@@ -23,11 +23,14 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..channels import ATTITUDE_ALTITUDE, channels
 from .base import Controller, ControlLaw, Gains, channel_gains, gain
 
 __all__ = ["PID", "PIDGains", "PID_PRESETS"]
 
-_CH = (("roll", "phi", 0), ("pitch", "theta", 2), ("yaw", "psi", 4), ("altitude", "z", 6))
+_LOOPS = channels(ATTITUDE_ALTITUDE)
+_CH = tuple((c.name, c.state, c.index) for c in _LOOPS)
+"""(channel, state, state index) of the four loops, from the channel table."""
 
 
 
@@ -136,8 +139,9 @@ class PID(Controller):
             derivative_filter = float(derivative_filter)
         limits = {}
         for ch, lim in (output_limits or {}).items():
-            if ch not in ("roll", "pitch", "yaw", "altitude"):
-                raise ValueError(f"output_limits: unknown channel {ch!r}")
+            if ch not in ATTITUDE_ALTITUDE:
+                raise ValueError(f"output_limits: unknown channel {ch!r}; channels are "
+                                 f"{ATTITUDE_ALTITUDE}")
             lo, hi = (float(v) for v in lim)
             if not lo < hi:
                 raise ValueError(f"output_limits[{ch!r}] must have low < high, got {lim!r}")
@@ -184,8 +188,11 @@ class PID(Controller):
                 v = ca.fmin(ca.fmax(v, lo), hi)
             u.append(v)
             xcd_int.append(ie)
-        # output order U1 (altitude), U2 (roll), U3 (pitch), U4 (yaw)
-        U = ca.vertcat(u[3], u[0], u[1], u[2])
+        # each loop drives its channel's input: U1 (altitude), U2 (roll), U3 (pitch), U4 (yaw)
+        U = [None] * 4
+        for c, v in zip(_LOOPS, u):
+            U[c.input_index] = v
+        U = ca.vertcat(*U)
         return ControlLaw(U, ca.vertcat(*xcd_int, *xcd_f))
 
     def initial_state(self, x0, ref0):

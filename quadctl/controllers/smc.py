@@ -24,379 +24,34 @@ give the same command.  With the exponential reaching law (eq 4.46)
 
 one gets ``s' = c e' + y_d'' - f - g u = -k1 sw(s) - k2 s`` exactly.
 
-Gyroscopic term.  At the wrench level ``y''`` depends on ``U`` also through
-the rotor speeds in ``Omega_r = -O1 + O2 - O3 + O4`` (eq 3.5, via eq 3.29),
-so it is not affine in ``U``.  The thesis treats ``Omega_r`` as a measured
-signal.  quadctl derives ``f`` and ``g`` with ``Omega_r`` as a free symbol and
-then closes the loop *symbolically* by a fixed-point iteration: ``U0`` with
-the hover value ``Omega_r = 0``, then ``Omega_r`` from the rotor speeds that
-``U0`` implies (through the model's own actuator map, so clipping or ideal
-actuators are respected), then ``U1``, ... (``omega_r_iterations``, default
-2).  The map's contraction factor is about ``Jr |theta'| / (4 l Kf Omega)``
-(about 0.01 per rad/s of body rate for Table 3.1), so two iterations leave a
-residual far below the RK4 error.  For the voltage-level model the rotor
-speeds are states (``x[12:16]``) and are simply measured.
-
-Singularity guard.  The altitude gain ``g_z = cos(phi) cos(theta) / m``
-vanishes at 90 degrees of tilt.  The law uses ``max(g_z, tilt_guard g_z0)``
-with ``g_z0`` the hover value (``1/m``), ``tilt_guard = 0.2`` by default (the
-same bound as the PID's tilt compensation): it caps ``U1`` at five times the
-level-flight value for the same acceleration demand and keeps ``U1`` finite
-beyond 90 degrees.  Below 78.5 degrees of combined tilt the guard is
-inactive and the law is eq 4.54 exactly.  (In the exact-fidelity model the
-angular input matrix is singular at ``theta = 90`` degrees, where the
-simulator stops anyway.)
+Gyroscopic term and singularity guard.  As every derived law (see
+:mod:`quadctl.controllers.derived`): ``f`` and ``g`` are derived with
+``Omega_r`` as a free symbol, closed by a symbolic fixed-point iteration at
+the wrench level (``omega_r_iterations``, default 2) and measured at the
+voltage level; the altitude gain ``cos(phi) cos(theta) / m`` is bounded below
+by ``tilt_guard`` (0.2) times its hover value, which caps ``U1`` at five times
+the level-flight value for the same acceleration demand; below 78.5 degrees
+of combined tilt the guard is inactive and the law is eq 4.54 exactly.  (In
+the exact-fidelity model the angular input matrix is singular at
+``theta = 90`` degrees, where the simulator stops anyway.)
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
-import numpy as np
 
-from ..model import _mixer_inverse_matrix
-from ..params import PARAM_NAMES
-from .base import REF_CHANNELS, Controller, ControlLaw, Gains, RefView, gain, channel_gains
+from .base import Gains, channel_gains, gain
+from .derived import LAW_CHANNELS, DerivedLaw, LyapunovTrace
 
 __all__ = ["SlidingMode", "SMCGains", "SMC_PRESETS", "LyapunovTrace", "SWITCHING"]
 
-CHANNELS: tuple[str, ...] = ("roll", "pitch", "yaw", "altitude")
-"""Controlled channels, in the order used for all per-channel vectors."""
-_SIGNAL = {"roll": "phi", "pitch": "theta", "yaw": "psi", "altitude": "z"}
-_STATE_INDEX = (0, 2, 4, 6)      # phi, theta, psi, z in the state vector
-_INPUT_INDEX = (1, 2, 3, 0)      # U2, U3, U4, U1 drive roll, pitch, yaw, altitude
-_INPUT_LABEL = ("U2", "U3", "U4", "U1")
-_REF_ROW = tuple(REF_CHANNELS.index(_SIGNAL[c]) for c in CHANNELS)
-_PARAM_LABEL = {"mass": "m", "arm_length": "l"}
+CHANNELS: tuple[str, ...] = tuple(c.name for c in LAW_CHANNELS)
+"""Controlled channels (roll, pitch, yaw, altitude), the order of all per-channel vectors."""
 SWITCHING = ("sign", "saturation", "tanh")
 """Switching functions ``sw(s)`` of the reaching law."""
-
-
-# =============================================================================
-# shared symbolic machinery (also used by the backstepping controller)
-# =============================================================================
-def _named_symbols(model, gains_type):
-    """Readable symbols: state, reference matrix, gains, parameters, Omega_r."""
-    x = ca.vertcat(*[ca.SX.sym(n) for n in model.state_names])
-    cols = []
-    for k in range(RefView.ORDERS):
-        cols.append(ca.vertcat(*[ca.SX.sym("d" * k + f"{c}_d") for c in REF_CHANNELS]))
-    R = ca.horzcat(*cols)
-    k = ca.vertcat(*[ca.SX.sym(n) for n in gains_type.names()])
-    p = ca.vertcat(*[ca.SX.sym(_PARAM_LABEL.get(n, n)) for n in PARAM_NAMES])
-    return {"x": x, "R": R, "k": k, "p": p, "Omega_r": ca.SX.sym("Omega_r")}
-
-
-def _ref_matrix(ref: RefView):
-    """The 6 x 4 reference matrix a law sees (values and derivatives)."""
-    return ca.densify(ca.vertcat(*[ca.horzcat(*[ref(c, o) for o in range(RefView.ORDERS)])
-                                   for c in REF_CHANNELS]))
-
-
-def _ddt(expr, x, xdot, R):
-    """Total time derivative of ``expr(x, R)`` along ``x' = xdot`` (AD).
-
-    The reference columns are treated as functions of time whose derivative
-    is the next column: ``d/dt R[:, k] = R[:, k + 1]``.
-    """
-    d = ca.jtimes(expr, x, xdot)
-    last = R.shape[1] - 1
-    for o in range(last):
-        d = d + ca.jtimes(expr, R[:, o], R[:, o + 1])
-    if ca.depends_on(expr, R[:, last]):
-        raise ValueError(f"differentiating this law would need reference derivatives of order "
-                         f"{last + 1}; references carry orders 0..{last}")
-    return d
-
-
-def _random_points(model, n, rng):
-    """Random (x, p) points around hover for numeric identity checks."""
-    p0 = model.params.to_vector()
-    xs, ps = [], []
-    for _ in range(n):
-        x = model.hover_state(z=3.0)
-        x[:12] += rng.uniform(-1.0, 1.0, 12)
-        if model.nx == 16:
-            x[12:16] *= rng.uniform(0.6, 1.4, 4)
-        p = p0.copy()
-        fin = np.isfinite(p)
-        p[fin] = p[fin] * rng.uniform(0.8, 1.2, fin.sum())
-        xs.append(x)
-        ps.append(p)
-    return xs, ps
-
-
-def _is_identically_zero(H, args, model, what):
-    """``True`` if the expression ``H(*args)`` is zero: structurally, after
-    simplification, or numerically at random points (``args`` = x, p, rest)."""
-    if H.nnz() == 0:
-        return True
-    Hs = ca.simplify(H)
-    if all(Hs[i].is_zero() for i in range(Hs.numel())):
-        return True
-    f = ca.Function("hessian_check", list(args), [H])
-    rng = np.random.default_rng(12345)
-    xs, ps = _random_points(model, 16, rng)
-    scale = 1.0
-    for x, p in zip(xs, ps):
-        rest = [rng.uniform(-1.0, 1.0, a.shape[0]) * (1.0 + 10.0 * rng.random())
-                for a in args[2:]]
-        val = np.abs(np.asarray(f(x, p, *rest))).max()
-        if not np.isfinite(val) or val > 1e-9 * scale:
-            return False
-    return True
-
-
-def _channel_dynamics(model, x, p, omega_r=None):
-    """``y'' = F + G w`` for ``y = (phi, theta, psi, z)``, ``w = (U2, U3, U4, U1)``.
-
-    Derived from the model with ``ca.jacobian``; ``Omega_r`` is a free symbol
-    (returned) unless given.  Raises ``ValueError`` naming the channel if
-    ``y''`` is not affine in the wrench or a channel is not actuated by its
-    input.
-
-    Returns
-    -------
-    F : casadi.SX (4,)
-    G : casadi.SX (4, 4)
-        Rows channel order, columns ``U2, U3, U4, U1``.
-    Or : casadi.SX
-        The ``Omega_r`` symbol ``F`` and ``G`` depend on.
-    """
-    W = ca.SX.sym("U", 4)
-    Or = ca.SX.sym("Omega_r") if omega_r is None else omega_r
-    rot = model.rotational_acceleration(x, W, Or, p)
-    tr = model.translational_acceleration(x, W, p)
-    ydd = ca.vertcat(rot[0], rot[1], rot[2], tr[0])
-    J = ca.jacobian(ydd, W)
-    for i, ch in enumerate(CHANNELS):
-        H = ca.jacobian(J[i, :], W)
-        if not _is_identically_zero(H, [x, p, W, Or], model, ch):
-            raise ValueError(
-                f"the {ch} channel is not control-affine in this model: d^2 {_SIGNAL[ch]}''/dU^2 "
-                f"is not identically zero, so u = g^-1 (v - f) does not exist; "
-                f"sliding-mode/backstepping laws need y'' = f(x) + g(x) U")
-    G = ca.horzcat(*[J[:, j] for j in _INPUT_INDEX])
-    for i, ch in enumerate(CHANNELS):
-        if ca.simplify(G[i, i]).is_zero():
-            raise ValueError(f"the {ch} channel is not actuated by {_INPUT_LABEL[i]} in this "
-                             f"model (d {_SIGNAL[ch]}''/d {_INPUT_LABEL[i]} = 0)")
-    F = ca.substitute(ydd, W, ca.SX.zeros(4))
-    return F, G, Or
-
-
-def _guard_altitude(G, x, tilt_guard):
-    """``G`` with its altitude gain bounded below by ``tilt_guard`` times its
-    hover value (see the module docstring)."""
-    Gs = ca.SX(G)
-    g = G[3, 3]
-    g0 = ca.substitute(g, x, ca.SX.zeros(x.shape[0]))
-    Gs[3, 3] = ca.fmax(g, tilt_guard * g0)
-    return Gs
-
-
-def _is_diagonal(G):
-    n = G.shape[0]
-    return all(ca.simplify(G[i, j]).is_zero() for i in range(n) for j in range(n) if i != j)
-
-
-def _solve_channels(G, rhs):
-    """``G w = rhs`` for the channel wrench ``w``; per channel where ``G`` is diagonal."""
-    if _is_diagonal(G):
-        return ca.vertcat(*[rhs[i] / G[i, i] for i in range(4)])
-    return ca.solve(G, rhs)
-
-
-def _to_wrench(w):
-    """Channel order ``(U2, U3, U4, U1)`` -> ``(U1, U2, U3, U4)``."""
-    return ca.vertcat(w[3], w[0], w[1], w[2])
-
-
-def _to_channels(U):
-    """``(U1, U2, U3, U4)`` -> channel order ``(U2, U3, U4, U1)``."""
-    return ca.vertcat(U[1], U[2], U[3], U[0])
-
-
-def _omega_r_of(model, x, U, p):
-    """``Omega_r`` implied by a wrench command (or measured, at the voltage level)."""
-    if model.actuation == "voltage":
-        omega = model.actuate(x, ca.SX.zeros(4), p)[1]
-    elif model.actuation == "wrench":
-        omega = model.actuate(x, U, p)[1]
-    else:
-        P = model.param_dict(p)
-        w2 = ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"]), U)
-        omega = ca.sqrt(ca.fmin(ca.fmax(w2, P["omega_min"] ** 2), P["omega_max"] ** 2))
-    return -omega[0] + omega[1] - omega[2] + omega[3]
-
-
-def _close_omega_r(model, x, p, wrench_of_or, iterations):
-    """Evaluate ``Omega_r`` consistently with the command (module docstring)."""
-    if model.actuation == "voltage":
-        return wrench_of_or(_omega_r_of(model, x, None, p))
-    U = wrench_of_or(ca.SX(0.0))
-    for _ in range(iterations):
-        U = wrench_of_or(_omega_r_of(model, x, U, p))
-    return U
-
-
-def _plant_flow(model, x, u, p, output):
-    """``x'`` of the plant driven by a controller output ``u`` (no disturbance)."""
-    from ..simulate import _adapt_output
-
-    class _Out:
-        pass
-
-    o = _Out()
-    o.output = output
-    um = _adapt_output(model, o, u, p)
-    U, omega, _ = model.actuate(x, um, p)
-    return model.dynamics(x, U, omega, p, None, u=um)
-
-
-def _check_model(model):
-    from ..model import QuadrotorModel
-
-    if model is not None and not isinstance(model, QuadrotorModel):
-        raise TypeError(f"model must be a QuadrotorModel or None, got {type(model).__name__}")
-    return model
-
-
-# -- numeric evaluation over samples ------------------------------------------
-def _state_samples(x, nx):
-    from ..simulate import SimulationResult
-
-    if isinstance(x, SimulationResult):
-        return x.x, x.t, x
-    a = np.asarray(x, dtype=float)
-    if a.ndim == 1:
-        a = a[None, :]
-    if a.ndim != 2 or a.shape[1] not in (12, nx):
-        raise ValueError(f"x must be a SimulationResult or an array of shape (n, {nx}), "
-                         f"got shape {np.shape(x)}")
-    if a.shape[1] == 12 and nx == 16:
-        raise ValueError("this law needs the rotor speeds: x must have 16 columns")
-    return a, None, None
-
-
-def _ref_samples(ref, n, t, result):
-    """Reference values and derivatives as an array ``(n, 6, 4)``.
-
-    ``ref``: a :class:`~quadctl.scenarios.Scenario` (exact derivatives), a
-    dict channel -> value / sequence of orders / array over samples, or
-    ``None`` (a result's recorded references, derivatives by finite
-    differences; zeros without a result).
-    """
-    from ..scenarios import Scenario
-    from .base import channel_name
-
-    out = np.zeros((n, len(REF_CHANNELS), RefView.ORDERS))
-    if isinstance(ref, Scenario):
-        if t is None:
-            raise ValueError("a Scenario reference needs sample times: pass a SimulationResult")
-        for i, c in enumerate(REF_CHANNELS):
-            for o in range(RefView.ORDERS):
-                out[:, i, o] = np.asarray(ref.references[c](t, o), dtype=float).reshape(-1)
-        return out
-    if ref is None:
-        if result is not None:
-            out[:, :, 0] = result.references
-            for o in range(1, RefView.ORDERS):
-                out[:, :, o] = (np.gradient(out[:, :, o - 1], result.t, axis=0)
-                                if n > 2 else 0.0)
-        return out
-    if not isinstance(ref, dict):
-        raise TypeError(f"ref must be a Scenario, a dict or None, got {type(ref).__name__}")
-    if result is not None:
-        out[:, :, 0] = result.references
-    for ch, v in ref.items():
-        i = REF_CHANNELS.index(channel_name(ch))
-        a = np.asarray(v, dtype=float)
-        out[:, i, :] = 0.0
-        if a.ndim == 0:
-            out[:, i, 0] = a
-        elif a.ndim == 1 and a.size <= RefView.ORDERS and (n == 1 or a.size != n):
-            out[:, i, :a.size] = a
-        elif a.ndim == 1 and a.size == n:
-            out[:, i, 0] = a
-        elif a.ndim == 2 and a.shape[0] == n and a.shape[1] <= RefView.ORDERS:
-            out[:, i, :a.shape[1]] = a
-        else:
-            raise ValueError(f"ref[{ch!r}] has shape {a.shape}; expected a scalar, up to "
-                             f"{RefView.ORDERS} derivative orders, or an array over the "
-                             f"{n} samples")
-    return out
-
-
-def _evaluate(fun, X, Rs, k, p, pc):
-    """Map ``fun(x, R, k, p, pc)`` over samples; returns numpy arrays per output."""
-    n = X.shape[0]
-    Rf = Rs.transpose(0, 2, 1).reshape(n, -1)  # column-major flatten of each 6x4
-    fm = fun.map(n)
-    Rcols = Rf.T  # (24, n)
-    res = fm(X.T, Rcols, k, p, pc)
-    if not isinstance(res, (list, tuple)):
-        res = [res]
-    return [np.asarray(r) for r in res]
-
-
-def _params_vector(params, default):
-    from ..params import QuadrotorParams
-
-    if params is None:
-        return default.to_vector()
-    if isinstance(params, QuadrotorParams):
-        return params.to_vector()
-    raise TypeError(f"params must be a QuadrotorParams or None, got {type(params).__name__}")
-
-
-@dataclass(frozen=True)
-class LyapunovTrace:
-    """A Lyapunov function and its time derivative along the closed loop.
-
-    Attributes
-    ----------
-    t : numpy.ndarray or None
-        Sample times [s] (``None`` when states were given without times).
-    V : numpy.ndarray
-        ``V`` at each sample, shape ``(n,)``.
-    dV : numpy.ndarray
-        ``dV/dt`` along the closed-loop vector field (computed symbolically,
-        not by differencing), shape ``(n,)``.
-    parts : dict
-        Name -> ``(V_i, dV_i)`` arrays of the terms ``V`` is the sum of (per
-        channel for sliding mode, per backstepping error for backstepping).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> tr = LyapunovTrace(None, np.ones(2), -np.ones(2), {})
-    >>> bool(tr.decreasing)
-    True
-    """
-
-    t: object
-    V: np.ndarray
-    dV: np.ndarray
-    parts: dict = field(default_factory=dict)
-
-    @property
-    def decreasing(self) -> bool:
-        """``True`` if ``dV/dt <= 0`` at every sample.
-
-        Returns
-        -------
-        bool
-
-        Examples
-        --------
-        >>> import numpy as np
-        >>> LyapunovTrace(None, np.ones(1), np.ones(1)).decreasing
-        False
-        """
-        return bool(np.all(self.dV <= 0.0))
 
 
 # =============================================================================
@@ -458,7 +113,7 @@ SMCGains.PRESETS = SMC_PRESETS
 # =============================================================================
 # the controller
 # =============================================================================
-class SlidingMode(Controller):
+class SlidingMode(DerivedLaw):
     """Sliding-mode control of roll, pitch, yaw and altitude, derived from the model.
 
     See the module docstring for the derivation, the sign convention, the
@@ -500,11 +155,12 @@ class SlidingMode(Controller):
     gains_type = SMCGains
     output = "wrench"
     state_names = ()
+    function_name = "smc_wrench"
 
     def __init__(self, model=None, gains=None, *, switching: str = "sign",
                  boundary_layer=0.05, omega_r_iterations: int = 2, tilt_guard: float = 0.2):
-        super().__init__(gains)
-        self.model = _check_model(model)
+        super().__init__(model, gains, omega_r_iterations=omega_r_iterations,
+                         tilt_guard=tilt_guard)
         if switching not in SWITCHING:
             raise ValueError(f"switching must be one of {SWITCHING}, got {switching!r}")
         self.switching = switching
@@ -521,16 +177,6 @@ class SlidingMode(Controller):
                     math.isfinite(v) and v > 0):
                 raise ValueError(f"boundary_layer[{c!r}] must be a positive float, got {v!r}")
         self.boundary_layer = {c: float(v) for c, v in layer.items()}
-        if isinstance(omega_r_iterations, bool) or not isinstance(omega_r_iterations, int) \
-                or omega_r_iterations < 0:
-            raise ValueError(f"omega_r_iterations must be a non-negative int, got "
-                             f"{omega_r_iterations!r}")
-        self.omega_r_iterations = omega_r_iterations
-        if isinstance(tilt_guard, bool) or not isinstance(tilt_guard, (int, float)) or not (
-                0 < tilt_guard <= 1):
-            raise ValueError(f"tilt_guard must be in (0, 1], got {tilt_guard!r}")
-        self.tilt_guard = float(tilt_guard)
-
 
     def structure_key(self):
         """Everything that changes the law's structure: switching, boundary
@@ -545,23 +191,10 @@ class SlidingMode(Controller):
         >>> SlidingMode().structure_key() == SlidingMode(switching="tanh").structure_key()
         False
         """
-        m = self.model
-        design = None if m is None else (m.actuation, m.fidelity, m.ideal_actuators, m.nx)
         return super().structure_key() + (
-            self.switching, tuple(sorted(self.boundary_layer.items())),
-            self.omega_r_iterations, self.tilt_guard, design)
+            self.switching, tuple(sorted(self.boundary_layer.items())))
 
     # -- derivation -----------------------------------------------------------
-    def _design_model(self, model=None):
-        from ..model import QuadrotorModel
-
-        if self.model is not None:
-            if model is not None and model.nx != self.model.nx:
-                raise ValueError(f"the design model has {self.model.nx} states but the plant has "
-                                 f"{model.nx}; use design and plant models of the same actuation")
-            return self.model
-        return model if model is not None else QuadrotorModel()
-
     def _switch(self, s, ch):
         if self.switching == "sign":
             return ca.sign(s)
@@ -570,34 +203,67 @@ class SlidingMode(Controller):
             return ca.fmin(ca.fmax(s / phi, -1.0), 1.0)
         return ca.tanh(s / phi)
 
-    def _derive(self, dm, x, R, k, p, omega_r=None):
-        """Symbolic law.  ``omega_r=None``: closed by the fixed point (or
-        measured); otherwise the given expression is used as ``Omega_r``."""
+    def derive(self, model, x, R, k, p, omega_r=None):
+        """The sliding-mode law: ``u = g^-1 (y_d'' + c e' + k1 sw(s) + k2 s - f)``.
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+        x, R, k, p : casadi.SX
+        omega_r : casadi.SX, optional
+            See :meth:`DerivedLaw.derive`.
+
+        Returns
+        -------
+        U : casadi.SX
+        parts : dict
+            ``"e"``, ``"de"``, ``"s"``, ``"v"`` per channel, ``"f"``, ``"g"``,
+            ``"Omega_r"``.
+        """
         K = self.gains_type.symbols(k)
-        F, G, Or = _channel_dynamics(dm, x, p)
-        Gs = _guard_altitude(G, x, self.tilt_guard)
+        split = self.affine_split(model, x, p)
         e, de, s, v = [], [], [], []
-        for i, ch in enumerate(CHANNELS):
-            j, r = _STATE_INDEX[i], _REF_ROW[i]
-            ei = R[r, 0] - x[j]
-            dei = R[r, 1] - x[j + 1]
+        for c in self.law_channels:
+            ch = c.name
+            ei, dei, ddr = self.tracking_error(x, R, c)
             si = K[f"{ch}_c"] * ei + dei
-            vi = R[r, 2] + K[f"{ch}_c"] * dei + K[f"{ch}_k1"] * self._switch(si, ch) \
+            vi = ddr + K[f"{ch}_c"] * dei + K[f"{ch}_k1"] * self._switch(si, ch) \
                 + K[f"{ch}_k2"] * si
             e.append(ei), de.append(dei), s.append(si), v.append(vi)
-        v = ca.vertcat(*v)
-
-        def wrench_of(or_value):
-            Fi, Gi = ca.substitute([F, Gs], [Or], [or_value])
-            return _to_wrench(_solve_channels(Gi, v - Fi))
-
-        if omega_r is not None:
-            U = wrench_of(omega_r)
-        else:
-            U = _close_omega_r(dm, x, p, wrench_of, self.omega_r_iterations)
-        parts = {"e": ca.vertcat(*e), "de": ca.vertcat(*de), "s": ca.vertcat(*s), "v": v,
-                 "f": F, "g": G, "Omega_r": Or}
+        U, parts = self.solve_wrench(model, x, p, ca.vertcat(*v), omega_r, split=split)
+        parts.update({"e": ca.vertcat(*e), "de": ca.vertcat(*de), "s": ca.vertcat(*s)})
         return U, parts
+
+    def law_signals(self, parts) -> dict:
+        """Signals ``s_<channel>`` (sliding variables) and ``e_<channel>``.
+
+        Parameters
+        ----------
+        parts : dict
+            As returned by :meth:`derive`.
+
+        Returns
+        -------
+        dict
+        """
+        sig = {f"s_{c}": parts["s"][i] for i, c in enumerate(CHANNELS)}
+        sig.update({f"e_{c}": parts["e"][i] for i, c in enumerate(CHANNELS)})
+        return sig
+
+    def lyapunov_terms(self, parts) -> dict:
+        """``V_i = 0.5 (e_i^2 + s_i^2)`` per channel (eq 4.45).
+
+        Parameters
+        ----------
+        parts : dict
+            As returned by :meth:`derive`.
+
+        Returns
+        -------
+        dict
+        """
+        e, s = parts["e"], parts["s"]
+        return {c: 0.5 * (e[i] ** 2 + s[i] ** 2) for i, c in enumerate(CHANNELS)}
 
     def law(self, model, x, xc, ref, k, pc) -> ControlLaw:
         """The symbolic law (see :meth:`Controller.law`).
@@ -625,15 +291,7 @@ class SlidingMode(Controller):
         >>> law.u.shape
         (4, 1)
         """
-        dm = self._design_model(model)
-        R = ca.SX.sym("R", len(REF_CHANNELS), RefView.ORDERS)
-        U, parts = self._derive(dm, x, R, k, pc)
-        Ract = _ref_matrix(ref)
-        out = ca.substitute([U, parts["s"], parts["e"]], [R], [Ract])
-        U, s, e = out
-        signals = {f"s_{c}": s[i] for i, c in enumerate(CHANNELS)}
-        signals.update({f"e_{c}": e[i] for i, c in enumerate(CHANNELS)})
-        return ControlLaw(U, ca.SX(0, 1), signals)
+        return super().law(model, x, xc, ref, k, pc)
 
     # -- inspection -------------------------------------------------------------
     def symbols(self, model=None) -> dict:
@@ -657,12 +315,7 @@ class SlidingMode(Controller):
         >>> str(SlidingMode().symbols()["x"][1])
         'dphi'
         """
-        dm = self._design_model(model)
-        key = dm.state_names
-        cache = self.__dict__.setdefault("_sym_cache", {})
-        if key not in cache:
-            cache[key] = _named_symbols(dm, self.gains_type)
-        return cache[key]
+        return super().symbols(model)
 
     def expression(self, channel: str, *, omega_r: str = "measured", model=None):
         """The derived command of one channel as a CasADi expression.
@@ -688,18 +341,7 @@ class SlidingMode(Controller):
         >>> sorted(str(s) for s in __import__("casadi").symvar(e))[:3]
         ['Ixx', 'Iyy', 'Izz']
         """
-        i = _channel_index(channel)
-        U = self._named_law(model, omega_r)
-        return U[_INPUT_INDEX[i]]
-
-    def _named_law(self, model, omega_r):
-        if omega_r not in ("measured", "closed"):
-            raise ValueError(f"omega_r must be 'measured' or 'closed', got {omega_r!r}")
-        dm = self._design_model(model)
-        S = self.symbols(dm)
-        U, _ = self._derive(dm, S["x"], S["R"], S["k"], S["p"],
-                            S["Omega_r"] if omega_r == "measured" else None)
-        return U
+        return super().expression(channel, omega_r=omega_r, model=model)
 
     def function(self, *, omega_r: str = "measured", model=None) -> ca.Function:
         """The derived wrench command as a named CasADi Function.
@@ -728,11 +370,7 @@ class SlidingMode(Controller):
         >>> np.round(np.asarray(U).ravel(), 4).tolist()
         [6.3765, 0.0, 0.0, 0.0]
         """
-        dm = self._design_model(model)
-        S = self.symbols(dm)
-        U = self._named_law(dm, omega_r)
-        return ca.Function("smc_wrench", [S["x"], S["R"], S["k"], S["p"], S["Omega_r"]], [U],
-                           ["x", "R", "k", "p", "Omega_r"], ["U"])
+        return super().function(omega_r=omega_r, model=model)
 
     def describe(self, model=None) -> str:
         """Readable text of each derived channel law (``Omega_r`` measured).
@@ -750,18 +388,16 @@ class SlidingMode(Controller):
         >>> print(SlidingMode().describe().splitlines()[2])
         roll: phi'' = f + g U2
         """
-        dm = self._design_model(model)
-        S = self.symbols(dm)
-        U, parts = self._derive(dm, S["x"], S["R"], S["k"], S["p"], S["Omega_r"])
+        dm, S, U, parts = self.named(model)
         lines = [f"Sliding-mode control (switching = {self.switching}), derived from {dm!r}"]
-        for i, ch in enumerate(CHANNELS):
-            y = _SIGNAL[ch]
+        for i, c in enumerate(self.law_channels):
+            y = c.state
             lines.append("")
-            lines.append(f"{ch}: {y}'' = f + g {_INPUT_LABEL[i]}")
+            lines.append(f"{c.name}: {y}'' = f + g {c.input}")
             lines.append(f"  f = {ca.simplify(parts['f'][i])}")
             lines.append(f"  g = {ca.simplify(parts['g'][i, i])}")
-            lines.append(f"  e = {y}_d - {y},  s = {ch}_c e + e'")
-            lines.append(f"  {_INPUT_LABEL[i]} = {ca.simplify(U[_INPUT_INDEX[i]])}")
+            lines.append(f"  e = {y}_d - {y},  s = {c.name}_c e + e'")
+            lines.append(f"  {c.input} = {ca.simplify(U[c.input_index])}")
         sw = {"sign": "sign(s)", "saturation": "fmin(fmax(s/phi, -1), 1)",
               "tanh": "tanh(s/phi)"}[self.switching]
         lines.append("")
@@ -772,31 +408,6 @@ class SlidingMode(Controller):
         return "\n".join(lines)
 
     # -- numeric evaluation -------------------------------------------------------
-    def _numeric(self, what, x, ref, params, controller_params, model):
-        dm = self._design_model(model)
-        X, t, result = _state_samples(x, dm.nx)
-        n = X.shape[0]
-        Rn = _ref_samples(ref, n, t, result)
-        default = result.params if result is not None else dm.params
-        p = _params_vector(params, default)
-        pc = _params_vector(controller_params, default) if controller_params is not None else p
-        xs = ca.SX.sym("x", dm.nx)
-        R = ca.SX.sym("R", len(REF_CHANNELS), RefView.ORDERS)
-        k = ca.SX.sym("k", len(self.gains_type.names()))
-        ps, pcs = ca.SX.sym("p", dm.np), ca.SX.sym("pc", dm.np)
-        U, parts = self._derive(dm, xs, R, k, pcs)
-        e, s = parts["e"], parts["s"]
-        if what == "s":
-            outs = [s]
-        else:
-            xdot = _plant_flow(dm, xs, U, ps, self.output)
-            Vc = 0.5 * (e**2 + s**2)
-            dVc = ca.vertcat(*[_ddt(Vc[i], xs, xdot, R) for i in range(4)])
-            outs = [Vc, dVc]
-        f = ca.Function("smc_eval", [xs, ca.vec(R), k, ps, pcs], outs)
-        res = _evaluate(f, X, Rn, self.gains.to_vector(), p, pc)
-        return t, res
-
     def sliding_surface(self, result, ref=None, *, model=None) -> dict:
         """The sliding variable ``s = c e + e'`` of each channel over time.
 
@@ -819,8 +430,8 @@ class SlidingMode(Controller):
         >>> float(s["altitude"][0])
         600.0
         """
-        _, (S,) = self._numeric("s", result, ref, None, None, model)
-        return {c: S[i].ravel() for i, c in enumerate(CHANNELS)}
+        S = self.evaluate("s", result, ref, model=model)["s"]
+        return {c: S[:, i] for i, c in enumerate(CHANNELS)}
 
     def lyapunov(self, x, ref=None, *, params=None, controller_params=None,
                  model=None) -> LyapunovTrace:
@@ -856,21 +467,11 @@ class SlidingMode(Controller):
         >>> bool(tr.dV[0] < 0)
         True
         """
-        t, (V, dV) = self._numeric("V", x, ref, params, controller_params, model)
-        parts = {c: (V[i].ravel(), dV[i].ravel()) for i, c in enumerate(CHANNELS)}
-        return LyapunovTrace(t, V.sum(axis=0).ravel(), dV.sum(axis=0).ravel(), parts)
+        return super().lyapunov(x, ref, params=params, controller_params=controller_params,
+                                model=model)
 
     def __repr__(self):
         g = ", ".join(f"{k}={v:g}" for k, v in self.gains.to_dict().items())
         extra = "" if self.switching == "sign" else \
             f", boundary_layer={self.boundary_layer}"
         return f"SlidingMode(switching={self.switching!r}{extra}, {g})"
-
-
-def _channel_index(channel: str) -> int:
-    alias = {v: k for k, v in _SIGNAL.items()}
-    ch = alias.get(channel, channel)
-    if ch not in CHANNELS:
-        raise ValueError(f"unknown channel {channel!r}; expected one of {CHANNELS} "
-                         f"or {tuple(_SIGNAL.values())}")
-    return CHANNELS.index(ch)
