@@ -546,6 +546,42 @@ def _write_markdown(path, table: Table) -> None:
     Path(path).write_text(f"# {table.title}\n\n{body}\n" if table.title else body + "\n")
 
 
+class _Tabulated:
+    """Markdown and notebook HTML of a result whose ``table()`` is a :class:`Table`."""
+
+    def table(self) -> Table:  # pragma: no cover - every subclass defines it
+        raise NotImplementedError
+
+    def to_markdown(self) -> str:
+        """The result as Markdown (``self.table().to_markdown()``).
+
+        Returns
+        -------
+        str
+        """
+        return self.table().to_markdown()
+
+    def _repr_html_(self):
+        return self.table().to_html()
+
+    def _save(self, out_dir, stem: str, figures) -> dict:
+        """Write ``<stem>.md`` and ``<stem>.csv`` and each ``(name, file, make_figure)`` figure
+        to `out_dir` (created if missing); name -> path of every file written."""
+        import matplotlib.pyplot as plt
+
+        out = Path(os.fspath(out_dir))
+        out.mkdir(parents=True, exist_ok=True)
+        files = {"md": out / f"{stem}.md", "csv": out / f"{stem}.csv"}
+        _write_markdown(files["md"], self.table())
+        self.to_csv(files["csv"])
+        for name, file, make in figures:
+            fig = make()
+            files[name] = out / file
+            fig.savefig(files[name], dpi=110)
+            plt.close(fig)
+        return files
+
+
 def _omega_limits(c) -> tuple[float, float]:
     """A frequency range showing every pole, zero and crossover of the loop."""
     f = [c.phase_crossover, c.gain_crossover, c.stability_margin_frequency, c.bandwidth]
@@ -557,7 +593,7 @@ def _omega_limits(c) -> tuple[float, float]:
 
 
 @dataclass(frozen=True, eq=False)
-class LoopReport:
+class LoopReport(_Tabulated):
     """Loop analysis of a PID's channels at hover (see :func:`loop_report`).
 
     Attributes
@@ -624,15 +660,6 @@ class LoopReport:
                      units=[u for _, u, _, _ in _COLUMNS], fmt=[f for _, _, _, f in _COLUMNS],
                      na_rep="-")
 
-    def to_markdown(self) -> str:
-        """The margins as Markdown (``self.table().to_markdown()``).
-
-        Returns
-        -------
-        str
-        """
-        return self.table().to_markdown()
-
     def to_csv(self, path=None) -> str:
         """Write the report's numbers as CSV (full precision, GM as factor and dB).
 
@@ -654,9 +681,6 @@ class LoopReport:
         ['channel', 'state', 'input', 'gain_margin']
         """
         return _record_table(_CSV_FIELDS, self.channels).to_csv(path)
-
-    def _repr_html_(self):
-        return self.table().to_html()
 
     def __repr__(self):
         return f"<LoopReport {repr(self.pid)}: {', '.join(c.channel for c in self.channels)}>"
@@ -680,8 +704,6 @@ class LoopReport:
 
         Examples
         --------
-        >>> import matplotlib
-        >>> matplotlib.use("Agg")
         >>> import quadctl as qc
         >>> fig = loop_report(qc.PID.preset("apso"), channels=("roll",)).bode("roll")
         >>> len(fig.axes)
@@ -730,27 +752,15 @@ class LoopReport:
 
         Examples
         --------
-        >>> import tempfile, matplotlib
-        >>> matplotlib.use("Agg")
+        >>> import tempfile
         >>> import quadctl as qc
         >>> d = tempfile.mkdtemp()
         >>> sorted(loop_report(qc.PID(), channels=("z",)).save(d))
         ['bode_altitude', 'csv', 'md']
         """
-        import matplotlib.pyplot as plt
-
-        out = Path(os.fspath(out_dir))
-        out.mkdir(parents=True, exist_ok=True)
-        files = {"md": out / "loop_report.md", "csv": out / "loop_report.csv"}
-        _write_markdown(files["md"], self.table())
-        self.to_csv(files["csv"])
-        for c in self.channels:
-            fig = self.bode(c.channel)
-            p = out / f"bode_{c.channel}.png"
-            fig.savefig(p, dpi=110)
-            plt.close(fig)
-            files[f"bode_{c.channel}"] = p
-        return files
+        return self._save(out_dir, "loop_report", [
+            (f"bode_{c.channel}", f"bode_{c.channel}.png", lambda ch=c.channel: self.bode(ch))
+            for c in self.channels])
 
     # -- what the linear analysis misses ------------------------------------------------
     def nonlinear_comparison(self, scenario=None, *, model=None) -> "NonlinearComparison":
@@ -949,7 +959,7 @@ _ROW_COLUMNS = (
 
 
 @dataclass(frozen=True, eq=False)
-class NonlinearComparison:
+class NonlinearComparison(_Tabulated):
     """The nonlinear closed loop and its linearization, run side by side.
 
     Attributes
@@ -1007,15 +1017,6 @@ class NonlinearComparison:
                      units=[u for _, u, _, _ in _ROW_COLUMNS],
                      fmt=[f for _, _, _, f in _ROW_COLUMNS], na_rep="-")
 
-    def to_markdown(self) -> str:
-        """The differences as Markdown (``self.table().to_markdown()``).
-
-        Returns
-        -------
-        str
-        """
-        return self.table().to_markdown()
-
     def to_csv(self, path=None) -> str:
         """The rows as CSV (every field of :class:`ComparisonRow`, full precision);
         written to ``path`` if given.
@@ -1039,9 +1040,6 @@ class NonlinearComparison:
         names = [f.name for f in dataclasses.fields(ComparisonRow)]
         return _record_table(names, self.rows).to_csv(path)
 
-    def _repr_html_(self):
-        return self.table().to_html()
-
     def plot(self):
         """Nonlinear and linear responses (top) and their difference (bottom) per channel.
 
@@ -1051,8 +1049,6 @@ class NonlinearComparison:
 
         Examples
         --------
-        >>> import matplotlib
-        >>> matplotlib.use("Agg")
         >>> import quadctl as qc
         >>> c = nonlinear_comparison(qc.PID(), scenario=qc.Scenario.tilt(15, t_final=1.0),
         ...                          channels=("roll", "z"))
@@ -1099,26 +1095,15 @@ class NonlinearComparison:
 
         Examples
         --------
-        >>> import tempfile, matplotlib
-        >>> matplotlib.use("Agg")
+        >>> import tempfile
         >>> import quadctl as qc
         >>> c = nonlinear_comparison(qc.PID(), scenario=qc.Scenario.tilt(15, t_final=1.0),
         ...                          channels=("yaw",))
         >>> sorted(c.save(tempfile.mkdtemp()))
         ['csv', 'md', 'png']
         """
-        import matplotlib.pyplot as plt
-
-        out = Path(os.fspath(out_dir))
-        out.mkdir(parents=True, exist_ok=True)
-        files = {"md": out / "nonlinear_comparison.md", "csv": out / "nonlinear_comparison.csv",
-                 "png": out / "nonlinear_comparison.png"}
-        _write_markdown(files["md"], self.table())
-        self.to_csv(files["csv"])
-        fig = self.plot()
-        fig.savefig(files["png"], dpi=110)
-        plt.close(fig)
-        return files
+        return self._save(out_dir, "nonlinear_comparison",
+                          [("png", "nonlinear_comparison.png", self.plot)])
 
 
 def _settle_overshoot(y, t, y0, yf):

@@ -29,8 +29,6 @@ def plot_convergence(results, ax=None, *, xaxis="iteration"):
 
     Examples
     --------
-    >>> import matplotlib
-    >>> matplotlib.use("Agg")
     >>> import numpy as np
     >>> from quadctl.optimize import pso, apso
     >>> f = lambda x: float(np.sum(x**2)) + 1.0
