@@ -83,24 +83,13 @@ def _loop_channel(name) -> str:
 
 
 def _channels(channels) -> tuple[str, ...]:
-    if isinstance(channels, str):
-        channels = (channels,)
     try:
-        chs = list(channels)
-    except TypeError:
-        raise ValueError(f"channels must be a sequence of channel names, got {channels!r}") from None
+        chs = _chan.channels(channels, allowed=tuple(LOOP_CHANNELS))
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"channels: {e}") from None
     if not chs:
         raise ValueError("channels must name at least one loop")
-    out = []
-    for c in chs:
-        try:
-            cc = _loop_channel(c)
-        except ValueError as e:
-            raise ValueError(f"channels: {e}") from None
-        if cc in out:
-            raise ValueError(f"channels: {c!r} given twice")
-        out.append(cc)
-    return tuple(out)
+    return tuple(c.name for c in chs)
 
 
 def _as_pid(pid) -> PID:
