@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import quadctl as qc
-from quadctl.thesis.runner import PID_SPACE
+from quadctl.thesis import PID_SPACE
 
 MODEL = qc.QuadrotorModel(ideal_actuators=True)
 SC = qc.Scenario.tilt(15, t_final=10.0)
