@@ -77,8 +77,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .base import ControlLaw, Gains, RefView, gain
-from .derived import (DerivedLaw, LyapunovTrace, is_identically_zero, params_vector,
+from .base import Gains, RefView, gain
+from .derived import (DerivedLaw, is_identically_zero, params_vector,
                       reference_row, reference_samples, state_samples, time_derivative,
                       to_channels)
 
@@ -198,6 +198,10 @@ class Backstepping(DerivedLaw):
     ('wrench', 2.0)
     >>> Backstepping().output
     'voltage'
+    >>> import numpy as np
+    >>> tr = bs.lyapunov(np.zeros(12), {"phi": 0.1})          # V = z1^2 / 2 at the start
+    >>> round(float(tr.V[0]), 6), bool(tr.dV[0] < 0)
+    (0.01, True)
     """
 
     gains_type = BacksteppingGains
@@ -374,35 +378,6 @@ class Backstepping(DerivedLaw):
                       "J1": J[0:2, :], "J2": J[2:4, :]})
         return volts, parts
 
-    def law(self, model, x, xc, ref, k, pc) -> ControlLaw:
-        """The symbolic law (see :meth:`Controller.law`).
-
-        Parameters
-        ----------
-        model : QuadrotorModel
-        x, xc : casadi.SX
-        ref : RefView
-        k, pc : casadi.SX
-
-        Returns
-        -------
-        ControlLaw
-            ``u``: voltages ``v1..v4`` or the wrench ``U1..U4``; signals
-            ``z1..z4`` (and ``z5``) and ``V``.
-
-        Examples
-        --------
-        >>> import casadi as ca
-        >>> from quadctl import QuadrotorModel
-        >>> from quadctl.controllers.base import RefView
-        >>> m = QuadrotorModel(actuation="voltage")
-        >>> law = Backstepping().law(m, m.x, ca.SX(0, 1), RefView(ca.SX.sym("R", 6, 4)),
-        ...                          ca.SX.sym("k", 12), m.p)
-        >>> law.u.shape
-        (4, 1)
-        """
-        return super().law(model, x, xc, ref, k, pc)
-
     def law_signals(self, parts) -> dict:
         """Signals ``V`` and ``z1..z4`` (and ``z5``).
 
@@ -441,27 +416,6 @@ class Backstepping(DerivedLaw):
         return sum(self.lyapunov_terms(parts).values())
 
     # -- inspection ---------------------------------------------------------------
-    def symbols(self, model=None) -> dict:
-        """The named symbols :meth:`expression` is written in.
-
-        Parameters
-        ----------
-        model : QuadrotorModel, optional
-
-        Returns
-        -------
-        dict
-            ``"x"``, ``"R"``, ``"k"``, ``"p"`` as
-            :meth:`quadctl.controllers.smc.SlidingMode.symbols`, and ``"u"``
-            (the voltage symbols ``v1..v4`` used in derivatives along the flow).
-
-        Examples
-        --------
-        >>> str(Backstepping().symbols()["x"][12])
-        'Omega1'
-        """
-        return super().symbols(model)
-
     def named(self, model=None, omega_r: str = "closed"):
         """:meth:`derive` in the named symbols, with the input symbols ``S["u"]``.
 
@@ -650,42 +604,6 @@ class Backstepping(DerivedLaw):
                 a = a.reshape(n, 4, 4).transpose(0, 2, 1)
             out[nm] = a.ravel() if nm == "V" else a
         return out
-
-    def lyapunov(self, x, ref=None, *, params=None, controller_params=None,
-                 model=None) -> LyapunovTrace:
-        """``V = 0.5 sum z_i^2`` (eqs 4.16, 4.21, 4.36) and ``dV/dt`` along the closed loop.
-
-        ``dV/dt`` is computed symbolically along the closed-loop vector field
-        (the plant driven by this law), not by differencing samples.
-
-        Parameters
-        ----------
-        x : SimulationResult or array_like, shape (n, nx) or (nx,)
-        ref : Scenario or dict, optional
-            References: a Scenario (exact derivatives at the result's times),
-            a dict channel -> value, sequence of orders or array over samples;
-            ``None``: the result's recorded references (derivatives by finite
-            differences, exact for constants), or zeros for a bare array.
-        params : QuadrotorParams, optional
-            Plant parameters (default: the result's, else the design model's).
-        controller_params : QuadrotorParams, optional
-            Parameters the law believes (default: ``params``).
-        model : QuadrotorModel, optional
-
-        Returns
-        -------
-        LyapunovTrace
-            ``parts`` holds ``(V_i, dV_i)`` for ``z1..z4`` (and ``z5``).
-
-        Examples
-        --------
-        >>> import numpy as np
-        >>> tr = Backstepping(level="wrench").lyapunov(np.zeros(12), {"phi": 0.1})
-        >>> round(float(tr.V[0]), 6), bool(tr.dV[0] < 0)
-        (0.01, True)
-        """
-        return super().lyapunov(x, ref, params=params, controller_params=controller_params,
-                                model=model)
 
     def __repr__(self):
         g = ", ".join(f"{k}={v:g}" for k, v in self.gains.to_dict().items())

@@ -1210,15 +1210,32 @@ class DerivedLaw(Controller):
         str
         """
         dm, S, cmd, parts = self.named(model)
-        lines = [f"{type(self).__name__}, derived from {dm!r}"]
+        lines = [f"{self._describe_title()}, derived from {dm!r}"]
         for i, c in enumerate(self.law_channels):
             lines.append("")
             lines.append(f"{c.name}: {c.state}'' = f + g {c.input}")
             if "f" in parts:
                 lines.append(f"  f = {ca.simplify(parts['f'][i])}")
                 lines.append(f"  g = {ca.simplify(parts['g'][i, i])}")
+            lines.extend(self._describe_channel(c))
             lines.append(f"  {c.input} = {ca.simplify(cmd[c.input_index])}")
+        how = ("measured" if dm.actuation == "voltage"
+               else f"{self.omega_r_iterations} fixed-point iterations")
+        lines.append("")
+        lines.append("; ".join(self._describe_notes() + [
+            f"Omega_r = -Omega1 + Omega2 - Omega3 + Omega4 ({how} in simulation)"]))
         return "\n".join(lines)
+
+    def _describe_title(self) -> str:
+        return type(self).__name__
+
+    def _describe_channel(self, channel) -> list:
+        """Extra lines of :meth:`describe` for one channel (before its command)."""
+        return []
+
+    def _describe_notes(self) -> list:
+        """Notes of the last line of :meth:`describe`."""
+        return []
 
     # -- numeric evaluation -----------------------------------------------------------
     def _sampling(self, x, ref, params, controller_params, model):

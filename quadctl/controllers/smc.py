@@ -145,10 +145,20 @@ class SlidingMode(DerivedLaw):
 
     Examples
     --------
+    >>> import numpy as np
     >>> smc = SlidingMode(switching="saturation", boundary_layer=0.1)
     >>> smc.gains.roll_c, smc.output
     (4.5, 'wrench')
     >>> "Ixx" in smc.describe()
+    True
+    >>> sorted(str(s) for s in __import__("casadi").symvar(smc.expression("yaw")))[:3]
+    ['Ixx', 'Iyy', 'Izz']
+    >>> m = smc.design_model()
+    >>> U = smc.function()(m.hover_state(4.0), np.c_[[0, 0, 0, 4, 0, 0], np.zeros((6, 3))],
+    ...                    smc.gains.to_vector(), m.params.to_vector(), 0.0)
+    >>> np.round(np.asarray(U).ravel(), 4).tolist()          # hover: U1 = m g
+    [6.3765, 0.0, 0.0, 0.0]
+    >>> bool(SlidingMode().lyapunov(np.zeros(12), {"phi": 0.1}).dV[0] < 0)
     True
     """
 
@@ -265,147 +275,18 @@ class SlidingMode(DerivedLaw):
         e, s = parts["e"], parts["s"]
         return {c: 0.5 * (e[i] ** 2 + s[i] ** 2) for i, c in enumerate(CHANNELS)}
 
-    def law(self, model, x, xc, ref, k, pc) -> ControlLaw:
-        """The symbolic law (see :meth:`Controller.law`).
-
-        Parameters
-        ----------
-        model : QuadrotorModel
-        x, xc : casadi.SX
-        ref : RefView
-        k, pc : casadi.SX
-
-        Returns
-        -------
-        ControlLaw
-            ``u = (U1, U2, U3, U4)``; signals ``s_<channel>`` and ``e_<channel>``.
-
-        Examples
-        --------
-        >>> import casadi as ca
-        >>> from quadctl import QuadrotorModel
-        >>> from quadctl.controllers.base import RefView
-        >>> m = QuadrotorModel()
-        >>> law = SlidingMode().law(m, m.x, ca.SX(0, 1), RefView(ca.SX.sym("R", 6, 4)),
-        ...                         ca.SX.sym("k", 12), m.p)
-        >>> law.u.shape
-        (4, 1)
-        """
-        return super().law(model, x, xc, ref, k, pc)
-
     # -- inspection -------------------------------------------------------------
-    def symbols(self, model=None) -> dict:
-        """The named symbols :meth:`expression` is written in.
+    def _describe_title(self):
+        return f"Sliding-mode control (switching = {self.switching})"
 
-        Parameters
-        ----------
-        model : QuadrotorModel, optional
-            Design model (default: the controller's, else Table 3.1 wrench level).
+    def _describe_channel(self, channel):
+        y = channel.state
+        return [f"  e = {y}_d - {y},  s = {channel.name}_c e + e'"]
 
-        Returns
-        -------
-        dict
-            ``"x"`` (states ``phi, dphi, ...``), ``"R"`` (6 x 4 references
-            ``phi_d, dphi_d, ddphi_d, dddphi_d, ...``; rows ``phi, theta,
-            psi, z, x, y``), ``"k"`` (gains), ``"p"`` (parameters ``m, Ixx,
-            ..., l, ...``), ``"Omega_r"``.
-
-        Examples
-        --------
-        >>> str(SlidingMode().symbols()["x"][1])
-        'dphi'
-        """
-        return super().symbols(model)
-
-    def expression(self, channel: str, *, omega_r: str = "measured", model=None):
-        """The derived command of one channel as a CasADi expression.
-
-        Parameters
-        ----------
-        channel : {"roll", "pitch", "yaw", "altitude"}
-            Or the state names ``"phi", "theta", "psi", "z"``.
-        omega_r : {"measured", "closed"}
-            ``"measured"``: ``Omega_r`` is the free symbol ``Omega_r`` (the
-            thesis's view, eqs 4.48-4.50); ``"closed"``: the fixed-point
-            evaluation used in simulation.
-        model : QuadrotorModel, optional
-
-        Returns
-        -------
-        casadi.SX
-            In the named symbols of :meth:`symbols`.
-
-        Examples
-        --------
-        >>> e = SlidingMode().expression("yaw")
-        >>> sorted(str(s) for s in __import__("casadi").symvar(e))[:3]
-        ['Ixx', 'Iyy', 'Izz']
-        """
-        return super().expression(channel, omega_r=omega_r, model=model)
-
-    def function(self, *, omega_r: str = "measured", model=None) -> ca.Function:
-        """The derived wrench command as a named CasADi Function.
-
-        Parameters
-        ----------
-        omega_r : {"measured", "closed"}
-            As :meth:`expression`.
-        model : QuadrotorModel, optional
-
-        Returns
-        -------
-        casadi.Function
-            ``f(x, R, k, p, Omega_r) -> U`` (``R`` the 6 x 4 reference matrix,
-            ``U = (U1..U4)``).  With ``omega_r="closed"`` the ``Omega_r``
-            input is ignored.
-
-        Examples
-        --------
-        >>> import numpy as np
-        >>> from quadctl import QuadrotorModel
-        >>> m = QuadrotorModel()
-        >>> smc = SlidingMode()
-        >>> U = smc.function()(m.hover_state(4.0), np.c_[[0, 0, 0, 4, 0, 0], np.zeros((6, 3))],
-        ...                    smc.gains.to_vector(), m.params.to_vector(), 0.0)
-        >>> np.round(np.asarray(U).ravel(), 4).tolist()
-        [6.3765, 0.0, 0.0, 0.0]
-        """
-        return super().function(omega_r=omega_r, model=model)
-
-    def describe(self, model=None) -> str:
-        """Readable text of each derived channel law (``Omega_r`` measured).
-
-        Parameters
-        ----------
-        model : QuadrotorModel, optional
-
-        Returns
-        -------
-        str
-
-        Examples
-        --------
-        >>> print(SlidingMode().describe().splitlines()[2])
-        roll: phi'' = f + g U2
-        """
-        dm, S, U, parts = self.named(model)
-        lines = [f"Sliding-mode control (switching = {self.switching}), derived from {dm!r}"]
-        for i, c in enumerate(self.law_channels):
-            y = c.state
-            lines.append("")
-            lines.append(f"{c.name}: {y}'' = f + g {c.input}")
-            lines.append(f"  f = {ca.simplify(parts['f'][i])}")
-            lines.append(f"  g = {ca.simplify(parts['g'][i, i])}")
-            lines.append(f"  e = {y}_d - {y},  s = {c.name}_c e + e'")
-            lines.append(f"  {c.input} = {ca.simplify(U[c.input_index])}")
+    def _describe_notes(self):
         sw = {"sign": "sign(s)", "saturation": "fmin(fmax(s/phi, -1), 1)",
               "tanh": "tanh(s/phi)"}[self.switching]
-        lines.append("")
-        how = ("measured" if dm.actuation == "voltage"
-               else f"{self.omega_r_iterations} fixed-point iterations")
-        lines.append(f"sw(s) = {sw}; Omega_r = -Omega1 + Omega2 - Omega3 + Omega4 "
-                     f"({how} in simulation)")
-        return "\n".join(lines)
+        return [f"sw(s) = {sw}"]
 
     # -- numeric evaluation -------------------------------------------------------
     def sliding_surface(self, result, ref=None, *, model=None) -> dict:
@@ -432,43 +313,6 @@ class SlidingMode(DerivedLaw):
         """
         S = self.evaluate("s", result, ref, model=model)["s"]
         return {c: S[:, i] for i, c in enumerate(CHANNELS)}
-
-    def lyapunov(self, x, ref=None, *, params=None, controller_params=None,
-                 model=None) -> LyapunovTrace:
-        """``V = 0.5 (e^2 + s^2)`` per channel (eq 4.45) and ``dV/dt`` along the closed loop.
-
-        ``dV/dt`` is computed symbolically along the closed-loop vector field
-        (plant driven by this law), not by differencing samples.
-
-        Parameters
-        ----------
-        x : SimulationResult or array_like, shape (n, nx) or (nx,)
-        ref : Scenario or dict, optional
-            References: a Scenario (exact derivatives at the result's times),
-            a dict channel -> value, sequence of derivative orders ``(r, r',
-            r'', r''')`` or array over the samples; ``None``: the result's
-            recorded references (derivatives by finite differences; exact for
-            constant references), or zeros for a bare state array.
-        params : QuadrotorParams, optional
-            Plant parameters (default: the result's, else the design model's).
-        controller_params : QuadrotorParams, optional
-            Parameters the law believes (default: ``params``).
-        model : QuadrotorModel, optional
-
-        Returns
-        -------
-        LyapunovTrace
-            ``parts`` holds ``(V, dV)`` per channel.
-
-        Examples
-        --------
-        >>> import numpy as np
-        >>> tr = SlidingMode().lyapunov(np.zeros(12), {"phi": 0.1})
-        >>> bool(tr.dV[0] < 0)
-        True
-        """
-        return super().lyapunov(x, ref, params=params, controller_params=controller_params,
-                                model=model)
 
     def __repr__(self):
         g = ", ".join(f"{k}={v:g}" for k, v in self.gains.to_dict().items())
