@@ -34,11 +34,11 @@ import math
 
 import numpy as np
 
+from ._validate import named_vector as _vector
 from .channels import CHANNELS as _CHANNELS
 from .channels import channel as _channel
 from .model import QuadrotorModel, as_iosystem
 from .params import PARAM_NAMES, QuadrotorParams
-from .simulation.closedloop import named_vector as _vector
 
 __all__ = ["linearize", "channel_tf", "as_iosystem"]
 

@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 
 from .. import _compile
+from .._validate import named_vector
 from ..channels import channel as _channel
 from ..channels import channels as _channels
 from ..controllers.base import REF_CHANNELS, Controller, RefView
@@ -40,55 +41,12 @@ from ..params import PARAM_NAMES
 from ..scenarios import Scenario
 from ._args import check_model_controller, gain_matrix, param_list
 
-__all__ = ["ClosedLoop", "closed_loop", "clear_cache", "named_vector"]
+__all__ = ["ClosedLoop", "closed_loop", "clear_cache"]
 
 _BIG = 1e10
 _ORDERS = RefView.ORDERS
 # the plant states whose |value| must stay below 90 degrees (the Euler singularity)
 _TILT = (_channel("roll").index, _channel("pitch").index)
-
-
-def named_vector(value, default, names, argname: str) -> np.ndarray:
-    """A vector from ``None`` (``default``), a mapping name -> value
-    (overriding ``default``) or an array_like with one entry per name.
-
-    Raises ``ValueError`` naming ``argname`` for a wrong length, an unknown
-    name or a non-finite entry.
-
-    Examples
-    --------
-    >>> named_vector({"b": 2}, [0.0, 0.0], ("a", "b"), "v").tolist()
-    [0.0, 2.0]
-    """
-    n = len(names)
-    names = list(names)
-    if value is None:
-        v = np.array(default, dtype=float)
-    elif isinstance(value, Mapping):
-        v = np.array(default, dtype=float)
-        for k, val in value.items():
-            if k not in names:
-                raise ValueError(f"{argname}: unknown name {k!r}; expected names from {names}")
-            try:
-                v[names.index(k)] = float(val)
-            except (TypeError, ValueError):
-                raise ValueError(f"{argname}[{k!r}] must be a real number, got {val!r}") from None
-    else:
-        try:
-            v = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"{argname} must be an array of {n} real numbers, "
-                             f"got {value!r}") from None
-        if v.ndim > 1 and v.size == n:
-            v = v.ravel()
-        if v.ndim != 1 or v.size != n:
-            raise ValueError(f"{argname} must have {n} entries ({', '.join(names)}), "
-                             f"got shape {np.shape(value)}")
-    bad = ~np.isfinite(v)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{argname} must be finite; {argname}[{i}] ({names[i]}) is {v[i]!r}")
-    return v
 
 
 def _compose(model: QuadrotorModel, controller: Controller, x, xc, R, k, p, pc, d):
