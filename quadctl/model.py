@@ -99,9 +99,9 @@ def _mixer_inverse_matrix(Kf, Km):
     return np.array(rows, dtype=float)
 
 
-def _clip_omega_sq(w2, P):
-    """Squared rotor speeds clipped to ``[omega_min^2, omega_max^2]``."""
-    return ca.fmin(ca.fmax(w2, P["omega_min"] ** 2), P["omega_max"] ** 2)
+def _clip_omega_sq(w2, lo2, hi2):
+    """Squared rotor speeds clipped to ``[lo2, hi2] = [omega_min^2, omega_max^2]``."""
+    return ca.fmin(ca.fmax(w2, lo2), hi2)
 
 
 def _is_casadi(*values) -> bool:
@@ -363,15 +363,15 @@ class QuadrotorModel:
             sat = ca.logic_or(w2_cmd < lo**2 - tol, w2_cmd > hi**2 + tol)
             if self.ideal_actuators:
                 return u, ca.sign(w2_cmd) * ca.sqrt(ca.fabs(w2_cmd)), ca.if_else(sat, 1.0, 0.0)
+            lo2, hi2 = lo**2, hi**2
             if self.allocation == "priority":
-                lo2, hi2 = lo**2, hi**2
                 a = u[0] / (4 * P["Kf"])  # collective share: w2_cmd = a + t
                 tq = w2_cmd - a
                 tmin, tmax = ca.mmin(tq), ca.mmax(tq)
                 scale = ca.fmin(1.0, (hi2 - lo2) / ca.fmax(tmax - tmin, 1e-300))
                 a = ca.fmin(ca.fmax(a, lo2 - scale * tmin), hi2 - scale * tmax)
                 w2_cmd = a + scale * tq
-            w2 = _clip_omega_sq(w2_cmd, P)
+            w2 = _clip_omega_sq(w2_cmd, lo2, hi2)
             omega = ca.sqrt(w2)
         elif self.actuation == "rotor_speed":
             omega = ca.fmin(ca.fmax(u, lo), hi)
@@ -457,8 +457,8 @@ class QuadrotorModel:
             p = np.asarray(p, dtype=float).ravel()
         if _is_casadi(U, p):
             P = self.param_dict(p)
-            return ca.sqrt(_clip_omega_sq(ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"]),
-                                                    ca.vec(ca.vertcat(U))), P))
+            w2 = ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"]), ca.vec(ca.vertcat(U)))
+            return ca.sqrt(_clip_omega_sq(w2, P["omega_min"] ** 2, P["omega_max"] ** 2))
         P = self.param_dict(np.asarray(p, dtype=float).ravel())
         w2 = _mixer_inverse_matrix(P["Kf"], P["Km"]) @ np.asarray(U, dtype=float).ravel()
         return np.sqrt(np.clip(w2, P["omega_min"] ** 2, P["omega_max"] ** 2))
