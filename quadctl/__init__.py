@@ -10,9 +10,11 @@ from .controllers import (Controller, ControlLaw, Gains, PID, PIDGains, PID_PRES
                           SMCGains, Backstepping, BacksteppingGains, LyapunovTrace)
 from .scenarios import Scenario, Reference, Constant, Step, SmoothStep, Sine, Disturbance
 from .costs import Cost
-from .metrics import stepinfo, StepInfo, compare, Table
+from .channels import Channel
+from .stepresponse import stepinfo, StepInfo
+from .tables import Table, compare
 from .simulation import (simulate, simulate_batch, evaluate_cost, SimulationResult, CostResult,
-                       closed_loop)
+                         closed_loop)
 from .optimize import pso, apso, differential_evolution, OptimizeResult, plot_convergence
 from .tuning import tune, TuningResult, GainSpace
 from .plot import plot_response
@@ -23,7 +25,7 @@ from .embedded import embedded_cost, embedded_table, EmbeddedCost
 __version__ = "0.1.0"
 
 __all__ = [
-    "QuadrotorParams", "PARAM_NAMES", "QuadrotorModel", "STATE_NAMES", "DISTURBANCE_NAMES",
+    "QuadrotorParams", "PARAM_NAMES", "Channel", "QuadrotorModel", "STATE_NAMES", "DISTURBANCE_NAMES",
     "mixer_matrix",
     "Controller", "ControlLaw", "Gains", "PID", "PIDGains", "PID_PRESETS",
     "SlidingMode", "SMCGains", "Backstepping", "BacksteppingGains", "LyapunovTrace",
