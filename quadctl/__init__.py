@@ -14,7 +14,7 @@ from .channels import Channel
 from .stepresponse import stepinfo, StepInfo
 from .tables import Table, compare
 from .simulation import (simulate, simulate_batch, evaluate_cost, SimulationResult, CostResult,
-                         closed_loop)
+                         closed_loop, ClosedLoop)
 from .optimize import pso, apso, differential_evolution, OptimizeResult, plot_convergence
 from .tuning import tune, TuningResult, GainSpace
 from .plot import plot_response
@@ -32,7 +32,7 @@ __all__ = [
     "Scenario", "Reference", "Constant", "Step", "SmoothStep", "Sine", "Disturbance",
     "Cost", "stepinfo", "StepInfo", "compare", "Table",
     "simulate", "simulate_batch", "evaluate_cost", "SimulationResult", "CostResult",
-    "closed_loop",
+    "closed_loop", "ClosedLoop",
     "pso", "apso", "differential_evolution", "OptimizeResult", "plot_convergence",
     "tune", "TuningResult", "GainSpace", "plot_response",
     "linearize", "channel_tf", "as_iosystem", "loop_report", "LoopReport",
