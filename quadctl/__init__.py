@@ -6,7 +6,7 @@ model, control laws, compiled simulation, metrics, tuning and analysis.
 
 from .params import QuadrotorParams, PARAM_NAMES
 from .model import QuadrotorModel, STATE_NAMES, DISTURBANCE_NAMES, mixer_matrix
-from .controllers import (Controller, ControlLaw, Gains, PID, PIDGains, PID_PRESETS, SlidingMode,
+from .controllers import (Controller, ControlLaw, Gains, DerivedLaw, gain, channel_gains, PID, PIDGains, PID_PRESETS, SlidingMode,
                           SMCGains, Backstepping, BacksteppingGains, LyapunovTrace)
 from .scenarios import Scenario, Reference, Constant, Step, SmoothStep, Sine, Disturbance
 from .costs import Cost
@@ -27,7 +27,7 @@ __version__ = "0.1.0"
 __all__ = [
     "QuadrotorParams", "PARAM_NAMES", "Channel", "QuadrotorModel", "STATE_NAMES", "DISTURBANCE_NAMES",
     "mixer_matrix",
-    "Controller", "ControlLaw", "Gains", "PID", "PIDGains", "PID_PRESETS",
+    "Controller", "ControlLaw", "Gains", "DerivedLaw", "gain", "channel_gains", "PID", "PIDGains", "PID_PRESETS",
     "SlidingMode", "SMCGains", "Backstepping", "BacksteppingGains", "LyapunovTrace",
     "Scenario", "Reference", "Constant", "Step", "SmoothStep", "Sine", "Disturbance",
     "Cost", "stepinfo", "StepInfo", "compare", "Table",
