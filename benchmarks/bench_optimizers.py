@@ -1,7 +1,7 @@
 """Optimizer quality at equal budgets: quadctl's PSO/APSO vs scipy, pyswarms,
 pymoo.  Not a test; prints Markdown tables.
 
-Protocol (benchmarks/README.md, "Optimizer quality"): 10-D, 30 particles x 200
+Protocol (benchmarks/README.md, "optimizer quality"): 10-D, 30 particles x 200
 iterations = 6000 cost evaluations per run for every method, median best
 cost over 10 seeds, on
 
@@ -105,10 +105,15 @@ def _pymoo():
     return run
 
 
+DEFAULT_LABEL = "qc apso (default: variant='adaptive')"
+
+
 def methods():
     """(label, runner or None, note) in table order."""
     out = [
-        ("qc apso (eq 4.5, default)", _qc(apso), ""),
+        (DEFAULT_LABEL, _qc(apso), ""),
+        ("qc apso variant='thesis' (eq 4.5)", _qc(apso, variant="thesis"),
+         ""),
         ("qc apso variant='linear'", _qc(apso, variant="linear"), ""),
         ("qc pso (default: w 0.9->0.4, c=2)", _qc(pso), ""),
         ("qc pso (Clerc: w=.7298, c=1.49618)",
@@ -191,6 +196,21 @@ def main(argv=None):
             print(f"| {label} | " + " | ".join(cells) + " |")
         print("\nbest external median: " + ", ".join(
             f"{k} {v:.3g}" for k, v in zip(PROBLEMS, best_ext)))
+        ext_labels = [r[0] for r in ext]
+        default = next((r for r in rows if r[0] == DEFAULT_LABEL), None)
+        if default is not None:
+            print(f"\n### Goal: the default `qc.apso` matches or beats the "
+                  f"best external optimizer on every function\n")
+            met = []
+            for k, m, e, who in zip(PROBLEMS, default[1], best_ext,
+                                    np.argmin([r[1] for r in ext], axis=0)):
+                ok = m <= e
+                met.append(ok)
+                print(f"- {k}: default apso {m:.3g} vs best external "
+                      f"{e:.3g} ({ext_labels[who]}): "
+                      f"{'MATCHES/BEATS' if ok else 'LOSES'}")
+            print(f"\nGoal {'MET' if all(met) else 'NOT MET'} "
+                  f"({sum(met)} of {len(met)} functions).")
     if notes:
         print("\nNotes:\n" + "\n".join(notes))
 

@@ -1,8 +1,11 @@
-"""Contract tests shared by every quadctl optimizer (pso, apso, DE wrapper).
+"""Contract tests shared by every quadctl optimizer (pso, the apso variants,
+DE wrapper).
 
 Oracles are analytic: the known minima of the standard test functions, the
-bounds, eq 4.5 evaluated by hand, and self-consistency (same seed -> same
-bits, for any workers / vectorized setting).
+bounds, eq 4.5 evaluated by hand, an independent transcription of the
+thesis's adaptive PSO (eqs 4.1-4.5), invariances (shifting the problem
+shifts the result), and self-consistency (same seed -> same bits, for any
+workers / vectorized setting).
 """
 
 from __future__ import annotations
@@ -25,7 +28,8 @@ from quadctl.optimize import (OptimizeHistory, OptimizeResult, apso,
 
 OPTIMIZERS = {
     "pso": pso,
-    "apso": apso,
+    "apso": apso,  # the default variant, 'adaptive'
+    "apso_thesis": functools.partial(apso, variant="thesis"),
     "apso_linear": functools.partial(apso, variant="linear"),
     "de": differential_evolution,
 }
@@ -489,19 +493,157 @@ def test_apso_inertia_in_range_property(rows, wa, wb):
     assert np.all((w >= w_min - tol) & (w <= w_max + tol))
 
 
-def test_apso_history_inertia_is_eq45_of_the_run():
+@pytest.mark.parametrize("variant,band", [("thesis", (0.3, 0.9)),
+                                          ("adaptive", (0.65, 0.7298))])
+def test_apso_history_inertia_is_eq45_of_the_run(variant, band):
     """The weights used in the run equal eq 4.5 recomputed from every cost
-    the run evaluated (pbest = running minimum per particle)."""
+    the run evaluated (pbest = running minimum per particle), in the
+    variant's band."""
     n, it = 8, 12
     rec = Recorder(quartic)
-    res = apso(rec, BOUNDS3, popsize=n, maxiter=it, rng=9)
+    res = apso(rec, BOUNDS3, popsize=n, maxiter=it, rng=9, variant=variant)
     F = np.array(rec.values).reshape(it + 1, n)
     W = res.history.inertia
     assert W.shape == (it + 1, n) and np.all(np.isnan(W[0]))
     pbest = np.minimum.accumulate(F, axis=0)
     for k in range(1, it + 1):
-        expect = apso_inertia(F[k - 1], pbest[k - 1], pbest[k - 1].min())
+        expect = apso_inertia(F[k - 1], pbest[k - 1], pbest[k - 1].min(),
+                              *band)
         np.testing.assert_array_equal(W[k], expect)
+
+
+def _thesis_apso_transcription(f, lo, hi, n, maxiter, seed):
+    """Eqs 4.1-4.5 written out particle by particle, dimension by dimension,
+    with the thesis's settings (c1 = c2 = 2, w in [0.3, 0.9]), a velocity
+    clamp of 20 % of the range and absorbing walls; the random numbers are
+    drawn in the order the docs give (initial positions, then r1 and r2 per
+    iteration, each particle-major)."""
+    gen = np.random.default_rng(seed)
+    d = len(lo)
+    span = [hi[j] - lo[j] for j in range(d)]
+    vmax = [0.2 * s for s in span]
+    u = gen.random((n, d))
+    x = [[lo[j] + u[i, j] * span[j] for j in range(d)] for i in range(n)]
+    v = [[0.0] * d for _ in range(n)]
+    fx = [f(np.array(xi)) for xi in x]
+    pb = [list(xi) for xi in x]
+    pf = list(fx)
+    best = [min(pf)]
+    for _ in range(maxiter):
+        g = pf.index(min(pf))
+        r1, r2 = gen.random((n, d)), gen.random((n, d))
+        for i in range(n):
+            a1 = pf[i] / (2.0 * fx[i])           # eq 4.5
+            a2 = pf[g] / (2.0 * pf[i])
+            w = 0.9 - (0.9 - 0.3) * (a1 + a2)
+            for j in range(d):                   # eq 4.1, clamp
+                vij = (w * v[i][j] + 2.0 * r1[i, j] * (pb[i][j] - x[i][j])
+                       + 2.0 * r2[i, j] * (pb[g][j] - x[i][j]))
+                vij = min(max(vij, -vmax[j]), vmax[j])
+                xij = x[i][j] + vij              # eq 4.2, absorbing wall
+                if xij < lo[j] or xij > hi[j]:
+                    xij, vij = min(max(xij, lo[j]), hi[j]), 0.0
+                x[i][j], v[i][j] = xij, vij
+        fx = [f(np.array(xi)) for xi in x]
+        for i in range(n):                       # eq 4.3
+            if fx[i] < pf[i]:
+                pb[i], pf[i] = list(x[i]), fx[i]
+        best.append(min(pf))                     # eq 4.4
+    g = pf.index(min(pf))
+    return np.array(pb[g]), pf[g], np.array(best)
+
+
+def test_apso_thesis_variant_is_eq45_as_written():
+    """variant='thesis' is eqs 4.1-4.5 with the thesis's settings: compare
+    with an independent scalar transcription (positive costs, so eq 4.5
+    applies verbatim)."""
+    def f(x):
+        return quartic(x) + 1.0
+
+    lo, hi = [b[0] for b in BOUNDS3], [b[1] for b in BOUNDS3]
+    x, fun, best = _thesis_apso_transcription(f, lo, hi, 9, 25, 11)
+    res = apso(f, BOUNDS3, popsize=9, maxiter=25, rng=11, variant="thesis")
+    np.testing.assert_allclose(res.history.best, best, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(res.x, x, rtol=1e-12, atol=1e-14)
+    assert res.fun == pytest.approx(fun, rel=1e-12)
+
+
+def test_apso_defaults_are_the_variants_settings():
+    kw = dict(popsize=8, maxiter=10, rng=3)
+    assert_identical(apso(quartic, BOUNDS3, **kw),
+                     apso(quartic, BOUNDS3, variant="adaptive", c1=1.49618,
+                          c2=1.49618, w_min=0.65, w_max=0.7298, **kw))
+    for v in ("thesis", "linear"):
+        assert_identical(apso(quartic, BOUNDS3, variant=v, **kw),
+                         apso(quartic, BOUNDS3, variant=v, c1=2.0, c2=2.0,
+                              w_min=0.3, w_max=0.9, **kw))
+
+
+def test_apso_adaptive_elitist_learning_moves():
+    """Each iteration the ceil(n/10) particles with the worst personal best
+    are evaluated at the previous global best with at most one coordinate
+    changed."""
+    n, it, d = 20, 15, 4
+    rec = Recorder(quartic_rows, vectorized=True)
+    bounds = [(-2.0, 2.0)] * d
+    apso(rec, bounds, popsize=n, maxiter=it, rng=5, vectorized=True)
+    X = np.array(rec.points).reshape(it + 1, n, d)
+    F = np.array(rec.values).reshape(it + 1, n)
+    pbest_f = np.minimum.accumulate(F, axis=0)
+    m = 2  # ceil(20 / 10)
+    n_changed = []
+    for k in range(1, it + 1):
+        # the personal bests before iteration k, and the global best
+        idx = np.argmin(F[:k], axis=0)
+        pbest = X[idx, np.arange(n)]
+        g = int(np.argmin(pbest_f[k - 1]))
+        worst = np.argsort(pbest_f[k - 1], kind="stable")[n - m:]
+        for i in worst:
+            diff = X[k, i] != pbest[g]
+            assert diff.sum() <= 1, (k, i)
+            n_changed.append(int(diff.sum()))
+    assert np.mean(n_changed) > 0.8  # a perturbation nearly always moves
+
+
+def test_apso_adaptive_sphere_5d_below_1e_8():
+    res = apso(sphere, [(-5.12, 5.12)] * 5, popsize=30, maxiter=150, rng=0,
+               vectorized=True)
+    assert res.success and res.fun < 1e-8 and res.nfev == 30 * 151
+    assert np.max(np.abs(res.x)) < 1e-4
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_shifted_problem_gives_shifted_result(opt, seed):
+    """Shifting the function and the bounds by s shifts the minimiser by s
+    (sphere, so every run converges)."""
+    s = np.array([3.0, -7.5, 100.0, 0.25, -40.0])
+    bounds = [(-5.0, 5.0)] * 5
+    a = opt(sphere, bounds, popsize=30, maxiter=200, rng=seed,
+            vectorized=True)
+    b = opt(lambda X: sphere(X - s), [(-5.0 + si, 5.0 + si) for si in s],
+            popsize=30, maxiter=200, rng=seed, vectorized=True)
+    assert a.fun < 1e-6 and b.fun < 1e-6
+    np.testing.assert_allclose(b.x - s, a.x, atol=2e-3)
+    np.testing.assert_allclose(b.x, s, atol=2e-3)
+
+
+def _median_best(method, f, b, seeds, **kw):
+    return float(np.median([method(f, [(-b, b)] * 10, popsize=30,
+                                   maxiter=199, rng=s, vectorized=True,
+                                   **kw).fun for s in seeds]))
+
+
+@pytest.mark.parametrize("f,b", [(rastrigin, 5.12), (rosenbrock, 2.048),
+                                 (ackley, 32.768)],
+                         ids=["rastrigin", "rosenbrock", "ackley"])
+def test_apso_adaptive_beats_thesis_and_pso_at_equal_budget(f, b):
+    """10-D, 30 x 200 evaluations, median of 5 seeds."""
+    seeds = range(5)
+    ours = _median_best(apso, f, b, seeds)
+    assert ours < _median_best(apso, f, b, seeds, variant="thesis")
+    assert ours < _median_best(pso, f, b, seeds)
+    assert ours < _median_best(pso, f, b, seeds, w=0.7298, c1=1.49618,
+                               c2=1.49618)
 
 
 def test_apso_linear_variant_band_closes_at_w_min():
@@ -587,6 +729,11 @@ def test_bad_apso_and_pso_specific_input():
         apso(_never_called, [(0, 1)], w_min=0.9, w_max=0.3)
     with pytest.raises(ValueError, match="variant"):
         apso(_never_called, [(0, 1)], variant="fuzzy")
+    # the variant's default w_max (0.7298 for 'adaptive') is named
+    with pytest.raises(ValueError, match=r"w_min=0.8, w_max=0.7298"):
+        apso(_never_called, [(0, 1)], w_min=0.8)
+    with pytest.raises(TypeError, match=r"c1 must be a real number"):
+        apso(_never_called, [(0, 1)], c1="2")
     with pytest.raises(ValueError, match=r"w must be >= 0.0, got -0.5"):
         pso(_never_called, [(0, 1)], w=-0.5)
     with pytest.raises(ValueError, match=r"w must be a float or a"):

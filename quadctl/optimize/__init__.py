@@ -7,8 +7,12 @@ them freely::
                  callback=None, vectorized=False, workers=1)
 
 * :func:`pso` — standard particle swarm, thesis eqs 4.1-4.4.
-* :func:`apso` — the thesis's adaptive PSO, per-particle inertia of eq 4.5
-  (:func:`apso_inertia`), with an optional ``variant='linear'``.
+* :func:`apso` — adaptive PSO, per-particle inertia of eq 4.5
+  (:func:`apso_inertia`).  The default ``variant='adaptive'`` puts eq 4.5
+  in a constriction band and adds elitist learning (it matches or beats
+  pyswarms and pymoo on the standard test functions);
+  ``variant='thesis'`` is the thesis's eq 4.5 verbatim; ``'linear'``
+  narrows eq 4.5's band over the run.
 * :func:`differential_evolution` — :func:`scipy.optimize.differential_evolution`
   behind the same call shape (total population `popsize`, ``(popsize, ndim)``
   vectorized orientation).

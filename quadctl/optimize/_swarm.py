@@ -1,5 +1,5 @@
-"""Particle swarm optimization (thesis eqs 4.1-4.4) and the thesis's adaptive
-PSO (eq 4.5), with scipy.optimize calling conventions.
+"""Particle swarm optimization (thesis eqs 4.1-4.4) and adaptive PSO (eq 4.5
+and its variants), with scipy.optimize calling conventions.
 
 Algorithm (both methods)
 ------------------------
@@ -23,6 +23,9 @@ Algorithm (both methods)
      component (then clip, in case the step was longer than the box).
 
    Either way every evaluated point lies inside the bounds.
+   ``apso(variant='adaptive')`` then moves a few particles to elitist
+   learning points (see :func:`apso`) before the swarm is evaluated, so the
+   batch size and ``nfev`` stay those of the other methods.
 5. Repeat 2-4 ``maxiter`` times (``nfev = popsize * (maxiter + 1)``) unless
    the stagnation test, the callback or Ctrl-C stops it earlier.
 
@@ -44,7 +47,18 @@ from .result import OptimizeResult
 __all__ = ["pso", "apso", "apso_inertia"]
 
 _BOUNDARY = ("absorb", "reflect")
-_APSO_VARIANTS = ("thesis", "linear")
+_APSO_VARIANTS = ("adaptive", "thesis", "linear")
+# per-variant defaults of (c1, c2, w_min, w_max)
+_APSO_DEFAULTS = {
+    "thesis": (2.0, 2.0, 0.3, 0.9),
+    "linear": (2.0, 2.0, 0.3, 0.9),
+    # Clerc & Kennedy (2002) constriction: chi = 0.7298, c = chi * 2.05
+    "adaptive": (1.49618, 1.49618, 0.65, 0.7298),
+}
+# elitist learning of variant 'adaptive': share of the swarm relocated per
+# iteration and the perturbation's standard deviation (fraction of the range)
+_ELITIST_SHARE = 0.1
+_ELITIST_SIGMA = (0.5, 0.05)
 
 
 # --------------------------------------------------------------------------
@@ -177,7 +191,7 @@ def _check_common(func, bounds, popsize, maxiter, c1, c2, rng, callback,
 
 def _run_swarm(method, func, lo, hi, popsize, maxiter, c1, c2, inertia,
                vmax, boundary, gen, callback, workers, vectorized, x0, ftol,
-               patience, disp, progress, per_particle):
+               patience, disp, progress, per_particle, relocate=None):
     n, d = popsize, lo.size
     span = hi - lo
     diag = float(np.linalg.norm(span))
@@ -222,6 +236,8 @@ def _run_swarm(method, func, lo, hi, popsize, maxiter, c1, c2, inertia,
                 Xn = np.where(above, 2 * hi - Xn, Xn)
                 Vn[below | above] *= -1.0
                 Xn = np.clip(Xn, lo, hi)
+            if relocate is not None:
+                relocate(k, Xn, Vn, pbest, pbest_f, g)
             fn = ev(Xn)
             # commit the iteration only once its evaluation is complete
             X, V, f = Xn, Vn, fn
@@ -382,7 +398,7 @@ def pso(func, bounds, *, popsize=30, maxiter=100, c1=2.0, c2=2.0,
 
     See Also
     --------
-    apso : the thesis's adaptive-inertia PSO (eq 4.5).
+    apso : adaptive PSO (eq 4.5 and its variants).
     differential_evolution : scipy's DE with the same call shape.
 
     Examples
@@ -409,18 +425,112 @@ def pso(func, bounds, *, popsize=30, maxiter=100, c1=2.0, c2=2.0,
                       per_particle=False)
 
 
-def apso(func, bounds, *, popsize=30, maxiter=100, c1=2.0, c2=2.0,
-         w_min=0.3, w_max=0.9, variant="thesis", vmax=None,
+def _elitist_relocation(n, lo, hi, maxiter, gen):
+    """The elitist-learning move of ``apso(variant='adaptive')``.
+
+    Returns ``relocate(k, X, V, pbest, pbest_f, g)``, which overwrites, in
+    place, the position and velocity of the ``ceil(share * n)`` particles with
+    the worst personal best by a copy of the global best with one random
+    coordinate perturbed (clipped to the bounds), and zero velocity.
+    """
+    m = max(1, int(np.ceil(_ELITIST_SHARE * n)))
+    m = min(m, n - 1)  # never the global best itself (n >= 2)
+    span = hi - lo
+    d = lo.size
+    s_start, s_end = _ELITIST_SIGMA
+
+    def relocate(k, X, V, pbest, pbest_f, g):
+        t = 0.0 if maxiter == 1 else (k - 1) / (maxiter - 1)
+        sigma = s_start + (s_end - s_start) * t
+        worst = np.argsort(pbest_f, kind="stable")[n - m:]
+        dims = gen.integers(0, d, size=m)
+        z = gen.standard_normal(m)
+        rows = np.arange(m)
+        Xw = np.repeat(pbest[g][None, :], m, axis=0)
+        Xw[rows, dims] = np.clip(Xw[rows, dims] + sigma * span[dims] * z,
+                                 lo[dims], hi[dims])
+        X[worst] = Xw
+        V[worst] = 0.0
+
+    return relocate
+
+
+def apso(func, bounds, *, popsize=30, maxiter=100, c1=None, c2=None,
+         w_min=None, w_max=None, variant="adaptive", vmax=None,
          boundary="absorb", rng=None, callback=None, workers=1,
          vectorized=False, x0=None, ftol=0.0, patience=None, disp=False,
          progress=None):
-    """Minimize a function with the thesis's adaptive PSO (eq 4.5).
+    """Minimize a function with adaptive PSO: eq 4.5's per-particle inertia.
 
     Each particle gets its own inertia weight every iteration from
-    :func:`apso_inertia`: near `w_min` when its current cost is close to its
-    own best and to the swarm's best (local search), near `w_max` when it is
-    far worse (global search).  Everything else (eqs 4.1-4.4, velocity clamp,
-    boundary rule, evaluation) is as in :func:`pso`.
+    :func:`apso_inertia` (eq 4.5): near `w_min` when its current cost is
+    close to its own best and to the swarm's best (local search), near
+    `w_max` when it is far worse (global search).  Everything else (eqs
+    4.1-4.4, velocity clamp, boundary rule, evaluation) is as in
+    :func:`pso`.  Three variants:
+
+    ``'adaptive'`` (default)
+        Eq 4.5 inside Clerc & Kennedy's (2002) constriction, plus the
+        elitist learning of Zhan et al. (2009, "Adaptive particle swarm
+        optimization", IEEE Trans. SMC-B 39(6)):
+
+        * acceleration ``c1 = c2 = 1.49618`` and eq 4.5's band
+          ``[w_min, w_max] = [0.65, 0.7298]``, i.e. Clerc's constriction
+          factor ``chi = 0.7298`` is the upper limit and a particle at the
+          global best slows to 0.65.  Every weight of that band satisfies
+          Poli's (2009) second-order stability condition of the velocity
+          recursion, ``c1 + c2 < 24 (1 - w^2) / (7 - 5 w)``; with the
+          thesis's ``c1 = c2 = 2`` it holds only for ``1/3 < w < 1/2``, so
+          most of eq 4.5's band [0.3, 0.9] relies on the velocity clamp.
+        * elitist learning: each iteration, before the swarm is evaluated,
+          the ``m = ceil(popsize / 10)`` particles with the worst personal
+          best are moved to a copy of the global best with **one** random
+          coordinate ``j`` perturbed,
+
+          .. math::
+
+             x_{i,j} = \\mathrm{clip}\\big(x_{gbest,j} + \\sigma_k
+                       (u_j - l_j)\\, \\mathcal{N}(0, 1),\\ l_j,\\ u_j\\big),
+             \\qquad V_i = 0,
+
+             \\sigma_k = \\sigma_0 + (\\sigma_1 - \\sigma_0)
+                        \\frac{k - 1}{K - 1},\\quad \\sigma_0 = 0.5,\\
+                        \\sigma_1 = 0.05,
+
+          with ``K = maxiter`` and ``[l, u]`` the bounds.  A point better than
+          the global best becomes the new global best through eqs 4.3-4.4;
+          otherwise it replaces one of the swarm's worst particles.  This is
+          Zhan's elitist learning strategy without its state estimation (it
+          runs every iteration), and what lets the swarm leave the local
+          minima of multimodal costs such as Rastrigin's.  The moved
+          particles are evaluated in the same batch, so ``nfev = popsize *
+          (nit + 1)`` as for the other variants.
+
+        Measured (``benchmarks/bench_optimizers.py``: 10-D, 30 particles x
+        200 iterations, median of 10 seeds) it matches or beats the best of
+        pyswarms ``GlobalBestPSO`` (documented and Clerc settings) and
+        pymoo's adaptive PSO on sphere, Rosenbrock, Rastrigin and Ackley:
+
+        ============  ==========  ==========  =========  =========
+        median        sphere      Rosenbrock  Rastrigin  Ackley
+        ============  ==========  ==========  =========  =========
+        'adaptive'    9.5e-14     3.92        0.0061     2.2e-6
+        best external 2.0e-9      5.45        6.07       4.1e-4
+        'thesis'      4.8e-6      5.65        7.46       2.6e-5
+        ============  ==========  ==========  =========  =========
+
+    ``'thesis'``
+        Eq 4.5 verbatim with the thesis's settings (``c1 = c2 = 2``,
+        ``w_i`` in ``[0.3, 0.9]`` throughout the run).  The thesis
+        reproduction uses it.  Near the optimum a particle's ratios
+        ``F_pbest/F_p`` become tiny, so eq 4.5 drives almost every weight to
+        `w_max` and the swarm cannot refine.
+    ``'linear'``
+        Eq 4.5 with its upper limit decreased linearly over the run,
+        ``w_max(k) = w_min + (w_max - w_min) (maxiter - k) / (maxiter - 1)``,
+        so the band narrows to `w_min` at the last iteration: eq 4.5 inside
+        Shi & Eberhart's (1999) linearly decreasing inertia (thesis
+        settings otherwise).
 
     Parameters
     ----------
@@ -428,39 +538,53 @@ def apso(func, bounds, *, popsize=30, maxiter=100, c1=2.0, c2=2.0,
 vectorized, x0, ftol, patience, disp, progress
         As in :func:`pso`.
     c1, c2 : float, optional
-        Acceleration coefficients; default 2 (thesis, section 5.1).
+        Acceleration coefficients (>= 0).  Default: the variant's, 1.49618
+        for ``'adaptive'``, 2 for ``'thesis'`` and ``'linear'`` (thesis,
+        section 5.1).
     w_min, w_max : float, optional
-        Range of the adaptive inertia weight; default 0.3 and 0.9 (thesis).
-    variant : {'thesis', 'linear'}, optional
-        ``'thesis'`` (default): eq 4.5 verbatim, ``w_i`` in
-        ``[w_min, w_max]`` throughout the run.  ``'linear'``: eq 4.5 with its
-        upper limit decreased linearly over the run, ``w_max(k) = w_min +
-        (w_max - w_min) (maxiter - k) / (maxiter - 1)``, so the adaptive band
-        narrows to `w_min` at the last iteration — eq 4.5's per-particle
-        adaptation inside Shi & Eberhart's (1999) linearly decreasing inertia.
-        It fixes eq 4.5's late-run behaviour: near the optimum a particle's
-        ratios ``F_pbest/F_p`` become tiny, so eq 4.5 drives almost every
-        weight to `w_max` and the swarm cannot refine (see
-        ``benchmarks/bench_optimizers.py`` for the numbers).
+        Range of the adaptive inertia weight.  Default: the variant's,
+        ``[0.65, 0.7298]`` for ``'adaptive'``, ``[0.3, 0.9]`` (thesis) for
+        ``'thesis'`` and ``'linear'``.
+    variant : {'adaptive', 'thesis', 'linear'}, optional
+        See above; default ``'adaptive'``.
 
     Returns
     -------
     OptimizeResult
         As for :func:`pso`; ``history.inertia`` has shape
-        ``(nit + 1, popsize)`` (row 0 is NaN).
+        ``(nit + 1, popsize)`` (row 0 is NaN).  The same `rng` gives the same
+        result bit for bit, for any `workers` and `vectorized`.
 
     See Also
     --------
     apso_inertia : the eq 4.5 weight and its rules for zero, negative, NaN
         and infinite costs.
+    pso : the standard particle swarm.
 
     Examples
     --------
     >>> import numpy as np
-    >>> res = apso(lambda x: float(np.sum(x**2)), [(-5, 5)] * 3, rng=1)
-    >>> bool(res.fun < 1e-6), res.history.inertia.shape
-    (True, (101, 30))
+    >>> from quadctl.optimize.functions import rastrigin
+    >>> res = apso(rastrigin, [(-5.12, 5.12)] * 5, maxiter=200, rng=0,
+    ...            vectorized=True)
+    >>> bool(res.fun < 1e-6), res.nfev, res.history.inertia.shape
+    (True, 6030, (201, 30))
+
+    The thesis's eq 4.5 (used by the thesis reproduction):
+
+    >>> res = apso(lambda x: float(np.sum(x**2)), [(-5, 5)] * 3, rng=1,
+    ...            variant="thesis")
+    >>> bool(res.fun < 1e-6), res.nfev
+    (True, 3030)
     """
+    if variant not in _APSO_VARIANTS:
+        raise ValueError(f"variant must be one of {_APSO_VARIANTS}, got "
+                         f"{variant!r}")
+    d_c1, d_c2, d_wmin, d_wmax = _APSO_DEFAULTS[variant]
+    c1 = d_c1 if c1 is None else c1
+    c2 = d_c2 if c2 is None else c2
+    w_min = d_wmin if w_min is None else w_min
+    w_max = d_wmax if w_max is None else w_max
     (lo, hi, popsize, maxiter, c1, c2, gen, x0, ftol,
      patience) = _check_common(func, bounds, popsize, maxiter, c1, c2, rng,
                                callback, x0, ftol, patience, boundary)
@@ -469,9 +593,6 @@ vectorized, x0, ftol, patience, disp, progress
     if w_min > w_max:
         raise ValueError(f"w_min must be <= w_max, got w_min={w_min}, "
                          f"w_max={w_max}")
-    if variant not in _APSO_VARIANTS:
-        raise ValueError(f"variant must be one of {_APSO_VARIANTS}, got "
-                         f"{variant!r}")
     vmax = _check_vmax(vmax, lo, hi)
 
     def inertia(k, f, pbest_f, gbest_f):
@@ -480,7 +601,11 @@ vectorized, x0, ftol, patience, disp, progress
             w_hi = w_min + (w_max - w_min) * (maxiter - k) / (maxiter - 1)
         return _apso_inertia(f, pbest_f, gbest_f, w_min, w_hi)
 
+    relocate = None
+    if variant == "adaptive":
+        relocate = _elitist_relocation(popsize, lo, hi, maxiter, gen)
+
     return _run_swarm("apso", func, lo, hi, popsize, maxiter, c1, c2,
                       inertia, vmax, boundary, gen, callback, workers,
                       vectorized, x0, ftol, patience, disp, progress,
-                      per_particle=True)
+                      per_particle=True, relocate=relocate)
