@@ -1,21 +1,33 @@
-"""The chapter-5 reproduction: `quadctl reproduce --quick` end to end, and the
-claims its report makes, derived again from the report's own tables."""
+"""The chapter-5 reproduction: `quadctl reproduce --quick` end to end, the
+claims its report makes, derived again from the report's own tables, and the
+split into sections that return data and a report that renders them."""
 
 import csv
+import importlib
+import io
+import os
 import re
 import subprocess
 import sys
+import warnings
 
+import matplotlib
 import pytest
+from matplotlib.figure import Figure
 
+from quadctl._progress import Progress
+from quadctl.channels import state_names
+from quadctl.tables import Table
 from quadctl.thesis import TABLES, distance
-from quadctl.thesis.runner import OVERSHOOT_FREE
+from quadctl.thesis.report import Study, render_html, render_markdown, write_report, write_section
+from quadctl.thesis.study import (OVERSHOOT_FREE, Block, Section, StudyConfig, section_distance,
+                                  section_findings)
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduction")
-    r = subprocess.run([sys.executable, "-m", "quadctl.cli", "reproduce", "--quick", "--out",
+    r = subprocess.run([sys.executable, "-m", "quadctl", "reproduce", "--quick", "--out",
                         str(out), "--quiet"], capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
     return out
@@ -67,7 +79,7 @@ def test_claim_lowest_cost(report):
                                         ("smc", ("5.11", "5.12", "5.13", "5.14"))])
 def test_claim_overshoot_free_channels(report, key, tables):
     free = []
-    for t, ch in zip(tables, ("phi", "theta", "psi", "z")):
+    for t, ch in zip(tables, state_names()):
         row = next(r for r in _csv(report, f"table_{t.replace('.', '_')}")
                    if r[0].startswith("Overshoot"))
         v = _num(row[2])
@@ -106,3 +118,104 @@ def test_distance_definition():
     assert distance(0.05, "≈ 0", "SteadyStateError", "phi") == 0.0
     assert distance(0.5, "≈ 0", "SteadyStateError", "phi") == 1.0
     assert distance(0.02, "≈ 0", "SteadyStateError", "z") == 1.0
+
+
+# -----------------------------------------------------------------------------
+# sections return data; the report renders them
+# -----------------------------------------------------------------------------
+def _toy_section():
+    fig = Figure(figsize=(2, 2))
+    fig.add_subplot().plot([0, 1], [1, 0])
+    t = Table(["", "a"], [["x", "one"], ["y", "≈ 0"]], title="Toy table")
+    return Section(key="toy", title="Toy", figures={"Toy figure": fig},
+                   tables={"toy table": t},
+                   content=(Block("text", "Some **bold** text and `code`."),
+                            Block("table", "toy table"), Block("figure", "Toy figure")))
+
+
+def test_report_renders_a_section_without_side_effects(tmp_path):
+    cwd, backend = os.getcwd(), matplotlib.get_backend()
+    s = _toy_section()
+    paths = write_section(s, tmp_path)
+    study = Study(StudyConfig.make(quick=True), tmp_path, (s,), figure_paths=paths)
+    md_path = write_report(study)
+    assert os.getcwd() == cwd and matplotlib.get_backend() == backend
+    assert paths == {"Toy figure": tmp_path / "figures" / "toy_figure.png"}
+    assert paths["Toy figure"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with open(tmp_path / "tables" / "toy_table.csv", encoding="utf-8") as fh:
+        assert list(csv.reader(fh)) == [["", "a"], ["x", "one"], ["y", "≈ 0"]]
+    md = md_path.read_text(encoding="utf-8")
+    assert "## Toy" in md and "![Toy figure](figures/toy_figure.png)" in md
+    assert s.tables["toy table"].to_markdown().strip() in md
+    page = (tmp_path / "report.html").read_text(encoding="utf-8")
+    assert "<strong>bold</strong>" in page and "<code>code</code>" in page
+    assert "<table>" in page and "data:image/png;base64," in page
+    assert study.tables == {"toy table": s.tables["toy table"]}
+    assert study.section("toy") is s
+    with pytest.raises(KeyError, match="toy"):
+        study.section("pid")
+
+
+def test_markdown_escapes_in_html():
+    page = render_html("a <script>x</script> & b")
+    assert "<script>" not in page.split("<body>")[1]
+
+
+def test_unknown_block_kind_is_an_error():
+    s = Section(key="bad", title="Bad", content=(Block("video", "x"),))
+    with pytest.raises(ValueError, match="video"):
+        render_markdown([s])
+
+
+def test_derived_sections_from_data_alone():
+    rows = (dict(table="5.11", channel="phi", column="Sliding mode", metric="SettlingTime",
+                 thesis=2.69, ours=2.69, tuned=None),
+            dict(table="5.11", channel="phi", column="Sliding mode", metric="RiseTime",
+                 thesis=1.0, ours=2.0, tuned=1.5))
+    d = section_distance([Section(key="smc", title="SMC", distance_rows=rows)])
+    every = d.tables["distance to the thesis"].rows
+    assert [r[-1] for r in every] == [0.0, 0.5]
+    summary = d.tables["distance summary"].rows
+    assert list(summary[0][:4]) == ["Table 5.11", "Roll angle (φ)", 0.25, 0.5]
+    f = section_findings([d])
+    assert f.claims == {} and len(f.tables["findings"].rows) == 0
+
+
+def test_sections_are_frozen():
+    s = _toy_section()
+    with pytest.raises(AttributeError):
+        s.title = "other"
+
+
+def test_study_config_validates():
+    with pytest.raises(ValueError, match="pid_budget"):
+        StudyConfig(pid_budget=(10, 0))
+    with pytest.raises(ValueError, match="jobs"):
+        StudyConfig(jobs=0)
+
+
+def test_runner_is_a_deprecated_alias():
+    sys.modules.pop("quadctl.thesis.runner", None)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        runner = importlib.import_module("quadctl.thesis.runner")
+    assert any(issubclass(x.category, DeprecationWarning) for x in w)
+    from quadctl import thesis
+
+    for name in ("reproduce", "Study", "StudyConfig", "distance"):
+        assert getattr(runner, name) is getattr(thesis, name)
+
+
+def test_progress_reporter():
+    out = io.StringIO()
+    Progress("quiet", total=3, enabled=False, stream=out).update(3, best=1.0)
+    assert out.getvalue() == ""
+    bar = Progress("tune apso", total=20, stream=out)  # not a terminal: plain lines
+    for n in range(1, 21):
+        bar.update(n, best=1.0 / n)
+    bar.close()
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 10  # every tenth of the total
+    assert lines[-1].startswith("tune apso: iteration 20/20, best cost 0.05,")
+    with pytest.raises(ValueError, match="total"):
+        Progress("x", total=-1)

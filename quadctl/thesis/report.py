@@ -1,0 +1,365 @@
+"""The reproduction report: the study's sections rendered to a folder.
+
+:func:`reproduce` runs every section of :mod:`quadctl.thesis.study` and
+writes, as each section returns, its tables (``tables/<name>.csv``) and
+figures (``figures/<name>.png``); at the end ``report.md`` and a
+self-contained ``report.html`` (figures inlined; Markdown rendered by
+``markdown-it-py``).  Rendering touches nothing but the output folder: no
+working-directory change, no matplotlib backend switch (figures are saved
+with ``Figure.savefig`` and closed).
+
+Examples
+--------
+>>> from quadctl.thesis.report import render_markdown
+>>> from quadctl.thesis.study import Block, Section
+>>> s = Section(key="demo", title="Demo", content=(Block("text", "Hello **world**."),))
+>>> print(render_markdown([s], title="Report"))
+# Report
+<BLANKLINE>
+## Demo
+<BLANKLINE>
+Hello **world**.
+<BLANKLINE>
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import re
+import time
+import traceback
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .._progress import Progress
+from .published import TABLES
+from .study import (Section, StudyConfig, section_backstepping, section_comparison,
+                    section_distance, section_embedded, section_findings, section_pid,
+                    section_smc, slug)
+
+__all__ = ["Study", "reproduce", "write_section", "render_markdown", "render_html",
+           "write_report", "REPORT_TITLE"]
+
+REPORT_TITLE = "quadctl reproduction of chapter 5 (Sayed 2019)"
+"""Heading of ``report.md``."""
+
+_STYLE = ("body{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em}"
+          "table{border-collapse:collapse;margin:1em 0;font-size:90%}"
+          "td,th{border:1px solid #bbb;padding:3px 6px}th{background:#eee}"
+          "img{max-width:100%}")
+
+
+@dataclass(frozen=True)
+class Study:
+    """What one reproduction run found, section by section.
+
+    Attributes
+    ----------
+    config : StudyConfig
+        Budgets and seed of the run.
+    out : pathlib.Path
+        The report folder.
+    sections : tuple of Section
+        Every section that returned, in report order.
+    errors : tuple of (str, str)
+        ``(section, message)`` of each section that failed.
+    timings : Mapping
+        Section name -> wall time [s].
+    figure_paths : Mapping
+        Figure name -> PNG path.
+    """
+
+    config: StudyConfig
+    out: Path
+    sections: tuple = ()
+    errors: tuple = ()
+    timings: Mapping = field(default_factory=dict)
+    figure_paths: Mapping = field(default_factory=dict)
+
+    def section(self, key: str) -> Section:
+        """The section of a key (``"pid"``, ``"smc"``...).
+
+        Parameters
+        ----------
+        key : str
+
+        Returns
+        -------
+        Section
+
+        Raises
+        ------
+        KeyError
+            If no section of that key returned; the message lists those that did.
+        """
+        for s in self.sections:
+            if s.key == key:
+                return s
+        raise KeyError(f"no section {key!r} in this study; it has "
+                       f"{[s.key for s in self.sections]}")
+
+    def _merged(self, attr):
+        out = {}
+        for s in self.sections:
+            out.update(getattr(s, attr))
+        return out
+
+    @property
+    def tables(self) -> dict:
+        """Table name -> :class:`~quadctl.Table`, over every section."""
+        return self._merged("tables")
+
+    @property
+    def figures(self) -> dict:
+        """Figure name -> PNG path of the written figure."""
+        return dict(self.figure_paths)
+
+    @property
+    def findings(self) -> dict:
+        """Every section's findings, merged (``"claims"``: the findings table as a dict)."""
+        return self._merged("findings")
+
+    @property
+    def tunings(self) -> dict:
+        """``"pid_pso"``, ``"pid_apso"``, ``"backstepping"``, ``"smc"`` -> TuningResult."""
+        out = {}
+        for s in self.sections:
+            if hasattr(s, "tunings"):
+                out.update({f"{s.key}_{k}": v for k, v in s.tunings.items()})
+            elif getattr(s, "tuning", None) is not None:
+                out[s.key] = s.tuning
+        return out
+
+    @property
+    def stepinfo(self) -> dict:
+        """``(section, label)`` -> channel -> StepInfo."""
+        return {(s.key, lab): v for s in self.sections
+                for lab, v in getattr(s, "stepinfo", {}).items()}
+
+
+# ----------------------------------------------------------------------------
+# rendering
+# ----------------------------------------------------------------------------
+def write_section(section: Section, out) -> dict:
+    """Write a section's tables (CSV) and figures (PNG) under ``out``; close the figures.
+
+    Parameters
+    ----------
+    section : Section
+    out : str or pathlib.Path
+        The report folder (``tables/`` and ``figures/`` are created in it).
+
+    Returns
+    -------
+    dict
+        Figure name -> path of its PNG.
+    """
+    out = Path(out)
+    if section.tables:
+        (out / "tables").mkdir(parents=True, exist_ok=True)
+    for name, table in section.tables.items():
+        table.to_csv(out / "tables" / f"{slug(name)}.csv")
+    paths = {}
+    if section.figures:
+        import matplotlib.pyplot as plt  # only to release pyplot-managed figures
+
+        (out / "figures").mkdir(parents=True, exist_ok=True)
+        for name, fig in section.figures.items():
+            path = out / "figures" / f"{slug(name)}.png"
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            paths[name] = path
+    return paths
+
+
+def _figure_link(name):
+    return f"![{name}](figures/{slug(name)}.png)"
+
+
+def render_markdown(sections, *, title: str = REPORT_TITLE, preamble=()) -> str:
+    """The report's Markdown: a heading, preamble paragraphs, one part per section.
+
+    Tables are rendered by :meth:`Table.to_markdown`; figures are linked as
+    ``figures/<slug(name)>.png``.
+
+    Parameters
+    ----------
+    sections : sequence of Section
+    title : str
+    preamble : sequence of str
+        Markdown paragraphs after the heading.
+
+    Returns
+    -------
+    str
+    """
+    parts = [f"# {title}", *preamble]
+    for s in sections:
+        parts.append(f"## {s.title}")
+        for b in s.content:
+            if b.kind == "text":
+                parts.append(b.value)
+            elif b.kind == "table":
+                parts.append(s.tables[b.value].to_markdown())
+            elif b.kind == "figure":
+                parts.append(_figure_link(b.value))
+            else:
+                raise ValueError(f"section {s.key!r}: unknown block kind {b.kind!r}")
+    return "\n\n".join(p.rstrip("\n") for p in parts) + "\n"
+
+
+def render_html(markdown_text: str, base=None, *, title: str = REPORT_TITLE) -> str:
+    """A self-contained HTML page of the report's Markdown (``markdown-it-py``).
+
+    Parameters
+    ----------
+    markdown_text : str
+    base : str or pathlib.Path, optional
+        Folder the figure links are relative to; each linked PNG found there
+        is inlined as a ``data:`` URI.
+    title : str
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> page = render_html("| a | b |\\n| --- | --- |\\n| 1 | 2 |\\n")
+    >>> "<table>" in page and "<td>1</td>" in page
+    True
+    """
+    from markdown_it import MarkdownIt
+
+    if base is not None:
+        base = Path(base)
+
+        def inline(m):
+            path = base / m.group(2)
+            if not path.is_file():
+                return m.group(0)
+            data = base64.b64encode(path.read_bytes()).decode()
+            return f"![{m.group(1)}](data:image/png;base64,{data})"
+
+        markdown_text = re.sub(r"!\[([^\]]*)\]\((figures/[^)\s]+\.png)\)", inline, markdown_text)
+    body = MarkdownIt("commonmark", {"html": False}).enable("table").render(markdown_text)
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+            f"</title><style>{_STYLE}</style></head><body>{body}</body></html>")
+
+
+def _preamble(study: Study):
+    cfg = study.config
+    done = [n for n in TABLES if f"table {n}" in study.tables]
+    head = [f"Budget: {'quick' if cfg.quick else 'full'} (PID tunings {cfg.pid_budget[0]} x "
+            f"{cfg.pid_budget[1]}, SMC/backstepping tunings {cfg.law_budget[0]} x "
+            f"{cfg.law_budget[1]}), seed {cfg.seed}. Tables reproduced: "
+            + ", ".join(done) + "."]
+    if study.timings:
+        head.append("Timings: " + ", ".join(f"{k} {v:.1f} s" for k, v in study.timings.items()))
+    if study.errors:
+        head.append("**Sections that failed** (the rest of the report is complete):")
+        head.append("\n".join(f"- {name}: `{msg}`" for name, msg in study.errors))
+    return head
+
+
+def write_report(study: Study) -> Path:
+    """Write ``report.md`` and ``report.html`` of a study into ``study.out``.
+
+    The sections' tables and figures must have been written already
+    (:func:`write_section`); the HTML inlines the figures.
+
+    Returns
+    -------
+    pathlib.Path
+        The path of ``report.md``.
+    """
+    out = Path(study.out)
+    out.mkdir(parents=True, exist_ok=True)
+    text = render_markdown(study.sections, preamble=_preamble(study))
+    (out / "report.md").write_text(text, encoding="utf-8")
+    (out / "report.html").write_text(render_html(text, out), encoding="utf-8")
+    return out / "report.md"
+
+
+# ----------------------------------------------------------------------------
+# the whole run
+# ----------------------------------------------------------------------------
+def reproduce(out="reproduction", quick: bool = False, jobs: int | None = None,
+              progress: bool = True, seed: int = 2019) -> Study:
+    """Re-run the thesis's chapter 5 and write a report folder.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        Report folder: ``report.md``, ``report.html`` (self-contained),
+        ``tables/*.csv``, ``figures/*.png``.
+    quick : bool
+        Small tuning budgets (for CI; under a minute).
+    jobs : int, optional
+        Threads for batch simulations (default: all cores).
+    progress : bool
+        Print progress to stderr.
+    seed : int
+        Seed of the PSO/APSO tunings.
+
+    Returns
+    -------
+    Study
+        Every section's tables, figures, runs, tunings and findings.
+
+    Notes
+    -----
+    A section that fails is listed at the top of the report and the others
+    still run; an interrupted run (Ctrl-C) writes the report of the sections
+    done so far.  Each section's files are written as soon as it returns.
+
+    Examples
+    --------
+    >>> from quadctl.thesis import reproduce
+    >>> study = reproduce("reproduction", quick=True, progress=False)  # doctest: +SKIP
+    >>> study.tables["table 5.1"].to_latex()                           # doctest: +SKIP
+    """
+    cfg = StudyConfig.make(quick=quick, seed=seed, jobs=jobs)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    log = Progress("quadctl reproduce", enabled=progress)
+    sections, errors, timings, paths = [], [], {}, {}
+
+    def gravity():
+        return next((s.gravity for s in sections if s.key == "pid"), "tilt")
+
+    steps = (("5.1 PID", lambda: section_pid(cfg, progress=log)),
+             ("5.2 backstepping", lambda: section_backstepping(cfg, progress=log)),
+             ("5.3 sliding mode", lambda: section_smc(cfg, progress=log)),
+             ("5.4 comparison", lambda: section_comparison(cfg, gravity=gravity(), progress=log)),
+             ("embedded cost", lambda: section_embedded(cfg, gravity=gravity(), progress=log)))
+    for name, run in steps:
+        t0 = time.perf_counter()
+        log.write(f"section {name}")
+        try:
+            s = run()
+        except KeyboardInterrupt:
+            errors.append((name, "interrupted"))
+            log.write("interrupted: writing what was found so far")
+            break
+        except Exception as exc:  # a failing section must not abort the report
+            errors.append((name, f"{type(exc).__name__}: {exc}"))
+            log.write(f"section {name} failed: {exc}\n{traceback.format_exc()}")
+        else:
+            sections.append(s)
+            paths.update(write_section(s, out))
+        timings[name] = time.perf_counter() - t0
+    for name, derive in (("distance", section_distance), ("findings", section_findings)):
+        try:
+            s = derive(sections)
+        except Exception as exc:
+            errors.append((name, f"{type(exc).__name__}: {exc}"))
+        else:
+            sections.append(s)
+            paths.update(write_section(s, out))
+    study = Study(cfg, out, tuple(sections), tuple(errors), timings, paths)
+    write_report(study)
+    log.write(f"report written to {out / 'report.md'}")
+    return study

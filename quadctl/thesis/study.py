@@ -1,0 +1,1056 @@
+"""The chapter-5 study as sections that return data.
+
+Each ``section_*`` function runs one section of the thesis's chapter 5
+through the public API and returns a frozen :class:`Section`: its tables
+(:class:`~quadctl.Table`), figures (matplotlib ``Figure``), simulation runs,
+tuning results and findings as plain values, and the order in which a
+report shows them (:attr:`Section.content`).  Sections write no files and
+print nothing (progress, if asked for, goes through one reporter);
+:mod:`quadctl.thesis.report` renders them.
+
+==============================  ==================================================
+:func:`section_pid`             5.1: Tables 5.1-5.5, Figures 5.1-5.8
+:func:`section_backstepping`    5.2: Tables 5.6-5.10, Figures 5.9-5.20
+:func:`section_smc`             5.3: Tables 5.11-5.15, Figures 5.21-5.32
+:func:`section_comparison`      5.4: the three laws, ideal and limited actuators
+:func:`section_embedded`        beyond the thesis: each law's cost as C code
+:func:`section_distance`        how far every published number is from ours
+:func:`section_findings`        the claims, each derived from a table
+==============================  ==================================================
+
+Examples
+--------
+>>> from quadctl.thesis.study import StudyConfig, distance
+>>> StudyConfig.make(quick=True).pid_budget
+(10, 8)
+>>> distance(1.0, 1.0)
+0.0
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .._progress import Progress
+from ..channels import ANGLE_CHANNELS, ATTITUDE_ALTITUDE, channel, state_names
+from ..controllers.pid import PID, PIDGains
+from ..model import QuadrotorModel
+from ..params import QuadrotorParams
+from ..simulation import simulate, simulate_batch
+from ..stepresponse import stepinfo
+from ..tables import Table, compare
+from ..tuning import tune
+from .published import CHANNEL_TABLES, GAIN_TABLES, METRIC_ROWS
+from .scenarios import PULSE, REALISTIC_OMEGA_MAX, ROLL_TORQUE, Z_FORCE, study_scenario
+
+__all__ = [
+    "StudyConfig", "Block", "Section", "PIDSection", "LawSection", "ComparisonSection",
+    "FindingsSection", "section_pid", "section_backstepping", "section_smc",
+    "section_comparison", "section_embedded", "section_distance", "section_findings",
+    "distance", "tune_scenario", "slug", "PID_SPACE", "FLOORS", "SSE_TOL", "OVERSHOOT_FREE",
+    "ROW_NAME", "PID_METHODS",
+]
+
+ROW_NAME = {"SettlingTime": "Settling time (s)", "RiseTime": "Rise time (s)",
+            "Overshoot": "Overshoot (%)", "SteadyStateError": "Steady-state error"}
+"""Row label of each step metric in the report's tables."""
+PID_METHODS = {"Trial and error": "trial_and_error", "Standard PSO": "pso", "Adaptive PSO": "apso"}
+"""Column of Tables 5.1-5.5 -> the :meth:`quadctl.PID.preset` of its gains."""
+FLOORS = {"SettlingTime": 0.05, "RiseTime": 0.05, "Overshoot": 1.0}
+"""Scale below which two numbers count as equally small: 0.05 s for times,
+1 % for overshoot (so 0 % against 0.0001 % is a distance of 1e-4, not 1)."""
+SSE_TOL = {"angle": 0.1, "z": 0.01}
+"""A steady-state error within 0.1 deg (angles) or 1 cm (altitude) reproduces
+the thesis's "Approx. 0"."""
+OVERSHOOT_FREE = 1.0
+"""Overshoot [%] below which a response counts as having "no overshoot"."""
+
+PID_SPACE = {
+    **{f"{c}_kp": (0.0, 100.0) for c in ATTITUDE_ALTITUDE},
+    **{f"{c}_ki": (0.0, 20.0) for c in ATTITUDE_ALTITUDE},
+    **{f"{c}_kd": (0.0, 30.0 if c == "yaw" else 60.0) for c in ATTITUDE_ALTITUDE},
+}
+"""Search space of the PID tunings.  The derivative bounds keep the fastest
+closed-loop pole (about ``Kd l / Ixx`` for roll, ``Kd / Izz`` for yaw) inside
+RK4's stability region at 1 ms, so every candidate is judged by its physics,
+not by the integrator."""
+
+_STATES = state_names()  # the thesis's four channels, as result keys
+
+_THESIS_OPTIONS = {"pso": {}, "apso": {"variant": "thesis"}}
+"""Optimizer options of the study's tunings: the thesis's own adaptive PSO
+(eq 4.5), whatever :func:`quadctl.apso` defaults to."""
+
+
+def tune_scenario():
+    """The scenario of every tuning: 15 degrees over 10 s.
+
+    The evaluation runs last 15 s, so that settling times beyond 10 s (Table
+    5.1's 11.1 s) can be measured.
+
+    Examples
+    --------
+    >>> tune_scenario().t_final
+    10.0
+    """
+    return study_scenario(15, t_final=10.0)
+
+
+# ----------------------------------------------------------------------------
+# configuration and section types
+# ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StudyConfig:
+    """Budgets of one reproduction run.
+
+    Attributes
+    ----------
+    quick : bool
+        CI budget: small swarms, few iterations.
+    seed : int
+        Seed of every tuning (PSO, APSO).
+    jobs : int or None
+        Threads for batch simulations.
+    pid_budget, law_budget : tuple of int
+        ``(popsize, maxiter)`` of the PID tunings and of the SMC/backstepping tunings.
+
+    Examples
+    --------
+    >>> StudyConfig.make(quick=True, seed=1)
+    StudyConfig(quick=True, seed=1, jobs=None, pid_budget=(10, 8), law_budget=(8, 4))
+    """
+
+    quick: bool = False
+    seed: int = 2019
+    jobs: int | None = None
+    pid_budget: tuple = (30, 100)
+    law_budget: tuple = (20, 40)
+
+    def __post_init__(self):
+        for name in ("pid_budget", "law_budget"):
+            b = getattr(self, name)
+            if not (isinstance(b, tuple) and len(b) == 2
+                    and all(isinstance(v, int) and v > 0 for v in b)):
+                raise ValueError(f"{name} must be a tuple (popsize, maxiter) of positive ints, "
+                                 f"got {b!r}")
+        if self.jobs is not None and (not isinstance(self.jobs, int) or self.jobs < 1):
+            raise ValueError(f"jobs must be a positive int or None, got {self.jobs!r}")
+
+    @classmethod
+    def make(cls, quick=False, seed=2019, jobs=None):
+        """The full budget, or the quick one (CI: under a minute).
+
+        Parameters
+        ----------
+        quick : bool
+            Swarms of 10 particles x 8 iterations (PID) and 8 x 4 (SMC,
+            backstepping) instead of 30 x 100 and 20 x 40.
+        seed : int
+        jobs : int, optional
+
+        Returns
+        -------
+        StudyConfig
+        """
+        if quick:
+            return cls(True, seed, jobs, (10, 8), (8, 4))
+        return cls(False, seed, jobs)
+
+
+class Block(NamedTuple):
+    """One item of a section's content: ``kind`` is ``"text"`` (Markdown),
+    ``"table"`` or ``"figure"`` (``value`` then names an entry of the
+    section's tables or figures)."""
+
+    kind: str
+    value: str
+
+
+def _text(s):
+    return Block("text", s)
+
+
+def _tab(name):
+    return Block("table", name)
+
+
+def _fig(name):
+    return Block("figure", name)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Section:
+    """What one section of the study found.
+
+    Attributes
+    ----------
+    key : str
+        Short name (``"pid"``, ``"smc"``...).
+    title : str
+        Heading in the report.
+    content : tuple of Block
+        What the report shows, in order.
+    tables : Mapping
+        Name -> :class:`~quadctl.Table` (the report writes each as
+        ``tables/<slug(name)>.csv``).
+    figures : Mapping
+        Name -> matplotlib ``Figure``.
+    findings : Mapping
+        Structured results (numbers, strings, lists) by name.
+    distance_rows : tuple of dict
+        Every published number of the section with ours (keys ``table``,
+        ``channel``, ``column``, ``metric``, ``thesis``, ``ours``, ``tuned``).
+    """
+
+    key: str
+    title: str
+    content: tuple = ()
+    tables: Mapping = field(default_factory=dict)
+    figures: Mapping = field(default_factory=dict)
+    findings: Mapping = field(default_factory=dict)
+    distance_rows: tuple = ()
+
+    def __repr__(self):
+        return (f"<{type(self).__name__} {self.key!r}: {len(self.tables)} tables, "
+                f"{len(self.figures)} figures>")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PIDSection(Section):
+    """Section 5.1.
+
+    Attributes
+    ----------
+    gravity : str
+        The PID reading (gravity compensation) closest to the published numbers.
+    reading_distance : Mapping
+        Gravity compensation -> mean distance to Tables 5.1-5.4.
+    runs : Mapping
+        Label -> SimulationResult of the 15-degree scenario (the thesis's
+        gains and quadctl's).
+    stepinfo : Mapping
+        Label -> channel -> StepInfo.
+    tunings : Mapping
+        ``"pso"``, ``"apso"`` -> TuningResult.
+    costs : Mapping
+        Label -> eq 5.1 cost on the 15-degree scenario.
+    mass_runs : Mapping
+        ``(label, mass)`` -> SimulationResult.
+    """
+
+    gravity: str = "tilt"
+    reading_distance: Mapping = field(default_factory=dict)
+    runs: Mapping = field(default_factory=dict)
+    stepinfo: Mapping = field(default_factory=dict)
+    tunings: Mapping = field(default_factory=dict)
+    costs: Mapping = field(default_factory=dict)
+    mass_runs: Mapping = field(default_factory=dict)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LawSection(Section):
+    """Sections 5.2 (backstepping) and 5.3 (sliding mode).
+
+    Attributes
+    ----------
+    tuning : TuningResult
+        quadctl's APSO tuning of the law's gains.
+    runs : Mapping
+        ``"15"``, ``"55"``, ``"unc"`` -> label -> SimulationResult.
+    stepinfo : Mapping
+        ``"thesis"``, ``"ours"`` -> channel -> StepInfo (the 15-degree scenario).
+    """
+
+    tuning: Any = None
+    runs: Mapping = field(default_factory=dict)
+    stepinfo: Mapping = field(default_factory=dict)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ComparisonSection(Section):
+    """Section 5.4.
+
+    Attributes
+    ----------
+    runs : Mapping
+        ``(actuators, scenario, controller)`` -> SimulationResult.
+    pid_55 : Mapping
+        Actuators -> status of the PID on the 55-degree scenario
+        (``"recovers"``, ``"no recovery"`` or ``"unstable (t = ...)"``).
+    """
+
+    runs: Mapping = field(default_factory=dict)
+    pid_55: Mapping = field(default_factory=dict)
+
+
+@dataclass(frozen=True, kw_only=True)
+class FindingsSection(Section):
+    """The claims of the report.
+
+    Attributes
+    ----------
+    claims : Mapping
+        Claim id -> value (as in ``tables/findings.csv``).
+    """
+
+    claims: Mapping = field(default_factory=dict)
+
+
+# ----------------------------------------------------------------------------
+# small helpers
+# ----------------------------------------------------------------------------
+def slug(s: str) -> str:
+    """A file-name-safe form of a table or figure name.
+
+    Examples
+    --------
+    >>> slug("Figures 5.1-5.4 PID 15 deg")
+    'figures_5_1_5_4_pid_15_deg'
+    """
+    return re.sub(r"[^a-z0-9]+", "_", s.lower()).strip("_")
+
+
+def _fmt(v, digits=3):
+    if isinstance(v, str):
+        return v
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "n/a"
+    if v == 0:
+        return "0"
+    return f"{v:.{digits}g}"
+
+
+def _metric(info, row, ch):
+    """A StepInfo's value for a table row, in the thesis's units."""
+    if info is None:
+        return float("nan")
+    if info.unstable:
+        return f"unstable (t = {info.t_unstable:.2f} s)"
+    v = getattr(info, row)
+    if row == "SteadyStateError":
+        v = abs(v) * channel(ch).scale
+    return v
+
+
+def _title(ch):
+    """"Roll angle (φ)": the channel's title with its symbol in parentheses."""
+    words, symbol = channel(ch).title.rsplit(" ", 1)
+    return f"{words} ({symbol})"
+
+
+def _symbol(ch):
+    return channel(ch).title.rsplit(" ", 1)[1]
+
+
+def distance(ours, thesis, metric=None, channel=None):
+    """How far our number is from the thesis's, in [0, 1].
+
+    ``|a - b| / max(|a|, |b|, floor)`` with the metric's floor
+    (:data:`FLOORS`); for the steady-state error, whose published value is
+    "Approx. 0", 0 when ``|ours|`` is within :data:`SSE_TOL` and 1 otherwise.
+    An unstable run or a missing number is 1.
+
+    Examples
+    --------
+    >>> distance(1.0, 1.0), distance(2.0, 1.0), distance(1e-4, 0.0, "Overshoot")
+    (0.0, 0.5, 0.0001)
+    """
+    if isinstance(ours, str):
+        return 1.0
+    if ours is None or (isinstance(ours, float) and math.isnan(ours)):
+        return 1.0
+    if metric == "SteadyStateError":
+        angle = channel is None or _channel_is_angle(channel)
+        tol = SSE_TOL["angle" if angle else "z"]
+        return 0.0 if abs(ours) <= tol else 1.0
+    if isinstance(thesis, str) or thesis is None or math.isnan(thesis):
+        return 1.0
+    d = max(abs(ours), abs(thesis), FLOORS.get(metric, 0.0))
+    return 0.0 if d < 1e-12 else min(1.0, abs(ours - thesis) / d)
+
+
+def _channel_is_angle(name):
+    return channel(name).is_angle
+
+
+def _status(r, info):
+    """"unstable (t = ...)", "recovers" (every channel settles) or "no recovery"."""
+    if r.diverged:
+        return f"unstable (t = {r.t_diverged:.2f} s)"
+    ok = all(math.isfinite(info[c].SettlingTime) for c in _STATES)
+    return "recovers" if ok else "no recovery"
+
+
+def _status_word(status):
+    """The status as one word: "recovers", "no-recovery" or "unstable"."""
+    return "unstable" if status.startswith("unstable") else status.replace(" ", "-")
+
+
+def _infos(results):
+    return {lab: stepinfo(r) for lab, r in results.items()}
+
+
+def _pyplot():
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+# ----------------------------------------------------------------------------
+# Section 5.1: PID
+# ----------------------------------------------------------------------------
+def _pid_distance(infos):
+    ds = []
+    for _tab, (sec, ch, cols) in CHANNEL_TABLES.items():
+        if sec != "pid":
+            continue
+        for col, preset in PID_METHODS.items():
+            for row in ("SettlingTime", "RiseTime", "Overshoot"):
+                ds.append(distance(_metric(infos[preset][ch], row, ch), cols[col][row], row, ch))
+    return float(np.mean(ds))
+
+
+def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSection:
+    """Section 5.1: the thesis's three PID gain sets, quadctl's PSO/APSO tunings,
+    the mass uncertainty, and eqs 4.7-4.10 as printed.
+
+    Parameters
+    ----------
+    config : StudyConfig, optional
+        Budgets and seed (default: the full study).
+    progress : bool or quadctl._progress.Progress, optional
+        Progress messages on stderr (default: none).
+
+    Returns
+    -------
+    PIDSection
+        Tables ``"table 5.1"``-``"table 5.5"``, ``"pid costs"``,
+        ``"pid mass uncertainty"``, ``"pid as printed"``.
+
+    Examples
+    --------
+    >>> from quadctl.thesis.study import StudyConfig, section_pid
+    >>> s = section_pid(StudyConfig.make(quick=True))     # doctest: +SKIP
+    >>> s.gravity, s.tables["table 5.1"].to_markdown()    # doctest: +SKIP
+    """
+    cfg = config or StudyConfig()
+    log = Progress.of(progress, "quadctl reproduce")
+    model = QuadrotorModel(ideal_actuators=True)
+    sc = study_scenario(15)
+    tables, figures, findings, drows = {}, {}, {}, []
+    # 1. which reading of the thesis's PID reproduces Tables 5.1-5.4 best
+    readings = {}
+    for grav in ("tilt", "constant", "none"):
+        res = {p: simulate(model, PID.preset(p, gravity=grav), sc, label=p)
+               for p in PID_METHODS.values()}
+        readings[grav] = (_pid_distance(_infos(res)), res)
+    best = min(readings, key=lambda g: readings[g][0])
+    reading_distance = {g: d for g, (d, _) in readings.items()}
+    log.write(f"PID reading: gravity={best!r} "
+              f"(mean distance {readings[best][0]:.3f}; others "
+              + ", ".join(f"{g} {d:.3f}" for g, (d, _) in readings.items() if g != best) + ")")
+    thesis_runs = readings[best][1]
+
+    # 2. our own tunings (PSO, APSO), seeded
+    pop, it = cfg.pid_budget
+    tuned = {}
+    for method in ("pso", "apso"):
+        t0 = time.perf_counter()
+        tuned[method] = tune(PID(gravity=best), PID_SPACE, tune_scenario(), cost="thesis",
+                             method=method, model=model, popsize=pop, maxiter=it, rng=cfg.seed,
+                             workers=cfg.jobs, progress=log.enabled, **_THESIS_OPTIONS[method])
+        log.write(f"PID {method}: cost {tuned[method].cost:.5g} "
+                  f"({pop}x{it}, {time.perf_counter() - t0:.1f} s)")
+    ours = {"pso": simulate(model, tuned["pso"].controller, sc, label="ours PSO"),
+            "apso": simulate(model, tuned["apso"].controller, sc, label="ours APSO")}
+    infos_t = _infos(thesis_runs)
+    infos_o = _infos(ours)
+    step = {**{p: infos_t[p] for p in PID_METHODS.values()},
+            **{f"ours_{p}": infos_o[p] for p in ("pso", "apso")}}
+
+    # 3. Tables 5.1-5.4: three columns per thesis cell
+    content = [_text(
+        "Reading used: the four loops in negative feedback (`e = r - y`), derivative on the "
+        f"error, altitude with gravity compensation **{best!r}** (mean symmetric distance to "
+        "the published settling/rise/overshoot: "
+        + ", ".join(f"{g}: {d:.3f}" for g, d in reading_distance.items())
+        + "). Ideal actuators (the wrench is applied as commanded, as in the thesis).")]
+    cols = []
+    for col in PID_METHODS:
+        cols += [f"{col}: thesis", f"{col}: thesis gains, quadctl",
+                 f"{col}: quadctl-tuned" if col != "Trial and error" else f"{col}: (not tuned)"]
+    for tab, (sec, ch, pub) in CHANNEL_TABLES.items():
+        if sec != "pid":
+            continue
+        rows = []
+        for row in METRIC_ROWS:
+            unit = ""
+            if row == "SteadyStateError":
+                unit = " (deg)" if channel(ch).is_angle else " (m)"
+            cells = [ROW_NAME[row] + unit]
+            for col, preset in PID_METHODS.items():
+                tp = preset if preset in tuned else None
+                cells.append(pub[col][row])
+                cells.append(_metric(infos_t[preset][ch], row, ch))
+                cells.append(_metric(infos_o[tp][ch], row, ch) if tp else "—")
+                drows.append(dict(
+                    table=tab, channel=ch, column=col, metric=row, thesis=pub[col][row],
+                    ours=_metric(infos_t[preset][ch], row, ch),
+                    tuned=_metric(infos_o[tp][ch], row, ch) if tp else None))
+            rows.append(cells)
+        tables[f"table {tab}"] = Table(
+            ["", *cols], rows, title=f"Table {tab}: {_title(ch)}, PID",
+            caption=f"Table {tab} — {_title(ch)}, 15° → 0 (z 3 → 4 m); 2 % settling band, "
+                    "10-90 % rise; thesis | Table 5.5 gains on quadctl's model | gains tuned "
+                    "by quadctl.")
+        content.append(_tab(f"table {tab}"))
+
+    # Table 5.5: gains
+    rows = []
+    for ch in ATTITUDE_ALTITUDE:
+        for term, j in (("Kp", 0), ("Ki", 1), ("Kd", 2)):
+            r = [f"{ch} {term}"]
+            for col in PID_METHODS:
+                r.append(GAIN_TABLES["5.5"][col][ch][j])
+            for m in ("pso", "apso"):
+                r.append(getattr(tuned[m].gains, f"{ch}_{term.lower()}"))
+            rows.append(r)
+    tables["table 5.5"] = Table(
+        ["gain", "thesis T&E", "thesis PSO", "thesis APSO", "quadctl PSO", "quadctl APSO"], rows,
+        title="Table 5.5: PID gains",
+        caption=f"Table 5.5 — PID gains; quadctl's tunings: eq 5.1 integrated over 10 s, "
+                f"{pop} particles x {it} iterations, seed {cfg.seed}.")
+    runs = {**{f"thesis {k}": v for k, v in thesis_runs.items()},
+            **{f"quadctl {k}": v for k, v in ours.items()}}
+    costs = {lab: r.cost for lab, r in runs.items()}
+    tables["pid costs"] = Table(["gains", "cost (eq 5.1, 15 s)"],
+                                [[k, v] for k, v in costs.items()], title="PID costs", fmt=".6g")
+    content += [_tab("table 5.5"), _text(
+        f"Cost (eq 5.1 integrated over {sc.t_final:g} s) of each gain set on the 15° scenario: "
+        + ", ".join(f"{k}: {v:.4g}" for k, v in costs.items()) + ".")]
+
+    # figures 5.1-5.4 and convergence
+    from ..optimize import plot_convergence
+    from ..plot import plot_response
+
+    figures["Figures 5.1-5.4 PID 15 deg"] = plot_response(
+        runs, title="Figures 5.1-5.4: PID, 15° → 0, z 3 → 4 m")
+    fig, ax = _pyplot().subplots(figsize=(7, 4))
+    plot_convergence({f"{m.upper()} (seed {cfg.seed})": tuned[m].optimizer_result
+                      for m in ("pso", "apso")}, ax=ax)
+    ax.set_title("PID tuning: best cost per iteration")
+    figures["PID tuning convergence"] = fig
+    content += [_fig("Figures 5.1-5.4 PID 15 deg"), _fig("PID tuning convergence")]
+
+    # 4. mass uncertainty (figures 5.5-5.8)
+    masses = (0.65, 0.60, 0.55)
+    z, roll = channel("altitude").state, channel("roll").state
+    rows, unc = [], {}
+    for lab, ctrl in (("thesis APSO", PID.preset("apso", gravity=best)),
+                      ("thesis PSO", PID.preset("pso", gravity=best)),
+                      ("thesis T&E", PID.preset("trial_and_error", gravity=best)),
+                      ("quadctl APSO", tuned["apso"].controller)):
+        rs = simulate_batch(model, ctrl, sc, params=[QuadrotorParams(mass=m) for m in masses],
+                            labels=[f"{lab}, {1000 * m:.0f} g" for m in masses],
+                            workers=cfg.jobs)
+        for m, r in zip(masses, rs):
+            inf = stepinfo(r)
+            unc[(lab, m)] = r
+            rows.append([lab, f"{1000 * m:.0f} g",
+                         "unstable" if r.diverged else _fmt(r.cost, 4),
+                         _metric(inf[z], "SettlingTime", z), _metric(inf[z], "Overshoot", z),
+                         _metric(inf[z], "SteadyStateError", z),
+                         _metric(inf[roll], "SettlingTime", roll)])
+    tables["pid mass uncertainty"] = Table(
+        ["gains", "mass", "cost", "z settling (s)", "z overshoot (%)",
+         "z steady-state error (m)", "roll settling (s)"], rows,
+        title="PID with model uncertainty (figures 5.5-5.8)",
+        caption="Plant mass 650/600/550 g, controllers designed for 650 g.")
+    figures["Figures 5.5-5.8 PID mass uncertainty"] = plot_response(
+        {f"{1000 * m:.0f} g": unc[("quadctl APSO", m)] for m in masses},
+        title="Figures 5.5-5.8: quadctl-tuned APSO PID, plant mass 650/600/550 g")
+    content += [_tab("pid mass uncertainty"), _fig("Figures 5.5-5.8 PID mass uncertainty")]
+    findings["pid_mass_unstable"] = [f"{lab} {1000 * m:.0f} g" for (lab, m), r in unc.items()
+                                     if r.diverged]
+
+    # the sign trap: eqs 4.7-4.10 as printed, U = K (y - y_r), are the same loops
+    # with every gain negated
+    apso = PIDGains.preset("apso")
+    printed = PIDGains.from_vector(-apso.to_vector())
+    r_printed = simulate(model, PID(printed, gravity=best), sc, label="eqs 4.7-4.10 as printed")
+    tables["pid as printed"] = compare({"Table 5.5 APSO gains, U = K (y - y_r)": r_printed},
+                                       channels=roll)
+    findings["pid_as_printed_diverged_at"] = (r_printed.t_diverged if r_printed.diverged
+                                              else None)
+    content += [_text(
+        "The loops exactly as eqs 4.7-4.10 print them, `U = Kp (y - y_r) + ...` (the same as "
+        "negating every gain), with the APSO gains: "
+        + (f"**unstable (t = {r_printed.t_diverged:.3f} s)**" if r_printed.diverged else "stable")
+        + "."), _tab("pid as printed")]
+    findings.update(pid_gravity=best, pid_reading_distance=reading_distance, pid_costs=costs)
+    return PIDSection(
+        key="pid", title="5.1 PID control (Tables 5.1-5.5, Figures 5.1-5.8)",
+        content=tuple(content), tables=tables, figures=figures, findings=findings,
+        distance_rows=tuple(drows), gravity=best, reading_distance=reading_distance,
+        runs={**runs, "eqs 4.7-4.10 as printed": r_printed}, stepinfo=step, tunings=tuned,
+        costs=costs, mass_runs=unc)
+
+
+# ----------------------------------------------------------------------------
+# Sections 5.2 / 5.3: the nonlinear laws
+# ----------------------------------------------------------------------------
+def _law_space(ctrl):
+    space = {}
+    for n in ctrl.gains_type.names():
+        v = getattr(ctrl.gains, n)
+        lo, hi = max(v / 20.0, 1e-3), max(v * 20.0, 1.0)
+        space[n] = (lo, hi, "log")
+    return space
+
+
+def _law_section(cfg, log, key, title, ctrl, model, table_numbers, gain_table, scen_a, scen_b,
+                 scen_c, fig_numbers):
+    from ..plot import plot_response
+
+    tables, figures, drows = {}, {}, []
+    runs_a = {"thesis gains": simulate(model, ctrl, scen_a, label="thesis gains")}
+    pop, it = cfg.law_budget
+    t0 = time.perf_counter()
+    tuned = tune(ctrl, _law_space(ctrl), tune_scenario(), cost="thesis", method="apso",
+                 model=model, popsize=pop, maxiter=it, rng=cfg.seed, workers=cfg.jobs,
+                 progress=log.enabled, **_THESIS_OPTIONS["apso"])
+    log.write(f"{key} APSO: cost {tuned.cost:.5g} ({pop}x{it}, {time.perf_counter() - t0:.1f} s)")
+    runs_a["quadctl APSO"] = simulate(model, tuned.controller, scen_a, label="quadctl APSO")
+    # MATLAB semantics over the whole run, disturbance included (Table 5.9's 7.42 s
+    # altitude settling with the pulse at 7 s shows the thesis measured it so)
+    infos = _infos(runs_a)
+    content = [_text(
+        f"Scenario of Tables {table_numbers[0]}-{table_numbers[-1]}: {scen_a.name}. Disturbances "
+        f"(the thesis gives none of their sizes): altitude {Z_FORCE:.2f} N, roll {ROLL_TORQUE} "
+        f"N m, {PULSE} s pulses; the metrics cover the whole run, disturbance included.")]
+    col = None
+    for tab in table_numbers:
+        _sec, ch, pub = CHANNEL_TABLES[tab]
+        col = next(iter(pub))
+        rows = []
+        for row in METRIC_ROWS:
+            thesis_v = pub[col][row]
+            ours = _metric(infos["thesis gains"][ch], row, ch)
+            mine = _metric(infos["quadctl APSO"][ch], row, ch)
+            rows.append([ROW_NAME[row], thesis_v, ours, mine])
+            drows.append(dict(table=tab, channel=ch, column=col, metric=row, thesis=thesis_v,
+                              ours=ours, tuned=mine))
+        tables[f"table {tab}"] = Table(
+            ["", "thesis", "thesis gains, quadctl", "quadctl-tuned"], rows,
+            title=f"Table {tab}: {_title(ch)}, {col}",
+            caption=f"Table {tab} — {_title(ch)}, {col}; {scen_a.name}; 2 % settling band, "
+                    "10-90 % rise.")
+        content.append(_tab(f"table {tab}"))
+    g_rows = [[n, getattr(ctrl.gains, n), getattr(tuned.gains, n)] for n in ctrl.gains_type.names()]
+    tables[f"table {gain_table}"] = Table(
+        ["gain", "thesis (Table " + gain_table + ")", "quadctl APSO"], g_rows,
+        title=f"Table {gain_table}: {col} gains",
+        caption=f"Table {gain_table} — gains; quadctl's: APSO {pop}x{it}, seed {cfg.seed}, "
+                "eq 5.1 cost on the 15° scenario.")
+    content.append(_tab(f"table {gain_table}"))
+    # figures: 15 deg (A), 55 deg (B), uncertainty (C)
+    names = [f"Figures {n} {key} {w}" for n, w in
+             zip(fig_numbers, ("15 deg", "55 deg", "uncertainty"))]
+    figures[names[0]] = plot_response(runs_a, title=f"Figures {fig_numbers[0]}: {col}, "
+                                                    f"{scen_a.name}")
+    runs_b = {lab: simulate(model, c, scen_b, label=lab)
+              for lab, c in (("thesis gains", ctrl), ("quadctl APSO", tuned.controller))}
+    figures[names[1]] = plot_response(runs_b, title=f"Figures {fig_numbers[1]}: {col}, "
+                                                    f"{scen_b.name}")
+    runs_c = {}
+    for m in (0.65, 0.55):
+        runs_c[f"{1000 * m:.0f} g"] = simulate(model, ctrl, scen_c(m), label=f"{1000 * m:.0f} g")
+    figures[names[2]] = plot_response(runs_c, title=f"Figures {fig_numbers[2]}: {col}, 55°, "
+                                                    "mass uncertainty and disturbances")
+    rows = []
+    for lab, r in {**{f"15°, {k}": v for k, v in runs_a.items()},
+                   **{f"55°, {k}": v for k, v in runs_b.items()},
+                   **{f"55° uncertain, {k}": v for k, v in runs_c.items()}}.items():
+        inf = stepinfo(r)
+        rows.append([lab, "unstable (t = %.2f s)" % r.t_diverged if r.diverged else "stable",
+                     *[_metric(inf[c], "SettlingTime", c) for c in _STATES],
+                     max(_metric(inf[c], "Overshoot", c) if not r.diverged else 0
+                         for c in _STATES)])
+    tables[f"{key} scenarios"] = Table(
+        ["run", "status", *[f"{_symbol(c)} settling (s)" for c in _STATES], "max overshoot (%)"],
+        rows, title=f"{col}: all scenarios")
+    content += [_tab(f"{key} scenarios"), *map(_fig, names)]
+    return LawSection(key=key, title=title, content=tuple(content), tables=tables,
+                      figures=figures, distance_rows=tuple(drows), tuning=tuned,
+                      runs={"15": runs_a, "55": runs_b, "unc": runs_c},
+                      stepinfo={"thesis": infos["thesis gains"], "ours": infos["quadctl APSO"]},
+                      findings={f"{key}_tuned_cost": tuned.cost})
+
+
+def section_backstepping(config: StudyConfig | None = None, *, progress=None) -> LawSection:
+    """Section 5.2: the voltage-level backstepping law, with Table 5.10's gains and tuned.
+
+    Parameters
+    ----------
+    config : StudyConfig, optional
+    progress : bool or quadctl._progress.Progress, optional
+
+    Returns
+    -------
+    LawSection
+        Tables ``"table 5.6"``-``"table 5.10"`` and ``"backstepping scenarios"``.
+
+    Examples
+    --------
+    >>> s = section_backstepping(StudyConfig.make(quick=True))   # doctest: +SKIP
+    >>> print(s.tables["table 5.6"].to_markdown())               # doctest: +SKIP
+    """
+    from ..controllers.backstepping import Backstepping
+
+    return _law_section(
+        config or StudyConfig(), Progress.of(progress, "quadctl reproduce"), "backstepping",
+        "5.2 Backstepping (Tables 5.6-5.10, Figures 5.9-5.20)", Backstepping(level="voltage"),
+        QuadrotorModel(actuation="voltage"), ("5.6", "5.7", "5.8", "5.9"), "5.10",
+        study_scenario(15, z_dist_at=7.0), study_scenario(55),
+        lambda m: study_scenario(55, z_dist_at=5.0, roll_dist_at=7.0, mass=m),
+        ("5.9-5.12", "5.13-5.16", "5.17-5.20"))
+
+
+def section_smc(config: StudyConfig | None = None, *, progress=None) -> LawSection:
+    """Section 5.3: the sliding-mode law, with Table 5.15's gains and tuned.
+
+    Parameters
+    ----------
+    config : StudyConfig, optional
+    progress : bool or quadctl._progress.Progress, optional
+
+    Returns
+    -------
+    LawSection
+        Tables ``"table 5.11"``-``"table 5.15"`` and ``"smc scenarios"``.
+
+    Examples
+    --------
+    >>> s = section_smc(StudyConfig.make(quick=True))   # doctest: +SKIP
+    >>> s.tuning.gains                                  # doctest: +SKIP
+    """
+    from ..controllers.smc import SlidingMode
+
+    return _law_section(
+        config or StudyConfig(), Progress.of(progress, "quadctl reproduce"), "smc",
+        "5.3 Sliding mode control (Tables 5.11-5.15, Figures 5.21-5.32)", SlidingMode(),
+        QuadrotorModel(ideal_actuators=True), ("5.11", "5.12", "5.13", "5.14"), "5.15",
+        study_scenario(15, z_dist_at=5.0, roll_dist_at=7.0), study_scenario(55),
+        lambda m: study_scenario(55, mass=m), ("5.21-5.24", "5.25-5.28", "5.29-5.32"))
+
+
+# ----------------------------------------------------------------------------
+# Section 5.4: the comparison
+# ----------------------------------------------------------------------------
+def section_comparison(config: StudyConfig | None = None, *, gravity: str = "tilt",
+                       progress=None) -> ComparisonSection:
+    """Section 5.4: PID vs backstepping vs sliding mode, ideal and limited actuators.
+
+    Parameters
+    ----------
+    config : StudyConfig, optional
+        The full budget adds runs on the exact rigid-body dynamics.
+    gravity : str
+        The PID's gravity compensation (:attr:`PIDSection.gravity`).
+    progress : bool or quadctl._progress.Progress, optional
+
+    Returns
+    -------
+    ComparisonSection
+        Table ``"comparison"``; one figure per actuator model and angle.
+
+    Examples
+    --------
+    >>> s = section_comparison(StudyConfig.make(quick=True))   # doctest: +SKIP
+    >>> s.pid_55                                               # doctest: +SKIP
+    """
+    from ..controllers.backstepping import Backstepping
+    from ..controllers.smc import SlidingMode
+    from ..plot import plot_response
+
+    cfg = config or StudyConfig()
+    limited = QuadrotorParams(omega_max=REALISTIC_OMEGA_MAX)
+    scen = {
+        "15°": lambda p: study_scenario(15, params=p),
+        "55°": lambda p: study_scenario(55, params=p),
+        "15°, disturbances": lambda p: study_scenario(15, z_dist_at=5.0, roll_dist_at=7.0,
+                                                      params=p),
+        "55°, 550 g": lambda p: study_scenario(55, mass=0.55, params=p),
+    }
+    ctrls = {
+        "PID (APSO gains)": (PID.preset("apso", gravity=gravity), "wrench"),
+        "Backstepping": (Backstepping(level="voltage"), "voltage"),
+        "Sliding mode": (SlidingMode(), "wrench"),
+    }
+    rows, all_runs = [], {}
+    actuators = {"ideal": (None, dict(ideal_actuators=True)),
+                 "limited": (limited, {}),
+                 "limited, priority": (limited, dict(allocation="priority"))}
+    if not cfg.quick:
+        # the thesis's model takes Euler rates for body rates; check the laws on the
+        # exact rigid body too (the laws are re-derived from that model)
+        actuators["ideal, exact dynamics"] = (None, dict(ideal_actuators=True, fidelity="exact"))
+    for act, (p, opts) in actuators.items():
+        for sname, mk in scen.items():
+            for cname, (ctrl, level) in ctrls.items():
+                if level == "voltage":
+                    model = QuadrotorModel(actuation="voltage",
+                                           fidelity=opts.get("fidelity", "thesis"))
+                else:
+                    model = QuadrotorModel(**opts)
+                r = simulate(model, ctrl, mk(p), label=cname)
+                all_runs[(act, sname, cname)] = r
+                inf = stepinfo(r)
+                rows.append([act, sname, cname, _status(r, inf),
+                             *[_metric(inf[c], "SettlingTime", c) for c in _STATES],
+                             "unstable" if r.diverged else _fmt(r.cost, 4),
+                             f"{100 * r.saturation_fraction:.1f}"])
+    table = Table(["actuators", "scenario", "controller", "status",
+                   *[f"{_symbol(c)} settling (s)" for c in _STATES], "cost (eq 5.1)",
+                   "saturated samples (%)"], rows, title="5.4 Comparison",
+                  caption=f"Ideal: wrench applied as commanded (PID, SMC) / unlimited motor "
+                          f"speeds (backstepping, voltage level). Limited: rotor speeds "
+                          f"in [0, {REALISTIC_OMEGA_MAX}] rad/s (thrust-to-weight 2), each "
+                          f"rotor clipped; 'priority': torques kept and the collective "
+                          f"thrust moved into range (wrench-level laws; the voltage-level "
+                          f"backstepping sees the same speed limit in both).")
+    figures = {}
+    for act in actuators:
+        for sname in ("15°", "55°"):
+            runs = {c: all_runs[(act, sname, c)] for c in ctrls}
+            figures[f"Comparison {sname} {act}"] = plot_response(
+                runs, title=f"5.4: {sname} → 0, {act} actuators")
+    angles = [channel(c).index for c in ANGLE_CHANNELS if c in ATTITUDE_ALTITUDE]
+    z = channel("altitude").state
+    lines, pid_55 = [], {}
+    for act in actuators:
+        r = all_runs[(act, "55°", "PID (APSO gains)")]
+        status = _status(r, stepinfo(r))
+        pid_55[act] = status
+        if r.diverged:
+            lines.append(f"- {act}: **{status}**.")
+            continue
+        ang = float(np.max(np.abs(np.rad2deg(r.x[-1, angles]))))
+        band = ("every channel settles in its 2 % band" if status == "recovers" else
+                "stable, but not every channel is inside its 2 % band by the end")
+        lines.append(f"- {act}: **{status}** ({band}); at {r.t[-1]:.0f} s the largest angle "
+                     f"error is {ang:.3g}° and the altitude error {abs(r[z][-1] - 4.0):.3g} m.")
+    claim = ("The thesis concludes that the PID controller fails to stabilize the quadrotor "
+             "outside the linear region (55°). On quadctl's model:\n" + "\n".join(lines))
+    content = [_text(claim), _tab("comparison"),
+               *[_fig(f"Comparison {s} {a}") for a in actuators for s in ("15°", "55°")]]
+    return ComparisonSection(key="comparison",
+                             title="5.4 Comparison: PID vs backstepping vs sliding mode",
+                             content=tuple(content), tables={"comparison": table},
+                             figures=figures, findings={"pid_55": pid_55}, runs=all_runs,
+                             pid_55=pid_55)
+
+
+# ----------------------------------------------------------------------------
+# beyond the thesis: what each law costs on a flight computer
+# ----------------------------------------------------------------------------
+def section_embedded(config: StudyConfig | None = None, *, gravity: str = "tilt",
+                     progress=None) -> Section:
+    """What each law costs as generated C code (operations, memory, time).
+
+    Parameters
+    ----------
+    config : StudyConfig, optional
+        Unused (the section has no budget); accepted like every section's.
+    gravity : str
+        The PID's gravity compensation.
+    progress : bool or quadctl._progress.Progress, optional
+
+    Returns
+    -------
+    Section
+        Table ``"embedded cost"``.
+
+    Examples
+    --------
+    >>> s = section_embedded()                              # doctest: +SKIP
+    >>> print(s.tables["embedded cost"].to_markdown())      # doctest: +SKIP
+    """
+    from ..controllers.backstepping import Backstepping
+    from ..controllers.smc import SlidingMode
+    from ..embedded import embedded_table
+
+    t = embedded_table({
+        "PID (Table 5.5)": (PID.preset("apso", gravity=gravity), QuadrotorModel()),
+        "Sliding mode (Table 5.15)": (SlidingMode(), QuadrotorModel()),
+        "Backstepping, wrench level": (Backstepping(level="wrench"), QuadrotorModel()),
+        "Backstepping, voltage level (Table 5.10)": (Backstepping(level="voltage"),
+                                                      QuadrotorModel(actuation="voltage")),
+    })
+    return Section(
+        key="embedded", title="Beyond the thesis: embedded cost of each law",
+        content=(_text("The thesis's future work asks what each law would cost on a "
+                       "microcontroller. Each law is one CasADi expression, so its generated "
+                       "code can be counted exactly (gains and parameters as constants, after "
+                       "common-subexpression elimination); the time is that of the compiled "
+                       "code on the machine that ran this report."), _tab("embedded cost")),
+        tables={"embedded cost": t})
+
+
+# ----------------------------------------------------------------------------
+# distance summary and findings: derived from the other sections
+# ----------------------------------------------------------------------------
+WHY = {
+    "pid": ("the thesis does not state its gravity compensation, derivative form or actuator "
+            "model; with negative feedback and the reading above, the APSO and PSO columns land "
+            "close, the trial-and-error column (integral gain 133 on altitude) least"),
+    "backstepping": ("the thesis's A5 and motor constants Ks, Kr are not published and Table "
+                     "3.1's Kmot is read as 5.2e-3 N m/A: the motor lag differs from the "
+                     "thesis's"),
+    "smc": ("the thesis gives neither its disturbances nor its sign-function implementation; "
+            "the published rise/settling also depend on the sampling of the chattering law"),
+}
+"""Why each section's numbers differ from the thesis's (the distance summary's last column)."""
+
+
+def _merged(sections, attr):
+    out = {}
+    for s in sections:
+        out.update(getattr(s, attr))
+    return out
+
+
+def section_distance(sections) -> Section:
+    """How far every published number is from ours, from the sections' distance rows.
+
+    Parameters
+    ----------
+    sections : sequence of Section
+        The sections computed so far (those without distance rows add nothing).
+
+    Returns
+    -------
+    Section
+        Tables ``"distance to the thesis"`` (every number) and
+        ``"distance summary"`` (per table: mean, max, largest gap and why).
+
+    Examples
+    --------
+    >>> s = section_distance([])
+    >>> len(s.tables["distance summary"].rows)
+    0
+    """
+    drows = [d for s in sections for d in s.distance_rows]
+    gravity = _merged(sections, "findings").get("pid_gravity")
+    rows, per_table, worst = [], {}, {}
+    for d in drows:
+        dist = distance(d["ours"], d["thesis"], d["metric"], d["channel"])
+        per_table.setdefault(d["table"], []).append(dist)
+        if dist > worst.get(d["table"], (-1,))[0]:
+            worst[d["table"]] = (dist, d)
+        rows.append([d["table"], d["channel"], d["column"], ROW_NAME[d["metric"]],
+                     d["thesis"], d["ours"], d["tuned"] if d["tuned"] is not None else "—",
+                     round(dist, 3)])
+    t = Table(["table", "channel", "column", "metric", "thesis", "thesis gains, quadctl",
+               "quadctl-tuned", "distance"], rows, title="Distance to the thesis",
+              caption="distance = |ours - thesis| / max(|ours|, |thesis|, floor) for the "
+                      "thesis's gains on quadctl's model, floors 0.05 s and 1 %; a "
+                      "steady-state error within 0.1° / 1 cm counts as the thesis's "
+                      "≈ 0 (0: identical, 1: unstable, missing or opposite).")
+    summ = []
+    for tab, ds in per_table.items():
+        sec = CHANNEL_TABLES[tab][0]
+        _, d = worst[tab]
+        gap = (f"largest gap: {ROW_NAME[d['metric']].lower()} of '{d['column']}', thesis "
+               f"{_fmt(d['thesis'])} vs {_fmt(d['ours'])}. ")
+        summ.append([f"Table {tab}", _title(CHANNEL_TABLES[tab][1]), round(float(np.mean(ds)), 3),
+                     round(float(np.max(ds)), 3), gap + WHY[sec]])
+    s = Table(["table", "channel", "mean distance", "max distance", "why they differ"], summ,
+              title="Distance summary")
+    reading = (f"PID: negative feedback e = r - y on all four loops (the thesis's y - r is "
+               f"positive feedback for the angles and for z up), derivative on the error with the "
+               f"measured rates, altitude gravity compensation {gravity!r}, "
+               "ideal actuators. SMC: errors e = y_d - y on all four channels (the thesis's "
+               "z - z_d for altitude flips the sign of its reaching term), derived from the model. "
+               "Backstepping: the thesis's five steps at the voltage level, derived from the model.")
+    content = (_text(reading), _tab("distance summary"),
+               _text("Every published number: `tables/distance_to_the_thesis.csv`."),
+               _tab("distance to the thesis"))
+    return Section(key="distance", title="Distance to the thesis", content=content,
+                   tables={"distance to the thesis": t, "distance summary": s},
+                   findings={"mean_distance": {k: float(np.mean(v)) for k, v in
+                                               per_table.items()}})
+
+
+def _num(cell):
+    try:
+        return float(cell)
+    except (TypeError, ValueError):
+        return None
+
+
+def section_findings(sections) -> FindingsSection:
+    """The claims the reproduction establishes, each derived from a table of the sections.
+
+    Table ``"findings"`` lists them (id, claim, value); a claim whose tables
+    are missing (a section failed) is left out.
+
+    Parameters
+    ----------
+    sections : sequence of Section
+
+    Returns
+    -------
+    FindingsSection
+
+    Examples
+    --------
+    >>> section_findings([]).claims
+    {}
+    """
+    rows = []
+    T = _merged(sections, "tables")
+    if "pid costs" in T:
+        thesis = [(r[0], r[1]) for r in T["pid costs"].cells if r[0].startswith("thesis")]
+        best = min(thesis, key=lambda kv: _num(kv[1]))[0]
+        rows.append(["pid_lowest_cost", f"Of the thesis's three PID gain sets, {best!r} has the "
+                     "lowest eq 5.1 cost on the 15° scenario.", best])
+    for key, tabs in (("backstepping", ("5.6", "5.7", "5.8", "5.9")),
+                      ("smc", ("5.11", "5.12", "5.13", "5.14"))):
+        if all(f"table {t}" in T for t in tabs):
+            free = []
+            for t in tabs:
+                ch = CHANNEL_TABLES[t][1]
+                row = next(r for r in T[f"table {t}"].cells if r[0] == ROW_NAME["Overshoot"])
+                v = _num(row[2])
+                if v is not None and v < OVERSHOOT_FREE:
+                    free.append(ch)
+            rows.append([f"{key}_overshoot_free",
+                         f"{key}: with the thesis's gains, the channels without overshoot "
+                         f"(< {OVERSHOOT_FREE:g} %) on the 15° scenario are "
+                         f"{', '.join(free) if free else 'none'} (the thesis reports none in "
+                         "every channel).", " ".join(free) or "none"])
+    if "comparison" in T:
+        for r in T["comparison"].cells:
+            act, sname, cname, status = r[:4]
+            if sname == "55°":
+                rows.append([f"55deg_{slug(cname)}_{slug(act)}",
+                             f"55° ({act}): {cname}: {status}.", _status_word(status)])
+    if "pid mass uncertainty" in T:
+        bad = [f"{r[0]} {r[1]}" for r in T["pid mass uncertainty"].cells if r[2] == "unstable"]
+        rows.append(["pid_mass_unstable", "PID gain sets unstable with a 600 or 550 g plant: "
+                     + (", ".join(bad) if bad else "none") + ".", "; ".join(bad) or "none"])
+    claims = {r[0]: r[2] for r in rows}
+    return FindingsSection(key="findings", title="Findings",
+                           content=(_text("\n".join(f"- {r[1]}" for r in rows)),),
+                           tables={"findings": Table(["id", "claim", "value"], rows,
+                                                     title="Findings")},
+                           findings={"claims": claims}, claims=claims)
+
