@@ -1,4 +1,4 @@
-"""The ``quadctl`` command.
+"""The ``quadctl`` command (also ``python -m quadctl``).
 
 ``quadctl reproduce`` re-runs the thesis's chapter 5 and writes a report;
 ``quadctl simulate`` runs one scenario and prints its step metrics;
@@ -13,50 +13,66 @@ import sys
 __all__ = ["main"]
 
 
+def _version():
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("quadctl")
+    except PackageNotFoundError:  # running from a checkout that is not installed
+        return "unknown"
+
+
 def _controller(name):
-    import quadctl as qc
+    from .controllers.backstepping import Backstepping
+    from .controllers.pid import PID
+    from .controllers.smc import SlidingMode
 
     if name.startswith("pid"):
         preset = name.split(":", 1)[1] if ":" in name else "apso"
-        return qc.PID.preset(preset)
+        return PID.preset(preset)
     if name == "smc":
-        return qc.SlidingMode()
+        return SlidingMode()
     if name == "backstepping":
-        return qc.Backstepping(level="wrench")
+        return Backstepping(level="wrench")
+    if name == "backstepping-voltage":
+        return Backstepping(level="voltage")
     raise SystemExit(f"quadctl: unknown controller {name!r}")
 
 
 def _cmd_simulate(a):
-    import quadctl as qc
+    from .model import QuadrotorModel
+    from .scenarios import Scenario
+    from .simulation import simulate
+    from .tables import compare
 
-    model = qc.QuadrotorModel(ideal_actuators=a.ideal) if a.controller != "backstepping-voltage" \
-        else qc.QuadrotorModel(actuation="voltage")
-    sc = qc.Scenario.tilt(a.angle, t_final=a.t_final)
-    ctrl = _controller(a.controller) if a.controller != "backstepping-voltage" else \
-        qc.Backstepping(level="voltage")
-    r = qc.simulate(model, ctrl, sc, label=a.controller)
+    ctrl = _controller(a.controller)
+    model = QuadrotorModel(actuation="voltage") if a.controller == "backstepping-voltage" \
+        else QuadrotorModel(ideal_actuators=a.ideal)
+    r = simulate(model, ctrl, Scenario.tilt(a.angle, t_final=a.t_final), label=a.controller)
     print(f"{r!r}\n")
-    for ch, tab in qc.compare({a.controller: r}).items():
+    for tab in compare({a.controller: r}).values():
         print(tab.to_markdown())
         print()
     return 0
 
 
 def _cmd_tune(a):
-    import quadctl as qc
+    from .controllers.pid import PID
+    from .model import QuadrotorModel
+    from .scenarios import Scenario
+    from .thesis.study import PID_SPACE  # derivative bounds within RK4's reach at 1 ms
+    from .tuning import tune
 
-    from .thesis.runner import PID_SPACE  # derivative bounds within RK4's reach at 1 ms
-
-    res = qc.tune(qc.PID(), PID_SPACE, qc.Scenario.tilt(a.angle), method=a.method,
-                  popsize=a.popsize, maxiter=a.maxiter, rng=a.seed, progress=not a.quiet,
-                  model=qc.QuadrotorModel(ideal_actuators=True))
+    res = tune(PID(), PID_SPACE, Scenario.tilt(a.angle), method=a.method, popsize=a.popsize,
+               maxiter=a.maxiter, rng=a.seed, progress=not a.quiet,
+               model=QuadrotorModel(ideal_actuators=True))
     print(repr(res))
     print(res.table())
     return 0
 
 
 def _cmd_reproduce(a):
-    from .thesis.runner import reproduce
+    from .thesis.report import reproduce
 
     reproduce(out=a.out, quick=a.quick, jobs=a.jobs, progress=not a.quiet, seed=a.seed)
     return 0
@@ -65,6 +81,7 @@ def _cmd_reproduce(a):
 def main(argv=None) -> int:
     """Entry point of the ``quadctl`` console script."""
     p = argparse.ArgumentParser(prog="quadctl", description="Quadrotor control toolbox.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = p.add_subparsers(dest="cmd", required=True)
 
     r = sub.add_parser("reproduce", help="re-run the thesis's chapter 5 and write a report")

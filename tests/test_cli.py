@@ -26,10 +26,25 @@ def test_console_script_installed():
     assert r.returncode == 0 and "reproduce" in r.stdout
 
 
-def test_module_entry_point():
-    r = subprocess.run([sys.executable, "-m", "quadctl.cli", "simulate", "--help"],
+@pytest.mark.parametrize("module", ["quadctl", "quadctl.cli"])
+def test_module_entry_point(module):
+    r = subprocess.run([sys.executable, "-m", module, "simulate", "--help"],
                        capture_output=True, text=True)
     assert r.returncode == 0 and "--controller" in r.stdout
+
+
+def test_version(capsys):
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out.strip() == f"quadctl {version('quadctl')}"
+
+
+def test_simulate_voltage_level_backstepping(capsys):
+    assert main(["simulate", "--controller", "backstepping-voltage", "--t-final", "2"]) == 0
+    assert "Settling time (s)" in capsys.readouterr().out
 
 
 def test_tune_prints_gains(capsys):
