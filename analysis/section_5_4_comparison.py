@@ -1,32 +1,27 @@
 """Section 5.4 of the thesis: PID vs backstepping vs sliding mode.
 
-Run:  python analysis/section_5_4_comparison.py
+Run:  python analysis/section_5_4_comparison.py [--quick]
 
-The same scenarios for the three controllers, with ideal actuators and with
+The study's section 5.4 (:func:`quadctl.thesis.study.section_comparison`):
+the same scenarios for the three controllers, with ideal actuators and with
 realistic rotor-speed limits (thrust-to-weight 2), to test the thesis's claim
-that PID fails outside the linear region (55 degrees).
+that PID fails outside the linear region (55 degrees).  Without ``--quick``
+the laws also fly the exact rigid-body dynamics.
 """
+
+import argparse
 
 import matplotlib.pyplot as plt
 
-import quadctl as qc
-from quadctl.thesis import REALISTIC_OMEGA_MAX, study_scenario
+from quadctl.thesis.study import StudyConfig, section_comparison
 
-limited = qc.QuadrotorParams(omega_max=REALISTIC_OMEGA_MAX)
-for label, plant, wrench_model in (
-        ("ideal actuators", None, qc.QuadrotorModel(ideal_actuators=True)),
-        (f"rotor speeds <= {REALISTIC_OMEGA_MAX} rad/s", limited, qc.QuadrotorModel()),
-        ("limited, attitude priority", limited, qc.QuadrotorModel(allocation="priority"))):
-    sc = study_scenario(55, params=plant)
-    runs = {
-        "PID (Table 5.5 APSO)": qc.simulate(wrench_model, qc.PID.preset("apso"), sc),
-        "backstepping": qc.simulate(qc.QuadrotorModel(actuation="voltage"),
-                                    qc.Backstepping(level="voltage"), sc),
-        "sliding mode": qc.simulate(wrench_model, qc.SlidingMode(), sc),
-    }
-    print(f"\n## 55 deg, {label}")
-    for name, r in runs.items():
-        print(f"{name:>22}: {r!r}")
-    print(qc.compare(runs)["phi"].to_markdown())
-    qc.plot_response(runs, title=f"55 deg -> 0, {label}")
-plt.show()
+parser = argparse.ArgumentParser()
+parser.add_argument("--quick", action="store_true", help="skip the exact-dynamics runs")
+args = parser.parse_args()
+
+section = section_comparison(StudyConfig.make(quick=args.quick), progress=True)
+print(section.tables["comparison"].to_markdown())
+print("\nPID (Table 5.5 APSO gains) at 55 degrees:")
+for actuators, status in section.pid_55.items():
+    print(f"  {actuators:>22}: {status}")
+plt.show()  # the responses (section.figures)

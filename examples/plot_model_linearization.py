@@ -19,6 +19,7 @@ import numpy as np
 
 import control
 import quadctl as qc
+from quadctl.channels import CHANNELS
 
 params = qc.QuadrotorParams()
 model = qc.QuadrotorModel(params)
@@ -49,9 +50,9 @@ for i, j in zip(*np.nonzero(sys.A)):
 # --------------------------
 # At hover the attitude and altitude channels are double integrators, and
 # the horizontal positions quadruple integrators through the tilt.
-for channel in ("roll", "pitch", "yaw", "altitude", "x", "y"):
-    G = qc.channel_tf(model, channel)
-    print(f"{channel:9s} {G.input_labels[0]} -> {G.output_labels[0]}:  "
+for channel in CHANNELS:                                # every channel quadctl knows
+    G = qc.channel_tf(model, channel.name)
+    print(f"{channel.name:9s} {G.input_labels[0]} -> {G.output_labels[0]}:  "
           f"num {np.round(G.num[0][0], 4)}, den {G.den[0][0]}")
 
 # %%

@@ -5,6 +5,10 @@ Step metrics and the thesis's tables
 Simulate the three PID gain sets of Table 5.5 on the thesis's 15-degree
 scenario, measure them with MATLAB-style :func:`~quadctl.stepinfo` and lay
 the numbers out like Tables 5.1-5.4 with :func:`~quadctl.compare`.
+
+This is a tour of the metrics and tables; the reproduction of Tables 5.1-5.5
+themselves (ideal actuators, the published numbers beside ours, quadctl's own
+tunings) is the study's section 5.1, ``quadctl.thesis.study.section_pid``.
 """
 
 # %%
@@ -41,8 +45,8 @@ print(f"altitude: settles in {info['z'].SettlingTime:.2f} s, "
 # One :class:`~quadctl.Table` per channel, in the thesis's layout (angles
 # shown in degrees).  Tables render as Markdown, CSV or LaTeX.
 tables = qc.compare(runs)
-for channel in ("phi", "theta", "psi", "z"):
-    print(tables[channel])
+for table in tables.values():
+    print(table)
     print()
 print(tables["z"].to_latex(label="tab:altitude"))
 
@@ -51,3 +55,17 @@ print(tables["z"].to_latex(label="tab:altitude"))
 # -------------
 fig = qc.plot_response(runs, title="PID, Table 5.5 gains, 15-degree scenario")
 plt.show()
+
+# %%
+# The thesis's own tables
+# -----------------------
+# The study's section 5.1 returns Tables 5.1-5.5 with the published numbers
+# next to quadctl's, as :class:`~quadctl.Table` objects (it tunes the gains
+# too, so it takes longer than this page):
+#
+# .. code-block:: python
+#
+#    from quadctl.thesis.study import StudyConfig, section_pid
+#
+#    pid = section_pid(StudyConfig.make(quick=True))
+#    print(pid.tables["table 5.1"])
