@@ -219,3 +219,19 @@ def test_progress_reporter():
     assert lines[-1].startswith("tune apso: iteration 20/20, best cost 0.05,")
     with pytest.raises(ValueError, match="total"):
         Progress("x", total=-1)
+
+
+def test_a_section_returns_data_and_touches_nothing(tmp_path, monkeypatch, capfd):
+    from quadctl.thesis.study import section_embedded
+
+    monkeypatch.chdir(tmp_path)
+    backend = matplotlib.get_backend()
+    s = section_embedded()
+    assert os.getcwd() == str(tmp_path) and matplotlib.get_backend() == backend
+    assert list(tmp_path.iterdir()) == []           # no files written
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""                    # nothing printed
+    t = s.tables["embedded cost"]
+    assert [r[0] for r in t.rows][:1] == ["PID (Table 5.5)"]
+    assert all(isinstance(r[1], int) and r[1] > 0 for r in t.rows)  # flop counts
+    assert [b.kind for b in s.content] == ["text", "table"]
