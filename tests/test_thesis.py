@@ -235,3 +235,32 @@ def test_a_section_returns_data_and_touches_nothing(tmp_path, monkeypatch, capfd
     assert [r[0] for r in t.rows][:1] == ["PID (Table 5.5)"]
     assert all(isinstance(r[1], int) and r[1] > 0 for r in t.rows)  # flop counts
     assert [b.kind for b in s.content] == ["text", "table"]
+
+
+def test_reproduce_reports_a_failing_section_and_keeps_the_others(tmp_path, monkeypatch):
+    from quadctl.thesis import report
+
+    def toy(key):
+        def run(config, *, progress=None, **kw):
+            assert isinstance(config, StudyConfig) and config.quick
+            t = Table(["", "v"], [["a", key]])
+            return Section(key=key, title=f"Section {key}", tables={f"{key} table": t},
+                           content=(Block("table", f"{key} table"),))
+        return run
+
+    def broken(config, *, progress=None, **kw):
+        raise RuntimeError("boom")
+
+    for name in ("section_pid", "section_backstepping", "section_smc", "section_embedded"):
+        monkeypatch.setattr(report, name, toy(name.split("_", 1)[1]))
+    monkeypatch.setattr(report, "section_comparison", broken)
+    study = report.reproduce(tmp_path / "out", quick=True, progress=False)
+    assert study.errors == (("5.4 comparison", "RuntimeError: boom"),)
+    assert [s.key for s in study.sections] == ["pid", "backstepping", "smc", "embedded",
+                                                "distance", "findings"]
+    md = (tmp_path / "out" / "report.md").read_text(encoding="utf-8")
+    assert "**Sections that failed**" in md and "RuntimeError: boom" in md
+    for key in ("pid", "backstepping", "smc", "embedded"):
+        assert (tmp_path / "out" / "tables" / f"{key}_table.csv").exists()
+        assert f"## Section {key}" in md
+    assert study.findings["claims"] == {}

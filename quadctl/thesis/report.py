@@ -35,7 +35,7 @@ from pathlib import Path
 
 from .._progress import Progress
 from .published import TABLES
-from .study import (Section, StudyConfig, section_backstepping, section_comparison,
+from .study import (PIDSection, Section, StudyConfig, section_backstepping, section_comparison,
                     section_distance, section_embedded, section_findings, section_pid,
                     section_smc, slug)
 
@@ -328,7 +328,7 @@ def reproduce(out="reproduction", quick: bool = False, jobs: int | None = None,
     sections, errors, timings, paths = [], [], {}, {}
 
     def gravity():
-        return next((s.gravity for s in sections if s.key == "pid"), "tilt")
+        return next((s.gravity for s in sections if isinstance(s, PIDSection)), "tilt")
 
     steps = (("5.1 PID", lambda: section_pid(cfg, progress=log)),
              ("5.2 backstepping", lambda: section_backstepping(cfg, progress=log)),
