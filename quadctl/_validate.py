@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+import numbers
+from collections.abc import Hashable, Mapping
 
 import numpy as np
 
-__all__ = ["named_vector"]
+__all__ = ["named_vector", "real", "positive", "nonnegative", "count", "choice",
+           "mapping_keys", "finite_or_inf"]
 
 
 def named_vector(value, default, names, argname: str) -> np.ndarray:
@@ -50,3 +53,213 @@ def named_vector(value, default, names, argname: str) -> np.ndarray:
         i = int(np.flatnonzero(bad)[0])
         raise ValueError(f"{argname} must be finite; {argname}[{i}] ({names[i]}) is {v[i]!r}")
     return v
+
+
+def _describe(value) -> str:
+    return f"{type(value).__name__} {value!r}"
+
+
+def real(value, name: str, *, minimum=None, maximum=None, strict: bool = False,
+         allow_inf: bool = False, allow_nan: bool = False) -> float:
+    """A real scalar as a Python float.
+
+    Python ``int``/``float`` and numpy integer and floating scalars
+    (``np.int64``, ``np.float32``, ...) and 0-d real arrays are accepted;
+    ``bool``, strings, complex numbers and sequences are not.
+
+    Parameters
+    ----------
+    value
+        The argument.
+    name : str
+        Its name in messages (``"Sine.frequency"``).
+    minimum, maximum : float, optional
+        Bounds, inclusive (``strict=True``: exclusive).
+    strict : bool
+        Whether the bounds are exclusive.
+    allow_inf, allow_nan : bool
+        Whether ``+-inf`` / NaN pass (default: both rejected).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    TypeError
+        Not a real scalar (the message names ``name`` and the value).
+    ValueError
+        Non-finite where not allowed, or out of bounds.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> real(np.float32(0.5), "x"), real(np.int64(3), "n", minimum=0)
+    (0.5, 3.0)
+    >>> real(float("inf"), "x")
+    Traceback (most recent call last):
+    ...
+    ValueError: x must be finite, got inf
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {_describe(value)}")
+    v = float(value)
+    if math.isnan(v):
+        if not allow_nan:
+            raise ValueError(f"{name} must not be NaN")
+        return v
+    if math.isinf(v) and not allow_inf:
+        raise ValueError(f"{name} must be finite, got {v!r}")
+    if minimum is not None and (v < minimum or (strict and v == minimum)):
+        raise ValueError(f"{name} must be {'>' if strict else '>='} {minimum:g}, got {v!r}")
+    if maximum is not None and (v > maximum or (strict and v == maximum)):
+        raise ValueError(f"{name} must be {'<' if strict else '<='} {maximum:g}, got {v!r}")
+    return v
+
+
+def positive(value, name: str, **kw) -> float:
+    """A real scalar ``> 0`` (see :func:`real` for the other options).
+
+    Examples
+    --------
+    >>> positive(2, "dt")
+    2.0
+    >>> positive(0.0, "dt")
+    Traceback (most recent call last):
+    ...
+    ValueError: dt must be > 0, got 0.0
+    """
+    return real(value, name, minimum=0.0, strict=True, **kw)
+
+
+def nonnegative(value, name: str, **kw) -> float:
+    """A real scalar ``>= 0`` (see :func:`real` for the other options).
+
+    Examples
+    --------
+    >>> nonnegative(0, "effort")
+    0.0
+    """
+    return real(value, name, minimum=0.0, **kw)
+
+
+def count(value, name: str, *, minimum: int = 0) -> int:
+    """An integer ``>= minimum`` (Python or numpy integer; not bool, not float).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> count(np.int64(30), "popsize", minimum=2)
+    30
+    >>> count(1, "popsize", minimum=2)
+    Traceback (most recent call last):
+    ...
+    ValueError: popsize must be an integer >= 2, got 1
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {_describe(value)}")
+    if value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {int(value)}")
+    return int(value)
+
+
+def choice(value, name: str, choices):
+    """``value`` if it is one of ``choices``; else ``ValueError`` listing them.
+
+    Examples
+    --------
+    >>> choice("wide", "layout", ("wide", "long"))
+    'wide'
+    >>> choice("tall", "layout", ("wide", "long"))
+    Traceback (most recent call last):
+    ...
+    ValueError: layout must be one of ['wide', 'long'], got 'tall'
+    """
+    choices = list(choices)
+    try:
+        ok = value in choices
+    except TypeError:  # unhashable/uncomparable
+        ok = False
+    if not ok:
+        raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+    return value
+
+
+def mapping_keys(value, name: str, valid, *, resolve=None) -> dict:
+    """Check the keys of a mapping against the names allowed for it.
+
+    Parameters
+    ----------
+    value : Mapping
+        The argument (``{"roll": 0.1}``).
+    name : str
+        Its name in messages (``"yfinal"``).
+    valid : sequence of str
+        The names accepted, listed in the message for a wrong key.
+    resolve : callable, optional
+        ``resolve(key)`` -> canonical key, raising ``ValueError``/``KeyError``/
+        ``TypeError`` for an unknown one (e.g. a channel lookup).  Default:
+        the key must be in ``valid`` itself.
+
+    Returns
+    -------
+    dict
+        Canonical key -> value, in the mapping's order.
+
+    Raises
+    ------
+    TypeError
+        ``value`` is not a mapping.
+    ValueError
+        A key is unknown (the message names it and the valid names), or two
+        keys name the same thing.
+
+    Examples
+    --------
+    >>> mapping_keys({"b": 1}, "w", ["a", "b"])
+    {'b': 1}
+    >>> mapping_keys({"rol": 0.1}, "yfinal", ["roll", "pitch"])
+    Traceback (most recent call last):
+    ...
+    ValueError: yfinal: unknown key 'rol'; valid keys are ['roll', 'pitch']
+    """
+    if not isinstance(value, Mapping):
+        raise TypeError(f"{name} must be a mapping, got {_describe(value)}")
+    valid = list(valid)
+    out: dict = {}
+    seen: dict = {}
+    for k, v in value.items():
+        if resolve is None:
+            ok = isinstance(k, Hashable) and k in valid
+            key = k
+        else:
+            try:
+                key, ok = resolve(k), True
+            except (KeyError, TypeError, ValueError):
+                ok = False
+        if not ok:
+            raise ValueError(f"{name}: unknown key {k!r}; valid keys are {valid}")
+        if key in out:
+            raise ValueError(f"{name}: keys {seen[key]!r} and {k!r} name the same entry")
+        out[key], seen[key] = v, k
+    return out
+
+
+def finite_or_inf(values) -> np.ndarray:
+    """Costs as floats with every non-finite entry (NaN, +-inf) replaced by ``+inf``.
+
+    The one rule for a cost that came back non-finite: the candidate is
+    treated as diverged (worst possible), never handed on as NaN.
+
+    Examples
+    --------
+    >>> finite_or_inf([1.0, float("nan"), -float("inf")]).tolist()
+    [1.0, inf, inf]
+    """
+    a = np.array(values, dtype=float)
+    a[~np.isfinite(a)] = np.inf
+    return a
