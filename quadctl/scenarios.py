@@ -12,11 +12,13 @@ automatic differentiation of the reference expression.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from . import _validate as _v
 from . import channels as _channels
 from .model import DISTURBANCE_NAMES, STATE_NAMES
 from .params import QuadrotorParams
@@ -30,13 +32,15 @@ __all__ = [
 ]
 
 
-def _num(name, v):
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name} must be a real number, got {v!r}")
-    v = float(v)
-    if math.isnan(v):
-        raise ValueError(f"{name} must not be NaN")
-    return v
+def _num(name, v, **kw):
+    """A finite real number (numpy scalars accepted); ``**kw`` as :func:`quadctl._validate.real`."""
+    return _v.real(v, name, **kw)
+
+
+_TILT_LIMIT = math.pi / 2
+"""|phi| and |theta| must stay below this (rad): the Euler-angle model is singular there."""
+_TILTED = (_channels.channel("roll").state, _channels.channel("pitch").state)
+"""The tilt states (roll and pitch) bounded by :data:`_TILT_LIMIT`."""
 
 
 class Reference:
@@ -313,7 +317,7 @@ class Sine(Reference):
 
     def __post_init__(self):
         for n in ("amplitude", "frequency", "phase", "offset"):
-            object.__setattr__(self, n, _num(f"Sine.{n}", getattr(self, n)))
+            object.__setattr__(self, n, _num(f"Sine.{n}", getattr(self, n)))  # finite
 
     def values(self):
         return (self.amplitude, self.frequency, self.phase, self.offset)
@@ -384,17 +388,15 @@ class Disturbance:
     duration: float = math.inf
 
     def __post_init__(self):
-        ch = _DIST_ALIASES.get(self.channel, self.channel)
+        ch = _DIST_ALIASES.get(self.channel, self.channel) if isinstance(self.channel, str) else None
         if ch not in DISTURBANCE_NAMES:
             raise ValueError(f"Disturbance.channel must be one of {DISTURBANCE_NAMES} "
                              f"(or an alias {sorted(_DIST_ALIASES)}), got {self.channel!r}")
         object.__setattr__(self, "channel", ch)
-        for n in ("magnitude", "start", "duration"):
+        for n in ("magnitude", "start"):
             object.__setattr__(self, n, _num(f"Disturbance.{n}", getattr(self, n)))
-        if not math.isfinite(self.magnitude):
-            raise ValueError(f"Disturbance.magnitude must be finite, got {self.magnitude!r}")
-        if not self.duration > 0:
-            raise ValueError(f"Disturbance.duration must be positive, got {self.duration!r}")
+        object.__setattr__(self, "duration",
+                           _v.positive(self.duration, "Disturbance.duration", allow_inf=True))
 
     def values(self):
         """The numeric parameters, in the order :meth:`expression` reads them.
@@ -448,7 +450,9 @@ class Scenario:
         Initial rigid-body state: a dict of state names (``"phi"``,
         ``"z"``, ...; angles in rad) with the rest zero, or a full array of
         the 12 states of eq 3.25.  At the voltage level the rotor speeds start
-        at the plant's hover speed.
+        at the plant's hover speed.  Every entry must be finite and
+        ``|phi|``, ``|theta|`` below 90 deg (the Euler-angle model is singular
+        there); anything else is a ``ValueError`` at construction.
     references : dict, optional
         Channel (``"phi", "theta", "psi", "z", "x", "y"`` or the aliases
         ``"roll"``...) -> :class:`Reference` or a float (a constant).  A
@@ -501,26 +505,40 @@ class Scenario:
     def __post_init__(self):
         x0 = np.zeros(12)
         if isinstance(self.x0, dict):
-            for k, v in self.x0.items():
-                if k not in STATE_NAMES:
-                    raise ValueError(f"Scenario.x0: unknown state {k!r}; states are {STATE_NAMES}")
+            for k, v in _v.mapping_keys(self.x0, "Scenario.x0", STATE_NAMES).items():
                 x0[STATE_NAMES.index(k)] = _num(f"Scenario.x0[{k!r}]", v)
         elif self.x0 is not None:
-            a = np.asarray(self.x0, dtype=float).ravel()
+            try:
+                a = np.asarray(self.x0, dtype=float).ravel()
+            except (TypeError, ValueError):
+                raise TypeError(f"Scenario.x0 must be a dict of states or an array of 12 (or 16) "
+                                f"real numbers, got {self.x0!r}") from None
             if a.size not in (12, 16):
                 raise ValueError(f"Scenario.x0 must have 12 (or 16) entries, got {a.size}")
             x0 = a
-        if not np.all(np.isfinite(x0)):
-            raise ValueError(f"Scenario.x0 must be finite, got {x0.tolist()}")
+        bad = np.flatnonzero(~np.isfinite(x0))
+        if bad.size:
+            i = int(bad[0])
+            name = STATE_NAMES[i] if i < len(STATE_NAMES) else f"x0[{i}]"
+            raise ValueError(f"Scenario.x0 must be finite; {name} is {x0[i]!r}")
+        for k in _TILTED:
+            v = x0[STATE_NAMES.index(k)]
+            if not abs(v) < _TILT_LIMIT:
+                raise ValueError(f"Scenario.x0[{k!r}] = {v!r} rad ({math.degrees(v):.6g} deg): "
+                                 f"|{k}| must be below 90 deg, where the Euler-angle model is "
+                                 "singular")
         object.__setattr__(self, "x0", tuple(x0.tolist()))
         refs = {}
-        for ch, r in dict(self.references).items():
-            c = _channels.state_name(ch)
-            if isinstance(r, (int, float, np.floating)) and not isinstance(r, bool):
-                r = Constant(float(r))
+        given = _v.mapping_keys(dict(self.references), "Scenario.references",
+                                _channels.aliases(), resolve=_channels.state_name)
+        for (c, r), ch in zip(given.items(), dict(self.references)):
+            if isinstance(r, numbers.Real) and not isinstance(r, (bool, np.bool_)):
+                r = Constant(_num(f"Scenario.references[{ch!r}]", r))
             if not isinstance(r, Reference):
                 raise TypeError(f"Scenario.references[{ch!r}] must be a Reference or a float, "
                                 f"got {type(r).__name__}")
+            for j, q in enumerate(r.values()):  # user subclasses too
+                _num(f"Scenario.references[{ch!r}].values()[{j}]", q)
             refs[c] = r
         for c in _REF_STATES:
             refs.setdefault(c, Constant(x0[STATE_NAMES.index(c)]))
@@ -533,27 +551,24 @@ class Scenario:
         if self.params is not None and not isinstance(self.params, QuadrotorParams):
             raise TypeError(f"Scenario.params must be a QuadrotorParams or None, got "
                             f"{type(self.params).__name__}")
-        tf, dt = _num("Scenario.t_final", self.t_final), _num("Scenario.dt", self.dt)
-        if not (dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"Scenario.dt must be positive and finite, got {dt!r}")
-        if not (tf >= dt and math.isfinite(tf)):
-            raise ValueError(f"Scenario.t_final must be finite and at least dt, got {tf!r}")
+        tf = _v.positive(self.t_final, "Scenario.t_final")
+        dt = _v.positive(self.dt, "Scenario.dt")
+        if not tf >= dt:
+            raise ValueError(f"Scenario.t_final ({tf!r}) must be at least dt ({dt!r})")
         n = tf / dt
         if abs(n - round(n)) > 1e-6 * max(1.0, n):
             raise ValueError(f"Scenario.t_final ({tf}) must be a whole number of steps dt ({dt})")
         object.__setattr__(self, "t_final", tf)
         object.__setattr__(self, "dt", dt)
         b = {}
-        for k, v in dict(self.bounds).items():
-            if k not in STATE_NAMES:
-                raise ValueError(f"Scenario.bounds: unknown state {k!r}")
-            v = _num(f"Scenario.bounds[{k!r}]", v)
-            if not v > 0:
-                raise ValueError(f"Scenario.bounds[{k!r}] must be positive, got {v!r}")
-            b[k] = v
+        for k, v in _v.mapping_keys(dict(self.bounds), "Scenario.bounds", STATE_NAMES).items():
+            b[k] = _v.positive(v, f"Scenario.bounds[{k!r}]", allow_inf=True)
         object.__setattr__(self, "bounds", b)
-        if not isinstance(self.sample_and_hold, bool):
+        if not isinstance(self.sample_and_hold, (bool, np.bool_)):
             raise TypeError(f"Scenario.sample_and_hold must be a bool, got {self.sample_and_hold!r}")
+        object.__setattr__(self, "sample_and_hold", bool(self.sample_and_hold))
+        if not isinstance(self.name, str):
+            raise TypeError(f"Scenario.name must be a str, got {self.name!r}")
 
     # -- constructors ---------------------------------------------------------
     @classmethod
@@ -583,7 +598,11 @@ class Scenario:
         >>> s.name, s.n_steps, round(float(s.initial_state()[2]), 4)
         ('tilt 55 deg', 1000, 0.9599)
         """
-        a = _deg(_num("angle_deg", angle_deg))
+        angle_deg = _num("Scenario.tilt: angle_deg", angle_deg)
+        if not abs(angle_deg) < 90.0:
+            raise ValueError(f"Scenario.tilt: angle_deg must be strictly between -90 and 90 "
+                             f"(the Euler-angle model is singular at 90 deg), got {angle_deg!r}")
+        a = _deg(angle_deg)
         return cls(x0={"phi": a, "theta": a, "psi": a, "z": z0},
                    references={"phi": 0.0, "theta": 0.0, "psi": 0.0, "z": z_ref},
                    disturbances=disturbances, params=params, t_final=t_final, dt=dt,
