@@ -28,7 +28,9 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+from scipy.integrate import trapezoid
 
+from . import _validate as _v
 from . import channels as _channels
 
 __all__ = ["Cost", "COST_KINDS", "get_cost"]
@@ -83,26 +85,24 @@ class Cost:
     name: str = ""
 
     def __post_init__(self):
-        if self.kind not in COST_KINDS:
-            raise ValueError(f"Cost.kind must be one of {COST_KINDS}, got {self.kind!r}")
-        w = {}
-        for k, v in dict(self.weights).items():
-            try:
-                c = _channels.state_name(k)
-            except (TypeError, ValueError):
-                c = None
+        _v.choice(self.kind, "Cost.kind", COST_KINDS)
+        valid = [n for c in _channels.channels(_channels.ATTITUDE_ALTITUDE) for n in c.names]
+
+        def resolve(k):
+            c = _channels.state_name(k)
             if c not in _CHANNELS:
-                raise ValueError(f"Cost.weights: channel {k!r} is not one of {_CHANNELS} "
-                                 f"(or {_channels.ATTITUDE_ALTITUDE})")
-            v = float(v)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"Cost.weights[{k!r}] must be finite and >= 0, got {v!r}")
-            w[c] = v
+                raise ValueError(k)
+            return c
+
+        w = {}
+        names = list(dict(self.weights))
+        given = _v.mapping_keys(self.weights, "Cost.weights", valid, resolve=resolve)
+        for (c, v), k in zip(given.items(), names):
+            w[c] = _v.nonnegative(v, f"Cost.weights[{k!r}]")
         object.__setattr__(self, "weights", {c: w.get(c, 0.0) for c in _CHANNELS})
-        e = float(self.effort)
-        if not (math.isfinite(e) and e >= 0):
-            raise ValueError(f"Cost.effort must be finite and >= 0, got {self.effort!r}")
-        object.__setattr__(self, "effort", e)
+        object.__setattr__(self, "effort", _v.nonnegative(self.effort, "Cost.effort"))
+        if not isinstance(self.name, str):
+            raise TypeError(f"Cost.name must be a str, got {self.name!r}")
         if not self.name:
             object.__setattr__(self, "name", self.kind.upper())
 
@@ -184,7 +184,8 @@ class Cost:
         Returns
         -------
         float or numpy.ndarray
-            ``inf`` for a diverged run.
+            ``inf`` for a diverged run and for a run with a non-finite
+            sample (never NaN).
         """
         if isinstance(result, (list, tuple)):
             return np.array([self.evaluate(r) for r in result])
@@ -206,7 +207,10 @@ class Cost:
             p = result.params
             dU = result.wrench - np.array([p.mass * p.g, 0, 0, 0])
             L = L + self.effort * np.sum(dU**2, axis=1)
-        return float(np.trapezoid(L, t))
+        if not np.all(np.isfinite(L)):
+            return math.inf  # a non-finite sample is divergence, never a NaN cost
+        J = float(trapezoid(L, t))
+        return J if math.isfinite(J) else math.inf
 
 
 def get_cost(cost) -> Cost:
