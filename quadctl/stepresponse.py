@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _validate as _v
 from . import channels as _channels
 
 __all__ = ["stepinfo", "StepInfo"]
@@ -305,6 +306,11 @@ def _check_series(y, t: np.ndarray, name: str = "y") -> None:
 def _as_scalar(value, name: str) -> float | None:
     if value is None:
         return None
+    if isinstance(value, Mapping):
+        raise TypeError(f"{name} as a mapping channel -> value needs a SimulationResult or "
+                        f"2-D data with a list of channel names, got {value!r}")
+    if isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
     if np.iscomplexobj(value):
         raise TypeError(f"{name} must be real, got {value!r}")
     try:
@@ -489,8 +495,39 @@ def _is_simresult(obj) -> bool:
     return all(hasattr(obj, a) for a in ("t", "channels", "reference", "__getitem__"))
 
 
+def _channel_mapping(value, name: str, available) -> object:
+    """Check a per-channel mapping's keys against the channels of a result.
+
+    Returns ``value`` unchanged unless it is a mapping; a mapping becomes
+    state name -> value, and a key that names no channel of the result
+    raises ``ValueError`` naming it and the valid names.
+    """
+    if not isinstance(value, Mapping):
+        return value
+    states = [_canonical(c) for c in available]
+    valid = [n for c in states for n in _names_of(c)]
+
+    def resolve(k):
+        c = _canonical(k)
+        if c not in states:
+            raise ValueError(k)
+        return c
+
+    return _v.mapping_keys(value, name, valid, resolve=resolve)
+
+
 def _simresult_info(res, channel, yfinal, yinit, st, rt):
-    t = _check_time(res.t)
+    available = [str(c) for c in res.channels]
+    yfinal = _channel_mapping(yfinal, "yfinal", available)
+    yinit = _channel_mapping(yinit, "yinit", available)
+    diverged = bool(getattr(res, "diverged", False))
+    t_div = getattr(res, "t_diverged", None)
+    if diverged:
+        t = np.asarray(res.t, dtype=float).reshape(-1)  # may be a single sample
+        if t_div is None and t.size:
+            t_div = float(t[-1])
+    else:
+        t = _check_time(res.t)
     if channel is None:
         names = [str(c) for c in res.channels]
         single = False
@@ -503,17 +540,20 @@ def _simresult_info(res, channel, yfinal, yinit, st, rt):
 
     def opt(value, name, ch):
         if isinstance(value, Mapping):
-            for key in (ch, *_names_of(ch)):
-                if key in value:
-                    return _as_scalar(value[key], name)
-            return None
+            return _as_scalar(value[ch], f"{name}[{ch!r}]") if ch in value else None
         return _as_scalar(value, name)
 
+    states = [_canonical(c) for c in available]
     out: dict[str, StepInfo] = {}
     for raw in names:
         ch = _canonical(raw)
-        if bool(getattr(res, "diverged", False)):
-            out[ch] = _unstable_info(st, rt, ch, getattr(res, "t_diverged", None))
+        if diverged:
+            if ch not in states:
+                raise ValueError(
+                    f"channel {raw!r} is not in this result; available: {tuple(res.channels)} "
+                    f"(channel names and aliases: {', '.join(_channels.aliases())})"
+                )
+            out[ch] = _unstable_info(st, rt, ch, t_div)
             continue
         try:
             y = np.asarray(res[ch], dtype=float).reshape(-1)
@@ -564,6 +604,19 @@ def _array_info(data, t, channel, yfinal, yinit, st, rt):
         )
     t = _check_time(t, y.shape[0])
     m = y.shape[1]
+    if isinstance(yfinal, Mapping) or isinstance(yinit, Mapping):
+        if isinstance(channel, str) or not isinstance(channel, Sequence) or len(channel) != m:
+            raise TypeError("yfinal/yinit as a mapping name -> value needs channel= a list of "
+                            f"the {m} column names")
+        cols = [str(c) for c in channel]
+
+        def as_list(v, name):
+            if not isinstance(v, Mapping):
+                return v
+            v = _v.mapping_keys(v, name, cols)
+            return [v.get(c) for c in cols]
+
+        yfinal, yinit = as_list(yfinal, "yfinal"), as_list(yinit, "yinit")
     yfs = _per_channel(yfinal, (m,), "yfinal")
     y0s = _per_channel(yinit, (m,), "yinit")
     if isinstance(channel, (int, np.integer)):

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _validate as _v
 from . import channels as _channels
 from .stepresponse import StepInfo, stepinfo
 from .stepresponse import _canonical, _check_options, _is_simresult, _pct
@@ -564,8 +565,8 @@ def _cell(info: StepInfo | None, metric: str, ch: str, label: str, notes: list[s
     if info.unstable:
         return info.reason or "unstable"
     value = float(getattr(info, metric))
-    if math.isnan(value):
-        why = info.reason or "undefined"
+    if not math.isfinite(value):  # never a NaN or an inf as a number in a table
+        why = info.reason or ("undefined" if math.isnan(value) else f"not finite ({value})")
         note = f"n/a: {label}, {ch}, {metric}: {why}"
         if note not in notes:
             notes.append(note)
@@ -656,14 +657,13 @@ def compare(
     Table: Time-response specifications for the altitude z (2 % settling band, 10-90 % rise)
     """
     st, rt = _check_options(settling_threshold, rise_limits)
-    if layout not in ("wide", "long"):
-        raise ValueError(f"layout must be 'wide' or 'long', got {layout!r}")
+    _v.choice(layout, "layout", ("wide", "long"))
     if isinstance(metrics, str):
         metrics = (metrics,)
     metrics = tuple(metrics)
     for m in metrics:
-        if m not in _METRIC_LABELS:
-            raise ValueError(f"unknown metric {m!r}; choose from {tuple(_METRIC_LABELS)}")
+        if not isinstance(m, str) or m not in _METRIC_LABELS:
+            raise ValueError(f"unknown metric {m!r}; choose from {list(_METRIC_LABELS)}")
     if not metrics:
         raise ValueError("metrics is empty")
     order, table = _collect(results, channels, st, rt)
