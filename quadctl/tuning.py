@@ -10,6 +10,13 @@ the call shape of :func:`quadctl.pso`::
 
 so ``"pso"``, ``"apso"``, ``"de"`` (scipy's differential evolution) and user
 functions are interchangeable.
+
+A candidate whose cost comes back non-finite (NaN, +-inf: a diverged run)
+is given the cost ``+inf``; the optimizer never sees a NaN.  Ctrl-C
+(``KeyboardInterrupt``) during a tuning returns the best gains found so far
+with ``TuningResult.interrupted`` set; interrupted before any candidate had a
+finite cost, there is nothing to return and ``KeyboardInterrupt`` is raised
+again, as for any Python computation stopped by Ctrl-C.
 """
 
 from __future__ import annotations
@@ -21,10 +28,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _validate as _v
 from ._progress import Progress
 from .controllers.base import Controller
 from .costs import get_cost
 from .model import QuadrotorModel
+from .optimize._common import STATUS_INTERRUPTED as _STATUS_INTERRUPTED
 from .scenarios import Scenario
 from .simulation import evaluate_cost, simulate
 from .tables import Table
@@ -62,15 +71,15 @@ class GainSpace:
                              f"got {self.bounds!r}")
         clean = {}
         for name, b in self.bounds.items():
+            if not isinstance(name, str):
+                raise TypeError(f"space: gain names must be str, got {name!r}")
             if not isinstance(b, (tuple, list)) or len(b) not in (2, 3):
                 raise ValueError(f"space[{name!r}] must be (low, high) or (low, high, 'log'), "
                                  f"got {b!r}")
-            lo, hi = float(b[0]), float(b[1])
+            lo = _v.real(b[0], f"space[{name!r}] low")
+            hi = _v.real(b[1], f"space[{name!r}] high")
             scale = b[2] if len(b) == 3 else "linear"
-            if scale not in ("linear", "log"):
-                raise ValueError(f"space[{name!r}]: scale must be 'linear' or 'log', got {scale!r}")
-            if not (math.isfinite(lo) and math.isfinite(hi)):
-                raise ValueError(f"space[{name!r}]: bounds must be finite, got {b!r}")
+            _v.choice(scale, f"space[{name!r}]: scale", ("linear", "log"))
             if not lo < hi:
                 raise ValueError(f"space[{name!r}]: low must be < high, got {b!r}")
             if scale == "log" and lo <= 0:
@@ -171,7 +180,8 @@ class TuningResult:
         and validation).
     n_simulations : int
         Closed-loop simulations run by the optimizer (candidates times
-        scenarios).
+        scenarios).  For an interrupted tuning, those completed before the
+        interruption.
     scenarios : tuple of Scenario
         The scenarios the cost was summed over.
     validation : dict
@@ -180,7 +190,13 @@ class TuningResult:
         ``"rel_diff"``): a large difference means the fixed step was too
         coarse for these gains (their fastest closed-loop pole is near the
         RK4 stability limit) and the optimizer exploited integration error.
-        Empty when ``validate=False`` or the tuned run diverged.
+        Empty when ``validate=False``, the tuned run diverged or the tuning
+        was interrupted.
+    interrupted : bool
+        Whether the tuning was stopped by Ctrl-C (``KeyboardInterrupt``):
+        then `gains` and `cost` are the best *so far* (the best candidate
+        evaluated completely before the interruption), ``success`` is
+        ``False`` and repr and table say "interrupted".
 
     Examples
     --------
@@ -212,10 +228,14 @@ class TuningResult:
     n_simulations: int
     scenarios: tuple = field(default=())
     validation: dict = field(default_factory=dict)
+    interrupted: bool = False
 
     @property
     def success(self) -> bool:
-        """Whether the optimizer reported success (``True`` if it does not say)."""
+        """Whether the optimizer reported success (``True`` if it does not say;
+        always ``False`` for an interrupted tuning)."""
+        if self.interrupted:
+            return False
         return bool(getattr(self.optimizer_result, "success", True))
 
     @property
@@ -237,15 +257,19 @@ class TuningResult:
         """
         rows = [[n, float(getattr(self.gains, n)), f"[{lo:g}, {hi:g}]{' log' if s == 'log' else ''}"]
                 for n, (lo, hi, s) in self.space.bounds.items()]
+        what = "INTERRUPTED, best so far: " if self.interrupted else ""
+        notes = (["interrupted (Ctrl-C): the gains are the best found before the interruption, "
+                  "not the result of the full run"] if self.interrupted else [])
         return Table(["gain", "value", "bounds"], rows, fmt=[None, ".5g", None],
-                     caption=f"{self.method}: cost {self.cost:.6g} after {self.n_simulations} "
-                             f"simulations")
+                     caption=f"{self.method}: {what}cost {self.cost:.6g} after "
+                             f"{self.n_simulations} simulations", notes=notes)
 
     def __repr__(self):
         msg = getattr(self.optimizer_result, "message", "")
         g = ", ".join(f"{n}={getattr(self.gains, n):.4g}" for n in self.space.names)
-        return (f"<TuningResult {self.method}: cost {self.cost:.6g} after {self.n_simulations} "
-                f"simulations in {self.wall_time:.2f} s ({msg}); {g}>")
+        what = "INTERRUPTED, best so far: " if self.interrupted else ""
+        return (f"<TuningResult {self.method}: {what}cost {self.cost:.6g} after "
+                f"{self.n_simulations} simulations in {self.wall_time:.2f} s ({msg}); {g}>")
 
     def _repr_html_(self):
         return "<pre>" + repr(self).replace("<", "&lt;").replace(">", "&gt;") + "</pre>"
@@ -306,6 +330,21 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
     Returns
     -------
     TuningResult
+        ``interrupted=True`` (best gains so far, no validation) if Ctrl-C
+        stopped the optimizer after at least one candidate had a finite cost.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        Ctrl-C before any candidate had a finite cost (nothing to return).
+    TypeError, ValueError
+        Bad arguments, before any simulation: the message names the argument
+        and the value.
+
+    Notes
+    -----
+    A candidate whose cost is not finite (a diverged run, or a NaN from any
+    source) counts as ``+inf``, so the optimizer never sees NaN.
 
     Examples
     --------
@@ -330,10 +369,18 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
     scenarios = list(scenarios)
     if not scenarios or not all(isinstance(s, Scenario) for s in scenarios):
         raise TypeError("scenarios must be a Scenario or a non-empty sequence of Scenario")
-    for name in ("popsize", "maxiter"):
-        v = locals()[name]
-        if not isinstance(v, int) or v < (2 if name == "popsize" else 1):
-            raise ValueError(f"{name} must be an int >= {2 if name == 'popsize' else 1}, got {v!r}")
+    popsize = _v.count(popsize, "popsize", minimum=2)
+    maxiter = _v.count(maxiter, "maxiter", minimum=1)
+    if workers is not None:
+        workers = _v.count(workers, "workers", minimum=1)
+    if not isinstance(progress, (bool, np.bool_)):
+        raise TypeError(f"progress must be a bool, got {progress!r}")
+    if callback is not None and not callable(callback):
+        raise TypeError(f"callback must be callable or None, got {callback!r}")
+    if not isinstance(validate, (bool, np.bool_)):
+        validate = _v.nonnegative(validate, "validate")
+    if model is not None and not isinstance(model, QuadrotorModel):
+        raise TypeError(f"model must be a QuadrotorModel or None, got {type(model).__name__}")
     cost = get_cost(cost)
     model = model or QuadrotorModel()
     mname, opt = _method(method)
@@ -341,6 +388,7 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
     cols = [names.index(n) for n in space.names]
     base = controller.gains.to_vector()
     n_sims = [0]
+    best = {"f": math.inf, "x": None}  # best complete evaluation so far (for Ctrl-C)
 
     def fitness(X):
         X = np.atleast_2d(X)
@@ -350,8 +398,13 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
         for sc in scenarios:
             r = evaluate_cost(model, controller, sc, gains=G, cost=cost, workers=workers,
                               specialize=True)
-            total += r.cost
+            c = _v.finite_or_inf(r.cost)  # NaN or -inf is divergence, never a number
+            c[np.asarray(r.diverged, dtype=bool)] = np.inf
+            total += c
             n_sims[0] += X.shape[0]
+        i = int(np.argmin(total))
+        if total[i] < best["f"]:
+            best["f"], best["x"] = float(total[i]), np.array(X[i], dtype=float)
         return total
 
     bar = Progress(f"tune {mname}", total=maxiter, enabled=progress)
@@ -364,20 +417,44 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
         return None
 
     t0 = time.perf_counter()
+    interrupted = False
     try:
         res = opt(fitness, space.optimizer_bounds(), popsize=popsize, maxiter=maxiter, rng=rng,
                   callback=cb, vectorized=True, **options)
+    except KeyboardInterrupt:  # an optimizer that does not catch it itself
+        interrupted, res = True, None
     finally:
         bar.close()
     wall = time.perf_counter() - t0
-    best = base.copy()
-    best[cols] = space.to_gains(np.asarray(res.x)[None, :])[0]
-    gains = controller.gains_type.from_vector(best)
+    interrupted = interrupted or getattr(res, "status", None) == _STATUS_INTERRUPTED
+    if interrupted:
+        if best["x"] is None:
+            raise KeyboardInterrupt(f"tune ({mname}) was interrupted before any candidate had a "
+                                    f"finite cost ({n_sims[0]} simulations done): no gains to "
+                                    "return")
+        x, fun = best["x"], best["f"]
+        if res is None:
+            from scipy.optimize import OptimizeResult
+
+            res = OptimizeResult(x=x.copy(), fun=fun, success=False, status=_STATUS_INTERRUPTED,
+                                 message="interrupted", nfev=n_sims[0] // len(scenarios))
+    else:
+        x, fun = np.asarray(res.x, dtype=float), float(res.fun)
+        if x.shape != (len(cols),) or not np.all(np.isfinite(x)):
+            if best["x"] is None:
+                raise RuntimeError(f"the optimizer {mname!r} returned x = {res.x!r} and no "
+                                   "candidate had a finite cost")
+            x, fun = best["x"], best["f"]
+        if not math.isfinite(fun):
+            fun = math.inf
+    gvec = base.copy()
+    gvec[cols] = space.to_gains(x[None, :])[0]
+    gains = controller.gains_type.from_vector(gvec)
     tuned = controller.with_gains(gains)
     r0 = simulate(model, tuned, scenarios[0], cost=cost, label=f"{mname} tuned")
     info = r0.stepinfo()
     validation = {}
-    if validate and not r0.diverged:
+    if validate and not r0.diverged and not interrupted:
         fine = scenarios[0].replace(dt=scenarios[0].dt / 4)
         c_fine = float(evaluate_cost(model, tuned, fine, cost=cost, backend="vm").cost[0])
         rel = abs(c_fine - r0.cost) / max(abs(c_fine), 1e-300)
@@ -387,7 +464,7 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
                           f"but {c_fine:.6g} at dt/4 ({100 * rel:.2g} % apart): the step is too "
                           "coarse for these gains; narrow the bounds of the fast (derivative) "
                           "gains or use a smaller dt", RuntimeWarning, stacklevel=2)
-    return TuningResult(gains=gains, controller=tuned, cost=float(res.fun), optimizer_result=res,
+    return TuningResult(gains=gains, controller=tuned, cost=fun, optimizer_result=res,
                         stepinfo=info, space=space, method=mname, wall_time=wall,
                         n_simulations=n_sims[0], scenarios=tuple(scenarios),
-                        validation=validation)
+                        validation=validation, interrupted=interrupted)
