@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from . import _validate as _v
 from . import channels as _channels
 
 __all__ = ["plot_response", "CHANNEL_LABELS"]
@@ -56,9 +57,13 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
 
     if not isinstance(results, dict) or not results:
         raise ValueError("results must be a non-empty dict label -> SimulationResult")
-    if layout not in ("grid", "column"):
-        raise ValueError(f"layout must be 'grid' or 'column', got {layout!r}")
+    for label, r in results.items():
+        if not all(hasattr(r, a) for a in ("t", "diverged", "reference", "__getitem__")):
+            raise TypeError(f"results[{label!r}] must be a SimulationResult, got "
+                            f"{type(r).__name__}")
+    _v.choice(layout, "layout", ("grid", "column"))
     chans = _channels.channels(channels or None)
+    styles = _v.mapping_keys(styles or {}, "styles", list(results))
     if axes is None:
         n = len(chans)
         if layout == "grid" and n > 1:
@@ -71,15 +76,18 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
             fig, ax = plt.subplots(n, 1, figsize=(8, 2.8 * n), squeeze=False, sharex=True)
             axes = list(ax.ravel())
     else:
-        axes = list(np.atleast_1d(axes))
+        axes = list(np.ravel(np.asarray(axes, dtype=object)))
+        if len(axes) != len(chans):
+            raise ValueError(f"axes: {len(axes)} given for {len(chans)} channels "
+                             f"({', '.join(c.name for c in chans)}); pass one per channel")
         fig = axes[0].figure
-    styles = styles or {}
     for ch, ax in zip(chans, axes):
         c, name, unit, scale = ch.state, ch.title, ch.display_unit, ch.scale
         for i, (label, r) in enumerate(results.items()):
             lab = label
             if r.diverged:
-                lab = f"{label}: unstable (t = {r.t_diverged:.2f} s)"
+                td = getattr(r, "t_diverged", None)
+                lab = f"{label}: unstable" + ("" if td is None else f" (t = {td:.2f} s)")
             kw = dict(lw=1.4)
             kw.update(styles.get(label, {}))
             if r.diverged:
