@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import quadctl as qc
-from quadctl.channels import CHANNELS
+from quadctl.channels import CHANNELS, channel
 from quadctl.controllers import REF_CHANNELS, DerivedLaw, RefView
 from quadctl.controllers.base import reference_input_names
 
@@ -114,3 +114,67 @@ def test_as_iosystem_rejects_bad_arguments():
         qc.PID().as_iosystem("quad")
     with pytest.raises(TypeError, match="params"):
         qc.PID().as_iosystem(qc.QuadrotorModel(), params={"mass": 1.0})
+
+
+# -- the default structure key: constructor arguments are part of it --------------------
+class _MatrixAltitude(qc.Controller):
+    """U1 = m g + K [z_ref - z, -dz]: the matrix K is a constructor argument, not a gain,
+    and the class does not write a structure_key of its own."""
+
+    gains_type = qc.controllers.NoGains
+
+    def __init__(self, K):
+        super().__init__()
+        self.K = np.asarray(K, dtype=float)
+
+    def law(self, model, x, xc, ref, k, pc):
+        P = model.param_dict(pc)
+        z, dz = channel("altitude").index, channel("altitude").rate_index
+        e = ca.vertcat(ref("altitude") - x[z], -x[dz])
+        U1 = P["mass"] * P["g"] + ca.mtimes(ca.DM(self.K), e)
+        return qc.ControlLaw(ca.vertcat(U1, 0, 0, 0), ca.SX(0, 1))
+
+
+def test_custom_laws_with_different_arguments_give_different_results():
+    """Two instances of a law whose matrices differ fly differently in one process;
+    equal matrices share one compiled loop.  Checked against the analytic
+    closed loop z'' = (kp e - kd dz) / m, whose step has a known overshoot."""
+    m = qc.QuadrotorModel()
+    sc = qc.Scenario(x0={"z": 3.0}, references={"z": 4.0}, t_final=6.0)
+    mass = m.params.mass
+    soft, stiff = [[1.0, 1.0]], [[8.0, 1.0]]
+    runs = {}
+    for name, K in (("soft", soft), ("stiff", stiff)):
+        runs[name] = qc.simulate(m, _MatrixAltitude(K), sc)
+        kp, kd = K[0]
+        wn, zeta = np.sqrt(kp / mass), kd / (2 * np.sqrt(kp * mass))
+        overshoot = 100 * np.exp(-zeta * np.pi / np.sqrt(1 - zeta ** 2)) if zeta < 1 else 0.0
+        peak = (runs[name]["z"].max() - 4.0) * 100.0
+        assert abs(peak - overshoot) < 0.5, (name, peak, overshoot, wn)
+    assert not np.allclose(runs["soft"]["z"], runs["stiff"]["z"])
+    a = qc.closed_loop(m, _MatrixAltitude(soft), sc)
+    assert a.step is qc.closed_loop(m, _MatrixAltitude(np.array(soft)), sc).step
+    assert a.step is not qc.closed_loop(m, _MatrixAltitude(stiff), sc).step
+
+
+def test_default_structure_key_is_by_value():
+    K = np.eye(2)
+    assert _MatrixAltitude(K).structure_key() == _MatrixAltitude(K.copy()).structure_key()
+    assert _MatrixAltitude(K).structure_key() != _MatrixAltitude(K[:1]).structure_key()
+    hash(_MatrixAltitude(K).structure_key())
+    for ctrl in (qc.PID(), qc.SlidingMode(), qc.Backstepping()):     # options by value too
+        assert ctrl.structure_key() == type(ctrl)().structure_key()
+
+
+class _Callback(_MatrixAltitude):
+    def __init__(self, K, shaping):
+        super().__init__(K)
+        self.shaping = shaping
+
+
+def test_attributes_without_a_value_key_fall_back_to_identity_and_warn():
+    f = lambda e: e  # noqa: E731 - a function cannot be compared by value
+    with pytest.warns(UserWarning, match="override structure_key"):
+        a = _Callback([[1.0, 1.0]], f).structure_key()
+    assert a == _Callback([[1.0, 1.0]], f).structure_key()         # the same function
+    assert a != _Callback([[1.0, 1.0]], lambda e: e).structure_key()

@@ -8,11 +8,13 @@ model), :mod:`~quadctl.controllers.pid`, :mod:`~quadctl.controllers.smc`,
 
 from .base import Controller, ControlLaw, Gains, REF_CHANNELS, RefView, gain, channel_gains
 from .derived import DerivedLaw, LyapunovTrace
+from .linear import LinearController, StateFeedback, NoGains
 from .pid import PID, PIDGains, PID_PRESETS
 from .smc import SlidingMode, SMCGains, SMC_PRESETS
 from .backstepping import Backstepping, BacksteppingGains, BACKSTEPPING_PRESETS
 
 __all__ = ["Controller", "ControlLaw", "Gains", "REF_CHANNELS", "RefView", "gain",
-           "channel_gains", "DerivedLaw", "LyapunovTrace",
+           "channel_gains", "DerivedLaw", "LyapunovTrace", "LinearController", "StateFeedback",
+           "NoGains",
            "PID", "PIDGains", "PID_PRESETS", "SlidingMode", "SMCGains", "SMC_PRESETS",
            "Backstepping", "BacksteppingGains", "BACKSTEPPING_PRESETS"]

@@ -16,6 +16,11 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import enum
+import itertools
+import numbers
+import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -639,12 +644,44 @@ class Controller(abc.ABC):
         Compiled closed loops are cached by this key, so two controllers
         with equal keys must build the same expressions (for any gains).
 
+        The default is safe for any subclass: the class's module and
+        qualified name, and the instance's attributes (its ``__dict__``
+        without ``gains``) keyed *by value* -- numbers by type and ``repr``,
+        strings, ``None``, numpy arrays by dtype, shape and bytes, tuples,
+        lists, dicts and sets element-wise, dataclasses (e.g.
+        :class:`~quadctl.QuadrotorParams`) field by field, a
+        :class:`~quadctl.QuadrotorModel` by its structure and parameters, an
+        object with its own ``structure_key()`` by that.  So constructor
+        arguments a law keeps as attributes (a matrix ``K``, an option) are
+        part of the key without any code.  An attribute that cannot be keyed
+        by value (a function, an open file, ...) is keyed by its identity
+        (kept alive, so the key cannot be reused) and a ``UserWarning``, once
+        per class, says that each such instance compiles its own loop;
+        override this method (``super().structure_key() + (...)`` is not
+        enough then: return your own tuple) to share them.
+
         Returns
         -------
         tuple
-            Hashable; by default the class's module and qualified name.
+            Hashable.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import quadctl as qc
+        >>> class Hold(qc.Controller):
+        ...     def __init__(self, K, gains=None):
+        ...         super().__init__(gains)
+        ...         self.K = np.asarray(K, dtype=float)
+        ...     def law(self, model, x, xc, ref, k, pc):
+        ...         raise NotImplementedError
+        >>> Hold([[1.0, 2.0]]).structure_key() == Hold([[1.0, 2.0]]).structure_key()
+        True
+        >>> Hold([[1.0, 2.0]]).structure_key() == Hold([[1.0, 3.0]]).structure_key()
+        False
         """
-        return (type(self).__module__, type(self).__qualname__)
+        state = {k: v for k, v in vars(self).items() if k != "gains"}
+        return (type(self).__module__, type(self).__qualname__, _value_key(state, self))
 
     # -- conveniences -------------------------------------------------------
     @property
@@ -682,3 +719,74 @@ class Controller(abc.ABC):
 
     def _repr_html_(self):
         return "<pre>" + repr(self) + "</pre>"
+
+
+# -----------------------------------------------------------------------------
+# keys by value (the default structure key)
+# -----------------------------------------------------------------------------
+_IDENTITY_KEYS: dict = {}
+"""id -> (the object, its serial): objects keyed by identity, kept alive so
+that their id (and so their key) is never reused by another object."""
+_IDENTITY_SERIAL = itertools.count()
+_WARNED: set = set()
+
+
+def _identity_key(obj, owner) -> tuple:
+    entry = _IDENTITY_KEYS.get(id(obj))
+    if entry is None or entry[0] is not obj:
+        entry = _IDENTITY_KEYS[id(obj)] = (obj, next(_IDENTITY_SERIAL))
+    cls = type(owner)
+    if owner is not None and cls not in _WARNED:
+        _WARNED.add(cls)
+        warnings.warn(
+            f"{cls.__qualname__}.structure_key: the attribute value {type(obj).__name__} "
+            f"cannot be compared by value, so every {cls.__qualname__} instance holding one "
+            f"compiles its own closed loop; override structure_key() to return what "
+            f"determines the law's expressions", UserWarning, stacklevel=4)
+    return ("id", type(obj).__qualname__, entry[1])
+
+
+def _value_key(obj, owner=None):
+    """A hashable key equal for equal values (see :meth:`Controller.structure_key`)."""
+    if obj is None or isinstance(obj, (str, bytes)):
+        return obj
+    if isinstance(obj, (bool, np.bool_)):
+        return ("bool", bool(obj))
+    if isinstance(obj, numbers.Integral):
+        return ("int", int(obj))
+    if isinstance(obj, (numbers.Real, numbers.Complex)):
+        return (type(obj).__name__, repr(obj))
+    if isinstance(obj, np.ndarray):
+        if obj.dtype == object:
+            return ("object-array", obj.shape, tuple(_value_key(v, owner) for v in obj.flat))
+        return ("array", obj.dtype.str, obj.shape, np.ascontiguousarray(obj).tobytes())
+    if isinstance(obj, ca.DM):
+        return ("DM", obj.shape, np.asarray(obj, dtype=float).tobytes())
+    if isinstance(obj, enum.Enum):
+        return ("enum", type(obj).__qualname__, obj.name)
+    if isinstance(obj, (tuple, list)):
+        return (type(obj).__name__, tuple(_value_key(v, owner) for v in obj))
+    if isinstance(obj, Mapping):
+        items = [(_value_key(k, owner), _value_key(v, owner)) for k, v in obj.items()]
+        return ("dict", tuple(sorted(items, key=repr)))
+    if isinstance(obj, (set, frozenset)):
+        return ("set", tuple(sorted((_value_key(v, owner) for v in obj), key=repr)))
+    if isinstance(obj, type):
+        return ("type", obj.__module__, obj.__qualname__)
+    if dataclasses.is_dataclass(obj):
+        return ("dataclass", type(obj).__module__, type(obj).__qualname__,
+                tuple((f.name, _value_key(getattr(obj, f.name), owner))
+                      for f in dataclasses.fields(obj)))
+    from ..model import QuadrotorModel
+
+    if isinstance(obj, QuadrotorModel):
+        return ("QuadrotorModel", obj.actuation, obj.fidelity, obj.ideal_actuators,
+                obj.allocation, obj.nx, _value_key(obj.params, owner))
+    if obj is owner:
+        return ("self",)
+    if isinstance(obj, Controller):      # a law inside a law: its structure and its gains
+        return ("controller", obj.structure_key(), _value_key(obj.gains, owner))
+    key = getattr(obj, "structure_key", None)
+    if callable(key):
+        return ("structure_key", type(obj).__module__, type(obj).__qualname__, key())
+    return _identity_key(obj, owner)
