@@ -309,7 +309,7 @@ def _as_scalar(value, name: str) -> float | None:
     if isinstance(value, Mapping):
         raise TypeError(f"{name} as a mapping channel -> value needs a SimulationResult or "
                         f"2-D data with a list of channel names, got {value!r}")
-    if isinstance(value, (bool, np.bool_)):
+    if isinstance(value, (bool, np.bool_, str, bytes)):
         raise TypeError(f"{name} must be a real number, got {value!r}")
     if np.iscomplexobj(value):
         raise TypeError(f"{name} must be real, got {value!r}")
@@ -516,12 +516,38 @@ def _channel_mapping(value, name: str, available) -> object:
     return _v.mapping_keys(value, name, valid, resolve=resolve)
 
 
+def _first_nonfinite_time(res, available) -> float | None:
+    """Time of the first non-finite sample of a result that was not flagged as
+    diverged (any channel, or the full state ``res.x`` if it has one): from then
+    on the whole run is invalid, so every channel of it is unstable."""
+    t = np.asarray(res.t, dtype=float).reshape(-1)
+    first = None
+    arrays = []
+    x = getattr(res, "x", None)
+    if isinstance(x, np.ndarray) and x.ndim == 2 and x.shape[0] == t.size:
+        arrays.append(x)
+    for c in available:
+        try:
+            y = np.asarray(res[c], dtype=float).reshape(t.size, -1)
+        except (KeyError, IndexError, ValueError, TypeError):
+            continue
+        arrays.append(y)
+    for a in arrays:
+        bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+        if bad.size and (first is None or bad[0] < first):
+            first = int(bad[0])
+    return None if first is None else float(t[first])
+
+
 def _simresult_info(res, channel, yfinal, yinit, st, rt):
     available = [str(c) for c in res.channels]
     yfinal = _channel_mapping(yfinal, "yfinal", available)
     yinit = _channel_mapping(yinit, "yinit", available)
     diverged = bool(getattr(res, "diverged", False))
     t_div = getattr(res, "t_diverged", None)
+    if not diverged:
+        t_div = _first_nonfinite_time(res, available)
+        diverged = t_div is not None
     if diverged:
         t = np.asarray(res.t, dtype=float).reshape(-1)  # may be a single sample
         if t_div is None and t.size:
