@@ -33,7 +33,8 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
     axes : sequence of matplotlib Axes, optional
         One per channel; created if omitted.
     reference : bool
-        Draw the reference of the first run as a dotted line.
+        Draw the reference of the longest run (the first of equally long
+        ones) as a dotted line.
     title : str, optional
         Figure title.
     layout : {"grid", "column"}
@@ -93,10 +94,11 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
             if r.diverged:
                 kw.setdefault("ls", "--")
             line, = ax.plot(r.t, r[c] * scale, label=lab, **kw)
-            if r.diverged:
+            if r.diverged and len(r.t):  # a run may have no good sample at all
                 ax.plot(r.t[-1], r[c][-1] * scale, "x", ms=9, mew=2, color=line.get_color())
         if reference:
-            r0 = next(iter(results.values()))
+            # the longest run's reference (a diverged first run may have stopped at once)
+            r0 = max(results.values(), key=lambda r: len(r.t))
             ax.plot(r0.t, r0.reference(c) * scale, ":", color="k", lw=1, label="reference")
         ax.set_ylabel(f"{name} [{unit}]")
         ax.set_xlabel("time [s]")

@@ -330,8 +330,10 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
     Returns
     -------
     TuningResult
-        ``interrupted=True`` (best gains so far, no validation) if Ctrl-C
-        stopped the optimizer after at least one candidate had a finite cost.
+        ``interrupted=True`` (best gains so far, no validation, and a
+        ``RuntimeWarning``) if Ctrl-C stopped the optimizer after at least one
+        candidate had a finite cost.  Code that goes on with the result (a
+        study, a report) must check ``interrupted``.
 
     Raises
     ------
@@ -433,6 +435,9 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
                                     f"finite cost ({n_sims[0]} simulations done): no gains to "
                                     "return")
         x, fun = best["x"], best["f"]
+        warnings.warn(f"tune ({mname}) was interrupted (Ctrl-C) after {n_sims[0]} simulations: "
+                      f"returning the best gains so far (cost {fun:.6g}); "
+                      "TuningResult.interrupted is True", RuntimeWarning, stacklevel=2)
         if res is None:
             from scipy.optimize import OptimizeResult
 

@@ -340,6 +340,34 @@ def test_item_2_compare_never_prints_a_number_for_a_non_finite_run():
         assert "nan" not in tab.to_markdown().lower()
 
 
+class _NoGoodSample(_Unflagged):
+    """A diverged run with no good sample at all (its initial state was already bad)."""
+
+    diverged = True
+    t_diverged = 0.0
+
+    def __init__(self):
+        self.t = np.zeros(0)
+        self._y = {"phi": np.zeros(0), "z": np.zeros(0)}
+
+    def reference(self, name):
+        return np.zeros(0)
+
+
+def test_a_diverged_run_without_samples_is_unstable_everywhere(tilt_run):
+    import matplotlib.pyplot as plt
+
+    from quadctl.plot import plot_response
+
+    empty = _NoGoodSample()
+    assert all(i.unstable and i.reason == "unstable (t = 0 s)" for i in stepinfo(empty).values())
+    tab = compare({"empty": empty, "good": tilt_run}, channels="z")
+    assert all(row[1] == "unstable (t = 0 s)" and isinstance(row[2], float) for row in tab.rows)
+    fig = plot_response({"empty": empty, "good": tilt_run}, channels=["roll", "z"])
+    assert fig.axes[0].get_lines()[-1].get_label() == "reference"
+    plt.close(fig)
+
+
 def test_compare_shows_no_infinite_step_metric():
     bad = StepInfo(RiseTime=math.inf, SettlingTime=1.0, Overshoot=0.0, SteadyStateError=0.0,
                    channel="z")
@@ -406,8 +434,9 @@ def test_item_1_ctrl_c_during_tune_returns_the_best_so_far():
     def cb(intermediate_result):
         raise KeyboardInterrupt  # Ctrl-C after the first iteration
 
-    res = qc.tune(qc.PID(), SPACE, SC, method="pso", model=MODEL, popsize=4, maxiter=20,
-                  rng=0, callback=cb)
+    with pytest.warns(RuntimeWarning, match=r"interrupted \(Ctrl-C\) after 8 simulations"):
+        res = qc.tune(qc.PID(), SPACE, SC, method="pso", model=MODEL, popsize=4, maxiter=20,
+                      rng=0, callback=cb)
     assert res.interrupted and not res.success
     assert res.n_simulations == 4 * 2  # the initial swarm and one iteration, not 20
     g = res.gains
@@ -446,8 +475,9 @@ def test_item_1_optimizer_that_lets_ctrl_c_through():
         func(pts)
         raise KeyboardInterrupt
 
-    res = qc.tune(qc.PID(), SPACE, SC, method=evaluate_then_interrupted, model=MODEL,
-                  popsize=4, maxiter=3, rng=0)
+    with pytest.warns(RuntimeWarning, match="interrupted"):
+        res = qc.tune(qc.PID(), SPACE, SC, method=evaluate_then_interrupted, model=MODEL,
+                      popsize=4, maxiter=3, rng=0)
     costs = [qc.evaluate_cost(MODEL, qc.PID(), SC,
                               gains=qc.PIDGains().replace(roll_kp=p[0], roll_kd=p[1])).cost[0]
              for p in pts]
