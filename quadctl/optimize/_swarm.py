@@ -552,7 +552,9 @@ vectorized, x0, ftol, patience, disp, progress
     -------
     OptimizeResult
         As for :func:`pso`; ``history.inertia`` has shape
-        ``(nit + 1, popsize)`` (row 0 is NaN).  The same `rng` gives the same
+        ``(nit + 1, popsize)`` (row 0 is NaN; with ``'adaptive'`` the
+        entries of the particles moved by elitist learning are the eq 4.5
+        weights they were not given).  The same `rng` gives the same
         result bit for bit, for any `workers` and `vectorized`.
 
     See Also
