@@ -270,10 +270,20 @@ def test_item_10_cost_evaluate_needs_no_np_trapezoid(tilt_run, monkeypatch):
 
 @pytest.fixture(scope="module")
 def first_step_divergence():
-    """A run that leaves its bounds at once: |z| <= 1 m from z = 3 m."""
-    r = qc.simulate(MODEL, qc.PID(), Scenario(x0={"z": 3.0}, bounds={"z": 1.0}, t_final=1.0))
+    """A run that leaves its bounds in its first step: roll 1.5 rad turning at 500 rad/s
+    passes 90 deg within 1 ms (the ``quadctl simulate --angle 91`` of the report, now
+    that such a tilt is rejected at construction)."""
+    r = qc.simulate(MODEL, qc.PID(), Scenario(x0={"phi": 1.5, "dphi": 500.0}, t_final=1.0))
     assert r.diverged and r.t.size == 1
     return r
+
+
+def test_a_run_that_starts_out_of_bounds_has_no_rise_time(tilt_run):
+    r = qc.simulate(MODEL, qc.PID(), Scenario(x0={"z": 3.0}, bounds={"z": 1.0}, t_final=1.0))
+    assert r.diverged and r.t.size <= 1
+    assert all(i.unstable for i in stepinfo(r).values())
+    tab = compare({"out": r, "good": tilt_run}, channels="z")
+    assert all(isinstance(row[1], str) and isinstance(row[2], float) for row in tab.rows)
 
 
 def test_item_3_stepinfo_on_a_run_that_diverged_at_its_first_step(first_step_divergence):
@@ -582,3 +592,21 @@ def test_plot_a_run_that_diverged_at_its_first_step(first_step_divergence, tilt_
     labels = [ln.get_label() for ln in fig.axes[0].get_lines()]
     assert any(lab.startswith("bad: unstable (t = ") for lab in labels)
     plt.close(fig)
+
+
+# ---------------------------------------------------------------------------
+# the docs page on failure behaviour runs as written
+# ---------------------------------------------------------------------------
+
+
+def test_failures_page_examples_run():
+    import doctest
+    import pathlib
+    import warnings
+
+    page = pathlib.Path(__file__).resolve().parents[1] / "docs" / "failures.rst"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        result = doctest.testfile(str(page), module_relative=False, report=True,
+                                  optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 10 and result.failed == 0
