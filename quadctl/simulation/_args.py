@@ -7,11 +7,12 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..controllers.base import Controller, Gains
-from ..model import QuadrotorModel
+from ..model import STATE_NAMES, QuadrotorModel
 from ..params import QuadrotorParams
 from ..scenarios import Scenario
 
-__all__ = ["as_scenario", "check_model_controller", "gain_matrix", "param_list"]
+__all__ = ["as_scenario", "check_model_controller", "gain_matrix", "param_list",
+           "initial_states"]
 
 
 def as_scenario(scenario, t_final=None, dt=None) -> Scenario:
@@ -60,6 +61,11 @@ def _gain_row(controller: Controller, g) -> np.ndarray | None:
     return None
 
 
+def _indexed(argname: str, i: int, err: Exception) -> Exception:
+    """``err`` again, its message prefixed with ``argname[i]: ``."""
+    return type(err)(f"{argname}[{i}]: {err}")
+
+
 def gain_matrix(controller: Controller, gains) -> np.ndarray:
     """Gains as a ``(B, n_gains)`` array.
 
@@ -75,12 +81,19 @@ def gain_matrix(controller: Controller, gains) -> np.ndarray:
     if row is not None:
         return row[None, :]
     if isinstance(gains, (list, tuple)) and gains:
-        rows = [_gain_row(controller, g) for g in gains]
+        rows = []
+        for i, g in enumerate(gains):
+            try:
+                rows.append(_gain_row(controller, g))
+            except (TypeError, ValueError) as err:
+                raise _indexed("gains", i, err) from None
         if all(r is not None for r in rows):
             return np.stack(rows)
         if any(r is not None for r in rows):
-            raise TypeError("gains: a sequence must hold only gain sets (Gains or dicts) or "
-                            "only numbers")
+            i = next(j for j, r in enumerate(rows) if r is None)
+            raise TypeError(f"gains: a sequence must hold only gain sets (Gains or dicts) or "
+                            f"only numbers; gains[{i}] is {type(gains[i]).__name__} "
+                            f"{gains[i]!r}")
     try:
         a = np.asarray(gains, dtype=float)
     except (TypeError, ValueError):
@@ -91,24 +104,98 @@ def gain_matrix(controller: Controller, gains) -> np.ndarray:
     if a.ndim != 2 or a.shape[1] != len(G.names()):
         raise ValueError(f"gains must have {len(G.names())} columns ({list(G.names())}), "
                          f"got shape {np.shape(gains)}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError("gains must be finite")
+    if a.shape[0] == 0:
+        raise ValueError("gains: an empty batch (0 gain sets)")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        i, j = (int(v) for v in np.argwhere(bad)[0])
+        raise ValueError(f"gains must be finite; gains[{i}][{j}] ({G.names()[j]}) is "
+                         f"{float(a[i, j])!r}")
     return a
+
+
+def _check_params_for(model: QuadrotorModel, p: QuadrotorParams, argname: str) -> None:
+    """``ValueError`` for parameters the model's equations cannot use.
+
+    The voltage-level motor law divides by the rotor inertia (eq 3.24), so
+    it needs ``Jr > 0``; the other levels accept ``Jr = 0`` (no gyroscopic
+    term), a legitimate limit.
+    """
+    if model.actuation == "voltage" and not p.Jr > 0:
+        raise ValueError(f"{argname}.Jr must be > 0 for a voltage-level model (the motor law "
+                         f"divides by the rotor inertia), got Jr={p.Jr!r}")
 
 
 def param_list(model: QuadrotorModel, scenario: Scenario | None, params) -> list:
     """Plant parameters as a list of QuadrotorParams (default: the
-    scenario's, else the model's)."""
+    scenario's, else the model's).
+
+    ``TypeError`` naming the index of an entry that is not a QuadrotorParams;
+    ``ValueError`` for an empty sequence or parameters the model cannot use
+    (``Jr = 0`` at the voltage level).
+    """
     if params is None:
-        return [(scenario.params if scenario is not None else None) or model.params]
+        p = (scenario.params if scenario is not None else None) or model.params
+        _check_params_for(model, p, "params")
+        return [p]
     if isinstance(params, QuadrotorParams):
+        _check_params_for(model, params, "params")
         return [params]
+    if isinstance(params, (str, bytes, Mapping)):
+        raise TypeError(f"params must be QuadrotorParams or a sequence of them, got "
+                        f"{type(params).__name__}")
     try:
         params = list(params)
     except TypeError:
         raise TypeError(f"params must be QuadrotorParams or a sequence of them, got "
                         f"{type(params).__name__}") from None
-    for p in params:
+    if not params:
+        raise ValueError("params: an empty sequence (0 parameter sets)")
+    for i, p in enumerate(params):
         if not isinstance(p, QuadrotorParams):
-            raise TypeError(f"params must be QuadrotorParams, got {type(p).__name__}")
+            raise TypeError(f"params[{i}] must be QuadrotorParams, got {type(p).__name__}")
+        _check_params_for(model, p, f"params[{i}]")
     return params
+
+
+def initial_states(model: QuadrotorModel, scenario: Scenario, x0, plist) -> list:
+    """Initial plant states for a batch, checked before any work.
+
+    ``x0``: ``None`` (the scenario's), one state (``nx`` entries, or the 12
+    rigid-body states of a model with rotor-speed states, which then start
+    at each run's hover speed) or a sequence/array of ``B`` of them.
+    ``ValueError`` naming ``x0`` (and the index) for a wrong length, a
+    ragged batch or a non-finite entry.
+    """
+    if x0 is None:
+        xs = [np.asarray(scenario.initial_state(), dtype=float)]
+    else:
+        if isinstance(x0, (str, bytes, Mapping)):
+            raise TypeError(f"x0 must be an array of initial states, got {type(x0).__name__}")
+        try:
+            a = np.asarray(x0, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"x0 must be one initial state ({model.nx} numbers) or a "
+                             f"sequence of them of equal length, got {x0!r:.200}") from None
+        if a.ndim not in (1, 2) or a.size == 0:
+            raise ValueError(f"x0 must have shape ({model.nx},) or (B, {model.nx}), got "
+                             f"shape {a.shape}")
+        xs = [a] if a.ndim == 1 else list(a)
+    rigid = len(STATE_NAMES)
+    out = []
+    B = max(len(xs), len(plist))
+    for i in range(B):
+        x = xs[i % len(xs)]
+        where = "x0" if len(xs) == 1 else f"x0[{i % len(xs)}]"
+        if x.size == rigid and model.nx > rigid:
+            x = np.concatenate([x, np.full(model.nx - rigid, plist[i % len(plist)].hover_speed)])
+        if x.size != model.nx:
+            raise ValueError(f"{where} must have {model.nx} entries "
+                             f"({', '.join(model.state_names)}) for this model, got {x.size}")
+        bad = ~np.isfinite(x)
+        if bad.any():
+            j = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"{where} must be finite; {where}[{j}] ({model.state_names[j]}) "
+                             f"is {float(x[j])!r}")
+        out.append(x)
+    return out

@@ -162,6 +162,10 @@ class _Rolled:
                                ["t", "z", "k", "p", "pc", "s"], ["zdot"])
         out = ca.Function("out", [t, zc, k, p, pc, s],
                           [ca.substitute(ca.vertcat(uh, U, omega, sat, R[:, 0], d), uh, u_cmd)])
+        # every signal a sample computes from time alone (references with their
+        # derivatives, the disturbance), summed: one number that is NaN or inf
+        # as soon as one of them is (see the finiteness rule in rk4_step)
+        sig_fn = ca.Function("qc_sig", [t, s], [ca.sum1(ca.vec(R)) + ca.sum1(d)])
         hold = scenario.sample_and_hold
         nz = nx + nc + 1
         h = self.dt
@@ -199,9 +203,28 @@ class _Rolled:
             k4 = F(tk + h, zr + h * k3)
             zn = zr + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             xi = [j for j, i in enumerate(keep) if i < nx]
-            ok = ca.logic_and(alive > 0.5, ca.mmax(ca.fabs(zn)) < _BIG)
-            ok = ca.logic_and(ok, ca.mmax(ca.fabs(zn[xi]) - bounds[[keep[j] for j in xi]]) < 0)
-            z_next = ca.if_else(ok, ca.vertcat(zn, 1.0, idx + 1), z)
+            # The finiteness rule.  A sum is NaN or inf as soon as one term is,
+            # and |NaN| < inf is false, so one comparison per sum tests every
+            # entry (mmax and fmax skip NaN, and CasADi simplifies v == v and
+            # v - v away, so neither can test finiteness).  Sample k is bad if
+            # its state, its command, references, disturbance or vector field
+            # is not finite, or its state out of range (an entry beyond _BIG or
+            # outside the bounds); the step is accepted if sample k and the new
+            # state are good.
+            bx = bounds[[keep[j] for j in xi]]
+
+            def in_range(v):
+                return ca.logic_and(ca.mmax(ca.fabs(v)) < _BIG, ca.mmax(ca.fabs(v[xi]) - bx) < 0)
+
+            sample_ok = ca.logic_and(
+                ca.fabs(ca.sum1(zr) + ca.sum1(u_k) + sig_fn(tk, s) + ca.sum1(k1)) < math.inf,
+                in_range(zr))
+            next_ok = ca.logic_and(ca.fabs(ca.sum1(zn)) < math.inf, in_range(zn))
+            ok = ca.logic_and(alive > 0.5, ca.logic_and(sample_ok, next_ok))
+            # a rejected step freezes the run at sample k; alive records why
+            # (0: the new state was bad, -1: sample k itself was), once
+            dead = ca.if_else(alive > 0.5, ca.if_else(sample_ok, 0.0, -1.0), alive)
+            z_next = ca.if_else(ok, ca.vertcat(zn, 1.0, idx + 1), ca.vertcat(zr, dead, idx))
             # share repeated subexpressions (the same sin/cos in plant and law)
             return z, ca.cse(z_next), tk, zr
 
@@ -287,7 +310,9 @@ class _Rolled:
                 if cf is not None:
                     f = cf
                 elif self._want == "c":
-                    raise RuntimeError("backend='c' requested but no working C compiler was found")
+                    raise RuntimeError(f"backend='c' requested but {f.name()} could not be "
+                                       f"compiled (see the warning above); use backend='auto' "
+                                       f"to fall back to CasADi's VM")
                 else:
                     self.backend = "vm"
             elif self._want == "c":

@@ -66,7 +66,9 @@ class SimulationResult:
     Attributes
     ----------
     t : numpy.ndarray
-        Time [s], shape ``(n,)``.  A diverged run stops at its last good sample.
+        Time [s], shape ``(n,)``.  A diverged run stops at its last good
+        sample, ``t[-1] = t_diverged - dt`` (no sample at all, ``n = 0``, if
+        the first one was not good).
     x : numpy.ndarray
         Plant states, shape ``(n, nx)``, columns :attr:`state_names`.
     xc : numpy.ndarray
@@ -95,11 +97,13 @@ class SimulationResult:
         Disturbance force [N] and torque [N m], shape ``(n, 6)``, columns
         ``fx, fy, fz, tx, ty, tz``.
     cost : float
-        Running cost integrated by the RK4 steps (``inf`` if diverged).
+        Running cost integrated by the RK4 steps (``inf`` if diverged; never
+        NaN).
     diverged : bool
-        Whether a step was rejected (see :mod:`quadctl.simulation`).
+        Whether the run met a sample that was not finite or out of range
+        (the finiteness rule of :mod:`quadctl.simulation`).
     t_diverged : float or None
-        Time of the first rejected step [s]; ``None`` if not diverged.
+        Time of the first bad sample [s]; ``None`` if not diverged.
     state_names : tuple of str
         Plant state names, the columns of :attr:`x` (the model's
         ``state_names``).
@@ -251,7 +255,10 @@ class SimulationResult:
 
     @property
     def saturation_fraction(self) -> float:
-        """Fraction of samples in which any rotor was saturated."""
+        """Fraction of samples in which any rotor was saturated (0 for a run
+        without samples)."""
+        if not len(self.t):
+            return 0.0
         return float(np.mean(np.any(self.saturated, axis=1)))
 
     @property
@@ -358,8 +365,9 @@ class SimulationResult:
                   else f"cost = {self.cost:.4g}")
         sat = f", saturated {100 * self.saturation_fraction:.1f} % of samples" \
             if self.saturated.any() else ""
+        span = f"to t = {self.t[-1]:.3f} s" if len(self.t) else "(no good sample)"
         return (f"<SimulationResult {self.label or self.controller!s} on {self.scenario!r}: "
-                f"{len(self.t)} samples to t = {self.t[-1]:.3f} s, {status}{sat}>")
+                f"{len(self.t)} samples {span}, {status}{sat}>")
 
     def _repr_html_(self):
         return "<pre>" + repr(self).replace("<", "&lt;").replace(">", "&gt;") + "</pre>"
@@ -376,9 +384,11 @@ class CostResult:
     cost : numpy.ndarray
         Shape ``(B,)``; ``inf`` for diverged runs.
     diverged : numpy.ndarray of bool
-        Shape ``(B,)``: whether a step of the run was rejected.
+        Shape ``(B,)``: whether the run met a sample that was not finite or
+        out of range (the finiteness rule of :mod:`quadctl.simulation`).
     t_diverged : numpy.ndarray
-        Divergence time per run [s] (NaN where it did not diverge).
+        Time of each run's first bad sample [s] (NaN where it did not
+        diverge).
     final_state : numpy.ndarray
         Shape ``(B, nx)``.  States that neither the cost, the control law
         nor a divergence check depends on (``x, y`` and their rates for the

@@ -9,35 +9,21 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping
 
 import numpy as np
 
+from .._validate import count
 from ..controllers.base import REF_CHANNELS, Controller
 from ..costs import get_cost
 from ..model import _INPUT_NAMES, QuadrotorModel
-from ._args import as_scenario, check_model_controller, gain_matrix, param_list
+from ..params import QuadrotorParams
+from ._args import (as_scenario, check_model_controller, gain_matrix, initial_states,
+                    param_list)
 from .closedloop import _call, closed_loop
 from .results import CostResult, SimulationResult
 
 __all__ = ["simulate", "simulate_batch", "evaluate_cost"]
-
-
-def _x0_list(model, scenario, x0s, plist):
-    if x0s is None:
-        x0s = [scenario.initial_state()]
-    else:
-        a = np.asarray(x0s, dtype=float)
-        x0s = [a] if a.ndim == 1 else list(a)
-    out = []
-    B = max(len(x0s), len(plist))
-    for i in range(B):
-        x = np.asarray(x0s[i % len(x0s)], float).ravel()
-        if x.size == 12 and model.nx == 16:
-            x = np.concatenate([x, np.full(4, plist[i % len(plist)].hover_speed)])
-        if x.size != model.nx:
-            raise ValueError(f"x0 must have {model.nx} entries for this model, got {x.size}")
-        out.append(x)
-    return out
 
 
 def _ref0(cl, S):
@@ -45,18 +31,27 @@ def _ref0(cl, S):
     return {c: tuple(R[i]) for i, c in enumerate(REF_CHANNELS)}
 
 
-def _prepare(model, controller, scenario, gains, params, x0, cost, backend):
+def _prepare(model, controller, scenario, gains, params, x0, cost, backend, workers=None,
+             labels=None):
+    """Check every argument of a run, then get the closed loop and the numbers.
+
+    The checks come first, so a bad argument fails before any expression is
+    built or compiled.
+    """
     check_model_controller(model, controller)
-    cl = closed_loop(model, controller, scenario, cost, backend)
+    cost_obj = None if cost is None else get_cost(cost)
     K = gain_matrix(controller, gains)
     plist = param_list(model, scenario, params)
-    xs = _x0_list(model, scenario, x0, plist)
+    xs = initial_states(model, scenario, x0, plist)
     sizes = {len(K), len(plist), len(xs)} - {1}
     if len(sizes) > 1:
         raise ValueError(f"batch sizes disagree: {len(K)} gain sets, {len(plist)} parameter sets, "
                          f"{len(xs)} initial states (each must be 1 or the same B)")
     B = max(len(K), len(plist), len(xs))
-    S = cl.scenario_vector(scenario, cl.cost if cost is None else get_cost(cost))
+    w = _workers(workers, B)
+    labels = _labels(labels, B)
+    cl = closed_loop(model, controller, scenario, cost, backend)
+    S = cl.scenario_vector(scenario, cl.cost if cost_obj is None else cost_obj)
     ref0 = _ref0(cl, S)
     Z0 = np.stack([np.concatenate([x, controller.initial_state(x, ref0), [0.0, 1.0, 0.0]])
                    for x in xs])
@@ -65,7 +60,7 @@ def _prepare(model, controller, scenario, gains, params, x0, cost, backend):
     # every batched input has B rows (CasADi's map needs all or one)
     Z0, K, P = (np.ascontiguousarray(np.broadcast_to(a, (B, a.shape[1])) if len(a) == 1 and B > 1
                                      else a) for a in (Z0, K, P))
-    return cl, B, Z0, K, P, PC, S, plist
+    return cl, B, Z0, K, P, PC, S, plist, w, labels
 
 
 def _tile(B, *vectors):
@@ -76,26 +71,60 @@ def _tile(B, *vectors):
 def _workers(workers, B):
     if workers is None:
         workers = os.cpu_count() or 1
-    if not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers must be a positive int, got {workers!r}")
-    return min(workers, B)
+    return min(count(workers, "workers", minimum=1), B)
+
+
+def _labels(labels, B):
+    """``labels`` checked against the batch: ``B`` strings, or ``None``."""
+    if labels is None:
+        return None
+    if isinstance(labels, (str, bytes)):
+        raise TypeError(f"labels must be a sequence of {B} str, got the single str {labels!r}")
+    try:
+        labels = list(labels)
+    except TypeError:
+        raise TypeError(f"labels must be a sequence of str, got {type(labels).__name__}") from None
+    if len(labels) != B:
+        raise ValueError(f"labels must have {B} entries (one per run), got {len(labels)}")
+    for i, lab in enumerate(labels):
+        if not isinstance(lab, str):
+            raise TypeError(f"labels[{i}] must be a str, got {type(lab).__name__} {lab!r}")
+    return labels
+
+
+def _good_samples(alive, steps):
+    """Number of good samples from the loop's ``alive`` flag and accepted ``steps``.
+
+    A run that was never stopped has ``alive = 1`` and ``N + 1`` good samples;
+    a step rejected for its new state (``alive = 0``) leaves samples
+    ``0 .. steps``; one rejected for sample ``steps`` itself (its command,
+    references, disturbance or vector field not finite; ``alive = -1``)
+    leaves ``0 .. steps - 1``.  Works elementwise on arrays.
+    """
+    steps = np.round(steps).astype(int)
+    return np.where(np.asarray(alive) < -0.5, steps, steps + 1)
 
 
 def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model):
     """Z: (N + 1, nz) augmented states and Y: (N + 1, ny) outputs at each sample."""
     nx, nc = cl.nx, cl.nc
-    n_ok = int(round(Z[-1, nx + nc + 2]))  # accepted steps
-    diverged = n_ok < cl.N
-    n = n_ok + 1
+    n = int(_good_samples(Z[-1, nx + nc + 1], Z[-1, nx + nc + 2]))
+    # the outputs of the last sample are not seen by the loop's test (no step
+    # follows it); any non-finite output ends the good samples as well
+    bad = ~np.isfinite(Y[:n]).all(axis=1)
+    if bad.any():
+        n = int(np.argmax(bad))
+    diverged = n <= cl.N
     S = Z[:n]  # (n, nz): the columns below are views
-    Yv = Y[:n]  # outputs at z_0..z_n_ok (a frozen run repeats its last good sample)
+    Yv = Y[:n]  # outputs at the good samples (a frozen run repeats its last one)
     t = np.arange(n) * cl.dt
+    q = float(S[-1, nx + nc]) if n else math.nan
     return SimulationResult(
         t=t, x=S[:, :nx], xc=S[:, nx:nx + nc], u=Yv[:, 0:4], wrench=Yv[:, 4:8],
         omega=Yv[:, 8:12], saturated=Yv[:, 12:16] > 0.5, references=Yv[:, 16:22],
         disturbance=Yv[:, 22:28],
-        cost=math.inf if diverged else float(S[-1, nx + nc]),
-        diverged=diverged, t_diverged=(n_ok + 1) * cl.dt if diverged else None,
+        cost=math.inf if diverged or not math.isfinite(q) else q,
+        diverged=diverged, t_diverged=n * cl.dt if diverged else None,
         state_names=model.state_names, controller_state_names=tuple(controller.state_names),
         input_names=_INPUT_NAMES[controller.output], params=params, label=label,
         scenario=scenario.name, controller=type(controller).__name__, cost_name=cost_name)
@@ -143,11 +172,20 @@ def simulate(model: QuadrotorModel, controller: Controller, scenario=None, t_fin
     (2.0, (2001, 12))
     """
     scenario = as_scenario(scenario, t_final, dt)
-    if gains is not None and not isinstance(gains, (controller.gains_type, dict)):
+    check_model_controller(model, controller)
+    if gains is not None and not isinstance(gains, (controller.gains_type, Mapping)):
+        hint = " (one run per gain set: use simulate_batch)" if isinstance(
+            gains, (list, tuple, np.ndarray)) else ""
         raise TypeError(f"gains must be a {controller.gains_type.__name__} or a dict of its "
-                        f"fields, got {type(gains).__name__}")
-    cl, B, Z0, K, P, PC, S, plist = _prepare(model, controller, scenario, gains, params,
-                                             None, cost, backend)
+                        f"fields, got {type(gains).__name__}{hint}")
+    if params is not None and not isinstance(params, QuadrotorParams):
+        hint = (" (simulate runs one parameter set; for several, use simulate_batch)"
+                if isinstance(params, (list, tuple)) else "")
+        raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}{hint}")
+    if not isinstance(label, str):
+        raise TypeError(f"label must be a str, got {type(label).__name__} {label!r}")
+    cl, B, Z0, K, P, PC, S, plist, _, _ = _prepare(model, controller, scenario, gains, params,
+                                                   None, cost, backend)
     N = cl.N
     Z, Y = _call(cl.traj, [Z0[0], K[0], P[0], PC, S], [(N + 1, cl.nz), (N + 1, cl.ny)])
     return _unpack(cl, Z, Y, scenario, controller, plist[0], label, cl.cost.name, model)
@@ -193,11 +231,9 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
     2
     """
     scenario = as_scenario(scenario, None, None)
-    cl, B, Z0, K, P, PC, S, plist = _prepare(model, controller, scenario, gains, params, x0,
-                                             cost, backend)
-    if labels is not None and len(labels) != B:
-        raise ValueError(f"labels must have {B} entries, got {len(labels)}")
-    f = cl.mapped("traj", B, _workers(workers, B))
+    cl, B, Z0, K, P, PC, S, plist, w, labels = _prepare(
+        model, controller, scenario, gains, params, x0, cost, backend, workers, labels)
+    f = cl.mapped("traj", B, w)
     N = cl.N
     Z, Y = _call(f, [Z0, K, P, *_tile(B, PC, S)], [(B * (N + 1), cl.nz), (B * (N + 1), cl.ny)])
     out = []
@@ -239,9 +275,11 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
     (2,)
     """
     scenario = as_scenario(scenario, None, None)
-    cl, B, Z0, K, P, PC, S, plist = _prepare(model, controller, scenario, gains, params, x0,
-                                             cost, backend)
-    w = _workers(workers, B)
+    if not isinstance(specialize, (bool, np.bool_)):
+        raise TypeError(f"specialize must be a bool, got {type(specialize).__name__} "
+                        f"{specialize!r}")
+    cl, B, Z0, K, P, PC, S, plist, w, _ = _prepare(model, controller, scenario, gains, params,
+                                                   x0, cost, backend, workers)
     if specialize and (len(P) == 1 or np.all(P == P[0])):
         f = cl.specialized_final(P[0], PC, S, B, w)
         (ZR,) = _call(f, [Z0, K], [(B, len(cl.final_index))])
@@ -251,8 +289,9 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
     ZN = np.full((cl.nz, B), np.nan)
     ZN[cl.final_index] = ZR.T
     nx, nc = cl.nx, cl.nc
-    n_ok = np.round(ZN[nx + nc + 2]).astype(int)
-    div = n_ok < cl.N
-    c = np.where(div, np.inf, ZN[nx + nc])
-    return CostResult(cost=c, diverged=div, t_diverged=np.where(div, (n_ok + 1) * cl.dt, np.nan),
+    n = _good_samples(ZN[nx + nc + 1], ZN[nx + nc + 2])
+    div = n <= cl.N
+    q = ZN[nx + nc]
+    c = np.where(div | ~np.isfinite(q), np.inf, q)
+    return CostResult(cost=c, diverged=div, t_diverged=np.where(div, n * cl.dt, np.nan),
                       final_state=ZN[:nx].T.copy())
