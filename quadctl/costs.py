@@ -189,6 +189,9 @@ class Cost:
         """
         if isinstance(result, (list, tuple)):
             return np.array([self.evaluate(r) for r in result])
+        if not all(hasattr(result, a) for a in ("t", "diverged", "reference", "__getitem__")):
+            raise TypeError(f"Cost.evaluate needs a SimulationResult (or a list of them), got "
+                            f"{type(result).__name__}")
         if result.diverged:
             return math.inf
         t = result.t

@@ -128,13 +128,19 @@ class Reference:
             A float for a scalar ``t``, else an array of ``t``'s size; in
             the channel's unit per ``s**order``.
         """
+        order = _v.count(order, "order")
+        try:
+            tt = np.atleast_1d(np.asarray(t, dtype=float))
+        except (TypeError, ValueError):
+            raise TypeError(f"t must be a time or an array of times, got {t!r}") from None
+        if not np.all(np.isfinite(tt)):
+            raise ValueError(f"t must be finite, got {t!r}")
         ts = ca.SX.sym("t")
         q = ca.SX.sym("q", self.n_params)
         e = self.expression(ts, q)
         for _ in range(order):
             e = ca.jacobian(e, ts)
         f = ca.Function("r", [ts, q], [e])
-        tt = np.atleast_1d(np.asarray(t, float))
         out = np.array(f.map(tt.size)(tt.reshape(1, -1), np.array(self.values()))).ravel()
         return out if np.ndim(t) else float(out[0])
 
@@ -599,6 +605,10 @@ class Scenario:
         ('tilt 55 deg', 1000, 0.9599)
         """
         angle_deg = _num("Scenario.tilt: angle_deg", angle_deg)
+        z0 = _num("Scenario.tilt: z0", z0)
+        z_ref = _num("Scenario.tilt: z_ref", z_ref)
+        if name is not None and not isinstance(name, str):
+            raise TypeError(f"Scenario.tilt: name must be a str or None, got {name!r}")
         if not abs(angle_deg) < 90.0:
             raise ValueError(f"Scenario.tilt: angle_deg must be strictly between -90 and 90 "
                              f"(the Euler-angle model is singular at 90 deg), got {angle_deg!r}")

@@ -243,15 +243,19 @@ def _pct(x: float) -> str:
 
 def _check_options(settling_threshold, rise_limits) -> tuple[float, tuple[float, float]]:
     try:
-        st = float(settling_threshold)
-    except (TypeError, ValueError):
+        st = _v.real(settling_threshold, "settling_threshold")
+    except TypeError:
         raise TypeError(
             f"settling_threshold must be a number in (0, 1), got {settling_threshold!r}"
         ) from None
+    except ValueError:
+        st = _NAN
     if not (0.0 < st < 1.0):
         raise ValueError(f"settling_threshold must be in (0, 1), got {settling_threshold!r}")
     try:
-        lo, hi = (float(v) for v in rise_limits)
+        if isinstance(rise_limits, (str, bytes)) or len(rise_limits) != 2:
+            raise ValueError
+        lo, hi = (_v.real(v, "rise_limits") for v in rise_limits)
     except (TypeError, ValueError):
         raise ValueError(
             f"rise_limits must be a pair (lower, upper) of fractions, got {rise_limits!r}"

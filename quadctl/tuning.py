@@ -118,12 +118,22 @@ class GainSpace:
             Shape ``(n, d)`` (a single point becomes one row): the gain
             values, in their own units.
         """
-        X = np.atleast_2d(np.asarray(X, dtype=float))
+        X = self._matrix(X, "X")
         out = X.copy()
         for j, (_, _, s) in enumerate(self.bounds.values()):
             if s == "log":
                 out[:, j] = 10.0 ** X[:, j]
         return out
+
+    def _matrix(self, A, name):
+        try:
+            A = np.atleast_2d(np.asarray(A, dtype=float))
+        except (TypeError, ValueError):
+            raise TypeError(f"{name} must be an array of real numbers, got {A!r}") from None
+        if A.ndim != 2 or A.shape[1] != len(self.bounds):
+            raise ValueError(f"{name} must have shape (n, {len(self.bounds)}) (columns "
+                             f"{', '.join(self.names)}), got shape {A.shape}")
+        return A
 
     def from_gains(self, G) -> np.ndarray:
         """Gain values -> optimizer coordinates (the inverse of :meth:`to_gains`).
@@ -145,10 +155,13 @@ class GainSpace:
         >>> s.from_gains([100.0, 5.0]).tolist()
         [[2.0, 5.0]]
         """
-        G = np.atleast_2d(np.asarray(G, dtype=float))
+        G = self._matrix(G, "G")
         out = G.copy()
-        for j, (_, _, s) in enumerate(self.bounds.values()):
+        for j, (name, (_, _, s)) in enumerate(self.bounds.items()):
             if s == "log":
+                if not np.all(G[:, j] > 0):
+                    raise ValueError(f"G: {name} is on a log scale and must be positive, got "
+                                     f"{G[:, j].tolist()}")
                 out[:, j] = np.log10(G[:, j])
         return out
 
@@ -452,6 +465,9 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
             x, fun = best["x"], best["f"]
         if not math.isfinite(fun):
             fun = math.inf
+            warnings.warn(f"tune ({mname}): no candidate had a finite cost (every run diverged); "
+                          "the returned gains are not a tuning result: widen or move the bounds",
+                          RuntimeWarning, stacklevel=2)
     gvec = base.copy()
     gvec[cols] = space.to_gains(x[None, :])[0]
     gains = controller.gains_type.from_vector(gvec)

@@ -217,6 +217,26 @@ def test_numpy_scalars_are_accepted_where_numbers_are():
     assert Sine(np.float32(0.5), np.int64(2)).values() == (0.5, 2.0, 0.0, 0.0)
 
 
+def test_tilt_names_its_own_arguments():
+    with pytest.raises(ValueError, match="Scenario.tilt: z0 must not be NaN"):
+        Scenario.tilt(15, z0=math.nan)
+    with pytest.raises(ValueError, match="Scenario.tilt: z_ref must be finite"):
+        Scenario.tilt(15, z_ref=math.inf)
+    with pytest.raises(TypeError, match="Scenario.tilt: name"):
+        Scenario.tilt(15, name=3)
+
+
+def test_reference_evaluation_checks_order_and_time():
+    r = Sine(1.0, 0.25)
+    assert r(np.float32(1.0), order=np.int64(0)) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="order must be an integer >= 0"):
+        r(1.0, order=-1)
+    with pytest.raises(TypeError, match="order must be an integer"):
+        r(1.0, order=1.5)
+    with pytest.raises(ValueError, match="t must be finite"):
+        r([0.0, math.nan])
+
+
 # ---------------------------------------------------------------------------
 # costs
 # ---------------------------------------------------------------------------
@@ -250,6 +270,11 @@ def test_cost_effort_and_kind_are_checked():
 @pytest.fixture(scope="module")
 def tilt_run():
     return qc.simulate(MODEL, qc.PID(), Scenario.tilt(15, t_final=1.0))
+
+
+def test_cost_evaluate_needs_a_result():
+    with pytest.raises(TypeError, match="Cost.evaluate needs a SimulationResult"):
+        qc.Cost().evaluate(np.zeros(10))
 
 
 def test_item_10_cost_evaluate_needs_no_np_trapezoid(tilt_run, monkeypatch):
@@ -384,6 +409,23 @@ def test_compare_shows_no_infinite_step_metric():
     tab = compare({"r": bad}, channels="z")
     assert math.isnan(tab.rows[1][1]) and any("RiseTime" in n for n in tab.notes)
     assert tab.cells[1][1] == "n/a"
+
+
+@pytest.mark.parametrize("kw, exc", [
+    (dict(settling_threshold="0.02"), TypeError),
+    (dict(settling_threshold=True), TypeError),
+    (dict(settling_threshold=math.nan), ValueError),
+    (dict(rise_limits=("0.1", "0.9")), ValueError),
+    (dict(rise_limits="ab"), ValueError),
+    (dict(rise_limits=(0.1, 0.5, 0.9)), ValueError),
+])
+def test_stepinfo_options_are_numbers(kw, exc):
+    t = np.linspace(0.0, 5.0, 51)
+    with pytest.raises(exc, match=next(iter(kw))):
+        stepinfo(1 - np.exp(-t), t, **kw)
+    assert stepinfo(1 - np.exp(-t), t, settling_threshold=np.float32(0.05),
+                    rise_limits=(np.float64(0.1), np.float32(0.9))).settling_threshold == \
+        pytest.approx(0.05)
 
 
 @pytest.mark.parametrize("option", ["yfinal", "yinit"])
@@ -552,6 +594,27 @@ def test_tune_arguments_fail_before_any_work(kw, exc, match):
 def test_gain_space_is_checked(space, exc, match):
     with pytest.raises(exc, match=match):
         qc.GainSpace(space)
+
+
+def test_gain_space_conversions_check_shapes_and_signs():
+    s = qc.GainSpace({"roll_kp": (1, 100, "log"), "roll_kd": (0, 50)})
+    with pytest.raises(ValueError, match=r"X must have shape \(n, 2\)"):
+        s.to_gains([[1.0, 2.0, 3.0]])
+    with pytest.raises(ValueError, match="roll_kp is on a log scale and must be positive"):
+        s.from_gains([0.0, 1.0])
+    np.testing.assert_allclose(s.to_gains(s.from_gains([[10.0, 3.0]])), [[10.0, 3.0]])
+
+
+def test_tune_warns_when_no_candidate_had_a_finite_cost():
+    def hopeless(func, bounds, **kw):
+        X = np.array([[10.0, 5.0]])
+        func(X)
+        return qc.OptimizeResult(x=X[0], fun=math.inf, success=False, message="no finite cost")
+
+    with pytest.warns(RuntimeWarning, match="no candidate had a finite cost"):
+        res = qc.tune(qc.PID(), SPACE, SC, method=hopeless, model=MODEL, popsize=2, maxiter=1,
+                      validate=False)
+    assert res.cost == math.inf and not res.success
 
 
 def test_gain_space_takes_numpy_scalars():
