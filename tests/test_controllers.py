@@ -166,6 +166,13 @@ def test_default_structure_key_is_by_value():
         assert ctrl.structure_key() == type(ctrl)().structure_key()
 
 
+def test_memo_caches_are_not_part_of_the_key():
+    smc = qc.SlidingMode()
+    key = smc.structure_key()
+    smc.describe()                                   # fills a symbol cache on the instance
+    assert "_sym_cache" in vars(smc) and smc.structure_key() == key
+
+
 class _Callback(_MatrixAltitude):
     def __init__(self, K, shaping):
         super().__init__(K)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 import enum
+import functools
 import itertools
 import numbers
 import warnings
@@ -646,7 +647,9 @@ class Controller(abc.ABC):
 
         The default is safe for any subclass: the class's module and
         qualified name, and the instance's attributes (its ``__dict__``
-        without ``gains``) keyed *by value* -- numbers by type and ``repr``,
+        without ``gains`` and without memo caches: attributes named
+        ``*_cache`` and values of ``functools.cached_property``) keyed *by
+        value* -- numbers by type and ``repr``,
         strings, ``None``, numpy arrays by dtype, shape and bytes, tuples,
         lists, dicts and sets element-wise, dataclasses (e.g.
         :class:`~quadctl.QuadrotorParams`) field by field, a
@@ -680,7 +683,10 @@ class Controller(abc.ABC):
         >>> Hold([[1.0, 2.0]]).structure_key() == Hold([[1.0, 3.0]]).structure_key()
         False
         """
-        state = {k: v for k, v in vars(self).items() if k != "gains"}
+        cls = type(self)
+        state = {k: v for k, v in vars(self).items()
+                 if k != "gains" and not k.endswith("_cache")
+                 and not isinstance(getattr(cls, k, None), functools.cached_property)}
         return (type(self).__module__, type(self).__qualname__, _value_key(state, self))
 
     # -- conveniences -------------------------------------------------------
