@@ -1,4 +1,12 @@
-"""Argument checks shared across quadctl (private)."""
+"""Argument checks shared across quadctl (private).
+
+One rule everywhere: an argument is checked where it enters the library,
+before any work; a wrong kind is a ``TypeError``, a wrong value a
+``ValueError``, and the message names the argument and the value.  Numbers are
+Python ``int``/``float`` or numpy scalars (``np.int64``, ``np.float32``, 0-d
+arrays); ``bool`` and strings are not numbers.  NaN and ``inf`` are rejected
+unless a check allows them.
+"""
 
 from __future__ import annotations
 
@@ -34,11 +42,15 @@ def named_vector(value, default, names, argname: str) -> np.ndarray:
             if k not in names:
                 raise ValueError(f"{argname}: unknown name {k!r}; expected names from {names}")
             try:
-                v[names.index(k)] = float(val)
+                v[names.index(k)] = real(val, f"{argname}[{k!r}]", allow_inf=True,
+                                         allow_nan=True)  # non-finite: named below
             except (TypeError, ValueError):
                 raise ValueError(f"{argname}[{k!r}] must be a real number, got {val!r}") from None
     else:
         try:
+            raw = np.asarray(value)
+            if raw.dtype.kind not in "iuf" and raw.dtype != object:
+                raise TypeError  # bool, str, complex: not real numbers
             v = np.asarray(value, dtype=float)
         except (TypeError, ValueError):
             raise ValueError(f"{argname} must be an array of {n} real numbers, "
@@ -51,7 +63,7 @@ def named_vector(value, default, names, argname: str) -> np.ndarray:
     bad = ~np.isfinite(v)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{argname} must be finite; {argname}[{i}] ({names[i]}) is {v[i]!r}")
+        raise ValueError(f"{argname} must be finite; {argname}[{i}] ({names[i]}) is {float(v[i])!r}")
     return v
 
 
