@@ -34,6 +34,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...], str], ...] = (
      "PSO, APSO, DE with scipy conventions; tune"),
     ("linear analysis", ("quadctl.linearization", "quadctl.loop"),
      "python-control bridge: linearize, channel_tf, margins, loop reports"),
+    ("campaigns", ("quadctl.campaigns",),
+     "Monte-Carlo campaigns, regions of attraction; workers = threads or Dask"),
     ("emitted code", ("quadctl.embedded",), "operation counts and timing of a law's C code"),
     ("thesis", ("quadctl.thesis",), "the chapter-5 study: sections returning data, the report"),
     ("cli", ("quadctl.cli", "quadctl.__main__"), "the quadctl command"),

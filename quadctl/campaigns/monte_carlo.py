@@ -1,0 +1,764 @@
+"""Monte-Carlo campaigns: how a control law holds up under uncertainty.
+
+:func:`montecarlo` draws plant parameters (mass, inertias, arm, ``Kf``,
+``Km``, ``Jr``, drag, motor constants...), initial states, disturbance
+pulses and gains from :class:`Uniform` and :class:`Normal` specs, runs
+every sample through the compiled closed loop, and returns a
+:class:`MonteCarloResult`: per-sample cost, divergence (with its time),
+step-response characteristics per channel (MATLAB ``stepinfo`` semantics,
+computed inside the compiled loop, see :mod:`quadctl.campaigns`), peak
+rotor speed and saturated fraction; the success rate with a Wilson
+confidence interval, percentiles, a summary :class:`~quadctl.Table`,
+histograms and response envelopes.
+
+The controller always believes in the model's nominal parameters (as in
+:func:`~quadctl.simulate`): the samples are the *plant's*.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..channels import ATTITUDE_ALTITUDE
+from ..channels import channel as _channel
+from ..channels import state_names as _state_names
+from ..model import QuadrotorModel
+from ..params import PARAM_NAMES, QuadrotorParams
+from ..scenarios import Scenario
+from ..simulation import closed_loop
+from ..simulation._args import as_scenario, check_model_controller, gain_matrix
+from ..tables import Table
+from . import _engine
+from .workers import chunks, local_threads, run_tasks
+
+__all__ = ["Uniform", "Normal", "montecarlo", "MonteCarloResult", "wilson_interval",
+           "METRICS"]
+
+METRICS = _engine.METRICS
+"""The step-response characteristics a campaign can measure per channel
+(:func:`~quadctl.stepinfo`'s, without ``TransientTime``)."""
+
+_DIST_FIELDS = ("magnitude", "start", "duration")
+_TILT = {_channel("roll").state, _channel("pitch").state}  # bounded by 90 deg
+
+
+# ---------------------------------------------------------------------------
+# sampling specs
+# ---------------------------------------------------------------------------
+
+def _real(name, v):
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Uniform:
+    """A uniformly distributed quantity on ``[low, high)``.
+
+    Parameters
+    ----------
+    low, high : float
+        Bounds, in the quantity's unit, or fractions of its nominal value
+        if `relative` (``Uniform(-0.1, 0.1, relative=True)``: nominal
+        +- 10 %).
+    relative : bool
+        ``value = nominal * (1 + draw)`` instead of ``value = draw``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> Uniform(0.55, 0.65).draw(np.random.default_rng(0), 3, nominal=0.65).round(3)
+    array([0.614, 0.577, 0.554])
+    >>> Uniform(-0.1, 0.1, relative=True).draw(np.random.default_rng(0), 1, 2.0).round(3)
+    array([2.055])
+    """
+
+    low: float
+    high: float
+    relative: bool = False
+
+    def __post_init__(self):
+        lo, hi = _real("Uniform.low", self.low), _real("Uniform.high", self.high)
+        if not hi > lo:
+            raise ValueError(f"Uniform.high must exceed Uniform.low, got low={lo!r}, high={hi!r}")
+        if not isinstance(self.relative, bool):
+            raise TypeError(f"Uniform.relative must be a bool, got {self.relative!r}")
+        object.__setattr__(self, "low", lo)
+        object.__setattr__(self, "high", hi)
+
+    def draw(self, rng: np.random.Generator, n: int, nominal: float) -> np.ndarray:
+        """``n`` values (``rng.uniform``), scaled to `nominal` if relative."""
+        u = rng.uniform(self.low, self.high, n)
+        return nominal * (1.0 + u) if self.relative else u
+
+
+@dataclass(frozen=True)
+class Normal:
+    """A normally distributed quantity.
+
+    Parameters
+    ----------
+    mean, std : float
+        Mean and standard deviation, in the quantity's unit, or fractions
+        of its nominal value if `relative` (``Normal(0, 0.05,
+        relative=True)``: nominal with a 5 % standard deviation).
+    relative : bool
+        ``value = nominal * (1 + draw)`` instead of ``value = draw``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> Normal(0.0, 0.1, relative=True).draw(np.random.default_rng(1), 2, 0.65).round(4)
+    array([0.6725, 0.7034])
+    """
+
+    mean: float = 0.0
+    std: float = 1.0
+    relative: bool = False
+
+    def __post_init__(self):
+        m, s = _real("Normal.mean", self.mean), _real("Normal.std", self.std)
+        if not s >= 0:
+            raise ValueError(f"Normal.std must be non-negative, got {s!r}")
+        if not isinstance(self.relative, bool):
+            raise TypeError(f"Normal.relative must be a bool, got {self.relative!r}")
+        object.__setattr__(self, "mean", m)
+        object.__setattr__(self, "std", s)
+
+    def draw(self, rng: np.random.Generator, n: int, nominal: float) -> np.ndarray:
+        """``n`` values (``rng.normal``), scaled to `nominal` if relative."""
+        u = rng.normal(self.mean, self.std, n)
+        return nominal * (1.0 + u) if self.relative else u
+
+
+def _draw(spec, rng, n, nominal, name) -> np.ndarray:
+    """Values of one sampled quantity: a spec, a number (fixed) or ``n`` given values."""
+    if isinstance(spec, (Uniform, Normal)):
+        return spec.draw(rng, n, nominal)
+    if isinstance(spec, (int, float, np.integer, np.floating)) and not isinstance(spec, bool):
+        return np.full(n, _real(name, spec))
+    try:
+        a = np.asarray(spec, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a Uniform, a Normal, a number or {n} values, got "
+                        f"{type(spec).__name__}") from None
+    if a.shape != (n,):
+        raise ValueError(f"{name}: {n} given values expected, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: the given values must be finite")
+    return a.copy()
+
+
+def _mapping(value, name):
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise TypeError(f"{name} must be a mapping name -> spec, got {type(value).__name__}")
+    for k in value:
+        if not isinstance(k, str):
+            raise TypeError(f"{name}: keys must be str, got {k!r}")
+    return dict(value)
+
+
+def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple:
+    """Wilson score interval of a success probability.
+
+    Parameters
+    ----------
+    successes, n : int
+        Successes out of ``n`` trials.
+    level : float
+        Confidence level in (0, 1).
+
+    Returns
+    -------
+    tuple of float
+        ``(low, high)``, within ``[0, 1]``; ``(0, 1)`` for ``n = 0``.
+
+    Examples
+    --------
+    >>> [round(v, 4) for v in wilson_interval(50, 100)]
+    [0.4038, 0.5962]
+    >>> wilson_interval(10, 10)[1]
+    1.0
+    """
+    from scipy.stats import norm
+
+    if not 0.0 < float(level) < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level!r}")
+    if n == 0:
+        return (0.0, 1.0)
+    z = float(norm.ppf(0.5 + level / 2.0))
+    p = successes / n
+    den = 1.0 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    lo = 0.0 if successes == 0 else max(0.0, mid - half)
+    hi = 1.0 if successes == n else min(1.0, mid + half)
+    return (lo, hi)
+
+
+# ---------------------------------------------------------------------------
+# the result
+# ---------------------------------------------------------------------------
+
+@dataclass(frozen=True, repr=False)
+class MonteCarloResult:
+    """Per-sample outcomes of a Monte-Carlo campaign, with their statistics.
+
+    Returned by :func:`montecarlo`.
+
+    Attributes
+    ----------
+    n : int
+        Number of samples.
+    samples : dict
+        Name -> drawn values, shape ``(n,)``: plant parameters by name
+        (``"mass"`` [kg], ``"Ixx"`` [kg m^2], ...), initial states as
+        ``"x0.<state>"`` (rad, m, ...), disturbance fields as
+        ``"<channel>.<field>"`` of the scenario's pulses (``"fz.start"``
+        [s]; ``"#i"`` appended when several pulses share a channel) and
+        gains as ``"gain.<name>"``.
+    cost : numpy.ndarray
+        Integrated cost per sample (``inf`` where the run diverged).
+    diverged : numpy.ndarray of bool
+    t_diverged : numpy.ndarray
+        Divergence time [s] (NaN where the run did not diverge).
+    success : numpy.ndarray of bool
+        Not diverged and every channel ended within its tolerance of its
+        reference (see :func:`montecarlo`).
+    metrics : dict
+        Channel (state name) -> characteristic -> values ``(n,)``
+        (:func:`~quadctl.stepinfo`'s names and units: s, %, rad or m; NaN
+        where undefined or diverged).
+    peak_rotor_speed : numpy.ndarray
+        Largest rotor speed over the run and the rotors [rad/s] (NaN when
+        the campaign was run with ``rotor=False``).
+    saturated_fraction : numpy.ndarray
+        Fraction of the samples in which a rotor was saturated (NaN with
+        ``rotor=False``).
+    final_state : numpy.ndarray
+        ``(n, nx)`` plant states at the end (NaN for the states the loop
+        did not need to integrate, e.g. ``x, y`` of attitude control, when
+        ``rotor=False``).
+    tolerance : dict
+        Channel -> absolute tolerance used for `success` (a default one is
+        ``None``: see :func:`montecarlo`).
+    channels : tuple of str
+    label, controller, scenario : str
+    """
+
+    n: int
+    samples: dict
+    cost: np.ndarray
+    diverged: np.ndarray
+    t_diverged: np.ndarray
+    success: np.ndarray
+    metrics: dict
+    peak_rotor_speed: np.ndarray
+    saturated_fraction: np.ndarray
+    final_state: np.ndarray
+    tolerance: dict
+    channels: tuple
+    label: str = ""
+    controller: str = ""
+    scenario: str = ""
+    _context: dict = field(default_factory=dict, compare=False)
+
+    # -- statistics ---------------------------------------------------------
+    @property
+    def success_rate(self) -> float:
+        """Fraction of successful samples."""
+        return float(np.mean(self.success)) if self.n else math.nan
+
+    def confidence_interval(self, level: float = 0.95) -> tuple:
+        """Wilson score interval of the success rate (see :func:`wilson_interval`)."""
+        return wilson_interval(int(np.sum(self.success)), self.n, level)
+
+    def metric(self, name: str, channel=None) -> np.ndarray:
+        """Values of a per-sample quantity.
+
+        Parameters
+        ----------
+        name : str
+            ``"cost"``, ``"t_diverged"``, ``"peak_rotor_speed"``,
+            ``"saturated_fraction"``, or a characteristic of
+            :data:`METRICS` (then `channel` is needed).
+        channel : str, optional
+            A channel name, state or alias (``"roll"``, ``"phi"``).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(n,)``.
+        """
+        if channel is None:
+            if name in ("cost", "t_diverged", "peak_rotor_speed", "saturated_fraction"):
+                return getattr(self, name)
+            raise ValueError(f"metric {name!r} needs a channel (one of {self.channels}), or "
+                             f"use 'cost', 't_diverged', 'peak_rotor_speed', "
+                             f"'saturated_fraction'")
+        c = _channel(channel).state
+        if c not in self.metrics:
+            raise ValueError(f"channel {channel!r} was not measured; channels are "
+                             f"{self.channels}")
+        if name not in self.metrics[c]:
+            raise ValueError(f"metric {name!r} was not measured; metrics are "
+                             f"{tuple(self.metrics[c])}")
+        return self.metrics[c][name]
+
+    def percentiles(self, name: str, channel=None, q=(5, 50, 95)) -> np.ndarray:
+        """Percentiles of a quantity over the samples where it is finite.
+
+        Parameters
+        ----------
+        name, channel
+            As :meth:`metric`.
+        q : sequence of float
+            Percentiles in [0, 100].
+
+        Returns
+        -------
+        numpy.ndarray
+            One value per ``q`` (NaN if no sample has a finite value).
+        """
+        v = self.metric(name, channel)
+        v = v[np.isfinite(v)]
+        q = np.asarray(q, dtype=float)
+        if v.size == 0:
+            return np.full(q.shape, np.nan)
+        return np.percentile(v, q)
+
+    def summary(self, q=(5, 50, 95), level: float = 0.95) -> Table:
+        """The campaign as a :class:`~quadctl.Table`: one row per quantity.
+
+        Columns: the quantity, its unit, the number of samples where it
+        is finite, the mean and the percentiles ``q``; the title gives the
+        success rate and its Wilson interval.
+
+        Returns
+        -------
+        Table
+        """
+        lo, hi = self.confidence_interval(level)
+        rows = []
+
+        def add(label, unit, v, scale=1.0):
+            f = v[np.isfinite(v)] * scale
+            pct = np.percentile(f, q) if f.size else [math.nan] * len(q)
+            rows.append([label, unit, int(f.size), float(f.mean()) if f.size else math.nan,
+                         *[float(x) for x in pct]])
+
+        add("cost", "", self.cost)
+        for c in self.channels:
+            ch = _channel(c)
+            for m, v in self.metrics[c].items():
+                if m in ("Overshoot", "Undershoot"):
+                    unit, scale = "%", 1.0
+                elif m.endswith("Time"):
+                    unit, scale = "s", 1.0
+                else:
+                    unit, scale = ch.display_unit, ch.scale
+                add(f"{ch.name} {m}", unit, v, scale)
+        if np.any(np.isfinite(self.peak_rotor_speed)):
+            add("peak rotor speed", "rad/s", self.peak_rotor_speed)
+            add("saturated samples", "%", self.saturated_fraction, 100.0)
+        title = (f"Monte Carlo{': ' + self.label if self.label else ''} ({self.n} samples): "
+                 f"success {100 * self.success_rate:.1f} % "
+                 f"[{100 * lo:.1f}, {100 * hi:.1f}] ({100 * level:g} % Wilson)")
+        return Table(["quantity", "unit", "finite", "mean", *[f"p{x:g}" for x in q]], rows,
+                     title=title, caption=f"{self.controller} on {self.scenario!r}; "
+                     f"{int(np.sum(self.diverged))} of {self.n} runs diverged.")
+
+    def to_pandas(self):
+        """One row per sample: the drawn values, the outcomes and the characteristics.
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("MonteCarloResult.to_pandas needs pandas (pip install pandas)") \
+                from None
+        d = dict(self.samples)
+        d.update(cost=self.cost, diverged=self.diverged, t_diverged=self.t_diverged,
+                 success=self.success, peak_rotor_speed=self.peak_rotor_speed,
+                 saturated_fraction=self.saturated_fraction)
+        for c, ms in self.metrics.items():
+            for m, v in ms.items():
+                d[f"{c}.{m}"] = v
+        return pd.DataFrame(d)
+
+    # -- figures ------------------------------------------------------------
+    def hist(self, name: str = "cost", channel=None, ax=None, bins: int = 30):
+        """Histogram of a quantity over the samples where it is finite.
+
+        Parameters
+        ----------
+        name, channel
+            As :meth:`metric`.
+        ax : matplotlib.axes.Axes, optional
+        bins : int
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        import matplotlib.pyplot as plt
+
+        v = self.metric(name, channel)
+        f = v[np.isfinite(v)]
+        if ax is None:
+            fig, ax = plt.subplots(figsize=(5, 3.2))
+        else:
+            fig = ax.figure
+        ax.hist(f, bins=bins, color="C0", alpha=0.8)
+        what = name if channel is None else f"{_channel(channel).name} {name}"
+        ax.set_xlabel(what)
+        ax.set_ylabel("samples")
+        ax.set_title(f"{self.label or self.controller}: {what} ({f.size} of {self.n} finite)")
+        fig.tight_layout()
+        return fig
+
+    def envelope(self, n: int = 50, channels=None, q=(5, 95), axes=None):
+        """Response envelopes: the first ``n`` samples simulated with trajectories.
+
+        Per channel, the median response and the band between the
+        percentiles ``q`` over the samples that did not diverge, with the
+        reference.
+
+        Parameters
+        ----------
+        n : int
+            Number of samples re-simulated (the first ``n``).
+        channels : sequence of str, optional
+            Default: the campaign's.
+        q : pair of float
+        axes : sequence of matplotlib Axes, optional
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        import matplotlib.pyplot as plt
+
+        from ..simulation import simulate_batch
+
+        ctx = self._context
+        if not ctx:
+            raise ValueError("this result has no campaign context to re-simulate")
+        m = min(int(n), self.n)
+        chans = _state_names(channels) if channels is not None else self.channels
+        runs = []
+        for b in range(m):
+            runs.extend(simulate_batch(ctx["model"], ctx["controller"], ctx["scenarios"](b),
+                                       gains=ctx["K"][b], params=[ctx["params"](b)],
+                                       x0=ctx["X0"][b][None, :], cost=ctx["cost"],
+                                       backend=ctx["backend"], workers=1))
+        ok = [r for r in runs if not r.diverged]
+        if axes is None:
+            fig, axes = plt.subplots(len(chans), 1, figsize=(6, 1.9 * len(chans)), sharex=True,
+                                     squeeze=False)
+            axes = axes[:, 0]
+        else:
+            fig = axes[0].figure
+        for ax, c in zip(axes, chans):
+            ch = _channel(c)
+            if ok:
+                Y = np.stack([r[c] for r in ok]) * ch.scale
+                t = ok[0].t
+                ax.fill_between(t, *np.percentile(Y, q, axis=0), color="C0", alpha=0.3,
+                                label=f"p{q[0]:g}-p{q[1]:g}")
+                ax.plot(t, np.median(Y, axis=0), color="C0", label="median")
+                ax.plot(t, ok[0].reference(c) * ch.scale, "k:", lw=1, label="reference")
+            ax.set_ylabel(f"{ch.name} [{ch.display_unit}]")
+        axes[0].set_title(f"{self.label or self.controller}: {len(ok)} of {m} runs "
+                          f"(diverged ones left out)")
+        axes[0].legend(loc="upper right", fontsize="small")
+        axes[-1].set_xlabel("t [s]")
+        fig.tight_layout()
+        return fig
+
+    def __repr__(self):
+        lo, hi = self.confidence_interval()
+        return (f"<MonteCarloResult {self.label or self.controller} on {self.scenario!r}: "
+                f"{self.n} samples, success {100 * self.success_rate:.1f} % "
+                f"[{100 * lo:.1f}, {100 * hi:.1f}], {int(np.sum(self.diverged))} diverged>")
+
+
+# ---------------------------------------------------------------------------
+# the campaign
+# ---------------------------------------------------------------------------
+
+def _as_rng(rng):
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if rng is None or (isinstance(rng, (int, np.integer)) and not isinstance(rng, bool)) \
+            or isinstance(rng, np.random.SeedSequence):
+        return np.random.default_rng(rng)
+    raise TypeError(f"rng must be a numpy Generator, a seed or None, got {type(rng).__name__}")
+
+
+def _disturbance_slots(scenario: Scenario) -> list:
+    """``(name, offset in s)`` of every disturbance field of the scenario."""
+    from ..controllers.base import REF_CHANNELS
+
+    off = sum(len(scenario.references[c].values()) for c in REF_CHANNELS)
+    counts = {}
+    for d in scenario.disturbances:
+        counts[d.channel] = counts.get(d.channel, 0) + 1
+    seen, slots = {}, []
+    for d in scenario.disturbances:
+        i = seen[d.channel] = seen.get(d.channel, -1) + 1
+        tag = d.channel if counts[d.channel] == 1 else f"{d.channel}#{i}"
+        for j, f in enumerate(_DIST_FIELDS):
+            slots.append((tag, f, off + j))
+        off += 3
+    return slots
+
+
+def _inputs(model, controller, scenario, cl, cost, n, rng, params, x0, disturbances, gains):
+    """Draw every sample (in a fixed order) and build the loop's numbers."""
+    samples = {}
+    base = (scenario.params or model.params)
+    pspec = _mapping(params, "params")
+    for k in pspec:
+        if k not in PARAM_NAMES:
+            raise ValueError(f"params: unknown parameter {k!r}; parameters are {PARAM_NAMES}")
+    P = np.tile(base.to_vector(), (n, 1))
+    for k, spec in pspec.items():
+        v = _draw(spec, rng, n, getattr(base, k), f"params[{k!r}]")
+        P[:, PARAM_NAMES.index(k)] = v
+        samples[k] = v
+    for k in pspec:  # each drawn value in range (QuadrotorParams' own checks)
+        j = PARAM_NAMES.index(k)
+        for v in (P[:, j].min(), P[:, j].max()):
+            base.replace(**{k: float(v)})
+    xspec = _mapping(x0, "x0")
+    x_nom = scenario.initial_state()
+    X0 = np.tile(x_nom, (n, 1))
+    for k, spec in xspec.items():
+        if k in model.state_names:
+            name = k
+        else:
+            try:
+                name = _channel(k).state
+            except ValueError:
+                raise ValueError(f"x0: unknown state {k!r}; states are {model.state_names} "
+                                 f"(or channel names)") from None
+        j = model.state_names.index(name)
+        v = _draw(spec, rng, n, x_nom[j], f"x0[{k!r}]")
+        if name in _TILT and np.any(np.abs(v) >= math.pi / 2):
+            raise ValueError(f"x0[{k!r}]: |{name}| must stay below 90 deg (the Euler-angle "
+                             f"model is singular there); the spec draws {np.abs(v).max():.4g} rad")
+        X0[:, j] = v
+        samples[f"x0.{name}"] = v
+    S = np.tile(cl.scenario_vector(scenario, cl.cost), (n, 1))
+    dspec = _mapping(disturbances, "disturbances")
+    slots = _disturbance_slots(scenario)
+    known = {f for _, f, _ in slots} | {f"{t}.{f}" for t, f, _ in slots}
+    for k in dspec:
+        if k not in known:
+            raise ValueError(f"disturbances: {k!r} names no field of the scenario's pulses; "
+                             f"names are {sorted(known) or '(the scenario has no pulses)'}")
+    for k, spec in dspec.items():
+        for tag, f, off in slots:
+            if k in (f, f"{tag}.{f}"):
+                v = _draw(spec, rng, n, S[0, off], f"disturbances[{k!r}]")
+                if f == "duration" and np.any(v <= 0):
+                    raise ValueError(f"disturbances[{k!r}]: durations must be positive")
+                S[:, off] = v
+                samples[f"{tag}.{f}"] = v
+    gspec = _mapping(gains, "gains") if isinstance(gains, Mapping) else None
+    if gspec is not None and any(isinstance(v, (Uniform, Normal)) or np.ndim(v) == 1
+                                 for v in gspec.values()):
+        names = controller.gains_type.names()
+        K = np.tile(controller.gains.to_vector(), (n, 1))
+        for k, spec in gspec.items():
+            if k not in names:
+                raise TypeError(f"gains: unknown gain {k!r}; gains are {names}")
+            v = _draw(spec, rng, n, getattr(controller.gains, k), f"gains[{k!r}]")
+            K[:, names.index(k)] = v
+            samples[f"gain.{k}"] = v
+    else:
+        Kg = gain_matrix(controller, gains)
+        if len(Kg) != 1:
+            raise ValueError("gains: one gain set (or a mapping gain -> spec) expected")
+        K = np.tile(Kg[0], (n, 1))
+    if model.nx == 16 and X0.shape[1] == 12:
+        hover = np.array([QuadrotorParams.from_vector(p).hover_speed for p in P])
+        X0 = np.hstack([X0, np.repeat(hover[:, None], 4, axis=1)])
+    return samples, K, P, X0, S
+
+
+def _tolerances(channels, tolerance, st, y0, yf):
+    """Absolute tolerance per channel and sample: given, or max(st |change|, 0.01)."""
+    given = {}
+    if tolerance is not None:
+        if isinstance(tolerance, Mapping):
+            for k, v in tolerance.items():
+                given[_channel(k).state] = _real(f"tolerance[{k!r}]", v)
+        else:
+            t = _real("tolerance", tolerance)
+            given = {c: t for c in channels}
+    for c, v in given.items():
+        if c not in channels:
+            raise ValueError(f"tolerance: channel {c!r} is not measured ({channels})")
+        if not v > 0:
+            raise ValueError(f"tolerance[{c!r}] must be positive, got {v!r}")
+    cols = []
+    for i, c in enumerate(channels):
+        cols.append(np.full(len(y0), given[c]) if c in given
+                    else np.maximum(st * np.abs(yf[:, i] - y0[:, i]), 0.01))
+    return np.stack(cols, axis=1) if cols else np.zeros((len(y0), 0)), \
+        {c: given.get(c) for c in channels}
+
+
+def montecarlo(model: QuadrotorModel, controller, scenario=None, n: int = 1000, *,
+               params=None, x0=None, disturbances=None, gains=None, rng=None, workers=None,
+               channels=None, metrics=None, rotor: bool = True, tolerance=None, cost=None,
+               settling_threshold: float = 0.02, rise_limits=(0.1, 0.9),
+               chunk_size: int = 256, backend: str = "auto",
+               label: str = "") -> MonteCarloResult:
+    """Run a control law over ``n`` random samples of plant, initial state and disturbances.
+
+    Every sample is drawn up front from ``rng`` (parameters, then initial
+    states, then disturbance fields, then gains, each in the order given),
+    so the same seed gives the same campaign bit for bit, on any
+    ``workers``.
+
+    Parameters
+    ----------
+    model : QuadrotorModel
+        The plant's structure and the controller's nominal parameters.
+    controller : Controller
+    scenario : Scenario, optional
+        Default: the thesis's 15-degree scenario.
+    n : int
+        Number of samples.
+    params : mapping, optional
+        Plant parameter name (:data:`~quadctl.params.PARAM_NAMES`) ->
+        :class:`Uniform`, :class:`Normal`, a number or ``n`` values;
+        relative specs scale the scenario's (else the model's) value.
+    x0 : mapping, optional
+        State name or channel alias (``"phi"``, ``"roll"``, ``"dz"``) ->
+        spec of the initial value (SI units, rad for angles); relative
+        specs scale the scenario's initial value.
+    disturbances : mapping, optional
+        ``"magnitude"``, ``"start"`` or ``"duration"`` (every pulse of the
+        scenario) or ``"<channel>.<field>"`` (``"fz.start"``) -> spec.
+    gains : Gains or mapping, optional
+        One gain set for every sample (Gains, or a dict of numbers that
+        replaces the controller's), or a mapping gain name -> spec.
+    rng : numpy.random.Generator or int, optional
+        Random source (a seed gives a reproducible campaign).
+    workers : int, callable, executor or Dask client, optional
+        Where the samples run (:mod:`quadctl.campaigns.workers`); default
+        every local core.
+    channels : sequence of str, optional
+        Channels measured (default roll, pitch, yaw, altitude).
+    metrics : sequence of str, optional
+        Characteristics measured per channel (names of :data:`METRICS`;
+        default all).  Fewer metrics make the loop cheaper.
+    rotor : bool
+        Also measure the peak rotor speed and the saturated fraction (the
+        loop then integrates every state and its outputs).
+    tolerance : float or mapping, optional
+        Absolute final-error tolerance per channel (rad, m) for
+        ``success``.  Default: the settling band ``settling_threshold *
+        |yfinal - yinit|``, at least 0.01 (rad or m).
+    cost : Cost or str, optional
+        Running cost (default eq 5.1).
+    settling_threshold : float
+        As :func:`~quadctl.stepinfo` (2 %).
+    rise_limits : pair of float
+        As :func:`~quadctl.stepinfo` (10 %, 90 %).
+    chunk_size : int
+        Samples per task.  The results do not depend on it.
+    backend : {"auto", "c", "vm"}
+    label : str
+
+    Returns
+    -------
+    MonteCarloResult
+
+    Examples
+    --------
+    >>> import quadctl as qc
+    >>> from quadctl.campaigns import montecarlo, Uniform
+    >>> mc = montecarlo(qc.QuadrotorModel(), qc.PID.preset("apso"),
+    ...                 qc.Scenario.tilt(15, t_final=2.0), n=8,
+    ...                 params={"mass": Uniform(0.55, 0.65)}, rng=1)
+    >>> mc.n, mc.success_rate, mc.metrics["phi"]["SettlingTime"].shape
+    (8, 1.0, (8,))
+    """
+    check_model_controller(model, controller)
+    scenario = as_scenario(scenario, None, None)
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be a positive int, got {n!r}")
+    n = int(n)
+    rng = _as_rng(rng)
+    threads = local_threads(workers)
+    chans = _state_names(ATTITUDE_ALTITUDE if channels is None else channels)
+    mets = METRICS if metrics is None else tuple(metrics)
+    for m in mets:
+        if m not in METRICS:
+            raise ValueError(f"metrics: unknown characteristic {m!r}; they are {METRICS}")
+    if not isinstance(rotor, bool):
+        raise TypeError(f"rotor must be a bool, got {rotor!r}")
+    if not isinstance(label, str):
+        raise TypeError(f"label must be a str, got {label!r}")
+    from ..stepresponse import _check_options
+
+    st, rt = _check_options(settling_threshold, rise_limits)
+    cl = closed_loop(model, controller, scenario, cost, backend)
+    samples, K, P, X0, S = _inputs(model, controller, scenario, cl, cost, n, rng, params, x0,
+                                   disturbances, gains)
+    job = _engine.Job.make(model, controller, scenario, cost if cost is not None else "thesis",
+                           chans, mets, rotor, st, rt, backend)
+    out = _run(job, K, P, X0, S, workers, threads, chunk_size)
+    res = _engine.finish(out, job, cl.nx, cl.nc, cl.N, cl.dt)
+    tol, tol_given = _tolerances(chans, tolerance, st, out["y0"], out["yf"])
+    err = np.abs(out["yf"] - res["final_state"][:, [_channel(c).index for c in chans]])
+    success = ~res["diverged"] & np.all(err <= tol, axis=1)
+    def params_of(b):
+        return QuadrotorParams.from_vector(P[b])
+
+    def scenario_of(b):
+        if not scenario.disturbances:
+            return scenario
+        from ..scenarios import Disturbance
+
+        slots = _disturbance_slots(scenario)
+        ds = []
+        for i, d in enumerate(scenario.disturbances):
+            offs = [off for (_, _, off) in slots[3 * i:3 * i + 3]]
+            ds.append(Disturbance(d.channel, *(float(S[b, o]) for o in offs)))
+        return scenario.replace(disturbances=tuple(ds))
+
+    ctx = {"model": model, "controller": controller, "scenarios": scenario_of,
+           "params": params_of, "K": K, "X0": X0, "cost": cost, "backend": backend}
+    return MonteCarloResult(
+        n=n, samples=samples, cost=res["cost"], diverged=res["diverged"],
+        t_diverged=res["t_diverged"], success=success, metrics=res["metrics"],
+        peak_rotor_speed=res["peak_rotor_speed"], saturated_fraction=res["saturated_fraction"],
+        final_state=res["final_state"], tolerance=tol_given, channels=chans, label=label,
+        controller=type(controller).__name__, scenario=scenario.name, _context=ctx)
+
+
+def _run(job, K, P, X0, S, workers, threads, chunk_size) -> dict:
+    """Run the samples in chunks where ``workers`` says; concatenate in order."""
+    parts = chunks(len(K), chunk_size)
+    tasks = [(job, K[s], P[s], X0[s], S[s], threads or 1) for s in parts]
+    outs = run_tasks(_engine.run_chunk, tasks, workers)
+    return {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}

@@ -1,0 +1,209 @@
+"""Monte-Carlo campaigns (quadctl.campaigns.monte_carlo).
+
+Oracles: the characteristics computed inside the compiled loop against
+:func:`quadctl.stepinfo` of the stored trajectories of the same runs
+(:func:`quadctl.simulate_batch`), known answers (a law stable everywhere in
+the sample: 100 %; a destabilizing gain: 0 %), the Wilson interval's closed
+form, and invariances (same seed, any workers or chunking: the same bits).
+"""
+
+import math
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+import quadctl as qc
+from quadctl.campaigns import METRICS, MonteCarloResult, Normal, Uniform, montecarlo
+from quadctl.campaigns import wilson_interval
+
+MODEL = qc.QuadrotorModel()
+PID = qc.PID.preset("apso")
+SHORT = qc.Scenario.tilt(15, t_final=2.0)
+
+
+def _same(a, b):
+    """Equal bit for bit (NaN equal to NaN)."""
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def _results_equal(r1: MonteCarloResult, r2: MonteCarloResult):
+    for f in ("cost", "diverged", "t_diverged", "success", "peak_rotor_speed",
+              "saturated_fraction", "final_state"):
+        assert _same(getattr(r1, f), getattr(r2, f)), f
+    for c in r1.metrics:
+        for m in r1.metrics[c]:
+            assert _same(r1.metrics[c][m], r2.metrics[c][m]), (c, m)
+    for k in r1.samples:
+        assert _same(r1.samples[k], r2.samples[k]), k
+
+
+@pytest.fixture(scope="module")
+def campaign():
+    return montecarlo(MODEL, PID, SHORT, n=12, rng=3,
+                      params={"mass": Uniform(0.55, 0.65), "Ixx": Normal(0, 0.05, relative=True)},
+                      x0={"roll": Uniform(-0.4, 0.4), "dz": Normal(0.0, 0.2)}, workers=1)
+
+
+def test_metrics_equal_stepinfo_of_the_stored_runs(campaign):
+    mc = campaign
+    ctx = mc._context
+    params = [ctx["params"](b) for b in range(mc.n)]
+    runs = qc.simulate_batch(MODEL, PID, SHORT, params=params, x0=ctx["X0"], workers=1)
+    for b, r in enumerate(runs):
+        info = r.stepinfo()
+        assert mc.cost[b] == pytest.approx(r.cost, rel=1e-12)
+        assert mc.diverged[b] == r.diverged
+        assert mc.peak_rotor_speed[b] == pytest.approx(r.omega.max(), rel=1e-12)
+        for c in mc.channels:
+            for m in METRICS:
+                want = info[c][m]
+                got = mc.metrics[c][m][b]
+                if math.isnan(want):
+                    assert math.isnan(got), (b, c, m)
+                else:
+                    assert got == pytest.approx(want, rel=1e-9, abs=1e-12), (b, c, m)
+
+
+def test_samples_follow_their_specs(campaign):
+    mc = campaign
+    assert set(mc.samples) == {"mass", "Ixx", "x0.phi", "x0.dz"}
+    assert np.all((mc.samples["mass"] >= 0.55) & (mc.samples["mass"] < 0.65))
+    assert np.all(np.abs(mc.samples["x0.phi"]) <= 0.4)
+    big = montecarlo(MODEL, PID, qc.Scenario.tilt(15, t_final=0.01), n=4000, rng=0,
+                     params={"Ixx": Normal(0.0, 0.1, relative=True)}, metrics=(), rotor=False)
+    ixx = big.samples["Ixx"]
+    nominal = MODEL.params.Ixx
+    assert ixx.mean() == pytest.approx(nominal, rel=0.01)
+    assert ixx.std() == pytest.approx(0.1 * nominal, rel=0.05)
+
+
+def test_a_law_stable_over_the_whole_sample_reports_100_percent(campaign):
+    assert campaign.success.all() and campaign.success_rate == 1.0
+    lo, hi = campaign.confidence_interval()
+    assert hi == 1.0 and 0.0 < lo < 1.0
+    # n = 12 successes of 12: the Wilson lower bound n / (n + z^2)
+    z = 1.959963984540054
+    assert lo == pytest.approx(12 / (12 + z * z), rel=1e-9)
+
+
+def test_a_destabilizing_gain_reports_0_percent():
+    mc = montecarlo(MODEL, PID, SHORT, n=6, rng=0, gains={"roll_kp": -PID.gains.roll_kp},
+                    params={"mass": Uniform(0.55, 0.65)}, workers=1)
+    assert mc.success_rate == 0.0 and mc.diverged.all()
+    assert np.all(np.isinf(mc.cost)) and np.all(mc.t_diverged > 0)
+    assert all(np.isnan(v).all() for v in mc.metrics["phi"].values())
+    r = qc.simulate(MODEL, PID, SHORT, gains={"roll_kp": -PID.gains.roll_kp})
+    assert r.diverged and mc.t_diverged[0] == pytest.approx(r.t_diverged)
+    assert mc.confidence_interval()[0] == 0.0
+
+
+def test_the_same_seed_gives_the_same_campaign_on_any_workers():
+    kw = dict(n=10, params={"mass": Uniform(0.55, 0.65)}, x0={"pitch": Uniform(-0.3, 0.3)})
+    base = montecarlo(MODEL, PID, SHORT, rng=7, workers=1, **kw)
+    _results_equal(base, montecarlo(MODEL, PID, SHORT, rng=7, workers=2, **kw))
+    _results_equal(base, montecarlo(MODEL, PID, SHORT, rng=np.random.default_rng(7),
+                                    workers=2, chunk_size=3, **kw))
+    _results_equal(base, montecarlo(MODEL, PID, SHORT, rng=7, workers=map, chunk_size=4, **kw))
+    with ThreadPoolExecutor(2) as ex:
+        _results_equal(base, montecarlo(MODEL, PID, SHORT, rng=7, workers=ex, chunk_size=2,
+                                        **kw))
+    other = montecarlo(MODEL, PID, SHORT, rng=8, workers=1, **kw)
+    assert not _same(base.cost, other.cost)
+
+
+def test_sampled_disturbances_match_a_simulation_with_those_pulses():
+    sc = qc.Scenario.tilt(15, t_final=3.0,
+                          disturbances=[qc.Disturbance("fz", -0.6, start=1.0, duration=0.2)])
+    mc = montecarlo(MODEL, PID, sc, n=3, rng=2, workers=1,
+                    disturbances={"start": Uniform(0.5, 2.0), "fz.magnitude": Uniform(-1, 0)})
+    assert set(mc.samples) == {"fz.start", "fz.magnitude"}
+    for b in range(3):
+        d = qc.Disturbance("fz", mc.samples["fz.magnitude"][b], start=mc.samples["fz.start"][b],
+                           duration=0.2)
+        r = qc.simulate(MODEL, PID, sc.replace(disturbances=(d,)))
+        assert mc.cost[b] == pytest.approx(r.cost, rel=1e-12)
+        assert mc.metrics["z"]["Peak"][b] == pytest.approx(r.stepinfo("z").Peak, rel=1e-9)
+
+
+def test_rotor_limits_show_in_peak_speed_and_saturation():
+    limited = qc.QuadrotorParams(omega_max=320.0)
+    sc = qc.Scenario.tilt(40, t_final=2.0, params=limited)
+    mc = montecarlo(MODEL, qc.SlidingMode(), sc, n=2, rng=0, params={"mass": [0.6, 0.65]},
+                    workers=1)
+    for b, m in enumerate((0.6, 0.65)):
+        r = qc.simulate(MODEL, qc.SlidingMode(), sc, params=limited.replace(mass=m))
+        assert mc.peak_rotor_speed[b] == pytest.approx(r.omega.max(), rel=1e-12)
+        assert mc.saturated_fraction[b] == pytest.approx(r.saturation_fraction, rel=1e-12)
+    assert np.all(mc.peak_rotor_speed <= 320.0 + 1e-9)
+
+
+def test_fewer_metrics_and_no_rotor_give_the_same_numbers(campaign):
+    mc = montecarlo(MODEL, PID, SHORT, n=12, rng=3,
+                    params={"mass": Uniform(0.55, 0.65), "Ixx": Normal(0, 0.05, relative=True)},
+                    x0={"roll": Uniform(-0.4, 0.4), "dz": Normal(0.0, 0.2)}, workers=2,
+                    metrics=("SettlingTime", "Overshoot"), rotor=False)
+    assert np.isnan(mc.peak_rotor_speed).all()
+    assert set(mc.metrics["phi"]) == {"SettlingTime", "Overshoot"}
+    np.testing.assert_allclose(mc.cost, campaign.cost, rtol=1e-12)
+    for c in mc.channels:
+        for m in ("SettlingTime", "Overshoot"):
+            np.testing.assert_allclose(mc.metrics[c][m], campaign.metrics[c][m], rtol=1e-9,
+                                       atol=1e-12)
+    np.testing.assert_array_equal(mc.success, campaign.success)
+
+
+def test_statistics_tables_and_figures(campaign):
+    mc = campaign
+    p = mc.percentiles("SettlingTime", "roll", q=(0, 50, 100))
+    v = mc.metric("SettlingTime", "phi")
+    assert p[0] == v.min() and p[2] == v.max()
+    tab = mc.summary()
+    assert tab.header[:4] == ("quantity", "unit", "finite", "mean")
+    assert "success 100.0 %" in tab.title
+    assert any(r[0] == "roll SettlingTime" for r in tab.rows)
+    fig = mc.hist("Overshoot", "pitch")
+    assert len(fig.axes) == 1
+    fig = mc.envelope(n=3, channels=["roll", "altitude"])
+    assert len(fig.axes) == 2
+    assert "12 samples" in repr(mc)
+    with pytest.raises(ValueError, match="needs a channel"):
+        mc.metric("SettlingTime")
+
+
+def test_wilson_interval_closed_forms():
+    z = 1.959963984540054
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(z * z / (10 + z * z), rel=1e-12)
+    lo, hi = wilson_interval(5, 10)
+    assert (lo + hi) / 2 == pytest.approx(0.5) and lo == pytest.approx(1 - hi)
+    with pytest.raises(ValueError, match="level"):
+        wilson_interval(1, 2, level=1.5)
+
+
+@pytest.mark.parametrize("kw, exc, match", [
+    (dict(params={"mas": Uniform(0.5, 0.6)}), ValueError, "unknown parameter 'mas'"),
+    (dict(params={"mass": Uniform(-0.2, -0.1)}), ValueError, "mass"),
+    (dict(x0={"phi": Uniform(1.58, 1.7)}), ValueError, "90 deg"),
+    (dict(x0={"spin": 1.0}), ValueError, "unknown state 'spin'"),
+    (dict(disturbances={"start": 1.0}), ValueError, "no field"),
+    (dict(params={"mass": "heavy"}), TypeError, "params\\['mass'\\]"),
+    (dict(workers=0), ValueError, "workers"),
+    (dict(rng="seed"), TypeError, "rng"),
+    (dict(metrics=("Wobble",)), ValueError, "Wobble"),
+    (dict(n=0), ValueError, "n must be"),
+])
+def test_bad_arguments_name_the_field(kw, exc, match):
+    kw = {"n": 2, **kw}
+    with pytest.raises(exc, match=match):
+        montecarlo(MODEL, PID, SHORT, **kw)
+
+
+def test_specs_validate_their_fields():
+    with pytest.raises(ValueError, match="Uniform.high"):
+        Uniform(1.0, 1.0)
+    with pytest.raises(ValueError, match="Normal.std"):
+        Normal(0.0, -1.0)
+    with pytest.raises(TypeError, match="Uniform.low"):
+        Uniform("a", 1.0)
