@@ -96,6 +96,18 @@ def test_mapping_keys_names_the_bad_key_and_the_valid_ones():
         v.mapping_keys([("a", 1)], "w", ["a"])
 
 
+@pytest.mark.parametrize("bad", [[True, False], ["1", "2"], [1 + 1j, 2.0], {"a": "1"},
+                                 {"a": True}, {"c": 1.0}, [1.0, 2.0, 3.0], {"a": math.nan}])
+def test_named_vector_refuses_what_is_not_a_vector_of_real_numbers(bad):
+    with pytest.raises(ValueError, match=r"^v"):
+        v.named_vector(bad, [0.0, 0.0], ("a", "b"), "v")
+
+
+def test_named_vector_takes_numpy_scalars():
+    out = v.named_vector({"a": np.int64(2), "b": np.float32(0.5)}, [0.0, 0.0], ("a", "b"), "v")
+    assert out.tolist() == [2.0, 0.5]
+
+
 def test_finite_or_inf():
     out = v.finite_or_inf([0.5, math.nan, -math.inf, math.inf])
     assert out.tolist() == [0.5, math.inf, math.inf, math.inf]
