@@ -21,6 +21,7 @@ import functools
 import itertools
 import numbers
 import warnings
+import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import ClassVar
@@ -649,19 +650,20 @@ class Controller(abc.ABC):
         qualified name, and the instance's attributes (its ``__dict__``
         without ``gains`` and without memo caches: attributes named
         ``*_cache`` and values of ``functools.cached_property``) keyed *by
-        value* -- numbers by type and ``repr``,
-        strings, ``None``, numpy arrays by dtype, shape and bytes, tuples,
-        lists, dicts and sets element-wise, dataclasses (e.g.
-        :class:`~quadctl.QuadrotorParams`) field by field, a
-        :class:`~quadctl.QuadrotorModel` by its structure and parameters, an
-        object with its own ``structure_key()`` by that.  So constructor
-        arguments a law keeps as attributes (a matrix ``K``, an option) are
-        part of the key without any code.  An attribute that cannot be keyed
-        by value (a function, an open file, ...) is keyed by its identity
-        (kept alive, so the key cannot be reused) and a ``UserWarning``, once
-        per class, says that each such instance compiles its own loop;
-        override this method (``super().structure_key() + (...)`` is not
-        enough then: return your own tuple) to share them.
+        value* -- numbers by type and ``repr``, strings, ``None``, numpy
+        arrays by dtype, shape and bytes, tuples, lists, dicts and sets
+        element-wise, dataclasses (e.g. :class:`~quadctl.QuadrotorParams`)
+        field by field, a :class:`~quadctl.QuadrotorModel` by its structure
+        and parameters, a controller by its key and gains, any other object
+        with a ``structure_key()`` by that.  So constructor arguments a law
+        keeps as attributes (a matrix ``K``, an option) are part of the key
+        without any code.  An attribute that cannot be keyed by value (a
+        function, an open file, ...) is keyed by its identity (a serial
+        number no later object can reuse), and a ``UserWarning``, once per
+        class, says that each such instance compiles its own loop; to share
+        loops then, override this method and return a tuple of what
+        determines the expressions (``super().structure_key() + (...)``
+        still holds the identity).
 
         Returns
         -------
@@ -731,16 +733,22 @@ class Controller(abc.ABC):
 # keys by value (the default structure key)
 # -----------------------------------------------------------------------------
 _IDENTITY_KEYS: dict = {}
-"""id -> (the object, its serial): objects keyed by identity, kept alive so
-that their id (and so their key) is never reused by another object."""
+"""id -> (a reference to the object, its serial): objects keyed by identity.
+The serial, not the id, goes into the key, and a dead (weak) reference gets
+a new serial, so a key is never reused by another object at the same
+address; objects without weak references are kept alive instead."""
 _IDENTITY_SERIAL = itertools.count()
 _WARNED: set = set()
 
 
 def _identity_key(obj, owner) -> tuple:
     entry = _IDENTITY_KEYS.get(id(obj))
-    if entry is None or entry[0] is not obj:
-        entry = _IDENTITY_KEYS[id(obj)] = (obj, next(_IDENTITY_SERIAL))
+    if entry is None or entry[0]() is not obj:
+        try:
+            ref = weakref.ref(obj)
+        except TypeError:
+            ref = (lambda o: lambda: o)(obj)          # strong: the id stays taken
+        entry = _IDENTITY_KEYS[id(obj)] = (ref, next(_IDENTITY_SERIAL))
     cls = type(owner)
     if owner is not None and cls not in _WARNED:
         _WARNED.add(cls)
