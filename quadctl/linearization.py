@@ -35,6 +35,7 @@ import math
 import numpy as np
 
 from ._validate import named_vector as _vector
+from ._validate import real as _real
 from .channels import CHANNELS as _CHANNELS
 from .channels import channel as _channel
 from .model import QuadrotorModel, as_iosystem
@@ -60,6 +61,25 @@ def _params(model: QuadrotorModel, params):
         return params, params.to_vector()
     v = _vector(params, model.params.to_vector(), PARAM_NAMES, "params")
     return QuadrotorParams.from_vector(v), v
+
+
+def _check_finite(matrices, row_names, what: str) -> None:
+    """``ValueError`` naming the first non-finite entry of a Jacobian.
+
+    A Jacobian with NaN or inf is never handed on: it means the operating
+    point is outside where the model is differentiable (e.g. a tilt of 90
+    degrees), and every later step (poles, minimal realizations, SVDs)
+    would fail far from the cause or silently return nonsense.
+    """
+    for name, M, cols in matrices:
+        bad = ~np.isfinite(M)
+        if bad.any():
+            i, j = (int(v) for v in np.argwhere(bad)[0])
+            raise ValueError(
+                f"{what}: the Jacobian {name} is not finite at this operating point "
+                f"({int(bad.sum())} entries; d {row_names[i]}' / d {cols[j]} is "
+                f"{float(M[i, j])!r}); choose an operating point where the model is "
+                f"differentiable")
 
 
 def _operating_point(model, x_op, u_op, params, d_op):
@@ -114,8 +134,9 @@ def linearize(model, x_op=None, u_op=None, params=None, *, d_op=None, outputs=No
     ------
     ValueError
         An operating point of the wrong length, with an unknown name or a
-        non-finite entry (the message names the argument), or an unknown
-        output name.
+        non-finite entry (the message names the argument), an unknown
+        output name, or a Jacobian with a non-finite entry there (the
+        message names it).
     TypeError
         ``model`` is not a :class:`QuadrotorModel`.
 
@@ -138,6 +159,8 @@ def linearize(model, x_op=None, u_op=None, params=None, *, d_op=None, outputs=No
     x, u, p, d = _operating_point(model, x_op, u_op, params, d_op)
     A, B, Bd = (np.array(M, dtype=float) for M in model.jacobians(x, u, p, d))
     names = list(model.state_names)
+    _check_finite([("A", A, names), ("B", B, list(model.input_names)),
+                   ("Bd", Bd, list(model.disturbance_names))], names, "linearize")
     if outputs is None:
         out = names
     else:
@@ -277,8 +300,7 @@ def channel_tf(model, channel: str, x_op=None, u_op=None, params=None, *, tol: f
     if model.actuation != "wrench":
         raise ValueError(f"channel_tf needs a wrench-level model (inputs U1..U4); this model has "
                          f"actuation={model.actuation!r}")
-    if not (isinstance(tol, (int, float)) and 0 < tol < 1):
-        raise ValueError(f"tol must be in (0, 1), got {tol!r}")
+    tol = _real(tol, "tol", minimum=0.0, maximum=1.0, strict=True)
     out, inp = ch.state, ch.input
     sys = linearize(model, x_op, u_op, params)
     i, j = model.state_names.index(out), model.input_names.index(inp)

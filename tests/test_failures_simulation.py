@@ -140,6 +140,81 @@ def test_out_of_range_marks_the_time_of_the_first_bad_sample():
     assert len(r0.t) == 0
 
 
+@dataclass(frozen=True)
+class _PDGains(qc.Gains):
+    kp: float = 3.0   # N/m
+    kd: float = 2.0   # N s/m
+
+
+class _AltitudeWithCeiling(qc.Controller):
+    """An altitude PD plus ``1e-3 sqrt(4.5 - z)``: its command is NaN above z = 4.5 m."""
+
+    gains_type = _PDGains
+
+    def law(self, model, x, xc, ref, k, pc):
+        K, P = _PDGains.symbols(k), model.param_dict(pc)
+        U1 = (P["mass"] * P["g"] + K["kp"] * (ref("z") - x[6]) + K["kd"] * (ref("z", 1) - x[7])
+              + 1e-3 * ca.sqrt(4.5 - x[6]))
+        return qc.ControlLaw(ca.vertcat(U1, 0, 0, 0), ca.SX(0, 1))
+
+
+@pytest.mark.parametrize("hold", [False, True])
+def test_a_nan_command_is_divergence_at_its_sample(hold):
+    """The command turns NaN at the first sample with z > 4.5 (the wrench
+    level would clip a NaN command to a finite wrench).  The same run with
+    a bound |z| < 4.5 stops at that same sample: the times must agree."""
+    sc = qc.Scenario(x0={"z": 3.0}, references={"z": 6.0}, t_final=3.0, sample_and_hold=hold)
+    ctl = _AltitudeWithCeiling()
+    r, out = _all_paths(qc.QuadrotorModel(), ctl, sc)
+    bounded = qc.simulate(qc.QuadrotorModel(), ctl, sc.replace(bounds={"z": 4.5}))
+    assert bounded.diverged and 0.1 < bounded.t_diverged < 3.0
+    _assert_diverged_at(out, bounded.t_diverged)
+    assert np.isfinite(r.u).all() and np.isfinite(r.wrench).all() and r["z"][-1] <= 4.5
+
+
+# -- linearizations never hand on a non-finite Jacobian ------------------------------
+class _Cusp(qc.Controller):
+    """Altitude PD plus ``sqrt(|phi|)``: not differentiable at phi = 0."""
+
+    gains_type = _PDGains
+
+    def law(self, model, x, xc, ref, k, pc):
+        K, P = _PDGains.symbols(k), model.param_dict(pc)
+        U1 = P["mass"] * P["g"] + K["kp"] * (ref("z") - x[6]) - K["kd"] * x[7]
+        return qc.ControlLaw(ca.vertcat(U1, -ca.sqrt(ca.fabs(x[0])), 0, 0), ca.SX(0, 1))
+
+
+def test_closed_loop_linearize_refuses_a_non_finite_jacobian():
+    cl = closed_loop(qc.QuadrotorModel(), _Cusp())
+    with pytest.raises(ValueError, match=r"Jacobian A is not finite .*d dphi' / d phi"):
+        cl.linearize(z_op=cl.model.hover_state(z=0.0))
+    # away from the cusp it linearizes
+    z = cl.model.hover_state(z=0.0)
+    z[0] = 0.1
+    assert np.isfinite(cl.linearize(z_op=z).A).all()
+
+
+class _NaNJacobianModel(qc.QuadrotorModel):
+    """A model whose Jacobian d dz'/d z is NaN (as the priority allocation's was)."""
+
+    @property
+    def jacobians(self):
+        base = super().jacobians
+
+        def f(x, u, p, d):
+            A, B, Bd = (np.array(v, dtype=float) for v in base(x, u, p, d))
+            A[7, 6] = math.nan
+            return A, B, Bd
+        return f
+
+
+def test_linearize_refuses_a_non_finite_jacobian():
+    with pytest.raises(ValueError, match=r"Jacobian A is not finite .*1 entries; d dz' / d z"):
+        qc.linearize(_NaNJacobianModel())
+    with pytest.raises(ValueError, match=r"Jacobian A is not finite"):
+        qc.channel_tf(_NaNJacobianModel(), "altitude")
+
+
 # -- arguments: non-finite initial states and unusable parameters --------------------
 def test_nan_in_x0_is_rejected_naming_x0():
     sc = qc.Scenario.tilt(15, t_final=T_FINAL)

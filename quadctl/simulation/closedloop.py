@@ -142,6 +142,7 @@ class _Rolled:
             d[i] = d[i] + dist.expression(t, s[off:off + 3])
             off += 3
         bounds = s[off:off + nx]
+        self._bounds = slice(off, off + nx)
         off += nx
         w = s[off:off + 5]
 
@@ -162,10 +163,10 @@ class _Rolled:
                                ["t", "z", "k", "p", "pc", "s"], ["zdot"])
         out = ca.Function("out", [t, zc, k, p, pc, s],
                           [ca.substitute(ca.vertcat(uh, U, omega, sat, R[:, 0], d), uh, u_cmd)])
-        # every signal a sample computes from time alone (references with their
-        # derivatives, the disturbance), summed: one number that is NaN or inf
-        # as soon as one of them is (see the finiteness rule in rk4_step)
-        sig_fn = ca.Function("qc_sig", [t, s], [ca.sum1(ca.vec(R)) + ca.sum1(d)])
+        # the signals of a sample given by time alone (reference values and
+        # the disturbance), summed: one number that is NaN or inf as soon as
+        # one of them is (see the finiteness rule in rk4_step)
+        sig_fn = ca.Function("qc_sig", [t, s], [ca.sum1(R[:, 0]) + ca.sum1(d)])
         hold = scenario.sample_and_hold
         nz = nx + nc + 1
         h = self.dt
@@ -207,19 +208,18 @@ class _Rolled:
             # and |NaN| < inf is false, so one comparison per sum tests every
             # entry (mmax and fmax skip NaN, and CasADi simplifies v == v and
             # v - v away, so neither can test finiteness).  Sample k is bad if
-            # its state, its command, references, disturbance or vector field
-            # is not finite, or its state out of range (an entry beyond _BIG or
-            # outside the bounds); the step is accepted if sample k and the new
-            # state are good.
-            bx = bounds[[keep[j] for j in xi]]
-
-            def in_range(v):
-                return ca.logic_and(ca.mmax(ca.fabs(v)) < _BIG, ca.mmax(ca.fabs(v[xi]) - bx) < 0)
-
-            sample_ok = ca.logic_and(
-                ca.fabs(ca.sum1(zr) + ca.sum1(u_k) + sig_fn(tk, s) + ca.sum1(k1)) < math.inf,
-                in_range(zr))
-            next_ok = ca.logic_and(ca.fabs(ca.sum1(zn)) < math.inf, in_range(zn))
+            # its state is not finite or out of range (an entry beyond _BIG or
+            # outside the bounds), or its command, reference values or
+            # disturbance are not finite.  The step from sample k is accepted
+            # if sample k is good, tested here for its command, references
+            # and disturbance (its state was tested as the previous step's
+            # new state, or before the run for sample 0: _first_samples_ok),
+            # and the new state is good.
+            sample_ok = ca.fabs(ca.sum1(u_k) + sig_fn(tk, s)) < math.inf
+            next_ok = ca.logic_and(ca.fabs(ca.sum1(zn)) < math.inf,
+                                   ca.mmax(ca.fabs(zn)) < _BIG)
+            next_ok = ca.logic_and(
+                next_ok, ca.mmax(ca.fabs(zn[xi]) - bounds[[keep[j] for j in xi]]) < 0)
             ok = ca.logic_and(alive > 0.5, ca.logic_and(sample_ok, next_ok))
             # a rejected step freezes the run at sample k; alive records why
             # (0: the new state was bad, -1: sample k itself was), once
@@ -363,6 +363,33 @@ class _Rolled:
         v.extend(b.tolist())
         v.extend(cost.weight_vector().tolist())
         return np.array(v, dtype=float)
+
+    def _first_samples_ok(self, Z0, S) -> np.ndarray:
+        """Whether the initial augmented states ``Z0`` (rows) are good samples.
+
+        The test of the rolled loop's new states, applied before the run to
+        sample 0 (which no step produces): every entry of ``[x, xc, cost]``
+        finite and below ``1e10`` in magnitude, every plant state strictly
+        inside its bound in ``S`` (:meth:`scenario_vector`).
+
+        Parameters
+        ----------
+        Z0 : numpy.ndarray
+            Shape ``(B, nz)``.
+        S : numpy.ndarray
+            The scenario vector.
+
+        Returns
+        -------
+        numpy.ndarray of bool
+            Shape ``(B,)``.
+        """
+        Z0 = np.atleast_2d(np.asarray(Z0, dtype=float))
+        zc = Z0[:, :self.nx + self.nc + 1]
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(zc).all(axis=1) & (np.abs(zc) < _BIG).all(axis=1)
+            ok &= (np.abs(Z0[:, :self.nx]) - np.asarray(S, float)[self._bounds] < 0).all(axis=1)
+        return ok
 
     def specialized_final(self, P, PC, S, B: int, workers: int):
         """The cost fold with the plant, controller and scenario numbers built in.
@@ -841,6 +868,16 @@ class ClosedLoop:
         else:
             z = named_vector(z_op, np.zeros(self.nx + self.nc), self.state_names, "z_op")
         _, A, B, Bd = (np.array(v, dtype=float) for v in self._field.J(z, r, k, p, pc, d))
+        for name, M, cols in (("A", A, self.state_names), ("B", B, self.reference_names),
+                              ("Bd", Bd, DISTURBANCE_NAMES)):
+            bad = ~np.isfinite(M)
+            if bad.any():  # never hand on a NaN Jacobian (poles, SVDs fail far from here)
+                i, j = (int(v) for v in np.argwhere(bad)[0])
+                raise ValueError(
+                    f"ClosedLoop.linearize: the Jacobian {name} is not finite at this operating "
+                    f"point ({int(bad.sum())} entries; d {self.state_names[i]}' / d {cols[j]} "
+                    f"is {float(M[i, j])!r}); choose an operating point where the closed loop "
+                    f"is differentiable")
         inputs = list(self.reference_names)
         if disturbances:
             B = np.hstack([B, Bd])

@@ -55,6 +55,9 @@ def _prepare(model, controller, scenario, gains, params, x0, cost, backend, work
     ref0 = _ref0(cl, S)
     Z0 = np.stack([np.concatenate([x, controller.initial_state(x, ref0), [0.0, 1.0, 0.0]])
                    for x in xs])
+    # sample 0 under the loop's rule: a bad one (e.g. x0 beyond the scenario's
+    # bounds) ends the run before its first step, diverged at t = 0
+    Z0[~cl._first_samples_ok(Z0, S), cl.nx + cl.nc + 1] = -1.0
     P = np.stack([p.to_vector() for p in plist])
     PC = model.params.to_vector()
     # every batched input has B rows (CasADi's map needs all or one)
