@@ -22,7 +22,7 @@ import numpy as np
 
 import control as ct
 import quadctl as qc
-from quadctl.channels import ATTITUDE_ALTITUDE, channel, channels
+from quadctl.channels import ANGLE_CHANNELS, ATTITUDE_ALTITUDE, channel, channels
 from quadctl.controllers import StateFeedback
 
 model = qc.QuadrotorModel()
@@ -45,7 +45,7 @@ states = [s for c in channels(ATTITUDE_ALTITUDE) for s in (c.state, c.rate)]
 idx = [lin.state_labels.index(s) for s in states]
 A, B = lin.A[np.ix_(idx, idx)], lin.B[idx, :]
 accept = {}
-for name in ("roll", "pitch", "yaw"):
+for name in ANGLE_CHANNELS:
     accept[channel(name).state], accept[channel(name).rate] = np.radians(5.0), 1.0
 accept["z"], accept["dz"] = 0.1, 0.5
 Q = np.diag([1.0 / accept[s] ** 2 for s in states])

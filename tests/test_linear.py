@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import quadctl as qc
-from quadctl.channels import channel
+from quadctl.channels import ANGLE_CHANNELS, channel
 from quadctl.controllers import LinearController, StateFeedback
 
 ct = pytest.importorskip("control")
@@ -33,7 +33,7 @@ def lin(model):
 @pytest.fixture(scope="module")
 def lqr_gain(lin):
     Q = np.eye(12)
-    for name in ("roll", "pitch", "yaw"):           # weight the angles 10x
+    for name in ANGLE_CHANNELS:                     # weight the angles 10x
         Q[channel(name).index, channel(name).index] = 10.0
     K, _, _ = ct.lqr(lin, Q, np.eye(4))
     return K
@@ -57,7 +57,7 @@ def test_lqr_recovers_from_a_15_degree_tilt(model, lqr_gain):
     r = qc.simulate(model, StateFeedback(lqr_gain, {"z": Z_OP}), sc)
     assert not r.diverged
     tail = r.t > 6.0
-    for name in ("roll", "pitch", "yaw"):
+    for name in ANGLE_CHANNELS:
         assert np.max(np.abs(np.degrees(r[channel(name).state][tail]))) < 0.05, name
     assert np.max(np.abs(r["z"][tail] - Z_OP)) < 5e-3
     # the initial angles are 15 degrees, and they never grow beyond it
