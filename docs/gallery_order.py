@@ -5,9 +5,12 @@ ORDER = (
     "plot_model_linearization.py",
     "plot_stepinfo_tables.py",
     "plot_pid_loop_report.py",
+    "plot_lqr.py",
     "plot_apso_tuning.py",
     "plot_derived_laws.py",
     "plot_disturbance_uncertainty.py",
+    "plot_robustness.py",
+    "plot_waypoint_mission.py",
 )
 
 

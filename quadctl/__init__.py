@@ -6,8 +6,9 @@ model, control laws, compiled simulation, metrics, tuning and analysis.
 
 from .params import QuadrotorParams, PARAM_NAMES
 from .model import QuadrotorModel, STATE_NAMES, DISTURBANCE_NAMES, mixer_matrix
-from .controllers import (Controller, ControlLaw, Gains, DerivedLaw, gain, channel_gains, PID, PIDGains, PID_PRESETS, SlidingMode,
-                          SMCGains, Backstepping, BacksteppingGains, LyapunovTrace)
+from .controllers import (Controller, ControlLaw, Gains, DerivedLaw, gain, channel_gains,
+                          PID, PIDGains, PID_PRESETS, SlidingMode, SMCGains, Backstepping,
+                          BacksteppingGains, LyapunovTrace, StateFeedback, LinearController)
 from .scenarios import Scenario, Reference, Constant, Step, SmoothStep, Sine, Disturbance
 from .costs import Cost
 from .channels import Channel
@@ -29,6 +30,7 @@ __all__ = [
     "mixer_matrix",
     "Controller", "ControlLaw", "Gains", "DerivedLaw", "gain", "channel_gains", "PID", "PIDGains", "PID_PRESETS",
     "SlidingMode", "SMCGains", "Backstepping", "BacksteppingGains", "LyapunovTrace",
+    "StateFeedback", "LinearController",
     "Scenario", "Reference", "Constant", "Step", "SmoothStep", "Sine", "Disturbance",
     "Cost", "stepinfo", "StepInfo", "compare", "Table",
     "simulate", "simulate_batch", "evaluate_cost", "SimulationResult", "CostResult",
