@@ -194,6 +194,21 @@ def test_closed_loop_linearize_refuses_a_non_finite_jacobian():
     assert np.isfinite(cl.linearize(z_op=z).A).all()
 
 
+class _CuspState(_Cusp):
+    """A controller state obeying ``s' = 1 - sqrt(|s|)``: infinite slope at s = 0."""
+
+    state_names = ("s",)
+
+    def law(self, model, x, xc, ref, k, pc):
+        law = super().law(model, x, xc, ref, k, pc)
+        return qc.ControlLaw(law.u, ca.vertcat(1 - ca.sqrt(ca.fabs(xc[0]))))
+
+
+def test_equilibrium_refuses_a_non_finite_newton_step():
+    with pytest.raises(ValueError, match=r"equilibrium: .* not finite"):
+        closed_loop(qc.QuadrotorModel(), _CuspState()).equilibrium()
+
+
 class _NaNJacobianModel(qc.QuadrotorModel):
     """A model whose Jacobian d dz'/d z is NaN (as the priority allocation's was)."""
 

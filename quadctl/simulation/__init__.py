@@ -20,18 +20,17 @@ Divergence (the finiteness rule, the same on every path: :func:`simulate`,
 :func:`simulate_batch`, :func:`evaluate_cost`, with or without sample and
 hold, at every actuation level): sample ``k`` (time ``k dt``) is bad if its
 state (with the controller's states and the running cost), its command,
-its reference values or its disturbance has a NaN or infinite entry, or if
-its state has ``|phi|`` or ``|theta|`` at or beyond 90 degrees, an entry
-beyond ``1e10`` or an entry outside the scenario's ``bounds``.  The first
-bad sample ends the run: the result keeps the good samples before it
-(none if sample 0 is bad), ``diverged`` is true, ``t_diverged`` is that
-sample's time and the cost is ``inf`` -- never NaN.  A non-finite vector
-field shows as a bad next state.  (A trajectory's samples are also checked
-for their outputs -- wrench, rotor speeds -- after the run; the cost-only
-path never computes the last sample's command, which cannot change the
-cost.)
-Arguments are checked before any work: a non-finite ``x0`` or gain, or a
-batch argument of the wrong type or length, raises instead of running.
+its reference values, its disturbance or the vector field there has a NaN
+or infinite entry, or if its state has ``|phi|`` or ``|theta|`` at or
+beyond 90 degrees, an entry beyond ``1e10`` or an entry outside the
+scenario's ``bounds``.  The first bad sample ends the run: the result keeps
+the good samples before it (none if sample 0 is bad), ``diverged`` is
+true, ``t_diverged`` is that sample's time and the cost is ``inf`` -- never
+NaN.  (A trajectory's samples are also checked for their outputs --
+wrench, rotor speeds -- after the run; the cost-only path never computes
+the last sample's command, which cannot change the cost.)  Arguments are
+checked before any work: a non-finite ``x0`` or gain, or a batch argument
+of the wrong type or length, raises instead of running.
 
 Submodules: ``closedloop`` (:class:`ClosedLoop`, :func:`closed_loop`),
 ``runs`` (:func:`simulate`, :func:`simulate_batch`, :func:`evaluate_cost`),

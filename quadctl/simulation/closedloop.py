@@ -209,13 +209,13 @@ class _Rolled:
             # entry (mmax and fmax skip NaN, and CasADi simplifies v == v and
             # v - v away, so neither can test finiteness).  Sample k is bad if
             # its state is not finite or out of range (an entry beyond _BIG or
-            # outside the bounds), or its command, reference values or
-            # disturbance are not finite.  The step from sample k is accepted
-            # if sample k is good, tested here for its command, references
-            # and disturbance (its state was tested as the previous step's
-            # new state, or before the run for sample 0: _first_samples_ok),
-            # and the new state is good.
-            sample_ok = ca.fabs(ca.sum1(u_k) + sig_fn(tk, s)) < math.inf
+            # outside the bounds), or its command, reference values,
+            # disturbance or vector field are not finite.  The step from
+            # sample k is accepted if sample k is good, tested here for its
+            # command, references, disturbance and vector field (its state
+            # was tested as the previous step's new state, or before the run
+            # for sample 0: _first_samples_ok), and the new state is good.
+            sample_ok = ca.fabs(ca.sum1(u_k) + sig_fn(tk, s) + ca.sum1(k1)) < math.inf
             next_ok = ca.logic_and(ca.fabs(ca.sum1(zn)) < math.inf,
                                    ca.mmax(ca.fabs(zn)) < _BIG)
             next_ok = ca.logic_and(
@@ -809,6 +809,10 @@ class ClosedLoop:
                 Fv = Fv.ravel()
                 if np.linalg.norm(Fv) < 1e-12 * scale:
                     break
+                if not (np.isfinite(Fv).all() and np.isfinite(Jz[:, free]).all()):
+                    raise ValueError("ClosedLoop.equilibrium: the vector field or its Jacobian "
+                                     "is not finite on the way to the equilibrium at these "
+                                     "references (a NaN/inf in the model or the law)")
                 step = np.linalg.lstsq(Jz[:, free], -Fv, rcond=None)[0]
                 z[free] = z[free] + step
                 if np.linalg.norm(step) < 1e-14 * max(1.0, np.linalg.norm(z[free])):
