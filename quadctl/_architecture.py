@@ -15,8 +15,8 @@ __all__ = ["LAYERS", "layer_of"]
 
 LAYERS: tuple[tuple[str, tuple[str, ...], str], ...] = (
     ("utilities", ("quadctl._compile", "quadctl._progress", "quadctl._validate",
-                   "quadctl._architecture"),
-     "compiled-code cache, progress reporting, argument checks"),
+                   "quadctl._architecture", "quadctl._files"),
+     "compiled-code cache, progress reporting, argument and output-folder checks"),
     ("params", ("quadctl.params",), "QuadrotorParams: Table 3.1, units, validation"),
     ("channels", ("quadctl.channels",), "the one table of channels and their aliases"),
     ("latex", ("quadctl.latex",), "CasADi expression -> LaTeX printer"),
@@ -24,9 +24,11 @@ LAYERS: tuple[tuple[str, tuple[str, ...], str], ...] = (
      "QuadrotorModel: CasADi dynamics, Jacobians, actuation, mixer"),
     ("controllers", ("quadctl.controllers",),
      "Controller contract, Gains, derived-law base; PID, sliding mode, backstepping"),
-    ("scenarios, costs", ("quadctl.scenarios", "quadctl.costs"),
-     "initial states, references with derivatives, disturbances; integral criteria"),
-    ("results", ("quadctl.stepresponse", "quadctl.tables", "quadctl.plot", "quadctl.metrics"),
+    ("scenarios, costs", ("quadctl.scenarios", "quadctl.costs", "quadctl.trajectories"),
+     "initial states, references with derivatives, disturbances; integral criteria; "
+     "trajectories"),
+    ("results", ("quadctl.stepresponse", "quadctl.tables", "quadctl.plot", "quadctl.metrics",
+                 "quadctl.tracking"),
      "stepinfo (MATLAB semantics), Table and compare (one renderer), figures"),
     ("simulation", ("quadctl.simulation",),
      "the closed loop (one builder), simulate / simulate_batch / evaluate_cost"),
@@ -36,7 +38,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...], str], ...] = (
      "python-control bridge: linearize, channel_tf, margins, loop reports"),
     ("campaigns", ("quadctl.campaigns",),
      "Monte-Carlo campaigns, regions of attraction; workers = threads or Dask"),
-    ("emitted code", ("quadctl.embedded",), "operation counts and timing of a law's C code"),
+    ("emitted code", ("quadctl.embedded", "quadctl.codegen"),
+     "standalone C of a law; operation counts and timing of that code"),
     ("thesis", ("quadctl.thesis",), "the chapter-5 study: sections returning data, the report"),
     ("cli", ("quadctl.cli", "quadctl.__main__"), "the quadctl command"),
 )
