@@ -45,7 +45,7 @@ from ..simulation.closedloop import _call
 __all__ = ["Job", "ACC_FIELDS", "METRICS", "fields_for", "run_chunk", "finish"]
 
 #: Per-channel accumulators, in their order in the loop's state.
-ACC_FIELDS = ("ynmax", "ynmin", "peak", "kpk", "kout", "ykout", "ykout1", "reached", "khi",
+ACC_FIELDS = ("ymax", "ymin", "peak", "kpk", "kout", "ykout", "ykout1", "reached", "khi",
               "ynhi0", "ynhi1", "klo", "ynlo", "ynlo1", "prevyn", "smin", "smax")
 _BIG = 1e300
 
@@ -222,11 +222,13 @@ def _update(acc, z, y, mv, pos, fields, nz):
         yv, y0, yf = z[j], mv[c], mv[C + c]
         change = yf - y0
         new = {}
-        if "ynmax" in F or "reached" in F:
+        if "reached" in F:
             yn = (yv - y0) / ca.if_else(change == 0, 1.0, change)
-        if "ynmax" in F:
-            new["ynmax"] = ca.fmax(A("ynmax"), yn)
-            new["ynmin"] = ca.fmin(A("ynmin"), yn)
+        if "ymax" in F:
+            # extrema of y itself: (y - y0) / change is monotonic in y, so the
+            # extrema of the normalised response follow exactly (in finish)
+            new["ymax"] = ca.fmax(A("ymax"), yv)
+            new["ymin"] = ca.fmin(A("ymin"), yv)
         if "peak" in F:
             dev = ca.fabs(yv - y0)
             better = dev > A("peak")
@@ -266,7 +268,7 @@ _NEEDS = {"RiseTime": ("reached", "khi", "ynhi0", "ynhi1", "klo", "ynlo", "ynlo1
           "SettlingTime": ("kout", "ykout", "ykout1"),
           "SettlingMin": ("reached", "prevyn", "khi", "ynhi0", "ynhi1", "smin", "smax"),
           "SettlingMax": ("reached", "prevyn", "khi", "ynhi0", "ynhi1", "smin", "smax"),
-          "Overshoot": ("ynmax", "ynmin"), "Undershoot": ("ynmax", "ynmin"),
+          "Overshoot": ("ymax", "ymin"), "Undershoot": ("ymax", "ymin"),
           "Peak": ("peak", "kpk"), "PeakTime": ("peak", "kpk"), "SteadyStateError": ()}
 
 
@@ -281,7 +283,7 @@ def fields_for(metrics) -> tuple:
 
 
 def _acc0(fields, C: int, rotor: bool) -> np.ndarray:
-    init = {"ynmax": -_BIG, "smax": -_BIG, "ynmin": _BIG, "smin": _BIG, "peak": -1.0,
+    init = {"ymax": -_BIG, "smax": -_BIG, "ymin": _BIG, "smin": _BIG, "peak": -1.0,
             "kout": -1.0, "khi": -1.0, "klo": -1.0}
     a = np.array([init.get(f, 0.0) for f in fields])
     return np.concatenate([np.tile(a, C), [0.0, 0.0] if rotor else []])
@@ -399,9 +401,13 @@ def finish(out: dict, job: Job, nx: int, nc: int, N: int, dt: float) -> dict:
             m["RiseTime"] = np.where(reached, t_hi - t_lo, nan)
             m["SettlingMin"] = np.where(reached, col["smin"], nan)
             m["SettlingMax"] = np.where(reached, col["smax"], nan)
-        if "ynmax" in col:
-            m["Overshoot"] = 100.0 * np.maximum(0.0, col["ynmax"] - 1.0)
-            m["Undershoot"] = 100.0 * np.maximum(0.0, -col["ynmin"])
+        if "ymax" in col:
+            safe = np.where(zero, 1.0, change)
+            up = change > 0
+            ynmax = (np.where(up, col["ymax"], col["ymin"]) - y0[:, c]) / safe
+            ynmin = (np.where(up, col["ymin"], col["ymax"]) - y0[:, c]) / safe
+            m["Overshoot"] = 100.0 * np.maximum(0.0, ynmax - 1.0)
+            m["Undershoot"] = 100.0 * np.maximum(0.0, -ynmin)
         if "peak" in col:
             m["Peak"] = col["peak"].copy()
             m["PeakTime"] = col["kpk"] * dt
