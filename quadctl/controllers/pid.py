@@ -14,6 +14,26 @@ the thesis must have compensated gravity somehow.  ``gravity`` chooses:
 ``"none"`` (eq 4.7 literally), ``"constant"`` (``U1 = m g + PID``) or
 ``"tilt"`` (``U1 = (m g + PID) / (cos(phi) cos(theta))``, the compensation the
 thesis's own SMC and backstepping laws use).
+
+Readings.  Eqs 4.6-4.10 leave open how the loops were implemented; each open
+choice is a named option (a discrete reading, never a fitted constant):
+
+* ``loop_output``: ``"wrench"`` (eqs 4.7-4.10 as printed: the PID output *is*
+  ``U1..U4``) or ``"acceleration"`` (the PID output is a commanded
+  acceleration that the law turns into ``U`` through the mass and the
+  inertias, the form in which the thesis writes its sliding-mode and
+  backstepping laws): ``U2 = (Ixx / l) v``, ``U3 = (Iyy / l) v``,
+  ``U4 = v / b3``, ``U1 = m v`` (then the gravity compensation below);
+* ``b3`` (acceleration output only): the yaw input gain inverted,
+  ``"1/Izz"`` (eq 3.35, the model's) or ``"l/Izz"`` (eq 3.45 as printed);
+* ``gravity``: ``"none"``, ``"constant"``, ``"tilt"`` (above);
+* ``derivative``: on the error (eq 4.6) or on the measurement, with
+  ``derivative_filter`` the bandwidth ``N`` of a first-order filter or
+  ``None`` (unfiltered);
+* ``form``: ``"parallel"`` (eq 4.6, ``Kp e + Ki int(e) + Kd e'``) or
+  ``"ideal"`` (``Kp (e + Ki int(e) + Kd e')``, the ideal/ISA form);
+* ``error_units``: the angle errors in ``"rad"`` or in ``"deg"`` (the gains
+  then multiply degrees; altitude is in metres either way).
 """
 
 from __future__ import annotations
@@ -26,11 +46,22 @@ import numpy as np
 from ..channels import ATTITUDE_ALTITUDE, channels
 from .base import Controller, ControlLaw, Gains, channel_gains, gain
 
-__all__ = ["PID", "PIDGains", "PID_PRESETS"]
+__all__ = ["PID", "PIDGains", "PID_PRESETS", "READING_OPTIONS"]
 
 _LOOPS = channels(ATTITUDE_ALTITUDE)
 _CH = tuple((c.name, c.state, c.index) for c in _LOOPS)
 """(channel, state, state index) of the four loops, from the channel table."""
+
+READING_OPTIONS = {
+    "loop_output": ("wrench", "acceleration"),
+    "b3": ("1/Izz", "l/Izz"),
+    "gravity": ("tilt", "constant", "none"),
+    "derivative": ("error", "measurement"),
+    "form": ("parallel", "ideal"),
+    "error_units": ("rad", "deg"),
+}
+"""Every discrete reading option of :class:`PID` -> its allowed values
+(``derivative_filter``, a bandwidth or ``None``, is the one numeric option)."""
 
 
 
@@ -105,6 +136,18 @@ class PID(Controller):
         Bandwidth ``N`` [rad/s] of a first-order filter on the derivative
         term (adds one state per loop).  ``None``: unfiltered (the rates are
         measured states).
+    loop_output : {"wrench", "acceleration"}
+        What the loop output is (module docstring): ``U`` itself (eqs
+        4.7-4.10 as printed) or a commanded acceleration converted to ``U``
+        through ``m``, ``Ixx / l``, ``Iyy / l`` and ``1 / b3``.
+    b3 : {"1/Izz", "l/Izz"}
+        Yaw input gain used by ``loop_output="acceleration"``: eq 3.35's
+        ``1/Izz`` or eq 3.45's ``l/Izz``.  Must be ``"1/Izz"`` for
+        ``loop_output="wrench"`` (where it plays no role).
+    form : {"parallel", "ideal"}
+        ``Kp e + Ki int(e) + Kd e'`` (eq 4.6) or ``Kp (e + Ki int(e) + Kd e')``.
+    error_units : {"rad", "deg"}
+        Unit of the angle errors the gains multiply.
     output_limits : dict, optional
         Channel (``"roll"``, ``"pitch"``, ``"yaw"``, ``"altitude"``) ->
         ``(low, high)`` bounds of that loop's output.  The integrator of a
@@ -125,12 +168,21 @@ class PID(Controller):
     output = "wrench"
 
     def __init__(self, gains=None, *, gravity: str = "tilt", derivative: str = "error",
-                 derivative_filter: float | None = None, output_limits: dict | None = None):
+                 derivative_filter: float | None = None, output_limits: dict | None = None,
+                 loop_output: str = "wrench", b3: str = "1/Izz", form: str = "parallel",
+                 error_units: str = "rad"):
         super().__init__(gains)
         if gravity not in ("tilt", "constant", "none"):
             raise ValueError(f"gravity must be 'tilt', 'constant' or 'none', got {gravity!r}")
         if derivative not in ("error", "measurement"):
             raise ValueError(f"derivative must be 'error' or 'measurement', got {derivative!r}")
+        for name, value in (("loop_output", loop_output), ("b3", b3), ("form", form),
+                            ("error_units", error_units)):
+            if value not in READING_OPTIONS[name]:
+                raise ValueError(f"{name} must be one of {READING_OPTIONS[name]}, got {value!r}")
+        if loop_output == "wrench" and b3 != "1/Izz":
+            raise ValueError(f"b3={b3!r} only applies to loop_output='acceleration' (with "
+                             "loop_output='wrench' the PID output is U4 itself)")
         if derivative_filter is not None:
             if not (isinstance(derivative_filter, (int, float)) and np.isfinite(derivative_filter)
                     and derivative_filter > 0):
@@ -150,6 +202,10 @@ class PID(Controller):
         self.derivative = derivative
         self.derivative_filter = derivative_filter
         self.output_limits = limits
+        self.loop_output = loop_output
+        self.b3 = b3
+        self.form = form
+        self.error_units = error_units
         names = tuple(f"int_{s}" for _, s, _ in _CH)
         if derivative_filter is not None:
             names += tuple(f"dfilt_{s}" for _, s, _ in _CH)
@@ -159,13 +215,42 @@ class PID(Controller):
     def structure_key(self):
         return super().structure_key() + (
             self.gravity, self.derivative, self.derivative_filter,
-            tuple(sorted(self.output_limits.items())))
+            tuple(sorted(self.output_limits.items())), self.loop_output, self.b3, self.form,
+            self.error_units)
+
+    def readings(self) -> dict:
+        """The reading options of this PID (module docstring), name -> value.
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> PID(loop_output="acceleration").readings()["loop_output"]
+        'acceleration'
+        """
+        return {"loop_output": self.loop_output, "b3": self.b3, "gravity": self.gravity,
+                "derivative": self.derivative, "derivative_filter": self.derivative_filter,
+                "form": self.form, "error_units": self.error_units}
+
+    def _to_input(self, ch, v, P):
+        """The loop output ``v`` as the channel's input (``loop_output``)."""
+        if self.loop_output == "wrench":
+            return v
+        if ch == "altitude":
+            return P["mass"] * v
+        if ch == "yaw":
+            b3 = 1.0 / P["Izz"] if self.b3 == "1/Izz" else P["arm_length"] / P["Izz"]
+            return v / b3
+        inertia = P["Ixx"] if ch == "roll" else P["Iyy"]
+        return inertia / P["arm_length"] * v
 
     def law(self, model, x, xc, ref, k, pc):
         K = self.gains_type.symbols(k)
         P = model.param_dict(pc)
         u, xcd_int, xcd_f = [], [], []
-        for i, (ch, s, ix) in enumerate(_CH):
+        for i, (c, (ch, s, ix)) in enumerate(zip(_LOOPS, _CH)):
             y, dy = x[ix], x[ix + 1]
             e = ref(s, 0) - y
             ed = (ref(s, 1) - dy) if self.derivative == "error" else -dy
@@ -173,7 +258,13 @@ class PID(Controller):
                 xf = xc[4 + i]
                 xcd_f.append(self.derivative_filter * (ed - xf))
                 ed = xf
-            v = K[f"{ch}_kp"] * e + K[f"{ch}_ki"] * xc[i] + K[f"{ch}_kd"] * ed
+            unit = c.scale if (self.error_units == "deg" and c.is_angle) else 1.0
+            kp, ki, kd = (K[f"{ch}_{t}"] for t in _PID_TERMS)
+            if self.form == "parallel":
+                v = unit * (kp * e + ki * xc[i] + kd * ed)
+            else:
+                v = unit * kp * (e + ki * xc[i] + kd * ed)
+            v = self._to_input(ch, v, P)
             if ch == "altitude":
                 if self.gravity == "constant":
                     v = v + P["mass"] * P["g"]
