@@ -141,7 +141,9 @@ def runs(tilt55):
             ("wrench_ideal", QuadrotorModel(ideal_actuators=True), "wrench"),
             ("wrench_clipped", QuadrotorModel(), "wrench"),
             ("voltage", QuadrotorModel(actuation="voltage"), "voltage")):
-        bs = Backstepping(level=level)
+        # quadctl's variant of the last step at the voltage level (the literal
+        # eq 4.35 form, the default, has its own test below)
+        bs = Backstepping(level=level, **({"z5": "acceleration"} if level == "voltage" else {}))
         out[name] = (bs, model, simulate(model, bs, tilt55))
     return out
 
@@ -160,7 +162,7 @@ def tracking():
                               "z": Sine(0.5, 0.2, -math.pi / 2, 3.5)},
                   t_final=4.0, name="tracking")
     model = QuadrotorModel(actuation="voltage")
-    bs = Backstepping()
+    bs = Backstepping(z5="acceleration")
     return bs, sc, simulate(model, bs, sc)
 
 
@@ -305,7 +307,8 @@ def test_virtual_control_derivatives_match_finite_differences(runs, tracking, ti
 # ---------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["wrench_ideal", "wrench_clipped", "voltage"])
 def test_55_degrees_table_5_10(runs, tilt55, name):
-    """Table 5.10's gains (A5 = 10 I at the voltage level): every angle within
+    """Table 5.10's gains (A5 = 10 I at the voltage level, quadctl's
+    ``z5="acceleration"``): every angle within
     0.5 deg and z within 2 cm after 6.8 s, and V decreases monotonically
     (sampled, and dV/dt < 0 at every sample).  Wrench level: peak U1 26.3 N
     (4.1 times the weight), no rotor ever infeasible, so the clipped
@@ -326,22 +329,37 @@ def test_55_degrees_table_5_10(runs, tilt55, name):
         np.testing.assert_allclose(r.x, runs["wrench_ideal"][2].x, atol=1e-12)
 
 
-def test_literal_eq_4_35_units_misbehave_from_55_degrees(tilt55):
-    """Why z5 is measured in acceleration units by default: with eq 4.35's
-    wrench-unit z5 the cross term G^T z_(2,4) (1/Izz = 77) commands negative
+def test_literal_eq_4_35_is_the_default_and_its_cost_from_55_degrees(tilt55):
+    """The default is eqs 4.35-4.40 as printed (wrench-unit z5).  From 55
+    degrees its cross term G^T z_(2,4) (1/Izz = 77) commands negative
     voltages (rotors in reverse) and about 240 V; the supply's range (0 V at
     omega_min = 0) clips them, flagged as saturation, and the run converges
-    slowly in yaw.  The default form commands at most about 41 V, unclipped."""
+    slowly in yaw.  quadctl's z5="acceleration" commands at most about
+    41 V, unclipped."""
     model = QuadrotorModel(actuation="voltage")
-    literal = simulate(model, Backstepping(z5="wrench"), tilt55)
-    default = simulate(model, Backstepping(), tilt55)
-    assert not literal.diverged and not default.diverged
-    assert np.abs(literal.u).max() > 200.0 and literal.u.min() < 0
-    assert literal.saturated.any() and not default.saturated.any()
-    assert np.abs(default.u).max() < 50.0
+    assert Backstepping().z5 == "wrench"
+    literal = simulate(model, Backstepping(), tilt55)
+    variant = simulate(model, Backstepping(z5="acceleration"), tilt55)
+    assert not literal.diverged and not variant.diverged
+    assert 200.0 < np.abs(literal.u).max() < 300.0 and literal.u.min() < 0
+    assert literal.saturated.any() and not variant.saturated.any()
+    assert np.abs(variant.u).max() < 50.0
     assert literal.x[:, 12:16].min() >= 0.0  # the supply cannot reverse the rotors
     assert 0.2 * DEG < abs(literal["psi"][-1]) < 0.5 * DEG
-    assert abs(default["psi"][-1]) < 0.1 * DEG
+    assert abs(variant["psi"][-1]) < 0.1 * DEG
+
+
+def test_literal_form_from_15_degrees():
+    """On the 15-degree scenario of Tables 5.6-5.9 the literal form asks for
+    at most about 64 V (hover 5.6 V); during the first 0.36 s it asks for
+    negative voltages (down to about -45 V), which the supply clips at 0 V,
+    while every rotor keeps above 200 rad/s (hover 225 rad/s)."""
+    r = simulate(QuadrotorModel(actuation="voltage"), Backstepping(), Scenario.tilt(15))
+    assert not r.diverged
+    assert 60.0 < np.abs(r.u).max() < 70.0 and -50.0 < r.u.min() < -40.0
+    clipped = r.t[r.saturated.any(axis=1)]
+    assert clipped.max() < 0.4
+    assert r.x[:, 12:16].min() > 200.0
 
 
 # ---------------------------------------------------------------------------
@@ -376,6 +394,7 @@ def test_presets_and_validation():
         law_function(Backstepping(), QuadrotorModel())
     with pytest.raises(ValueError, match="z5"):
         Backstepping(z5="newton")
+    assert Backstepping().structure_key() != Backstepping(z5="acceleration").structure_key()
     assert Backstepping().output == "voltage" and Backstepping(level="wrench").output == "wrench"
     assert Backstepping().structure_key() != Backstepping(level="wrench").structure_key()
 

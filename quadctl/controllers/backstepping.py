@@ -16,20 +16,26 @@ pairs side by side); with ``y = (phi, theta, psi, z)``:
    holds for the model exactly rather than for its simplification.
 3. ``level="wrench"`` (four steps): the wrench command is ``v_{2,4}``.
    ``level="voltage"`` (five steps, eqs 4.34-4.40): the voltages ``u`` drive
-   the last error to zero.  Eq 4.35 takes it as the wrench error
-   ``v_{2,4} - w(Omega)`` [N, N m], and eq 4.37 then needs the cross term
-   ``G^T z_{2,4}`` in ``z5'``.  With ``G = diag(l/Ixx, l/Iyy, 1/Izz, c/m)``
-   that term is huge in wrench units (``1/Izz = 77`` for Table 3.1): from the
-   55-degree start it asks the yaw torque to grow at 37 N m/s while the
-   target is 0.04 N m, drives two rotors through zero speed into reverse
-   (where the rotor guard acts and ``V`` increases), and asks for about
-   2900 V; it still converges, slowly in yaw.  quadctl therefore measures the last
-   error in acceleration units by default, ``z5 = G (v_{2,4} - w(Omega))``
-   (``z5="acceleration"``): then ``z_{2,4}' = -z_{1,3} - A_{2,4} z_{2,4} + z5``,
-   the cross term is ``z_{2,4}`` itself and ``u`` makes
-   ``z5' = -A5 z5 - z_{2,4}``.  It is eq 4.36 with a weighted last term
-   (``V5 = V4 + 1/2 z5w^T G^T G z5w``), and ``V5' = -sum_i z_i^T A_i z_i``
-   holds exactly.  ``z5="wrench"`` keeps eqs 4.35-4.40 literally.
+   the last error to zero.  ``z5`` chooses its form:
+
+   * ``z5="wrench"`` (default; the thesis's law as printed): eq 4.35's
+     wrench error ``z5 = v_{2,4} - w(Omega)`` [N, N m], and eq 4.37's cross
+     term ``G^T z_{2,4}`` in ``z5'``, so ``u`` makes
+     ``z5' = -A5 z5 - G^T z_{2,4}`` and ``V5' = -sum_i z_i^T A_i z_i``.
+     With ``G = diag(l/Ixx, l/Iyy, 1/Izz, c/m)`` that cross term is large in
+     wrench units (``1/Izz = 77`` for Table 3.1): the 15-degree scenario asks
+     for at most about 64 V, and for negative voltages (down to about
+     -45 V) during its first 0.36 s; from 55 degrees it asks for about
+     240 V.  The supply clips negative voltages at 0 V (flagged as
+     saturation); both runs converge, the 55-degree one slowly in yaw.  This form scores
+     closest to Tables 5.6-5.9 (:mod:`quadctl.thesis.readings`).
+   * ``z5="acceleration"`` (quadctl's variant): the last error in
+     acceleration units, ``z5 = G (v_{2,4} - w(Omega))``: then
+     ``z_{2,4}' = -z_{1,3} - A_{2,4} z_{2,4} + z5``, the cross term is
+     ``z_{2,4}`` itself and ``u`` makes ``z5' = -A5 z5 - z_{2,4}``.  It is
+     eq 4.36 with a weighted last term (``V5 = V4 + 1/2 z5w^T G^T G z5w``),
+     ``V5' = -sum_i z_i^T A_i z_i`` holds exactly, and the 55-degree start
+     asks for at most about 41 V, unclipped.
 
 Every time derivative (``v_{1,3}'``, ``v_{2,4}'``, and ``J = dw/dOmega`` of eqs
 4.38-4.39) is computed by automatic differentiation along the model's flow,
@@ -67,7 +73,7 @@ the rate [1/s] at which the last error ``z5`` is removed; quadctl's default
 ``A5 = diag(10, 10, 10, 10)`` is about 1.6 times the motor bandwidth of the
 default parameters (time constant 0.16 s) and 2 to 10 times the outer
 loops' rates, so the innermost loop is the fastest, as backstepping
-presumes, and the 55-degree start asks for at most about 41 V.
+presumes.
 """
 
 from __future__ import annotations
@@ -82,10 +88,12 @@ from .derived import (DerivedLaw, is_identically_zero, params_vector,
                       reference_row, reference_samples, state_samples, time_derivative,
                       to_channels)
 
-__all__ = ["Backstepping", "BacksteppingGains", "BACKSTEPPING_PRESETS", "LEVELS"]
+__all__ = ["Backstepping", "BacksteppingGains", "BACKSTEPPING_PRESETS", "LEVELS", "Z5_FORMS"]
 
 LEVELS = ("voltage", "wrench")
 """Design levels: five steps to motor voltages, or four steps to the wrench."""
+Z5_FORMS = ("wrench", "acceleration")
+"""Forms of the last error at the voltage level: eq 4.35 as printed, or quadctl's."""
 
 
 
@@ -187,9 +195,10 @@ class Backstepping(DerivedLaw):
     rotor_guard : float
         Lower bound on the rotor speeds in ``J``, as a fraction of the hover
         speed (voltage level).
-    z5 : {"acceleration", "wrench"}
-        Units of the last backstepping error (voltage level, module
-        docstring): ``G (v_(2,4) - w)`` (default) or eq 4.35's wrench error.
+    z5 : {"wrench", "acceleration"}
+        Form of the last backstepping error (voltage level, module
+        docstring): eq 4.35's wrench error ``v_(2,4) - w`` (default, eqs
+        4.35-4.40 as printed) or quadctl's ``G (v_(2,4) - w)``.
 
     Examples
     --------
@@ -209,9 +218,9 @@ class Backstepping(DerivedLaw):
 
     def __init__(self, model=None, gains=None, *, level: str = "voltage",
                  omega_r_iterations: int = 2, tilt_guard: float = 0.2,
-                 rotor_guard: float = 0.05, z5: str = "acceleration"):
-        if z5 not in ("acceleration", "wrench"):
-            raise ValueError(f"z5 must be 'acceleration' or 'wrench', got {z5!r}")
+                 rotor_guard: float = 0.05, z5: str = "wrench"):
+        if z5 not in Z5_FORMS:
+            raise ValueError(f"z5 must be one of {Z5_FORMS}, got {z5!r}")
         super().__init__(model, gains, omega_r_iterations=omega_r_iterations,
                          tilt_guard=tilt_guard)
         self.z5 = z5
