@@ -3,15 +3,19 @@
 The thesis applies "external disturbances" on the altitude at 5 s and on the
 roll angle at 7 s (section 5.3) and on the altitude at 7 s (section 5.2)
 without giving their size or shape.  quadctl uses short rectangular pulses
-of 0.2 s, the same for every controller:
+of 0.2 s, the same for every controller, sized from what the thesis's tables
+say (:func:`quadctl.thesis.readings.estimate_disturbances` re-measures both):
 
-* altitude: a downward force of 10 % of the nominal weight (-0.64 N),
-* roll: a body torque of 0.01 N m (a 0.043 N push at the arm's end).
-
-Small and short because the thesis's own numbers say so: Table 5.9's
-altitude settling time of 7.42 s with the pulse at 7 s, and Table 5.11's
-roll settling time of 2.69 s with a roll pulse at 7 s, mean its
-disturbances left the 2 % band only briefly, or not at all.
+* altitude: a downward force of 0.25 N (3.9 % of the nominal weight).
+  Table 5.9 gives the backstepping altitude a settling time of 7.42 s with
+  the pulse at 7 s: the pulse took the altitude out of its 2 % band and it
+  came back 0.42 s after the onset.  Eqs 4.34-4.40 with Table 5.10's gains
+  do that for a pulse of 0.247 N.
+* roll: a body torque of 0.005 N m (a 0.022 N push at the arm's end).
+  Table 5.11 gives the sliding-mode roll a settling time of 2.69 s although
+  the roll pulse comes at 7 s, so the pulse never took the roll out of its
+  2 % band again: with Table 5.15's gains that holds for pulses below
+  0.0070 N m; 0.005 N m is a round size inside that bound.
 
 Every study scenario carries both disturbance slots (with zero magnitude
 where a scenario has none), so all scenarios share one compiled closed loop
@@ -20,16 +24,18 @@ per controller.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from ..params import QuadrotorParams
 from ..scenarios import Disturbance, Scenario
 
 __all__ = ["Z_FORCE", "ROLL_TORQUE", "PULSE", "REALISTIC_OMEGA_MAX", "study_scenario"]
 
 _P = QuadrotorParams()
-Z_FORCE = -0.10 * _P.mass * _P.g
-"""Altitude disturbance [N] (downward, 10 % of the nominal weight)."""
-ROLL_TORQUE = 0.01
-"""Roll disturbance [N m]."""
+Z_FORCE = -0.25
+"""Altitude disturbance [N] (downward; from Table 5.9, see the module docstring)."""
+ROLL_TORQUE = 0.005
+"""Roll disturbance [N m] (below the bound Table 5.11 implies, module docstring)."""
 PULSE = 0.2
 """Disturbance duration [s]."""
 REALISTIC_OMEGA_MAX = round((2.0 ** 0.5) * _P.hover_speed)
@@ -38,7 +44,8 @@ ratio of 2, i.e. sqrt(2) times the hover speed (about 319 rad/s, 3050 rpm)."""
 
 
 def study_scenario(angle_deg: float, *, z_dist_at=None, roll_dist_at=None, mass=None,
-                   params=None, t_final: float = 15.0, name=None) -> Scenario:
+                   params=None, t_final: float = 15.0, name=None, z_force=None,
+                   roll_torque=None, sample_and_hold: bool = False) -> Scenario:
     """The thesis's tilt scenario (angles -> 0, z 3 -> 4 m) with optional
     disturbance pulses and a plant mass.
 
@@ -54,6 +61,11 @@ def study_scenario(angle_deg: float, *, z_dist_at=None, roll_dist_at=None, mass=
         Other plant parameters (e.g. rotor-speed limits); ``mass`` overrides.
     t_final : float
     name : str, optional
+    z_force, roll_torque : float, optional
+        Pulse sizes [N], [N m] (default :data:`Z_FORCE`, :data:`ROLL_TORQUE`).
+    sample_and_hold : bool
+        The law as a digital controller at ``1/dt`` (zero-order hold), see
+        :class:`~quadctl.scenarios.Scenario`.
 
     Returns
     -------
@@ -62,9 +74,11 @@ def study_scenario(angle_deg: float, *, z_dist_at=None, roll_dist_at=None, mass=
     p = params
     if mass is not None:
         p = (p or QuadrotorParams()).replace(mass=mass)
-    dz = Disturbance("fz", Z_FORCE if z_dist_at is not None else 0.0,
+    fz = Z_FORCE if z_force is None else float(z_force)
+    tx = ROLL_TORQUE if roll_torque is None else float(roll_torque)
+    dz = Disturbance("fz", fz if z_dist_at is not None else 0.0,
                      start=z_dist_at if z_dist_at is not None else 0.0, duration=PULSE)
-    dr = Disturbance("tx", ROLL_TORQUE if roll_dist_at is not None else 0.0,
+    dr = Disturbance("tx", tx if roll_dist_at is not None else 0.0,
                      start=roll_dist_at if roll_dist_at is not None else 0.0, duration=PULSE)
     parts = [f"{angle_deg:g} deg"]
     if z_dist_at is not None:
@@ -73,5 +87,8 @@ def study_scenario(angle_deg: float, *, z_dist_at=None, roll_dist_at=None, mass=
         parts.append(f"roll dist. {roll_dist_at:g} s")
     if mass is not None:
         parts.append(f"m = {1000 * mass:.0f} g")
-    return Scenario.tilt(angle_deg, disturbances=(dz, dr), params=p, t_final=t_final,
-                         name=name or ", ".join(parts))
+    sc = Scenario.tilt(angle_deg, disturbances=(dz, dr), params=p, t_final=t_final,
+                       name=name or ", ".join(parts))
+    if sample_and_hold:
+        sc = replace(sc, sample_and_hold=True)
+    return sc

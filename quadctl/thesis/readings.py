@@ -1,0 +1,659 @@
+"""The reading study: every choice the thesis leaves open, scored against its tables.
+
+Chapter 4 prints the three laws but leaves open how they were implemented:
+what the PID's output is, its gravity compensation, derivative, form and
+error units; which form of the last backstepping step; the sliding-mode
+switching function and whether the law ran continuously or sampled.  Each
+open choice is a named option of the law (a discrete *reading*, never a
+constant fitted to the tables).  This module simulates the thesis's scenarios
+with the thesis's gains under every combination of a law's readings and
+scores each against the published Tables 5.1-5.14 with
+
+* the mean ``|ln(ours / thesis)|`` of the settling and of the rise times,
+* the mean ``|ours - thesis|`` of the overshoots in percentage points,
+* the mean per-entry distance of the study
+  (:func:`distance`, also ``quadctl.thesis.study.distance``; settling, rise and
+  overshoot),
+
+and ranks the readings by the last (it is bounded, so one unstable or
+unsettled entry cannot dominate).  The first of each ranking is the
+reproduction's reading of that law (:func:`chosen`), except that the law as
+printed (:data:`AS_PRINTED`) is kept when it scores within :data:`TIE` of
+the first: a reading replaces the printed law only when it is clearly closer.
+
+==================  ===================================================================
+law                 reading options (:data:`READING_SPACE`)
+==================  ===================================================================
+``"pid"``           ``loop_output`` + ``b3``, ``gravity``, ``derivative_filter``,
+                    ``form``, ``error_units`` (:class:`~quadctl.PID`)
+``"backstepping"``  ``level`` + ``z5`` (:class:`~quadctl.Backstepping`)
+``"smc"``           ``switching``, ``sampling`` (:class:`~quadctl.SlidingMode`; the
+                    sampling is the scenario's ``sample_and_hold``)
+==================  ===================================================================
+
+``derivative="error"`` and ``"measurement"`` give the same command on the
+study's scenarios (the references are constant, ``r' = 0``), so the PID
+study scores the derivative on the error only (the tests check the
+equivalence).
+
+Examples
+--------
+>>> from quadctl.thesis.readings import AS_PRINTED, readings
+>>> len(readings("backstepping")), AS_PRINTED["backstepping"].label
+(3, 'level=voltage, z5=wrench')
+>>> len(readings("pid")), len(readings("pid", quick=True))
+(72, 13)
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..channels import channel as _channel
+from ..model import QuadrotorModel
+from ..simulation import simulate
+from ..stepresponse import stepinfo
+from ..tables import Table
+from .published import CHANNEL_TABLES
+from .scenarios import study_scenario
+
+__all__ = [
+    "LAWS", "READING_SPACE", "Reading", "ReadingScore", "AS_PRINTED", "QUADCTL_VARIANTS",
+    "readings", "score_reading", "rank_readings", "ranking_table", "fidelity", "law_entries",
+    "DisturbanceEstimate", "estimate_disturbances", "PID_COLUMNS", "SCORED_METRICS",
+    "SIMULINK_DERIVATIVE_FILTER", "ROLL_PULSE_AT", "TIE", "chosen", "REPRODUCTION",
+    "distance", "FLOORS", "SSE_TOL",
+]
+
+LAWS = ("pid", "backstepping", "smc")
+"""The three laws of chapter 4, keys of every per-law mapping here."""
+
+SCORED_METRICS = ("SettlingTime", "RiseTime", "Overshoot")
+"""The published metrics that are scored (the steady-state error is "≈ 0" everywhere)."""
+
+PID_COLUMNS = {"Trial and error": "trial_and_error", "Standard PSO": "pso",
+               "Adaptive PSO": "apso"}
+"""Column of Tables 5.1-5.4 -> the :meth:`quadctl.PID.preset` of its gains (Table 5.5)."""
+
+ROLL_PULSE_AT = 7.0
+"""Onset [s] of the roll pulse of section 5.3 (Tables 5.11-5.14)."""
+
+SIMULINK_DERIVATIVE_FILTER = 100.0
+"""Filter coefficient ``N`` [rad/s] of the filtered-derivative reading: the
+default of Simulink's PID Controller block, the tool the thesis used."""
+
+READING_SPACE = {
+    "pid": {
+        # (loop_output, b3): b3 is only meaningful for an acceleration output
+        "output": (("wrench", "1/Izz"), ("acceleration", "1/Izz"), ("acceleration", "l/Izz")),
+        "gravity": ("tilt", "constant", "none"),
+        "derivative_filter": (None, SIMULINK_DERIVATIVE_FILTER),
+        "form": ("parallel", "ideal"),
+        "error_units": ("rad", "deg"),
+    },
+    "backstepping": {
+        # (level, z5): the four-step wrench-level design has no z5
+        "design": (("voltage", "wrench"), ("voltage", "acceleration"), ("wrench", None)),
+    },
+    "smc": {
+        "switching": ("sign", "saturation", "tanh"),
+        "sampling": ("continuous", "zoh"),
+    },
+}
+"""Each law's reading dimensions -> their values (the study enumerates the product)."""
+
+
+def _options_of(law, point):
+    """Constructor options (and the sampling) of one point of a law's space."""
+    if law == "pid":
+        (lo, b3), grav, filt, form, units = point
+        return (("loop_output", lo), ("b3", b3), ("gravity", grav),
+                ("derivative_filter", filt), ("form", form), ("error_units", units))
+    if law == "backstepping":
+        ((level, z5),) = point
+        return (("level", level),) + ((("z5", z5),) if z5 is not None else ())
+    sw, sampling = point
+    return (("switching", sw), ("sampling", sampling))
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One combination of a law's reading options.
+
+    Attributes
+    ----------
+    law : {"pid", "backstepping", "smc"}
+    options : tuple of (str, object)
+        Option name -> value pairs: constructor options of the law, and for
+        the sliding mode ``("sampling", "continuous" | "zoh")``, the
+        scenario's sample-and-hold.
+
+    Examples
+    --------
+    >>> r = Reading("smc", (("switching", "sign"), ("sampling", "zoh")))
+    >>> r.label, r.controller().switching, r.sample_and_hold
+    ('switching=sign, sampling=zoh', 'sign', True)
+    """
+
+    law: str
+    options: tuple
+
+    def __post_init__(self):
+        if self.law not in LAWS:
+            raise ValueError(f"Reading.law must be one of {LAWS}, got {self.law!r}")
+
+    @property
+    def label(self) -> str:
+        """``"name=value, ..."``."""
+        return ", ".join(f"{k}={'none' if v is None else (f'{v:g}' if isinstance(v, float) else v)}"
+                         for k, v in self.options)
+
+    @property
+    def as_dict(self) -> dict:
+        """The options as a dict."""
+        return dict(self.options)
+
+    @property
+    def sample_and_hold(self) -> bool:
+        """Whether the law runs as a sampled (zero-order hold) controller."""
+        return self.as_dict.get("sampling") == "zoh"
+
+    def law_options(self) -> dict:
+        """The options passed to the law's constructor."""
+        return {k: v for k, v in self.options if k != "sampling"}
+
+    def controller(self, preset=None):
+        """The law with these readings (and a gain preset for the PID).
+
+        Parameters
+        ----------
+        preset : str, optional
+            PID only: a key of ``PID_PRESETS`` (default ``"apso"``).
+
+        Returns
+        -------
+        Controller
+        """
+        opts = self.law_options()
+        if self.law == "pid":
+            from ..controllers.pid import PID
+
+            return PID.preset(preset or "apso", **opts)
+        if self.law == "backstepping":
+            from ..controllers.backstepping import Backstepping
+
+            return Backstepping(**opts)
+        from ..controllers.smc import SlidingMode
+
+        return SlidingMode(**opts)
+
+    def model(self) -> QuadrotorModel:
+        """The plant of the law's tables: ideal actuators (PID, sliding mode,
+        four-step backstepping) or the voltage-driven motors (five-step
+        backstepping)."""
+        if self.law == "backstepping" and self.as_dict.get("level") == "voltage":
+            return QuadrotorModel(actuation="voltage")
+        return QuadrotorModel(ideal_actuators=True)
+
+    def scenario(self, **disturbances):
+        """The scenario of the law's tables (Tables 5.1-5.4: 15 degrees; 5.6-5.9:
+        15 degrees with the altitude pulse at 7 s; 5.11-5.14: 15 degrees with the
+        altitude pulse at 5 s and the roll pulse at 7 s).
+
+        Parameters
+        ----------
+        **disturbances
+            ``z_force``, ``roll_torque`` overriding the pulse sizes.
+
+        Returns
+        -------
+        Scenario
+        """
+        if self.law == "pid":
+            return study_scenario(15)
+        if self.law == "backstepping":
+            return study_scenario(15, z_dist_at=7.0, **disturbances)
+        return study_scenario(15, z_dist_at=5.0, roll_dist_at=ROLL_PULSE_AT,
+                              sample_and_hold=self.sample_and_hold, **disturbances)
+
+
+def readings(law: str, *, quick: bool = False) -> tuple:
+    """Every combination of a law's reading options.
+
+    Parameters
+    ----------
+    law : {"pid", "backstepping", "smc"}
+    quick : bool
+        PID only: one option changed at a time from quadctl's PID
+        (:data:`QUADCTL_VARIANTS`), and the acceleration output with each
+        gravity compensation (13 readings instead of 72), for the quick study.
+
+    Returns
+    -------
+    tuple of Reading
+
+    Examples
+    --------
+    >>> [r.label for r in readings("smc")][:2]
+    ['switching=sign, sampling=continuous', 'switching=sign, sampling=zoh']
+    """
+    if law not in LAWS:
+        raise ValueError(f"law must be one of {LAWS}, got {law!r}")
+    space = READING_SPACE[law]
+    if quick and law == "pid":
+        base = [v[0] for v in space.values()]
+        points = [tuple(base)]
+        for i, vals in enumerate(space.values()):
+            for v in vals[1:]:
+                p = list(base)
+                p[i] = v
+                points.append(tuple(p))
+        # the acceleration output with each gravity compensation, filtered or not
+        points += [(space["output"][1], g, f, "parallel", "rad") for g in space["gravity"]
+                   for f in space["derivative_filter"]]
+        seen, out = set(), []
+        for p in points:
+            if p not in seen:
+                seen.add(p)
+                out.append(p)
+        points = out
+    else:
+        points = list(itertools.product(*space.values()))
+    return tuple(Reading(law, _options_of(law, p)) for p in points)
+
+
+AS_PRINTED = {
+    "pid": Reading("pid", (("loop_output", "wrench"), ("b3", "1/Izz"), ("gravity", "none"),
+                           ("derivative_filter", None), ("form", "parallel"),
+                           ("error_units", "rad"))),
+    "backstepping": Reading("backstepping", (("level", "voltage"), ("z5", "wrench"))),
+    "smc": Reading("smc", (("switching", "sign"), ("sampling", "continuous"))),
+}
+"""Each law as chapter 4 prints it: eqs 4.6-4.10 (``U`` is the PID output,
+no hover term), eqs 4.34-4.40 (five steps, eq 4.35's wrench error), eqs
+4.46-4.54 (``sign``, a continuous-time law)."""
+
+QUADCTL_VARIANTS = {
+    "pid": Reading("pid", (("loop_output", "wrench"), ("b3", "1/Izz"), ("gravity", "tilt"),
+                           ("derivative_filter", None), ("form", "parallel"),
+                           ("error_units", "rad"))),
+    "backstepping": Reading("backstepping", (("level", "voltage"), ("z5", "acceleration"))),
+    "smc": Reading("smc", (("switching", "saturation"), ("sampling", "continuous"))),
+}
+"""quadctl's improved variants, shown next to the thesis's laws: the PID with
+tilt-compensated hover thrust (quadctl's earlier default), the backstepping
+with the last error in acceleration units (``V5' = -sum z^T A z`` exactly,
+about 41 V from 55 degrees instead of about 240 V), the sliding mode with a
+boundary layer (no chattering)."""
+
+
+REPRODUCTION = {
+    "pid": Reading("pid", (("loop_output", "acceleration"), ("b3", "1/Izz"),
+                           ("gravity", "tilt"),
+                           ("derivative_filter", SIMULINK_DERIVATIVE_FILTER),
+                           ("form", "parallel"), ("error_units", "rad"))),
+    "backstepping": AS_PRINTED["backstepping"],
+    "smc": AS_PRINTED["smc"],
+}
+"""The readings the reproduction's sections use when they are not given
+theirs: what :func:`chosen` picks from the full rankings (the study ranks
+again on every run and uses its own pick; the tests check these for the
+backstepping and sliding-mode laws)."""
+
+
+FLOORS = {"SettlingTime": 0.05, "RiseTime": 0.05, "Overshoot": 1.0}
+"""Scale below which two numbers count as equally small: 0.05 s for times,
+1 % for overshoot (so 0 % against 0.0001 % is a distance of 1e-4, not 1)."""
+SSE_TOL = {"angle": 0.1, "z": 0.01}
+"""A steady-state error within 0.1 deg (angles) or 1 cm (altitude) reproduces
+the thesis's "Approx. 0"."""
+
+
+def distance(ours, thesis, metric=None, channel=None):
+    """How far our number is from the thesis's, in [0, 1].
+
+    ``|a - b| / max(|a|, |b|, floor)`` with the metric's floor
+    (:data:`FLOORS`); for the steady-state error, whose published value is
+    "Approx. 0", 0 when ``|ours|`` is within :data:`SSE_TOL` and 1 otherwise.
+    An unstable run or a missing number is 1.
+
+    Examples
+    --------
+    >>> distance(1.0, 1.0), distance(2.0, 1.0), distance(1e-4, 0.0, "Overshoot")
+    (0.0, 0.5, 0.0001)
+    """
+    if isinstance(ours, str):
+        return 1.0
+    if ours is None or (isinstance(ours, float) and math.isnan(ours)):
+        return 1.0
+    if metric == "SteadyStateError":
+        angle = channel is None or _channel(channel).is_angle
+        tol = SSE_TOL["angle" if angle else "z"]
+        return 0.0 if abs(ours) <= tol else 1.0
+    if isinstance(thesis, str) or thesis is None or math.isnan(thesis):
+        return 1.0
+    d = max(abs(ours), abs(thesis), FLOORS.get(metric, 0.0))
+    return 0.0 if d < 1e-12 else min(1.0, abs(ours - thesis) / d)
+
+
+def law_entries(law: str) -> tuple:
+    """The published entries a law is scored against.
+
+    Parameters
+    ----------
+    law : {"pid", "backstepping", "smc"}
+
+    Returns
+    -------
+    tuple of (table, channel, column, metric, value)
+
+    Examples
+    --------
+    >>> len(law_entries("pid")), law_entries("smc")[0]
+    (36, ('5.11', 'phi', 'Sliding mode', 'SettlingTime', 2.69))
+    """
+    out = []
+    for tab, (sec, ch, cols) in CHANNEL_TABLES.items():
+        if sec != law:
+            continue
+        for col, pub in cols.items():
+            for m in SCORED_METRICS:
+                out.append((tab, ch, col, m, pub[m]))
+    return tuple(out)
+
+
+def fidelity(entries) -> dict:
+    """The issue metric and the per-entry distance of a set of (thesis, ours) entries.
+
+    Parameters
+    ----------
+    entries : iterable of dict
+        Keys ``channel``, ``metric``, ``thesis``, ``ours`` (a number, or a
+        string such as ``"unstable (t = ...)"``, or NaN when not settled).
+
+    Returns
+    -------
+    dict
+        ``settling``, ``rise``: mean ``|ln(ours / thesis)|``; ``overshoot``:
+        mean ``|ours - thesis|`` [pp]; ``distance``: mean study distance.  A
+        missing or unstable entry counts as ``inf`` in the first three.
+
+    Examples
+    --------
+    >>> f = fidelity([dict(channel="phi", metric="SettlingTime", thesis=2.0, ours=2.0 * math.e),
+    ...               dict(channel="phi", metric="Overshoot", thesis=1.0, ours=3.0)])
+    >>> round(f["settling"], 6), f["overshoot"], math.isnan(f["rise"])
+    (1.0, 2.0, True)
+    """
+    acc = {"SettlingTime": [], "RiseTime": [], "Overshoot": []}
+    dist = []
+    for e in entries:
+        m, ours, th = e["metric"], e["ours"], e["thesis"]
+        dist.append(distance(ours, th, m, e["channel"]))
+        bad = isinstance(ours, str) or ours is None or not math.isfinite(ours)
+        if m == "Overshoot":
+            acc[m].append(math.inf if bad else abs(ours - th))
+        else:
+            acc[m].append(math.inf if bad or ours <= 0 else abs(math.log(ours / th)))
+
+    def mean(v):
+        return float(np.mean(v)) if v else float("nan")
+
+    return {"settling": mean(acc["SettlingTime"]), "rise": mean(acc["RiseTime"]),
+            "overshoot": mean(acc["Overshoot"]), "distance": mean(dist)}
+
+
+@dataclass(frozen=True)
+class ReadingScore:
+    """How close one reading's simulation comes to the published tables.
+
+    Attributes
+    ----------
+    reading : Reading
+    settling, rise : float
+        Mean ``|ln(ours / thesis)|`` of the settling and rise times.
+    overshoot : float
+        Mean ``|ours - thesis|`` of the overshoots [percentage points].
+    distance : float
+        Mean per-entry distance (:func:`distance`).
+    entries : tuple of dict
+        Every scored entry (``table``, ``channel``, ``column``, ``metric``,
+        ``thesis``, ``ours``).
+    peak_command : float
+        Largest ``|command|`` over the runs (N / N m, or V at the voltage level).
+    """
+
+    reading: Reading
+    settling: float
+    rise: float
+    overshoot: float
+    distance: float
+    entries: tuple = field(default=(), repr=False)
+    peak_command: float = float("nan")
+
+
+def _value(info, metric):
+    if info is None:
+        return float("nan")
+    if info.unstable:
+        return f"unstable (t = {info.t_unstable:.2f} s)"
+    return float(getattr(info, metric))
+
+
+def score_reading(reading: Reading, **disturbances) -> ReadingScore:
+    """Simulate the thesis's scenario(s) of a law under one reading and score it.
+
+    Parameters
+    ----------
+    reading : Reading
+    **disturbances
+        ``z_force``, ``roll_torque``: pulse sizes other than the study's.
+
+    Returns
+    -------
+    ReadingScore
+
+    Examples
+    --------
+    >>> s = score_reading(AS_PRINTED["backstepping"])      # doctest: +SKIP
+    >>> round(s.settling, 2)                                # doctest: +SKIP
+    0.05
+    """
+    model = reading.model()
+    sc = reading.scenario(**disturbances)
+    if reading.law == "pid":
+        runs = {col: simulate(model, reading.controller(p), sc, label=col)
+                for col, p in PID_COLUMNS.items()}
+    else:
+        col = next(iter(next(v for v in CHANNEL_TABLES.values() if v[0] == reading.law)[2]))
+        runs = {col: simulate(model, reading.controller(), sc, label=col)}
+    infos = {col: stepinfo(r) for col, r in runs.items()}
+    entries = tuple(dict(table=tab, channel=ch, column=col, metric=m, thesis=th,
+                         ours=_value(infos[col][ch], m))
+                    for tab, ch, col, m, th in law_entries(reading.law))
+    f = fidelity(entries)
+    peak = max(float(np.max(np.abs(r.u))) if len(r.u) else float("nan") for r in runs.values())
+    return ReadingScore(reading, f["settling"], f["rise"], f["overshoot"], f["distance"],
+                        entries, peak)
+
+
+def rank_readings(law: str, *, quick: bool = False, progress=None) -> tuple:
+    """Score every reading of a law; best (smallest mean distance) first.
+
+    Parameters
+    ----------
+    law : {"pid", "backstepping", "smc"}
+    quick : bool
+        See :func:`readings`.
+    progress : quadctl._progress.Progress, optional
+        Gets one line per law.
+
+    Returns
+    -------
+    tuple of ReadingScore
+
+    Examples
+    --------
+    >>> best = rank_readings("backstepping")[0]             # doctest: +SKIP
+    >>> best.reading.label                                  # doctest: +SKIP
+    'level=voltage, z5=wrench'
+    """
+    scores = [score_reading(r) for r in readings(law, quick=quick)]
+    scores.sort(key=lambda s: (s.distance if math.isfinite(s.distance) else math.inf))
+    if progress is not None:
+        progress.write(f"{law} readings: best {scores[0].reading.label} "
+                       f"(distance {scores[0].distance:.3f}, {len(scores)} scored)")
+    return tuple(scores)
+
+
+TIE = 0.005
+"""Mean-distance margin within which the law as printed is preferred to a
+better-scoring reading (differences this small are below what the published
+two- or three-digit numbers resolve)."""
+
+
+def chosen(law: str, scores) -> ReadingScore:
+    """The reading the reproduction uses: the best, or the law as printed if
+    it scores within :data:`TIE` of the best.
+
+    Parameters
+    ----------
+    law : {"pid", "backstepping", "smc"}
+    scores : sequence of ReadingScore
+        Best first (:func:`rank_readings`).
+
+    Returns
+    -------
+    ReadingScore
+
+    Examples
+    --------
+    >>> a, b = AS_PRINTED["smc"], QUADCTL_VARIANTS["smc"]
+    >>> chosen("smc", [ReadingScore(b, 0, 0, 0, 0.148), ReadingScore(a, 0, 0, 0, 0.149)]).reading == a
+    True
+    """
+    best = scores[0]
+    printed = next((s for s in scores if s.reading == AS_PRINTED[law]), None)
+    if printed is not None and printed.distance <= best.distance + TIE:
+        return printed
+    return best
+
+
+def ranking_table(law: str, scores, *, top: int | None = None) -> Table:
+    """The ranking of a law's readings as a :class:`~quadctl.Table`.
+
+    Parameters
+    ----------
+    law : {"pid", "backstepping", "smc"}
+    scores : sequence of ReadingScore
+        As returned by :func:`rank_readings` (best first).
+    top : int, optional
+        Show only the first ``top`` rows (plus the as-printed law and
+        quadctl's variant if they rank lower).
+
+    Returns
+    -------
+    Table
+
+    Examples
+    --------
+    >>> r = AS_PRINTED["smc"]
+    >>> t = ranking_table("smc", [ReadingScore(r, 0.1, 0.2, 0.0, 0.05)])
+    >>> t.cells[0][1], t.cells[0][-1]
+    ('switching=sign, sampling=continuous', 'as printed; used')
+    """
+    marks = {AS_PRINTED[law]: "as printed", QUADCTL_VARIANTS[law]: "quadctl variant"}
+    used = chosen(law, scores).reading if len(scores) else None
+    rows = []
+    for i, s in enumerate(scores):
+        if top is not None and i >= top and s.reading not in marks:
+            continue
+        note = [marks[s.reading]] if s.reading in marks else []
+        if s.reading == used:
+            note.append("used")
+        rows.append([i + 1, s.reading.label, s.settling, s.rise, s.overshoot, s.distance,
+                     s.peak_command, "; ".join(note)])
+    unit = "V" if law == "backstepping" else "N, N m"
+    return Table(["rank", "reading", "settling |ln ratio|", "rise |ln ratio|",
+                  "overshoot diff. (pp)", "mean distance", f"peak command ({unit})", "note"],
+                 rows, title=f"Readings of the {law} law",
+                 caption="Thesis gains on the thesis's scenario, every combination of the "
+                         "options the thesis leaves open; mean over the published settling, "
+                         "rise and overshoot entries; ranked by the mean per-entry distance; "
+                         f"'used': the reproduction's reading (the law as printed when within "
+                         f"{TIE:g} of the best).",
+                 fmt=".3g")
+
+
+# ----------------------------------------------------------------------------
+# disturbance sizes from what the thesis states
+# ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DisturbanceEstimate:
+    """Pulse sizes consistent with the thesis's published settling times.
+
+    Attributes
+    ----------
+    roll_torque_max : float
+        Largest roll-torque pulse [N m] (0.2 s at 7 s) after which the
+        sliding-mode roll stays in its 2 % band, as Table 5.11's 2.69 s
+        settling (before the pulse) says it did.
+    z_force : float
+        Downward altitude pulse [N] (0.2 s at 7 s) after which the
+        backstepping altitude re-enters its 2 % band at Table 5.9's 7.42 s.
+    """
+
+    roll_torque_max: float
+    z_force: float
+
+
+def _settling(law_reading, ch, **dist):
+    r = simulate(law_reading.model(), law_reading.controller(), law_reading.scenario(**dist))
+    return stepinfo(r)[ch].SettlingTime
+
+
+def _bisect(pred, lo, hi, n=14):
+    """Largest x in [lo, hi] with pred(x) true (pred monotone, true at lo)."""
+    for _ in range(n):
+        mid = 0.5 * (lo + hi)
+        if pred(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def estimate_disturbances(smc: Reading | None = None,
+                          backstepping: Reading | None = None) -> DisturbanceEstimate:
+    """Estimate the thesis's disturbance sizes from its settling times.
+
+    Parameters
+    ----------
+    smc, backstepping : Reading, optional
+        The readings of the two laws (default: as printed).
+
+    Returns
+    -------
+    DisturbanceEstimate
+
+    Examples
+    --------
+    >>> est = estimate_disturbances()                        # doctest: +SKIP
+    >>> est.roll_torque_max < 0.01                           # doctest: +SKIP
+    True
+    """
+    smc = smc or AS_PRINTED["smc"]
+    bs = backstepping or AS_PRINTED["backstepping"]
+    roll, z = _channel("roll").state, _channel("altitude").state
+    t_z_bs = CHANNEL_TABLES["5.9"][2]["Backstepping"]["SettlingTime"]
+    # Table 5.11's roll settles at 2.69 s although the roll pulse comes at 7 s:
+    # the pulse never took it out of its band again
+    roll_max = _bisect(lambda a: _settling(smc, roll, roll_torque=a) < ROLL_PULSE_AT, 0.0, 0.01)
+    # the altitude pulse that makes backstepping re-enter its band at Table 5.9's time
+    fz = _bisect(lambda f: _settling(bs, z, z_force=-f) <= t_z_bs, 0.0, 2.0)
+    return DisturbanceEstimate(roll_max, -fz)
+

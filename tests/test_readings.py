@@ -1,0 +1,107 @@
+"""Tests for quadctl.thesis.readings (the reading study).
+
+Oracles: the issue metric computed by hand from a few numbers, the published
+tables themselves (quadctl.thesis.published), and the thesis's statements
+the disturbance sizes are derived from (Table 5.9's 7.42 s altitude settling
+with the pulse at 7 s; Table 5.11's 2.69 s roll settling with the pulse at 7 s).
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from quadctl.stepresponse import stepinfo
+from quadctl.simulation import simulate
+from quadctl.thesis import readings as rd
+from quadctl.thesis.published import CHANNEL_TABLES
+from quadctl.thesis.scenarios import ROLL_TORQUE, Z_FORCE
+
+
+def test_every_combination_is_enumerated_once():
+    for law, space in rd.READING_SPACE.items():
+        rs = rd.readings(law)
+        assert len(rs) == math.prod(len(v) for v in space.values())
+        assert len(set(rs)) == len(rs)
+        # each reading is a distinct law (or a distinct sampling of one)
+        keys = {(r.controller().structure_key(), r.sample_and_hold) for r in rs}
+        assert len(keys) == len(rs)
+    quick = rd.readings("pid", quick=True)
+    assert set(quick) <= set(rd.readings("pid"))
+    assert rd.QUADCTL_VARIANTS["pid"] in quick
+    for law in rd.LAWS:
+        assert rd.AS_PRINTED[law] in rd.readings(law)
+        assert rd.QUADCTL_VARIANTS[law] in rd.readings(law)
+
+
+def test_as_printed_readings_are_the_printed_laws():
+    pid = rd.AS_PRINTED["pid"].controller()
+    assert (pid.loop_output, pid.gravity, pid.form, pid.derivative_filter) == \
+        ("wrench", "none", "parallel", None)
+    bs = rd.AS_PRINTED["backstepping"].controller()
+    assert (bs.level, bs.z5) == ("voltage", "wrench")
+    smc = rd.AS_PRINTED["smc"]
+    assert smc.controller().switching == "sign" and not smc.sample_and_hold
+
+
+def test_fidelity_by_hand():
+    entries = [
+        dict(channel="phi", metric="SettlingTime", thesis=2.0, ours=4.0),
+        dict(channel="phi", metric="SettlingTime", thesis=3.0, ours=1.5),
+        dict(channel="z", metric="RiseTime", thesis=1.0, ours=1.0),
+        dict(channel="z", metric="Overshoot", thesis=10.0, ours=4.0),
+        dict(channel="z", metric="Overshoot", thesis=0.0, ours="unstable (t = 1.00 s)"),
+    ]
+    f = rd.fidelity(entries)
+    assert f["settling"] == pytest.approx(math.log(2.0))
+    assert f["rise"] == 0.0
+    assert f["overshoot"] == math.inf
+    # distances: 0.5, 0.5, 0, 0.6, 1
+    assert f["distance"] == pytest.approx((0.5 + 0.5 + 0 + 0.6 + 1.0) / 5)
+
+
+def test_law_entries_are_the_published_ones():
+    n = sum(len(cols) * len(rd.SCORED_METRICS)
+            for sec, _, cols in CHANNEL_TABLES.values() if sec == "pid")
+    assert len(rd.law_entries("pid")) == n == 36
+    for tab, ch, col, metric, value in rd.law_entries("backstepping"):
+        assert CHANNEL_TABLES[tab][2][col][metric] == value
+
+
+def test_backstepping_as_printed_reproduces_tables_5_6_to_5_8():
+    """Eqs 4.34-4.40 as printed with Table 5.10's gains: every settling and
+    rise time of Tables 5.6-5.8 within 5 %, and the closest reading."""
+    scores = rd.rank_readings("backstepping")
+    best = scores[0]
+    assert best.reading == rd.AS_PRINTED["backstepping"]
+    for e in best.entries:
+        if e["table"] in ("5.6", "5.7", "5.8") and e["metric"] != "Overshoot":
+            assert abs(e["ours"] / e["thesis"] - 1) < 0.05, e
+    table = rd.ranking_table("backstepping", scores)
+    assert table.cells[0][-1] == "as printed; used"
+    assert len(table.cells) == len(scores)
+
+
+def test_disturbance_sizes_agree_with_what_the_thesis_states():
+    """The study's pulses are the estimates: the altitude pulse makes the
+    backstepping altitude re-enter its band at Table 5.9's 7.42 s (to 0.3 s: the pulse just reaches the band edge, where the re-entry time is steep in the size),
+    and the roll pulse leaves the sliding-mode roll inside its band after 7 s
+    (Table 5.11's roll settles at 2.69 s)."""
+    est = rd.estimate_disturbances()
+    assert Z_FORCE == pytest.approx(est.z_force, abs=0.005)
+    assert 0 < ROLL_TORQUE < est.roll_torque_max
+    bs = rd.AS_PRINTED["backstepping"]
+    r = simulate(bs.model(), bs.controller(), bs.scenario())
+    assert stepinfo(r)["z"].SettlingTime == pytest.approx(
+        CHANNEL_TABLES["5.9"][2]["Backstepping"]["SettlingTime"], abs=0.3)
+    smc = rd.AS_PRINTED["smc"]
+    r = simulate(smc.model(), smc.controller(), smc.scenario())
+    assert stepinfo(r)["phi"].SettlingTime < rd.ROLL_PULSE_AT
+
+
+def test_reading_validation():
+    with pytest.raises(ValueError, match="law"):
+        rd.readings("lqr")
+    with pytest.raises(ValueError, match="law"):
+        rd.Reading("lqr", ())
