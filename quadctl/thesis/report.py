@@ -327,14 +327,22 @@ def reproduce(out="reproduction", quick: bool = False, jobs: int | None = None,
     log = Progress("quadctl reproduce", enabled=progress)
     sections, errors, timings, paths = [], [], {}, {}
 
-    def gravity():
-        return next((s.gravity for s in sections if isinstance(s, PIDSection)), "tilt")
+    def readings():
+        """The readings the law sections chose (the defaults for those that failed)."""
+        out = {}
+        for s in sections:
+            if isinstance(s, PIDSection) and s.reading:
+                out["pid"] = dict(s.reading)
+            elif s.key in ("backstepping", "smc") and getattr(s, "reading", None) is not None:
+                out[s.key] = s.reading.law_options()
+        return out
 
     steps = (("5.1 PID", lambda: section_pid(cfg, progress=log)),
              ("5.2 backstepping", lambda: section_backstepping(cfg, progress=log)),
              ("5.3 sliding mode", lambda: section_smc(cfg, progress=log)),
-             ("5.4 comparison", lambda: section_comparison(cfg, gravity=gravity(), progress=log)),
-             ("embedded cost", lambda: section_embedded(cfg, gravity=gravity(), progress=log)))
+             ("5.4 comparison",
+              lambda: section_comparison(cfg, readings=readings(), progress=log)),
+             ("embedded cost", lambda: section_embedded(cfg, readings=readings(), progress=log)))
     for name, run in steps:
         t0 = time.perf_counter()
         log.write(f"section {name}")

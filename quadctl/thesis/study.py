@@ -48,6 +48,8 @@ from ..stepresponse import stepinfo
 from ..tables import Table, compare
 from ..tuning import tune
 from .published import CHANNEL_TABLES, GAIN_TABLES, METRIC_ROWS
+from .readings import (FLOORS, QUADCTL_VARIANTS, REPRODUCTION, SSE_TOL, TIE, chosen,
+                       distance, rank_readings, ranking_table)
 from .scenarios import PULSE, REALISTIC_OMEGA_MAX, ROLL_TORQUE, Z_FORCE, study_scenario
 
 __all__ = [
@@ -63,12 +65,6 @@ ROW_NAME = {"SettlingTime": "Settling time (s)", "RiseTime": "Rise time (s)",
 """Row label of each step metric in the report's tables."""
 PID_METHODS = {"Trial and error": "trial_and_error", "Standard PSO": "pso", "Adaptive PSO": "apso"}
 """Column of Tables 5.1-5.5 -> the :meth:`quadctl.PID.preset` of its gains."""
-FLOORS = {"SettlingTime": 0.05, "RiseTime": 0.05, "Overshoot": 1.0}
-"""Scale below which two numbers count as equally small: 0.05 s for times,
-1 % for overshoot (so 0 % against 0.0001 % is a distance of 1e-4, not 1)."""
-SSE_TOL = {"angle": 0.1, "z": 0.01}
-"""A steady-state error within 0.1 deg (angles) or 1 cm (altitude) reproduces
-the thesis's "Approx. 0"."""
 OVERSHOOT_FREE = 1.0
 """Overshoot [%] below which a response counts as having "no overshoot"."""
 
@@ -77,16 +73,20 @@ PID_SPACE = {
     **{f"{c}_ki": (0.0, 20.0) for c in ATTITUDE_ALTITUDE},
     **{f"{c}_kd": (0.0, 30.0 if c == "yaw" else 60.0) for c in ATTITUDE_ALTITUDE},
 }
-"""Search space of the PID tunings.  The derivative bounds keep the fastest
-closed-loop pole (about ``Kd l / Ixx`` for roll, ``Kd / Izz`` for yaw) inside
-RK4's stability region at 1 ms, so every candidate is judged by its physics,
-not by the integrator."""
+"""Search space of the PID tunings (the gains of the reading used; with the
+acceleration output they are accelerations per unit error, so the fastest
+closed-loop pole is about ``Kd``; with the wrench output about ``Kd l / Ixx``
+for roll and ``Kd / Izz`` for yaw).  The derivative bounds keep that pole
+inside RK4's stability region at 1 ms, so every candidate is judged by its
+physics, not by the integrator."""
 
 _STATES = state_names()  # the thesis's four channels, as result keys
 
-_THESIS_OPTIONS = {"pso": {}, "apso": {"variant": "thesis"}}
-"""Optimizer options of the study's tunings: the thesis's own adaptive PSO
-(eq 4.5), whatever :func:`quadctl.apso` defaults to."""
+_THESIS_OPTIONS = {"pso": {"c1": 2.0, "c2": 2.0, "w": 1.0}, "apso": {"variant": "thesis"}}
+"""Optimizer options of the study's tunings as section 5.1 describes them: the
+standard PSO with ``c1 = c2 = 2`` and a constant inertia weight of 1, and the
+thesis's own adaptive PSO (eq 4.5), whatever :func:`quadctl.pso` and
+:func:`quadctl.apso` default to."""
 
 
 def tune_scenario():
@@ -229,9 +229,14 @@ class PIDSection(Section):
     Attributes
     ----------
     gravity : str
-        The PID reading (gravity compensation) closest to the published numbers.
+        The gravity compensation of the PID reading used.
+    reading : Mapping
+        The PID reading used (:class:`~quadctl.PID` options), the first of
+        the reading ranking (:mod:`quadctl.thesis.readings`).
     reading_distance : Mapping
-        Gravity compensation -> mean distance to Tables 5.1-5.4.
+        Reading label -> mean distance to Tables 5.1-5.4.
+    rotor_demand : Mapping
+        Gain set -> peak rotor speed its 15-degree run demands [rad/s].
     runs : Mapping
         Label -> SimulationResult of the 15-degree scenario (the thesis's
         gains and quadctl's).
@@ -246,7 +251,9 @@ class PIDSection(Section):
     """
 
     gravity: str = "tilt"
+    reading: Mapping = field(default_factory=dict)
     reading_distance: Mapping = field(default_factory=dict)
+    rotor_demand: Mapping = field(default_factory=dict)
     runs: Mapping = field(default_factory=dict)
     stepinfo: Mapping = field(default_factory=dict)
     tunings: Mapping = field(default_factory=dict)
@@ -266,11 +273,14 @@ class LawSection(Section):
         ``"15"``, ``"55"``, ``"unc"`` -> label -> SimulationResult.
     stepinfo : Mapping
         ``"thesis"``, ``"ours"`` -> channel -> StepInfo (the 15-degree scenario).
+    reading : quadctl.thesis.readings.Reading
+        The law's reading used, the pick of its reading ranking.
     """
 
     tuning: Any = None
     runs: Mapping = field(default_factory=dict)
     stepinfo: Mapping = field(default_factory=dict)
+    reading: Any = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -349,37 +359,6 @@ def _symbol(ch):
     return channel(ch).title.rsplit(" ", 1)[1]
 
 
-def distance(ours, thesis, metric=None, channel=None):
-    """How far our number is from the thesis's, in [0, 1].
-
-    ``|a - b| / max(|a|, |b|, floor)`` with the metric's floor
-    (:data:`FLOORS`); for the steady-state error, whose published value is
-    "Approx. 0", 0 when ``|ours|`` is within :data:`SSE_TOL` and 1 otherwise.
-    An unstable run or a missing number is 1.
-
-    Examples
-    --------
-    >>> distance(1.0, 1.0), distance(2.0, 1.0), distance(1e-4, 0.0, "Overshoot")
-    (0.0, 0.5, 0.0001)
-    """
-    if isinstance(ours, str):
-        return 1.0
-    if ours is None or (isinstance(ours, float) and math.isnan(ours)):
-        return 1.0
-    if metric == "SteadyStateError":
-        angle = channel is None or _channel_is_angle(channel)
-        tol = SSE_TOL["angle" if angle else "z"]
-        return 0.0 if abs(ours) <= tol else 1.0
-    if isinstance(thesis, str) or thesis is None or math.isnan(thesis):
-        return 1.0
-    d = max(abs(ours), abs(thesis), FLOORS.get(metric, 0.0))
-    return 0.0 if d < 1e-12 else min(1.0, abs(ours - thesis) / d)
-
-
-def _channel_is_angle(name):
-    return channel(name).is_angle
-
-
 def _status(r, info):
     """"unstable (t = ...)", "recovers" (every channel settles) or "no recovery"."""
     if r.diverged:
@@ -406,15 +385,25 @@ def _pyplot():
 # ----------------------------------------------------------------------------
 # Section 5.1: PID
 # ----------------------------------------------------------------------------
-def _pid_distance(infos):
-    ds = []
-    for _tab, (sec, ch, cols) in CHANNEL_TABLES.items():
-        if sec != "pid":
-            continue
-        for col, preset in PID_METHODS.items():
-            for row in ("SettlingTime", "RiseTime", "Overshoot"):
-                ds.append(distance(_metric(infos[preset][ch], row, ch), cols[col][row], row, ch))
-    return float(np.mean(ds))
+def _peak_rotor_demand(result, params):
+    """Largest rotor speed [rad/s] the run's wrench command needs (inverse
+    mixer of eq 3.27, no clipping; a negative squared speed counts as 0)."""
+    from ..model import mixer_matrix
+
+    minv = np.linalg.inv(mixer_matrix(params.Kf, params.Km))
+    sq = np.asarray(result.u, dtype=float) @ minv.T
+    return float(np.sqrt(max(float(np.max(sq)), 0.0)))
+
+
+def _on_bounds(gains, space, rel=1e-3):
+    """Names of the gains within ``rel`` of their search-space bound."""
+    out = []
+    for name, (lo, hi) in space.items():
+        v = getattr(gains, name)
+        tol = rel * (hi - lo)
+        if v <= lo + tol or v >= hi - tol:
+            out.append(f"{name} = {v:g}")
+    return out
 
 
 def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSection:
@@ -446,24 +435,21 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
     sc = study_scenario(15)
     tables, figures, findings, drows = {}, {}, {}, []
     # 1. which reading of the thesis's PID reproduces Tables 5.1-5.4 best
-    readings = {}
-    for grav in ("tilt", "constant", "none"):
-        res = {p: simulate(model, PID.preset(p, gravity=grav), sc, label=p)
-               for p in PID_METHODS.values()}
-        readings[grav] = (_pid_distance(_infos(res)), res)
-    best = min(readings, key=lambda g: readings[g][0])
-    reading_distance = {g: d for g, (d, _) in readings.items()}
-    log.write(f"PID reading: gravity={best!r} "
-              f"(mean distance {readings[best][0]:.3f}; others "
-              + ", ".join(f"{g} {d:.3f}" for g, (d, _) in readings.items() if g != best) + ")")
-    thesis_runs = readings[best][1]
+    scores = rank_readings("pid", quick=cfg.quick, progress=log)
+    used = chosen("pid", scores)
+    opts = used.reading.law_options()
+    best = opts["gravity"]
+    reading_distance = {sc_.reading.label: sc_.distance for sc_ in scores}
+    thesis_runs = {p: simulate(model, PID.preset(p, **opts), sc, label=p)
+                   for p in PID_METHODS.values()}
+    tables["pid readings"] = ranking_table("pid", scores, top=12)
 
     # 2. our own tunings (PSO, APSO), seeded
     pop, it = cfg.pid_budget
     tuned = {}
     for method in ("pso", "apso"):
         t0 = time.perf_counter()
-        tuned[method] = tune(PID(gravity=best), PID_SPACE, tune_scenario(), cost="thesis",
+        tuned[method] = tune(PID(**opts), PID_SPACE, tune_scenario(), cost="thesis",
                              method=method, model=model, popsize=pop, maxiter=it, rng=cfg.seed,
                              workers=cfg.jobs, progress=log.enabled, **_THESIS_OPTIONS[method])
         log.write(f"PID {method}: cost {tuned[method].cost:.5g} "
@@ -477,11 +463,12 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
 
     # 3. Tables 5.1-5.4: three columns per thesis cell
     content = [_text(
-        "Reading used: the four loops in negative feedback (`e = r - y`), derivative on the "
-        f"error, altitude with gravity compensation **{best!r}** (mean symmetric distance to "
-        "the published settling/rise/overshoot: "
-        + ", ".join(f"{g}: {d:.3f}" for g, d in reading_distance.items())
-        + "). Ideal actuators (the wrench is applied as commanded, as in the thesis).")]
+        "Reading used: the four loops in negative feedback (`e = r - y`), "
+        f"**{used.reading.label}** (the closest of {len(scores)} readings of eqs 4.6-4.10 to "
+        f"Tables 5.1-5.4: mean |ln ratio| {used.settling:.3f} (settling), {used.rise:.3f} "
+        f"(rise), overshoot {used.overshoot:.2f} pp, mean distance {used.distance:.3f}). "
+        "Ideal actuators (the wrench is applied as commanded, as in the thesis)."),
+        _tab("pid readings")]
     cols = []
     for col in PID_METHODS:
         cols += [f"{col}: thesis", f"{col}: thesis gains, quadctl",
@@ -553,9 +540,9 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
     masses = (0.65, 0.60, 0.55)
     z, roll = channel("altitude").state, channel("roll").state
     rows, unc = [], {}
-    for lab, ctrl in (("thesis APSO", PID.preset("apso", gravity=best)),
-                      ("thesis PSO", PID.preset("pso", gravity=best)),
-                      ("thesis T&E", PID.preset("trial_and_error", gravity=best)),
+    for lab, ctrl in (("thesis APSO", PID.preset("apso", **opts)),
+                      ("thesis PSO", PID.preset("pso", **opts)),
+                      ("thesis T&E", PID.preset("trial_and_error", **opts)),
                       ("quadctl APSO", tuned["apso"].controller)):
         rs = simulate_batch(model, ctrl, sc, params=[QuadrotorParams(mass=m) for m in masses],
                             labels=[f"{lab}, {1000 * m:.0f} g" for m in masses],
@@ -584,7 +571,7 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
     # with every gain negated
     apso = PIDGains.preset("apso")
     printed = PIDGains.from_vector(-apso.to_vector())
-    r_printed = simulate(model, PID(printed, gravity=best), sc, label="eqs 4.7-4.10 as printed")
+    r_printed = simulate(model, PID(printed, **opts), sc, label="eqs 4.7-4.10 as printed")
     tables["pid as printed"] = compare({"Table 5.5 APSO gains, U = K (y - y_r)": r_printed},
                                        channels=roll)
     findings["pid_as_printed_diverged_at"] = (r_printed.t_diverged if r_printed.diverged
@@ -594,11 +581,58 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
         "negating every gain), with the APSO gains: "
         + (f"**unstable (t = {r_printed.t_diverged:.3f} s)**" if r_printed.diverged else "stable")
         + "."), _tab("pid as printed")]
-    findings.update(pid_gravity=best, pid_reading_distance=reading_distance, pid_costs=costs)
+    # 5. tunings a real airframe could fly: the same APSO tuning with the rotor speeds
+    # limited to a thrust-to-weight ratio of 2 (each rotor clipped), and every gain
+    # set's peak rotor demand against that limit
+    limited = QuadrotorParams(omega_max=REALISTIC_OMEGA_MAX)
+    lim_model = QuadrotorModel(params=limited)
+    t0 = time.perf_counter()
+    tuned["apso_limited"] = tune(PID(**opts), PID_SPACE, tune_scenario(), cost="thesis",
+                                 method="apso", model=lim_model, popsize=pop, maxiter=it,
+                                 rng=cfg.seed, workers=cfg.jobs, progress=log.enabled,
+                                 **_THESIS_OPTIONS["apso"])
+    log.write(f"PID apso, limited rotors: cost {tuned['apso_limited'].cost:.5g} "
+              f"({pop}x{it}, {time.perf_counter() - t0:.1f} s)")
+    sets = {**{f"thesis {k}": PID.preset(p, **opts) for k, p in
+               (("T&E", "trial_and_error"), ("PSO", "pso"), ("APSO", "apso"))},
+            "quadctl PSO": tuned["pso"].controller, "quadctl APSO": tuned["apso"].controller,
+            "quadctl APSO, limited rotors": tuned["apso_limited"].controller}
+    rows, demand = [], {}
+    for lab, ctrl in sets.items():
+        r_ideal = simulate(model, ctrl, sc, label=lab)
+        r_lim = simulate(lim_model, ctrl, sc, label=lab)
+        peak = _peak_rotor_demand(r_ideal, model.params)
+        demand[lab] = peak
+        inf = stepinfo(r_lim)
+        on_bound = _on_bounds(ctrl.gains, PID_SPACE) if lab.startswith("quadctl") else []
+        rows.append([lab, peak, f"{100 * peak / REALISTIC_OMEGA_MAX:.0f}",
+                     "unstable" if r_lim.diverged else _fmt(r_lim.cost, 4),
+                     f"{100 * r_lim.saturation_fraction:.1f}",
+                     *[_metric(inf[c], "SettlingTime", c) for c in _STATES],
+                     ", ".join(on_bound) if on_bound else ("none" if lab.startswith("quadctl")
+                                                           else "—")])
+    tables["pid rotor demand"] = Table(
+        ["gains", "peak rotor demand, ideal (rad/s)", "% of limit", "cost, limited rotors",
+         "saturated samples (%)", *[f"{_symbol(c)} settling, limited (s)" for c in _STATES],
+         "gains on a search bound"], rows, title="PID: rotor demand and limited rotors",
+        caption=f"Limit: {REALISTIC_OMEGA_MAX} rad/s per rotor (thrust-to-weight 2, "
+                f"sqrt(2) x hover). Search space: Kp in {PID_SPACE['roll_kp']}, Ki in "
+                f"{PID_SPACE['roll_ki']}, Kd in {PID_SPACE['roll_kd']} "
+                f"(yaw Kd in {PID_SPACE['yaw_kd']}). Peak demand: the largest rotor speed "
+                "the ideal-actuator run's wrench needs (inverse mixer), 15° scenario.")
+    content += [_text(
+        "Tunings a real airframe could fly: quadctl's APSO tuning repeated with each rotor "
+        f"limited to {REALISTIC_OMEGA_MAX} rad/s (thrust-to-weight 2); every gain set's peak "
+        "rotor demand on ideal actuators against that limit, and the tuned gains that sit on "
+        "a bound of the search space."), _tab("pid rotor demand")]
+    findings.update(pid_gravity=best, pid_reading=dict(opts),
+                    pid_reading_distance=reading_distance, pid_costs=costs,
+                    pid_rotor_demand=demand)
     return PIDSection(
         key="pid", title="5.1 PID control (Tables 5.1-5.5, Figures 5.1-5.8)",
         content=tuple(content), tables=tables, figures=figures, findings=findings,
-        distance_rows=tuple(drows), gravity=best, reading_distance=reading_distance,
+        distance_rows=tuple(drows), gravity=best, reading=dict(opts), rotor_demand=demand,
+        reading_distance=reading_distance,
         runs={**runs, "eqs 4.7-4.10 as printed": r_printed}, stepinfo=step, tunings=tuned,
         costs=costs, mass_runs=unc)
 
@@ -615,11 +649,15 @@ def _law_space(ctrl):
     return space
 
 
-def _law_section(cfg, log, key, title, ctrl, model, table_numbers, gain_table, scen_a, scen_b,
-                 scen_c, fig_numbers):
+def _law_section(cfg, log, key, title, table_numbers, gain_table, scen_b, scen_c, fig_numbers):
     from ..plot import plot_response
 
     tables, figures, drows = {}, {}, []
+    # which reading of the law reproduces its tables best
+    scores = rank_readings(key, progress=log)
+    used = chosen(key, scores)
+    ctrl, model, scen_a = used.reading.controller(), used.reading.model(), used.reading.scenario()
+    tables[f"{key} readings"] = ranking_table(key, scores)
     runs_a = {"thesis gains": simulate(model, ctrl, scen_a, label="thesis gains")}
     pop, it = cfg.law_budget
     t0 = time.perf_counter()
@@ -632,9 +670,17 @@ def _law_section(cfg, log, key, title, ctrl, model, table_numbers, gain_table, s
     # altitude settling with the pulse at 7 s shows the thesis measured it so)
     infos = _infos(runs_a)
     content = [_text(
+        f"Reading used: **{used.reading.label}** (mean |ln ratio| {used.settling:.3f} settling, "
+        f"{used.rise:.3f} rise, overshoot {used.overshoot:.2f} pp, mean distance "
+        f"{used.distance:.3f}; the law as printed is kept when within {TIE:g} of the best)."),
+        _tab(f"{key} readings"), _text(
         f"Scenario of Tables {table_numbers[0]}-{table_numbers[-1]}: {scen_a.name}. Disturbances "
-        f"(the thesis gives none of their sizes): altitude {Z_FORCE:.2f} N, roll {ROLL_TORQUE} "
+        f"(the thesis gives none of their sizes; estimated from its settling times, "
+        f"`quadctl.thesis.scenarios`): altitude {Z_FORCE:.2f} N, roll {ROLL_TORQUE} "
         f"N m, {PULSE} s pulses; the metrics cover the whole run, disturbance included.")]
+    if key == "smc":
+        tables["disturbance estimate"] = _disturbance_table()
+        content.append(_tab("disturbance estimate"))
     col = None
     for tab in table_numbers:
         _sec, ch, pub = CHANNEL_TABLES[tab]
@@ -691,7 +737,9 @@ def _law_section(cfg, log, key, title, ctrl, model, table_numbers, gain_table, s
                       figures=figures, distance_rows=tuple(drows), tuning=tuned,
                       runs={"15": runs_a, "55": runs_b, "unc": runs_c},
                       stepinfo={"thesis": infos["thesis gains"], "ours": infos["quadctl APSO"]},
-                      findings={f"{key}_tuned_cost": tuned.cost})
+                      reading=used.reading,
+                      findings={f"{key}_tuned_cost": tuned.cost,
+                                f"{key}_reading": used.reading.label})
 
 
 def section_backstepping(config: StudyConfig | None = None, *, progress=None) -> LawSection:
@@ -712,13 +760,10 @@ def section_backstepping(config: StudyConfig | None = None, *, progress=None) ->
     >>> s = section_backstepping(StudyConfig.make(quick=True))   # doctest: +SKIP
     >>> print(s.tables["table 5.6"].to_markdown())               # doctest: +SKIP
     """
-    from ..controllers.backstepping import Backstepping
-
     return _law_section(
         config or StudyConfig(), Progress.of(progress, "quadctl reproduce"), "backstepping",
-        "5.2 Backstepping (Tables 5.6-5.10, Figures 5.9-5.20)", Backstepping(level="voltage"),
-        QuadrotorModel(actuation="voltage"), ("5.6", "5.7", "5.8", "5.9"), "5.10",
-        study_scenario(15, z_dist_at=7.0), study_scenario(55),
+        "5.2 Backstepping (Tables 5.6-5.10, Figures 5.9-5.20)",
+        ("5.6", "5.7", "5.8", "5.9"), "5.10", study_scenario(55),
         lambda m: study_scenario(55, z_dist_at=5.0, roll_dist_at=7.0, mass=m),
         ("5.9-5.12", "5.13-5.16", "5.17-5.20"))
 
@@ -741,29 +786,64 @@ def section_smc(config: StudyConfig | None = None, *, progress=None) -> LawSecti
     >>> s = section_smc(StudyConfig.make(quick=True))   # doctest: +SKIP
     >>> s.tuning.gains                                  # doctest: +SKIP
     """
-    from ..controllers.smc import SlidingMode
-
     return _law_section(
         config or StudyConfig(), Progress.of(progress, "quadctl reproduce"), "smc",
-        "5.3 Sliding mode control (Tables 5.11-5.15, Figures 5.21-5.32)", SlidingMode(),
-        QuadrotorModel(ideal_actuators=True), ("5.11", "5.12", "5.13", "5.14"), "5.15",
-        study_scenario(15, z_dist_at=5.0, roll_dist_at=7.0), study_scenario(55),
+        "5.3 Sliding mode control (Tables 5.11-5.15, Figures 5.21-5.32)",
+        ("5.11", "5.12", "5.13", "5.14"), "5.15", study_scenario(55),
         lambda m: study_scenario(55, mass=m), ("5.21-5.24", "5.25-5.28", "5.29-5.32"))
+
+
+def _disturbance_table():
+    """The disturbance sizes the thesis's settling times imply, next to those used."""
+    from .readings import estimate_disturbances
+
+    est = estimate_disturbances()
+    pub = {t: CHANNEL_TABLES[t][2] for t in ("5.9", "5.11")}
+    rows = [["altitude force (N), 7 s, section 5.2",
+             f"Table 5.9: altitude settles at {pub['5.9']['Backstepping']['SettlingTime']} s",
+             f"{est.z_force:.3g} (backstepping re-enters its 2 % band then)", Z_FORCE],
+            ["roll torque (N m), 7 s, section 5.3",
+             f"Table 5.11: roll settles at {pub['5.11']['Sliding mode']['SettlingTime']} s",
+             f"below {est.roll_torque_max:.2g} (sliding-mode roll stays in its band)",
+             ROLL_TORQUE]]
+    return Table(["disturbance", "what the thesis states", "estimate", "used"], rows,
+                 title="Disturbance sizes from the thesis's settling times",
+                 caption=f"{PULSE} s rectangular pulses; laws as printed with the thesis's "
+                         "gains (Tables 5.10, 5.15). The altitude pulse of section 5.3 (5 s) "
+                         "is the same size as section 5.2's.")
+
+
+def _reading_options(readings, gravity=None):
+    """Law -> constructor options of the reading to use (defaults: REPRODUCTION)."""
+    opts = {law: dict(r.law_options()) for law, r in REPRODUCTION.items()}
+    for law, o in (readings or {}).items():
+        if law not in opts:
+            raise ValueError(f"readings: unknown law {law!r}; laws are {tuple(opts)}")
+        opts[law] = dict(o)
+    if gravity is not None:
+        opts["pid"]["gravity"] = gravity
+    return opts
 
 
 # ----------------------------------------------------------------------------
 # Section 5.4: the comparison
 # ----------------------------------------------------------------------------
-def section_comparison(config: StudyConfig | None = None, *, gravity: str = "tilt",
-                       progress=None) -> ComparisonSection:
+def section_comparison(config: StudyConfig | None = None, *, gravity: str | None = None,
+                       readings=None, progress=None) -> ComparisonSection:
     """Section 5.4: PID vs backstepping vs sliding mode, ideal and limited actuators.
 
     Parameters
     ----------
     config : StudyConfig, optional
         The full budget adds runs on the exact rigid-body dynamics.
-    gravity : str
-        The PID's gravity compensation (:attr:`PIDSection.gravity`).
+    gravity : str, optional
+        Overrides the PID reading's gravity compensation.
+    readings : Mapping, optional
+        Law (``"pid"``, ``"backstepping"``, ``"smc"``) -> the options of the
+        law's reading (:meth:`Reading.law_options`; the sliding mode's may
+        hold ``"sampling"``); default :data:`quadctl.thesis.readings.REPRODUCTION`.
+        quadctl's variants (:data:`~quadctl.thesis.readings.QUADCTL_VARIANTS`)
+        run next to them, labelled.
     progress : bool or quadctl._progress.Progress, optional
 
     Returns
@@ -789,12 +869,17 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str = "til
                                                       params=p),
         "55°, 550 g": lambda p: study_scenario(55, mass=0.55, params=p),
     }
+    law_opts = _reading_options(readings, gravity)
+    var = {law: QUADCTL_VARIANTS[law].law_options() for law in QUADCTL_VARIANTS}
+    smc_opts = {k: v for k, v in law_opts["smc"].items() if k != "sampling"}
     ctrls = {
-        "PID (APSO gains)": (PID.preset("apso", gravity=gravity), "wrench"),
-        "Backstepping": (Backstepping(level="voltage"), "voltage"),
-        "Sliding mode": (SlidingMode(), "wrench"),
+        "PID (APSO gains)": (PID.preset("apso", **law_opts["pid"]), "wrench"),
+        "Backstepping": (Backstepping(**law_opts["backstepping"]), "voltage"),
+        "Sliding mode": (SlidingMode(**smc_opts), "wrench"),
+        "PID (APSO gains), quadctl variant": (PID.preset("apso", **var["pid"]), "wrench"),
+        "Backstepping, quadctl variant": (Backstepping(**var["backstepping"]), "voltage"),
     }
-    rows, all_runs = [], {}
+    rows, rows_var, all_runs = [], [], {}
     actuators = {"ideal": (None, dict(ideal_actuators=True)),
                  "limited": (limited, {}),
                  "limited, priority": (limited, dict(allocation="priority"))}
@@ -813,7 +898,8 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str = "til
                 r = simulate(model, ctrl, mk(p), label=cname)
                 all_runs[(act, sname, cname)] = r
                 inf = stepinfo(r)
-                rows.append([act, sname, cname, _status(r, inf),
+                (rows_var if "variant" in cname else rows).append([act, sname, cname,
+                                                                   _status(r, inf),
                              *[_metric(inf[c], "SettlingTime", c) for c in _STATES],
                              "unstable" if r.diverged else _fmt(r.cost, 4),
                              f"{100 * r.saturation_fraction:.1f}"])
@@ -826,6 +912,10 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str = "til
                           f"rotor clipped; 'priority': torques kept and the collective "
                           f"thrust moved into range (wrench-level laws; the voltage-level "
                           f"backstepping sees the same speed limit in both).")
+    table_var = Table(table.columns, rows_var, title="5.4 Comparison: quadctl's variants",
+                      caption="quadctl's variants of the laws (the PID with the wrench output "
+                              "and tilt compensation, the backstepping with z5 in acceleration "
+                              "units), same scenarios and actuator models as the comparison.")
     figures = {}
     for act in actuators:
         for sname in ("15°", "55°"):
@@ -835,25 +925,33 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str = "til
     angles = [channel(c).index for c in ANGLE_CHANNELS if c in ATTITUDE_ALTITUDE]
     z = channel("altitude").state
     lines, pid_55 = [], {}
-    for act in actuators:
-        r = all_runs[(act, "55°", "PID (APSO gains)")]
-        status = _status(r, stepinfo(r))
-        pid_55[act] = status
-        if r.diverged:
-            lines.append(f"- {act}: **{status}**.")
-            continue
-        ang = float(np.max(np.abs(np.rad2deg(r.x[-1, angles]))))
-        band = ("every channel settles in its 2 % band" if status == "recovers" else
-                "stable, but not every channel is inside its 2 % band by the end")
-        lines.append(f"- {act}: **{status}** ({band}); at {r.t[-1]:.0f} s the largest angle "
-                     f"error is {ang:.3g}° and the altitude error {abs(r[z][-1] - 4.0):.3g} m.")
+    for cname in ("PID (APSO gains)", "PID (APSO gains), quadctl variant"):
+        for act in actuators:
+            r = all_runs[(act, "55°", cname)]
+            status = _status(r, stepinfo(r))
+            if cname == "PID (APSO gains)":
+                pid_55[act] = status
+            who = "reading used" if cname == "PID (APSO gains)" else "quadctl variant"
+            if r.diverged:
+                lines.append(f"- {act}, {who}: **{status}**.")
+                continue
+            ang = float(np.max(np.abs(np.rad2deg(r.x[-1, angles]))))
+            band = ("every channel settles in its 2 % band" if status == "recovers" else
+                    "stable, but not every channel is inside its 2 % band by the end")
+            lines.append(f"- {act}, {who}: **{status}** ({band}); at {r.t[-1]:.0f} s the "
+                         f"largest angle error is {ang:.3g}° and the altitude error "
+                         f"{abs(r[z][-1] - 4.0):.3g} m.")
     claim = ("The thesis concludes that the PID controller fails to stabilize the quadrotor "
-             "outside the linear region (55°). On quadctl's model:\n" + "\n".join(lines))
-    content = [_text(claim), _tab("comparison"),
+             "outside the linear region (55°). On quadctl's model, with the PID reading used "
+             f"({PID.preset('apso', **law_opts['pid']).readings()}) and quadctl's variant "
+             f"({PID.preset('apso', **var['pid']).readings()}), per actuator model:\n"
+             + "\n".join(lines))
+    content = [_text(claim), _tab("comparison"), _tab("comparison variants"),
                *[_fig(f"Comparison {s} {a}") for a in actuators for s in ("15°", "55°")]]
     return ComparisonSection(key="comparison",
                              title="5.4 Comparison: PID vs backstepping vs sliding mode",
-                             content=tuple(content), tables={"comparison": table},
+                             content=tuple(content),
+                             tables={"comparison": table, "comparison variants": table_var},
                              figures=figures, findings={"pid_55": pid_55}, runs=all_runs,
                              pid_55=pid_55)
 
@@ -861,16 +959,18 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str = "til
 # ----------------------------------------------------------------------------
 # beyond the thesis: what each law costs on a flight computer
 # ----------------------------------------------------------------------------
-def section_embedded(config: StudyConfig | None = None, *, gravity: str = "tilt",
-                     progress=None) -> Section:
+def section_embedded(config: StudyConfig | None = None, *, gravity: str | None = None,
+                     readings=None, progress=None) -> Section:
     """What each law costs as generated C code (operations, memory, time).
 
     Parameters
     ----------
     config : StudyConfig, optional
         Unused (the section has no budget); accepted like every section's.
-    gravity : str
-        The PID's gravity compensation.
+    gravity : str, optional
+        Overrides the PID reading's gravity compensation.
+    readings : Mapping, optional
+        As :func:`section_comparison`.
     progress : bool or quadctl._progress.Progress, optional
 
     Returns
@@ -887,11 +987,13 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str = "tilt"
     from ..controllers.smc import SlidingMode
     from ..embedded import embedded_table
 
+    opts = _reading_options(readings, gravity)
+    smc_opts = {k: v for k, v in opts["smc"].items() if k != "sampling"}
     t = embedded_table({
-        "PID (Table 5.5)": (PID.preset("apso", gravity=gravity), QuadrotorModel()),
-        "Sliding mode (Table 5.15)": (SlidingMode(), QuadrotorModel()),
+        "PID (Table 5.5)": (PID.preset("apso", **opts["pid"]), QuadrotorModel()),
+        "Sliding mode (Table 5.15)": (SlidingMode(**smc_opts), QuadrotorModel()),
         "Backstepping, wrench level": (Backstepping(level="wrench"), QuadrotorModel()),
-        "Backstepping, voltage level (Table 5.10)": (Backstepping(level="voltage"),
+        "Backstepping, voltage level (Table 5.10)": (Backstepping(**opts["backstepping"]),
                                                       QuadrotorModel(actuation="voltage")),
     })
     return Section(
@@ -908,14 +1010,20 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str = "tilt"
 # distance summary and findings: derived from the other sections
 # ----------------------------------------------------------------------------
 WHY = {
-    "pid": ("the thesis does not state its gravity compensation, derivative form or actuator "
-            "model; with negative feedback and the reading above, the APSO and PSO columns land "
-            "close, the trial-and-error column (integral gain 133 on altitude) least"),
-    "backstepping": ("the thesis's A5 and motor constants Ks, Kr are not published and Table "
-                     "3.1's Kmot is read as 5.2e-3 N m/A: the motor lag differs from the "
-                     "thesis's"),
+    "pid": ("the thesis does not say how its loops were implemented; the reading study picks "
+            "the closest of the readings of eqs 4.6-4.10 (table 'pid readings'); what remains "
+            "is mostly the trial-and-error altitude (integral gain 133) and the standard-PSO "
+            "pitch, which no reading brings close"),
+    "backstepping": ("eqs 4.34-4.40 as printed reproduce Tables 5.6-5.8 within 5 %; Table "
+                     "5.9's altitude shares its design (A3 = 0.5, A4 = 5) with the yaw of "
+                     "Table 5.8, which matches, but the literal law asks for negative "
+                     "voltages during the first 0.36 s, the supply clips them at 0 V and "
+                     "the altitude rises faster than the yaw; its settling is set by the "
+                     "7 s pulse, whose size is estimated from this very entry"),
     "smc": ("the thesis gives neither its disturbances nor its sign-function implementation; "
-            "the published rise/settling also depend on the sampling of the chattering law"),
+            "no reading of the switching or the sampling changes the rise/settling much: "
+            "the thesis's roll, pitch and yaw are slower and its altitude faster than eqs "
+            "4.46-4.54 with Table 5.15's gains give on quadctl's model"),
 }
 """Why each section's numbers differ from the thesis's (the distance summary's last column)."""
 
@@ -948,7 +1056,11 @@ def section_distance(sections) -> Section:
     0
     """
     drows = [d for s in sections for d in s.distance_rows]
-    gravity = _merged(sections, "findings").get("pid_gravity")
+    found = _merged(sections, "findings")
+    pid_reading = found.get("pid_reading") or REPRODUCTION["pid"].law_options()
+    pid_text = ", ".join(f"{k}={v}" for k, v in pid_reading.items())
+    bs_text = found.get("backstepping_reading", REPRODUCTION["backstepping"].label)
+    smc_text = found.get("smc_reading", REPRODUCTION["smc"].label)
     rows, per_table, worst = [], {}, {}
     for d in drows:
         dist = distance(d["ours"], d["thesis"], d["metric"], d["channel"])
@@ -975,11 +1087,12 @@ def section_distance(sections) -> Section:
     s = Table(["table", "channel", "mean distance", "max distance", "why they differ"], summ,
               title="Distance summary")
     reading = (f"PID: negative feedback e = r - y on all four loops (the thesis's y - r is "
-               f"positive feedback for the angles and for z up), derivative on the error with the "
-               f"measured rates, altitude gravity compensation {gravity!r}, "
+               f"positive feedback for the angles and for z up), reading {pid_text}, "
                "ideal actuators. SMC: errors e = y_d - y on all four channels (the thesis's "
-               "z - z_d for altitude flips the sign of its reaching term), derived from the model. "
-               "Backstepping: the thesis's five steps at the voltage level, derived from the model.")
+               "z - z_d for altitude is the same error once written z-up), derived from the "
+               f"model, reading {smc_text}. Backstepping: derived from the model, reading "
+               f"{bs_text}. Each reading is the closest of its law's reading study (the law as "
+               f"printed when within {TIE:g} of the best).")
     content = (_text(reading), _tab("distance summary"),
                _text("Every published number: `tables/distance_to_the_thesis.csv`."),
                _tab("distance to the thesis"))
