@@ -25,8 +25,7 @@ args = parser.parse_args()
 
 pid = section_pid(StudyConfig.make(quick=args.quick, seed=args.seed), progress=True)
 
-print(f"PID reading: gravity compensation {pid.gravity!r}; mean distance to Tables 5.1-5.4 "
-      "per reading:", {g: round(d, 3) for g, d in pid.reading_distance.items()})
+print(f"PID reading: {pid.reading} (ranking: the 'pid readings' table below)")
 for res in pid.tunings.values():
     print(res)
 for name, table in pid.tables.items():
