@@ -25,6 +25,18 @@ The definitions follow MATLAB's reference pages for ``stepinfo`` and
   ``yn = (y - yinit) / (yfinal - yinit)``, ``100 max(0, max(yn) - 1)`` and
   ``100 max(0, -min(yn))``;
 * Peak: largest ``|y(t) - yinit|``; PeakTime: when it happens.
+
+Beyond MATLAB's fields, :class:`StepInfo` carries two that read a
+*recovery* (a return from an initial offset to 0, such as a 15 deg -> 0 deg
+attitude recovery) without surprises: ``MaxError`` (largest
+``|y(t) - yfinal|``, the initial offset on a recovery) and ``MaxExcursion``
+(largest distance past ``yfinal`` in the direction of the change), each
+with its time.  On a recovery MATLAB's ``Peak`` is the largest
+``|y - yinit|``, which is the initial offset plus the deepest crossing past
+0, reached whenever that crossing is deepest -- possibly long after
+settling; the repr of a recovery says so.  Every value carries the unit of
+its signal (``StepInfo.unit``: rad or m for the channels of
+:mod:`quadctl.channels`), and the repr shows angles in degrees as well.
 """
 
 from __future__ import annotations
@@ -32,6 +44,7 @@ from __future__ import annotations
 import html
 import math
 from collections.abc import Mapping, Sequence
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,7 +72,10 @@ _METRICS = (
     "PeakTime",
     "SteadyStateError",
 )
-_TIME_METRICS = ("RiseTime", "TransientTime", "SettlingTime", "PeakTime")
+#: quadctl's recovery-aware fields (not MATLAB's), after MATLAB's in ``to_dict(extra=True)``.
+_EXTRA = ("MaxError", "MaxErrorTime", "MaxExcursion", "MaxExcursionTime")
+_TIME_METRICS = ("RiseTime", "TransientTime", "SettlingTime", "PeakTime", "MaxErrorTime",
+                 "MaxExcursionTime")
 _PERCENT_METRICS = ("Overshoot", "Undershoot")
 
 _NAN = float("nan")
@@ -75,8 +91,17 @@ class StepInfo:
     is NaN, and `reason` says why.  Times are on the time axis of the data
     (the step is taken to be applied at ``t[0]``, which is 0 for
     simulations and LTI step responses); values are in the units of the
-    signal (rad for the attitude channels of a quadctl simulation, m for
-    altitude).
+    signal, `unit` (rad for the attitude channels of a quadctl simulation,
+    m for altitude; the repr adds degrees for angles).
+
+    The first ten characteristics are MATLAB's (same names, same
+    definitions).  The four after them (`MaxError`, `MaxErrorTime`,
+    `MaxExcursion`, `MaxExcursionTime`) are quadctl's, for recoveries
+    (:attr:`is_recovery`): on a return from an initial offset to 0, MATLAB's
+    `Peak` is the largest ``|y - yinit|`` -- the offset plus the deepest
+    crossing past 0 -- and `PeakTime` is when that crossing is deepest,
+    possibly long after the response settled.  `MaxExcursion` is that
+    crossing alone, `MaxError` the offset.
 
     Attributes
     ----------
@@ -112,6 +137,8 @@ class StepInfo:
     Peak : float
         Largest deviation ``|y(t) - yinit|`` over the samples (MATLAB's
         definition; equal to ``max |y|`` when ``yinit = 0``).  Signal units.
+        On a recovery to 0 it is ``|yinit|`` plus the deepest crossing past
+        0 (see `MaxExcursion`).
     PeakTime : float
         Time [s] of the first sample where `Peak` is reached.
     SteadyStateError : float
@@ -119,6 +146,21 @@ class StepInfo:
         for a simulation the channel's reference at the end of the run, for
         data and LTI systems `yfinal`.  0 when `yfinal` defaulted to the last
         sample.  The thesis's "steady state error" table row.
+    MaxError : float
+        Largest error ``|y(t) - yfinal|`` over the samples (signal units):
+        the initial offset ``|yinit - yfinal|`` unless the response first
+        moves away from `yfinal`.  (quadctl's field, not MATLAB's.)
+    MaxErrorTime : float
+        Time [s] of the first sample where `MaxError` is reached.
+    MaxExcursion : float
+        Largest distance past `yfinal` in the direction of the change,
+        ``max(0, max((y - yfinal) sign(yfinal - yinit)))`` (signal units):
+        the overshoot as a value, ``Overshoot / 100 * |yfinal - yinit|``;
+        on a recovery to 0, how far the response crossed 0.  NaN for a zero
+        change.  (quadctl's field, not MATLAB's.)
+    MaxExcursionTime : float
+        Time [s] of the first sample where `MaxExcursion` is reached; NaN
+        when the response never goes past `yfinal`.
     yinit, yfinal : float
         Initial and final values the characteristics are relative to.
     settling_threshold : float
@@ -127,6 +169,10 @@ class StepInfo:
         Fractions of the change between which `RiseTime` is measured.
     channel : str or None
         Name of the signal (state name, output label), if known.
+    unit : str
+        Unit of the signal's values (``"rad"``, ``"m"``), ``""`` if unknown:
+        from :mod:`quadctl.channels` when `channel` names a channel, else as
+        passed to :func:`stepinfo`.  Times are in s, percentages in %.
     reason : str
         Empty when every characteristic exists; otherwise a human-readable
         account of the NaN fields ("never settled ...", "unstable (t = 3.21
@@ -145,6 +191,34 @@ class StepInfo:
     (2.1972, 3.912)
     >>> s["Overshoot"]
     0.0
+
+    A 15 deg -> 0 deg roll recovery (second order, 5 % overshoot) with its
+    unit; the repr explains Peak and gives the recovery's fields:
+
+    >>> zeta, wn = 0.69, 4.0
+    >>> wd = wn * np.sqrt(1 - zeta**2)
+    >>> step = 1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t))
+    >>> r = stepinfo(np.deg2rad(15) * (1 - step), t, yfinal=0.0, unit="rad")
+    >>> print(r)
+    StepInfo(yinit=0.2618 rad (15 deg), yfinal=0 rad (0 deg), ST=2 %, RT=10-90 %)
+              RiseTime: 0.52402 s
+         TransientTime: 1.4988 s
+          SettlingTime: 1.4988 s
+           SettlingMin: -0.013102 rad (-0.7507 deg)
+           SettlingMax: 0.025954 rad (1.487 deg)
+             Overshoot: 5.0044 %
+            Undershoot: 0 %
+                  Peak: 0.2749 rad (15.75 deg)
+              PeakTime: 1.085 s
+      SteadyStateError: 3.7181e-13 rad (2.13e-11 deg)
+      recovery to 0: Peak is MATLAB's largest |y - yinit|, the start plus the crossing past 0
+              MaxError: 0.2618 rad (15 deg)
+          MaxErrorTime: 0 s
+          MaxExcursion: 0.013102 rad (0.7507 deg)
+      MaxExcursionTime: 1.085 s
+
+    (Analytic: overshoot ``100 exp(-zeta pi / sqrt(1 - zeta^2))`` = 5.0044 %
+    at ``pi / wd`` = 1.0851 s, i.e. a crossing of 0.0131 rad past 0.)
     """
 
     RiseTime: float = _NAN
@@ -165,9 +239,39 @@ class StepInfo:
     reason: str = ""
     unstable: bool = False
     t_unstable: float | None = None
+    MaxError: float = _NAN
+    MaxErrorTime: float = _NAN
+    MaxExcursion: float = _NAN
+    MaxExcursionTime: float = _NAN
+    unit: str = ""
 
-    def to_dict(self) -> dict[str, float]:
+    @property
+    def is_recovery(self) -> bool:
+        """Whether the response is a recovery: a nonzero change that ends at 0,
+        ``|yfinal| <= settling_threshold * |yfinal - yinit|`` (e.g. 15 deg ->
+        0 deg).  Then the repr explains `Peak` and lists the recovery fields.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> t = np.linspace(0.0, 5.0, 501)
+        >>> stepinfo(0.26 * np.exp(-t), t, yfinal=0.0).is_recovery
+        True
+        >>> stepinfo(1 - np.exp(-t), t, yfinal=1.0).is_recovery
+        False
+        """
+        change = self.yfinal - self.yinit
+        return bool(math.isfinite(change) and change != 0.0
+                    and abs(self.yfinal) <= self.settling_threshold * abs(change))
+
+    def to_dict(self, extra: bool = False) -> dict[str, float]:
         """The characteristics as a dict with MATLAB's field names.
+
+        Parameters
+        ----------
+        extra : bool, optional
+            Also quadctl's recovery fields ``MaxError, MaxErrorTime,
+            MaxExcursion, MaxExcursionTime`` (after MATLAB's).
 
         Returns
         -------
@@ -175,27 +279,51 @@ class StepInfo:
             Keys ``RiseTime, TransientTime, SettlingTime, SettlingMin,
             SettlingMax, Overshoot, Undershoot, Peak, PeakTime,
             SteadyStateError`` (in that order), float values (NaN where
-            undefined).
+            undefined); the values in the signal's `unit`, times in s,
+            percentages in %.
 
         Examples
         --------
         >>> list(StepInfo().to_dict())[:3]
         ['RiseTime', 'TransientTime', 'SettlingTime']
+        >>> list(StepInfo().to_dict(extra=True))[-2:]
+        ['MaxExcursion', 'MaxExcursionTime']
         """
-        return {name: float(getattr(self, name)) for name in _METRICS}
+        names = _METRICS + _EXTRA if extra else _METRICS
+        return {name: float(getattr(self, name)) for name in names}
 
     def __getitem__(self, key: str) -> float:
         """``info["RiseTime"]``: dict-style access to the characteristics."""
-        if key not in _METRICS:
-            raise KeyError(f"{key!r} is not a StepInfo characteristic; use one of {_METRICS}")
+        if key not in _METRICS + _EXTRA:
+            raise KeyError(f"{key!r} is not a StepInfo characteristic; use one of "
+                           f"{_METRICS + _EXTRA}")
         return float(getattr(self, key))
 
+    def _value(self, v: float) -> str:
+        """A value in the signal's unit, and in the display unit if that differs."""
+        if math.isnan(v):
+            return "NaN"
+        if not self.unit:
+            return f"{v:.5g}"
+        shown, scale = _display_unit(self.unit)
+        text = f"{v:.5g} {self.unit}"
+        return text if shown == self.unit else f"{text} ({v * scale:.4g} {shown})"
+
+    def _format(self, name: str) -> str:
+        v = float(getattr(self, name))
+        if math.isnan(v):
+            return "NaN"
+        if name in _TIME_METRICS:
+            return f"{v:.5g} s"
+        if name in _PERCENT_METRICS:
+            return f"{v:.5g} %"
+        return self._value(v)
+
     def _lines(self) -> list[tuple[str, str]]:
-        out = []
-        for name in _METRICS:
-            v = getattr(self, name)
-            unit = " s" if name in _TIME_METRICS else (" %" if name in _PERCENT_METRICS else "")
-            out.append((name, "NaN" if math.isnan(v) else f"{v:.5g}{unit}"))
+        out = [(name, self._format(name)) for name in _METRICS]
+        if self.is_recovery and not self.unstable:
+            out.append(("", _RECOVERY_NOTE))
+            out += [(name, self._format(name)) for name in _EXTRA]
         return out
 
     def __repr__(self) -> str:
@@ -204,31 +332,57 @@ class StepInfo:
             p
             for p in (
                 f"channel={self.channel!r}" if self.channel is not None else "",
-                f"yinit={self.yinit:.5g}",
-                f"yfinal={self.yfinal:.5g}",
+                f"yinit={self._value(self.yinit)}",
+                f"yfinal={self._value(self.yfinal)}",
                 f"ST={_pct(self.settling_threshold)} %",
                 f"RT={_pct(self.rise_limits[0])}-{_pct(self.rise_limits[1])} %",
             )
             if p
         )
         head += ")"
-        width = max(len(n) for n in _METRICS)
-        body = [f"  {name:>{width}}: {val}" for name, val in self._lines()]
+        width = max(len(n) for n in _METRICS + _EXTRA)
+        body = [f"  {name:>{width}}: {val}" if name else f"  {val}" for name, val in self._lines()]
         if self.reason:
             body.append(f"  {'reason':>{width}}: {self.reason}")
         return "\n".join([head, *body])
 
     def _repr_html_(self) -> str:
         cap = html.escape(
-            f"StepInfo {self.channel or ''} (yinit = {self.yinit:.5g}, yfinal = {self.yfinal:.5g})"
+            f"StepInfo {self.channel or ''} (yinit = {self._value(self.yinit)}, "
+            f"yfinal = {self._value(self.yfinal)})"
         )
         rows = "".join(
-            f"<tr><th style='text-align:left'>{n}</th><td>{html.escape(v)}</td></tr>"
+            f"<tr><th style='text-align:left'>{n}</th><td>{html.escape(v)}</td></tr>" if n
+            else f"<tr><td colspan='2'><em>{html.escape(v)}</em></td></tr>"
             for n, v in self._lines()
         )
         if self.reason:
             rows += f"<tr><th style='text-align:left'>reason</th><td>{html.escape(self.reason)}</td></tr>"
         return f"<table><caption>{cap}</caption>{rows}</table>"
+
+
+_RECOVERY_NOTE = ("recovery to 0: Peak is MATLAB's largest |y - yinit|, "
+                  "the start plus the crossing past 0")
+
+
+def _display_unit(unit: str) -> tuple[str, float]:
+    """(display unit, factor) of a signal unit, from the channel table (rad -> deg)."""
+    for c in _channels.CHANNELS:
+        if c.unit == unit:
+            return c.display_unit, c.scale
+    return unit, 1.0
+
+
+def _unit_of(name) -> str:
+    """The unit of a channel name or alias (``"roll"`` -> ``"rad"``); ``""`` otherwise."""
+    if not isinstance(name, str):
+        return ""
+    for n in (name, name.lower()):
+        try:
+            return _channels.channel(n).unit
+        except ValueError:
+            pass
+    return ""
 
 
 def _pct(x: float) -> str:
@@ -394,16 +548,20 @@ def _core(
             f"(t = {t[-1]:.4g} s)"
         )
     kpk = int(np.argmax(np.abs(y - yinit)))
+    kerr = int(np.argmax(err))
     common = dict(
         TransientTime=transient,
         Peak=float(abs(y[kpk] - yinit)),
         PeakTime=float(t[kpk]),
         SteadyStateError=float(yref - y[-1]),
+        MaxError=emax,
+        MaxErrorTime=float(t[kerr]),
         yinit=float(yinit),
         yfinal=float(yfinal),
         settling_threshold=st,
         rise_limits=rt,
         channel=channel,
+        unit=_unit_of(channel),
     )
     change = yfinal - yinit
     if change == 0.0 or abs(change) <= 4 * np.finfo(float).eps * max(abs(yinit), abs(yfinal)):
@@ -415,6 +573,11 @@ def _core(
         return StepInfo(**common, reason="; ".join(reasons))
 
     yn = (y - yinit) / change
+    past = (y - yfinal) * math.copysign(1.0, change)
+    kex = int(np.argmax(past))
+    excursion = max(0.0, float(past[kex]))
+    common.update(MaxExcursion=excursion,
+                  MaxExcursionTime=float(t[kex]) if excursion > 0.0 else _NAN)
     lo, hi = rt
     above = np.flatnonzero(yn >= hi)
     rise = smin = smax = _NAN
@@ -457,6 +620,7 @@ def _unstable_info(st, rt, channel, t_unstable, why: str | None = None) -> StepI
         settling_threshold=st,
         rise_limits=rt,
         channel=channel,
+        unit=_unit_of(channel),
         reason=why,
         unstable=True,
         t_unstable=None if t_unstable is None else float(t_unstable),
@@ -858,6 +1022,7 @@ def stepinfo(
     settling_threshold: float = 0.02,
     rise_limits: tuple[float, float] = (0.1, 0.9),
     channel=None,
+    unit=None,
 ):
     """Rise time, settling time, overshoot and other step-response
     characteristics, with MATLAB ``stepinfo`` semantics.
@@ -931,6 +1096,12 @@ def stepinfo(
           list ``S[output][input]`` otherwise; an output index or label ->
           that output (a StepInfo, or a list over inputs); a tuple
           ``(output, input)`` -> one StepInfo.
+    unit : str, optional
+        Unit of the samples (``"rad"``, ``"m"``, ...), recorded as
+        :attr:`StepInfo.unit` and shown by its repr (angles in rad also in
+        deg).  Default: the unit of the channel of :mod:`quadctl.channels`
+        the signal's name refers to (a simulation's channels, a column or
+        output named ``"roll"``/``"phi"``, ...), else none.
 
     Returns
     -------
@@ -977,6 +1148,22 @@ def stepinfo(
     on its coarser sample grid.)
     """
     st, rt = _check_options(settling_threshold, rise_limits)
+    if unit is not None and not isinstance(unit, str):
+        raise TypeError(f"unit must be a str such as 'rad' or 'm', got {unit!r}")
+    out = _dispatch(data, t, channel, yfinal, yinit, st, rt)
+    return out if unit is None else _with_unit(out, unit)
+
+
+def _with_unit(out, unit: str):
+    """`out` (a StepInfo, or lists/dicts of them) with every StepInfo's unit set."""
+    if isinstance(out, StepInfo):
+        return dataclasses.replace(out, unit=unit)
+    if isinstance(out, dict):
+        return {k: _with_unit(v, unit) for k, v in out.items()}
+    return [_with_unit(v, unit) for v in out]
+
+
+def _dispatch(data, t, channel, yfinal, yinit, st, rt):
     if isinstance(data, StepInfo):
         raise TypeError("data is already a StepInfo")
     if isinstance(data, (np.ndarray, list, tuple)) or np.isscalar(data):

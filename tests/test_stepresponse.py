@@ -574,3 +574,98 @@ def test_lti_repeated_pole():
     assert rise == pytest.approx(t90 - t10, rel=1e-4)
     assert settle == pytest.approx(ts, rel=1e-4)
     assert over == pytest.approx(0.0, abs=1e-9)
+
+
+# ---------------------------------------------------------------------------
+# Units and the recovery fields (quadctl's, beyond MATLAB's)
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("zeta", [0.2, 0.5, 0.69])
+@pytest.mark.parametrize("wn", [1.0, 6.0])
+def test_recovery_fields_against_the_analytic_second_order(zeta, wn):
+    """15 deg -> 0 along a (1 - step): the crossing past 0 is a exp(-zeta pi / sqrt(1 -
+    zeta^2)) at pi / wd; the largest error is the start; MATLAB's Peak stays |y - yinit|."""
+    t = np.linspace(0.0, 14.0 / (zeta * wn), 20001)
+    dt = t[1] - t[0]
+    a = 15.0 * DEG
+    s = stepinfo(a * (1.0 - second_order(t, zeta, wn)), t, yfinal=0.0)
+    wd = wn * math.sqrt(1.0 - zeta**2)
+    crossing = a * math.exp(-zeta * math.pi / math.sqrt(1.0 - zeta**2))
+    assert s.is_recovery
+    assert s.MaxError == pytest.approx(a) and s.MaxErrorTime == 0.0
+    assert s.MaxExcursion == pytest.approx(crossing, rel=1e-4)
+    assert s.MaxExcursionTime == pytest.approx(math.pi / wd, abs=dt)
+    assert s.MaxExcursion == pytest.approx(s.Overshoot / 100.0 * a, rel=1e-9)
+    # MATLAB's fields are unchanged: Peak is the start plus the crossing, at the crossing
+    assert s.Peak == pytest.approx(a + crossing, rel=1e-4)
+    assert s.PeakTime == pytest.approx(math.pi / wd, abs=dt)
+
+
+def test_overdamped_recovery_never_crosses():
+    t, y = second_order_grid(1.5, 2.0)
+    s = stepinfo(0.3 * (1.0 - y), t, yfinal=0.0)
+    assert s.is_recovery and s.MaxExcursion == 0.0 and math.isnan(s.MaxExcursionTime)
+    assert s.MaxError == pytest.approx(0.3)
+
+
+def test_non_minimum_phase_max_error_exceeds_the_change():
+    """y = 1 - (1 + 2 t) e^{-t} first goes the wrong way (minimum 1 - 2 e^{-1/2} at
+    t = 0.5): its largest error 2 e^{-1/2} > 1 comes after the start."""
+    t = np.linspace(0.0, 20.0, 20001)
+    y = 1.0 - np.exp(-t) - 2.0 * t * np.exp(-t)  # min at t = 0.5: 1 - 2 e^{-1/2}
+    s = stepinfo(y, t, yfinal=1.0)
+    assert s.MaxError == pytest.approx(2.0 * math.exp(-0.5), rel=1e-6)
+    assert s.MaxErrorTime == pytest.approx(0.5, abs=t[1])
+    assert not s.is_recovery
+
+
+def test_a_step_is_not_a_recovery_and_its_repr_has_no_recovery_note():
+    t, y = second_order_grid(0.5, 2.0)
+    s = stepinfo(y, t, yfinal=1.0)
+    assert not s.is_recovery
+    assert "recovery" not in repr(s) and "MaxExcursion" not in repr(s)
+    assert stepinfo(3.0 + y, t, yfinal=4.0).is_recovery is False   # a 3 m -> 4 m climb
+
+
+def test_units_from_the_channel_table_and_in_the_repr():
+    res = fake_run(tau=0.3, zeta=0.5)
+    infos = stepinfo(res)
+    assert infos["phi"].unit == "rad" and infos["z"].unit == "m"
+    text = repr(infos["phi"])
+    assert "SettlingTime: " in text and text.split("SettlingTime: ")[1].split("\n")[0].endswith(" s")
+    assert "yinit=0.2618 rad (15 deg)" in text
+    peak = infos["phi"].Peak
+    assert f"Peak: {peak:.5g} rad ({peak / DEG:.4g} deg)" in text
+    assert "recovery to 0" in text and "MaxExcursion" in text
+    assert "Overshoot: " in text and " %" in text
+    zt = repr(infos["z"])
+    assert "yinit=3 m" in zt and "deg" not in zt and "recovery" not in zt
+    # named columns and explicit units
+    t = res.t
+    cols = stepinfo(np.c_[res["phi"], res["z"]], t, channel=["roll", "altitude"])
+    assert cols["roll"].unit == "rad" and cols["altitude"].unit == "m"
+    assert stepinfo(res["z"], t).unit == ""
+    assert stepinfo(res["z"], t, unit="m").unit == "m"
+    assert all(s.unit == "m" for s in stepinfo(np.c_[t, t], t, unit="m"))
+    with pytest.raises(TypeError, match="unit"):
+        stepinfo(res["z"], t, unit=1)
+    # the unstable ones keep the unit too
+    assert stepinfo(fake_run(diverged=True, t_diverged=1.0), channel="roll").unit == "rad"
+
+
+def test_lti_output_named_by_a_channel_gets_its_unit():
+    G = control.tf([4.0], [1.0, 2.0, 4.0], inputs=["ref_phi"], outputs=["phi"])
+    assert stepinfo(G).unit == "rad"
+    assert stepinfo(control.tf([4.0], [1.0, 2.0, 4.0])).unit == ""
+
+
+def test_to_dict_extra_and_item_access():
+    t, y = second_order_grid(0.5, 2.0)
+    s = stepinfo(1.0 - y, t, yfinal=0.0)
+    d = s.to_dict(extra=True)
+    assert list(d)[10:] == ["MaxError", "MaxErrorTime", "MaxExcursion", "MaxExcursionTime"]
+    assert s["MaxExcursion"] == d["MaxExcursion"] == s.MaxExcursion
+    assert "<em>recovery to 0" in s._repr_html_()
+    with pytest.raises(KeyError):
+        s["Nope"]
