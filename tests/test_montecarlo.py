@@ -48,9 +48,11 @@ def campaign():
 
 def test_metrics_equal_stepinfo_of_the_stored_runs(campaign):
     mc = campaign
-    ctx = mc._context
-    params = [ctx["params"](b) for b in range(mc.n)]
-    runs = qc.simulate_batch(MODEL, PID, SHORT, params=params, x0=ctx["X0"], workers=1)
+    s = mc.samples
+    params = [MODEL.params.replace(mass=s["mass"][b], Ixx=s["Ixx"][b]) for b in range(mc.n)]
+    X0 = np.tile(SHORT.initial_state(), (mc.n, 1))
+    X0[:, 0], X0[:, 7] = s["x0.phi"], s["x0.dz"]
+    runs = qc.simulate_batch(MODEL, PID, SHORT, params=params, x0=X0, workers=1)
     for b, r in enumerate(runs):
         info = r.stepinfo()
         assert mc.cost[b] == pytest.approx(r.cost, rel=1e-12)

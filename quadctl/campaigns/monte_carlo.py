@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -95,7 +95,21 @@ class Uniform:
         object.__setattr__(self, "high", hi)
 
     def draw(self, rng: np.random.Generator, n: int, nominal: float) -> np.ndarray:
-        """``n`` values (``rng.uniform``), scaled to `nominal` if relative."""
+        """``n`` values (``rng.uniform``), scaled to `nominal` if relative.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+        n : int
+            Number of values.
+        nominal : float
+            The quantity's nominal value (used if `relative`).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(n,)``.
+        """
         u = rng.uniform(self.low, self.high, n)
         return nominal * (1.0 + u) if self.relative else u
 
@@ -134,7 +148,21 @@ class Normal:
         object.__setattr__(self, "std", s)
 
     def draw(self, rng: np.random.Generator, n: int, nominal: float) -> np.ndarray:
-        """``n`` values (``rng.normal``), scaled to `nominal` if relative."""
+        """``n`` values (``rng.normal``), scaled to `nominal` if relative.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+        n : int
+            Number of values.
+        nominal : float
+            The quantity's nominal value (used if `relative`).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(n,)``.
+        """
         u = rng.normal(self.mean, self.std, n)
         return nominal * (1.0 + u) if self.relative else u
 
@@ -271,7 +299,6 @@ class MonteCarloResult:
     label: str = ""
     controller: str = ""
     scenario: str = ""
-    _context: dict = field(default_factory=dict, compare=False)
 
     # -- statistics ---------------------------------------------------------
     @property
@@ -280,7 +307,18 @@ class MonteCarloResult:
         return float(np.mean(self.success)) if self.n else math.nan
 
     def confidence_interval(self, level: float = 0.95) -> tuple:
-        """Wilson score interval of the success rate (see :func:`wilson_interval`)."""
+        """Wilson score interval of the success rate (see :func:`wilson_interval`).
+
+        Parameters
+        ----------
+        level : float
+            Confidence level in (0, 1).
+
+        Returns
+        -------
+        tuple of float
+            ``(low, high)``.
+        """
         return wilson_interval(int(np.sum(self.success)), self.n, level)
 
     def metric(self, name: str, channel=None) -> np.ndarray:
@@ -343,6 +381,13 @@ class MonteCarloResult:
         Columns: the quantity, its unit, the number of samples where it
         is finite, the mean and the percentiles ``q``; the title gives the
         success rate and its Wilson interval.
+
+        Parameters
+        ----------
+        q : sequence of float
+            Percentiles in [0, 100].
+        level : float
+            Confidence level of the success rate's interval.
 
         Returns
         -------
@@ -454,7 +499,7 @@ class MonteCarloResult:
 
         from ..simulation import simulate_batch
 
-        ctx = self._context
+        ctx = getattr(self, "_context", None)
         if not ctx:
             raise ValueError("this result has no campaign context to re-simulate")
         m = min(int(n), self.n)
@@ -748,12 +793,15 @@ def montecarlo(model: QuadrotorModel, controller, scenario=None, n: int = 1000, 
 
     ctx = {"model": model, "controller": controller, "scenarios": scenario_of,
            "params": params_of, "K": K, "X0": X0, "cost": cost, "backend": backend}
-    return MonteCarloResult(
+    result = MonteCarloResult(
         n=n, samples=samples, cost=res["cost"], diverged=res["diverged"],
         t_diverged=res["t_diverged"], success=success, metrics=res["metrics"],
         peak_rotor_speed=res["peak_rotor_speed"], saturated_fraction=res["saturated_fraction"],
         final_state=res["final_state"], tolerance=tol_given, channels=chans, label=label,
-        controller=type(controller).__name__, scenario=scenario.name, _context=ctx)
+        controller=type(controller).__name__, scenario=scenario.name)
+    # what envelope() needs to re-simulate samples (not a field: not compared, not shown)
+    object.__setattr__(result, "_context", ctx)
+    return result
 
 
 def _run(job, K, P, X0, S, workers, threads, chunk_size) -> dict:

@@ -42,6 +42,15 @@ def default_template(t_final: float = 10.0) -> Scenario:
     The initial roll and pitch are replaced by the grid's; everything else
     (yaw 0, rates 0) is as here unless ``others`` sweeps it.
 
+    Parameters
+    ----------
+    t_final : float
+        Horizon [s].
+
+    Returns
+    -------
+    Scenario
+
     Examples
     --------
     >>> s = default_template()
@@ -103,6 +112,13 @@ class RegionOfAttraction:
         ``a`` such that every grid point with ``roll = pitch`` and
         ``|roll| <= a`` recovers (the thesis's tilt, roll and pitch
         together).  NaN when not even the smallest tilt recovers.
+
+        Parameters
+        ----------
+        label : str
+            The law.
+        diagonal : bool
+            Only the points with ``roll = pitch``.
 
         Returns
         -------
