@@ -8,6 +8,14 @@ self-contained ``report.html`` (figures inlined; Markdown rendered by
 working-directory change, no matplotlib backend switch (figures are saved
 with ``Figure.savefig`` and closed).
 
+The output folder is checked before any work (:func:`prepare_out`): it is
+created if needed and must be writable, and a folder that holds an earlier
+report is refused unless ``overwrite=True``, which first removes that
+report's files, so two runs never mix.  A run stopped by Ctrl-C writes the
+report of the sections done so far, marked INTERRUPTED at its top
+(:attr:`Study.interrupted`); a failed section is listed at the top
+(:attr:`Study.errors`).
+
 Examples
 --------
 >>> from quadctl.thesis.report import render_markdown
@@ -33,17 +41,21 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .._files import writable_folder
 from .._progress import Progress
 from .published import TABLES
 from .study import (PIDSection, Section, StudyConfig, section_backstepping, section_comparison,
                     section_distance, section_embedded, section_findings, section_pid,
                     section_smc, slug)
 
-__all__ = ["Study", "reproduce", "write_section", "render_markdown", "render_html",
-           "write_report", "REPORT_TITLE"]
+__all__ = ["Study", "reproduce", "prepare_out", "write_section", "render_markdown",
+           "render_html", "write_report", "REPORT_TITLE", "REPORT_FILES"]
 
 REPORT_TITLE = "quadctl reproduction of chapter 5 (Sayed 2019)"
 """Heading of ``report.md``."""
+
+REPORT_FILES = ("report.md", "report.html", "tables", "figures")
+"""What :func:`reproduce` writes into its folder (two files, two folders)."""
 
 _STYLE = ("body{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em}"
           "table{border-collapse:collapse;margin:1em 0;font-size:90%}"
@@ -69,6 +81,17 @@ class Study:
         Section name -> wall time [s].
     figure_paths : Mapping
         Figure name -> PNG path.
+    interrupted : str
+        Empty for a run that was not interrupted; else what Ctrl-C cut short
+        (``"5.1 PID, during the PID pso tuning"``).  Then :attr:`sections`
+        holds only the sections completed before, and the report says so at
+        its top.
+    interrupted_tuning : Mapping
+        The tuning Ctrl-C stopped, if it was one: its key (as in
+        :attr:`tunings`: ``"pid_pso"``, ``"smc"``...) -> TuningResult with
+        the best gains so far (no section uses them).
+    not_run : tuple of str
+        Sections that did not run because of the interruption.
     """
 
     config: StudyConfig
@@ -77,6 +100,14 @@ class Study:
     errors: tuple = ()
     timings: Mapping = field(default_factory=dict)
     figure_paths: Mapping = field(default_factory=dict)
+    interrupted: str = ""
+    interrupted_tuning: Mapping = field(default_factory=dict)
+    not_run: tuple = ()
+
+    @property
+    def complete(self) -> bool:
+        """Whether every section ran and none failed."""
+        return not self.interrupted and not self.errors
 
     def section(self, key: str) -> Section:
         """The section of a key (``"pid"``, ``"smc"``...).
@@ -249,13 +280,39 @@ def render_html(markdown_text: str, base=None, *, title: str = REPORT_TITLE) -> 
             f"</title><style>{_STYLE}</style></head><body>{body}</body></html>")
 
 
+def _budget(cfg, key):
+    return cfg.pid_budget if key.startswith("pid") else cfg.law_budget
+
+
+def _tuning_used(name, res, cfg):
+    pop, it = _budget(cfg, name)
+    nit = getattr(res.optimizer_result, "nit", None)
+    its = f"{nit} of {it} iterations" if nit is not None else f"{it} iterations budgeted"
+    return (f"{name} {pop} x {its}, {res.n_simulations} simulations"
+            + (" (INTERRUPTED)" if getattr(res, "interrupted", False) else ""))
+
+
 def _preamble(study: Study):
     cfg = study.config
+    head = []
+    if study.interrupted:
+        cut = "".join(f" The {k} tuning stopped after {t.n_simulations} simulations; its "
+                      "best-so-far gains are not used anywhere in this report."
+                      for k, t in study.interrupted_tuning.items())
+        head.append(f"**INTERRUPTED** (Ctrl-C) in section {study.interrupted}.{cut} This "
+                    "report holds only the sections completed before the interruption"
+                    + (f"; not run: {', '.join(study.not_run)}" if study.not_run else "")
+                    + ". It is not a complete reproduction: run `quadctl reproduce` again.")
     done = [n for n in TABLES if f"table {n}" in study.tables]
-    head = [f"Budget: {'quick' if cfg.quick else 'full'} (PID tunings {cfg.pid_budget[0]} x "
-            f"{cfg.pid_budget[1]}, SMC/backstepping tunings {cfg.law_budget[0]} x "
-            f"{cfg.law_budget[1]}), seed {cfg.seed}. Tables reproduced: "
-            + ", ".join(done) + "."]
+    missing = [n for n in TABLES if n not in done]
+    used = [_tuning_used(k, v, cfg)
+            for k, v in {**study.tunings, **study.interrupted_tuning}.items()]
+    head.append(f"Budget: {'quick' if cfg.quick else 'full'} (PID tunings {cfg.pid_budget[0]} x "
+                f"{cfg.pid_budget[1]}, SMC/backstepping tunings {cfg.law_budget[0]} x "
+                f"{cfg.law_budget[1]}), seed {cfg.seed}. Budget used: "
+                + ("; ".join(used) if used else "no tuning") + ".")
+    head.append("Tables reproduced: " + (", ".join(done) if done else "none") + "."
+                + (f" Not reproduced: {', '.join(missing)}." if missing else ""))
     if study.timings:
         head.append("Timings: " + ", ".join(f"{k} {v:.1f} s" for k, v in study.timings.items()))
     if study.errors:
@@ -268,7 +325,13 @@ def write_report(study: Study) -> Path:
     """Write ``report.md`` and ``report.html`` of a study into ``study.out``.
 
     The sections' tables and figures must have been written already
-    (:func:`write_section`); the HTML inlines the figures.
+    (:func:`write_section`); the HTML inlines the figures.  The report of an
+    interrupted study says INTERRUPTED in its heading and first paragraph
+    (what was cut short, which sections did not run, the budget used).
+
+    Parameters
+    ----------
+    study : Study
 
     Returns
     -------
@@ -277,24 +340,92 @@ def write_report(study: Study) -> Path:
     """
     out = Path(study.out)
     out.mkdir(parents=True, exist_ok=True)
-    text = render_markdown(study.sections, preamble=_preamble(study))
+    title = REPORT_TITLE + (" — INTERRUPTED" if study.interrupted else "")
+    text = render_markdown(study.sections, title=title, preamble=_preamble(study))
     (out / "report.md").write_text(text, encoding="utf-8")
-    (out / "report.html").write_text(render_html(text, out), encoding="utf-8")
+    (out / "report.html").write_text(render_html(text, out, title=title), encoding="utf-8")
     return out / "report.md"
+
+
+def _earlier_report(out: Path) -> list:
+    return [n for n in REPORT_FILES if (out / n).exists() or (out / n).is_symlink()]
+
+
+def prepare_out(out, *, overwrite: bool = False) -> Path:
+    """Check the report folder before any work; with ``overwrite``, clear an earlier report.
+
+    The folder is created if needed and must be writable.  If it holds an
+    earlier report (any of :data:`REPORT_FILES`), it is refused unless
+    ``overwrite=True``; then the earlier ``report.md``, ``report.html``,
+    ``tables/*.csv`` and ``figures/*.png`` are removed (other files are left
+    alone), so the new run's files never stand next to the old run's.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+    overwrite : bool
+
+    Returns
+    -------
+    pathlib.Path
+        The folder.
+
+    Raises
+    ------
+    FileExistsError
+        An earlier report in ``out`` and ``overwrite=False``, or ``tables`` /
+        ``figures`` in ``out`` are files.
+    NotADirectoryError, PermissionError, OSError
+        ``out`` is a file, cannot be created or is not writable.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     _ = (pathlib.Path(d) / "report.md").write_text("an earlier run")
+    ...     prepare_out(d)                                      # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    FileExistsError: ... holds an earlier report (report.md); ...
+    """
+    if not isinstance(overwrite, bool):
+        raise TypeError(f"overwrite must be a bool, got {overwrite!r}")
+    out = writable_folder(out, "out")
+    for sub in ("tables", "figures"):
+        if (out / sub).exists() and not (out / sub).is_dir():
+            raise FileExistsError(f"out: {out / sub} is a file; the report needs a folder "
+                                  "of that name")
+    found = _earlier_report(out)
+    if found and not overwrite:
+        raise FileExistsError(f"out: {out} holds an earlier report ({', '.join(found)}); "
+                              "choose another folder or overwrite it (--overwrite), which "
+                              "removes the earlier report first")
+    if found:
+        for name in ("report.md", "report.html"):
+            if (out / name).is_file() or (out / name).is_symlink():
+                (out / name).unlink()
+        for sub, pattern in (("tables", "*.csv"), ("figures", "*.png")):
+            if (out / sub).is_dir():
+                for f in (out / sub).glob(pattern):
+                    f.unlink()
+                if not any((out / sub).iterdir()):
+                    (out / sub).rmdir()
+    return out
 
 
 # ----------------------------------------------------------------------------
 # the whole run
 # ----------------------------------------------------------------------------
 def reproduce(out="reproduction", quick: bool = False, jobs: int | None = None,
-              progress: bool = True, seed: int = 2019) -> Study:
+              progress: bool = True, seed: int = 2019, *, overwrite: bool = False) -> Study:
     """Re-run the thesis's chapter 5 and write a report folder.
 
     Parameters
     ----------
     out : str or pathlib.Path
         Report folder: ``report.md``, ``report.html`` (self-contained),
-        ``tables/*.csv``, ``figures/*.png``.
+        ``tables/*.csv``, ``figures/*.png``.  Checked before any work
+        (:func:`prepare_out`).
     quick : bool
         Small tuning budgets (for CI; under a minute).
     jobs : int, optional
@@ -303,29 +434,46 @@ def reproduce(out="reproduction", quick: bool = False, jobs: int | None = None,
         Print progress to stderr.
     seed : int
         Seed of the PSO/APSO tunings.
+    overwrite : bool
+        Replace an earlier report in ``out`` (removed before the run starts);
+        ``False``: such a folder is refused.
 
     Returns
     -------
     Study
-        Every section's tables, figures, runs, tunings and findings.
+        Every section's tables, figures, runs, tunings and findings;
+        :attr:`Study.interrupted` and :attr:`Study.errors` say whether it
+        is complete.
+
+    Raises
+    ------
+    FileExistsError, NotADirectoryError, PermissionError, OSError
+        From :func:`prepare_out`, before any work.
+    ValueError
+        A bad budget, seed or ``jobs`` (from :class:`StudyConfig`), before
+        any work.
 
     Notes
     -----
     A section that fails is listed at the top of the report and the others
-    still run; an interrupted run (Ctrl-C) writes the report of the sections
-    done so far.  Each section's files are written as soon as it returns.
+    still run.  Ctrl-C (``KeyboardInterrupt``, also when a tuning returns
+    interrupted) stops the study: the report of the sections completed so
+    far is written, marked INTERRUPTED at its top with what was cut short
+    and the budget used, and the study is returned with
+    :attr:`Study.interrupted` set (the command line then exits with status
+    130).  Each section's files are written as soon as it returns.
 
     Examples
     --------
     >>> from quadctl.thesis import reproduce
     >>> study = reproduce("reproduction", quick=True, progress=False)  # doctest: +SKIP
-    >>> study.tables["table 5.1"].to_latex()                           # doctest: +SKIP
+    >>> study.complete, study.tables["table 5.1"].to_latex()           # doctest: +SKIP
     """
     cfg = StudyConfig.make(quick=quick, seed=seed, jobs=jobs)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_out(out, overwrite=overwrite)
     log = Progress("quadctl reproduce", enabled=progress)
     sections, errors, timings, paths = [], [], {}, {}
+    interrupted, cut_tuning, not_run = "", {}, []
 
     def readings():
         """The readings the law sections chose (the defaults for those that failed)."""
@@ -343,14 +491,25 @@ def reproduce(out="reproduction", quick: bool = False, jobs: int | None = None,
              ("5.4 comparison",
               lambda: section_comparison(cfg, readings=readings(), progress=log)),
              ("embedded cost", lambda: section_embedded(cfg, readings=readings(), progress=log)))
-    for name, run in steps:
+    for i, (name, run) in enumerate(steps):
         t0 = time.perf_counter()
         log.write(f"section {name}")
         try:
             s = run()
-        except KeyboardInterrupt:
-            errors.append((name, "interrupted"))
-            log.write("interrupted: writing what was found so far")
+            stopped = _interrupted_tunings(s)
+            if stopped:  # a tuning that returned its best so far: Ctrl-C, not a result
+                raise _Stopped(stopped)
+        except KeyboardInterrupt as exc:
+            what = getattr(exc, "what", "") or (str(exc) if isinstance(exc, _Stopped) else "")
+            interrupted = name + (f", during the {what}" if what else "")
+            if getattr(exc, "tuning", None) is not None:
+                cut_tuning = {getattr(exc, "key", what or name): exc.tuning}
+            elif isinstance(exc, _Stopped):
+                cut_tuning = exc.tunings
+            not_run = [n for n, _ in steps[i + 1:]]
+            timings[name] = time.perf_counter() - t0
+            log.write(f"interrupted in {interrupted}: writing the report of the sections done "
+                      "so far")
             break
         except Exception as exc:  # a failing section must not abort the report
             errors.append((name, f"{type(exc).__name__}: {exc}"))
@@ -367,7 +526,27 @@ def reproduce(out="reproduction", quick: bool = False, jobs: int | None = None,
         else:
             sections.append(s)
             paths.update(write_section(s, out))
-    study = Study(cfg, out, tuple(sections), tuple(errors), timings, paths)
+    study = Study(cfg, out, tuple(sections), tuple(errors), timings, paths,
+                  interrupted=interrupted, interrupted_tuning=cut_tuning, not_run=tuple(not_run))
     write_report(study)
-    log.write(f"report written to {out / 'report.md'}")
+    log.write(f"report written to {out / 'report.md'}"
+              + (" (INTERRUPTED)" if interrupted else ""))
     return study
+
+
+class _Stopped(KeyboardInterrupt):
+    """A section returned with a tuning that Ctrl-C had stopped."""
+
+    def __init__(self, tunings):
+        self.tunings = dict(tunings)
+        super().__init__(", ".join(f"{k} tuning" for k in self.tunings))
+
+
+def _interrupted_tunings(section) -> dict:
+    if hasattr(section, "tunings"):
+        items = {f"{section.key}_{k}": v for k, v in section.tunings.items()}
+    elif getattr(section, "tuning", None) is not None:
+        items = {section.key: section.tuning}
+    else:
+        items = {}
+    return {k: v for k, v in items.items() if getattr(v, "interrupted", False)}
