@@ -209,3 +209,18 @@ def test_specs_validate_their_fields():
         Normal(0.0, -1.0)
     with pytest.raises(TypeError, match="Uniform.low"):
         Uniform("a", 1.0)
+
+
+def test_samples_as_scenarios_rerun_the_same_runs():
+    sc = qc.Scenario.tilt(15, t_final=2.0,
+                          disturbances=[qc.Disturbance("roll", 0.01, start=0.5, duration=0.2)])
+    mc = montecarlo(MODEL, PID, sc, n=3, rng=4, workers=1, params={"mass": Uniform(0.55, 0.65)},
+                    x0={"pitch": Uniform(-0.2, 0.2)}, disturbances={"start": Uniform(0.2, 1.0)})
+    scs = mc.scenarios()
+    assert len(scs) == 3 and len(mc.scenarios(2)) == 2
+    for b, s in enumerate(scs):
+        r = qc.simulate(MODEL, PID, s)
+        assert r.cost == pytest.approx(mc.cost[b], rel=1e-12)
+        assert s.params.mass == mc.samples["mass"][b]
+    with pytest.raises(ValueError, match="n must be"):
+        mc.scenarios(4)

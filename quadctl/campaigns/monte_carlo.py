@@ -444,6 +444,35 @@ class MonteCarloResult:
                 d[f"{c}.{m}"] = v
         return pd.DataFrame(d)
 
+    def scenarios(self, n=None) -> list:
+        """The samples as scenarios: plant parameters, initial state and pulses of each.
+
+        ``qc.simulate(model, controller, mc.scenarios()[b])`` re-runs sample
+        ``b``; ``qc.tune(controller, space, scenarios=mc.scenarios(20))``
+        tunes the gains for the expected cost over the first 20 samples.
+
+        Parameters
+        ----------
+        n : int, optional
+            The first ``n`` samples (default all).
+
+        Returns
+        -------
+        list of Scenario
+        """
+        ctx = getattr(self, "_context", None)
+        if not ctx:
+            raise ValueError("this result has no campaign context")
+        m = self.n if n is None else int(n)
+        if not 0 < m <= self.n:
+            raise ValueError(f"n must be in [1, {self.n}], got {n!r}")
+        out = []
+        for b in range(m):
+            sc = ctx["scenarios"](b)
+            out.append(sc.replace(x0=tuple(ctx["X0"][b][:12]), params=ctx["params"](b),
+                                  name=f"{sc.name}, sample {b}"))
+        return out
+
     # -- figures ------------------------------------------------------------
     def hist(self, name: str = "cost", channel=None, ax=None, bins: int = 30):
         """Histogram of a quantity over the samples where it is finite.
