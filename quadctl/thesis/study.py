@@ -57,7 +57,7 @@ __all__ = [
     "FindingsSection", "section_pid", "section_backstepping", "section_smc",
     "section_comparison", "section_embedded", "section_distance", "section_findings",
     "distance", "tune_scenario", "slug", "PID_SPACE", "FLOORS", "SSE_TOL", "OVERSHOOT_FREE",
-    "ROW_NAME", "PID_METHODS",
+    "ROW_NAME", "PID_METHODS", "StudyInterrupted", "completed_tuning",
 ]
 
 ROW_NAME = {"SettlingTime": "Settling time (s)", "RiseTime": "Rise time (s)",
@@ -101,6 +101,49 @@ def tune_scenario():
     10.0
     """
     return study_scenario(15, t_final=10.0)
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a tuning inside a section: the section does not go on
+    with best-so-far gains.
+
+    Attributes
+    ----------
+    key : str
+        The tuning's key, as in ``Study.tunings`` (``"pid_pso"``, ``"smc"``...).
+    what : str
+        What was cut short, for the report (``"PID pso tuning"``).
+    tuning : TuningResult
+        The interrupted tuning (``interrupted=True``, best gains so far).
+    """
+
+    def __init__(self, key: str, what: str, tuning):
+        super().__init__(what)
+        self.key, self.what, self.tuning = key, what, tuning
+
+
+def completed_tuning(result, key: str, what: str):
+    """``result`` itself if its tuning ran to the end; :class:`StudyInterrupted` if
+    Ctrl-C stopped it (``result.interrupted``).
+
+    Parameters
+    ----------
+    result : TuningResult
+    key, what : str
+        As :class:`StudyInterrupted`.
+
+    Returns
+    -------
+    TuningResult
+
+    Raises
+    ------
+    StudyInterrupted
+        If ``result.interrupted``.
+    """
+    if getattr(result, "interrupted", False):
+        raise StudyInterrupted(key, what, result)
+    return result
 
 
 # ----------------------------------------------------------------------------
@@ -449,9 +492,10 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
     tuned = {}
     for method in ("pso", "apso"):
         t0 = time.perf_counter()
-        tuned[method] = tune(PID(**opts), PID_SPACE, tune_scenario(), cost="thesis",
-                             method=method, model=model, popsize=pop, maxiter=it, rng=cfg.seed,
-                             workers=cfg.jobs, progress=log.enabled, **_THESIS_OPTIONS[method])
+        tuned[method] = completed_tuning(tune(
+            PID(**opts), PID_SPACE, tune_scenario(), cost="thesis", method=method, model=model,
+            popsize=pop, maxiter=it, rng=cfg.seed, workers=cfg.jobs, progress=log.enabled,
+            **_THESIS_OPTIONS[method]), f"pid_{method}", f"PID {method} tuning")
         log.write(f"PID {method}: cost {tuned[method].cost:.5g} "
                   f"({pop}x{it}, {time.perf_counter() - t0:.1f} s)")
     ours = {"pso": simulate(model, tuned["pso"].controller, sc, label="ours PSO"),
@@ -587,10 +631,10 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
     limited = QuadrotorParams(omega_max=REALISTIC_OMEGA_MAX)
     lim_model = QuadrotorModel(params=limited)
     t0 = time.perf_counter()
-    tuned["apso_limited"] = tune(PID(**opts), PID_SPACE, tune_scenario(), cost="thesis",
-                                 method="apso", model=lim_model, popsize=pop, maxiter=it,
-                                 rng=cfg.seed, workers=cfg.jobs, progress=log.enabled,
-                                 **_THESIS_OPTIONS["apso"])
+    tuned["apso_limited"] = completed_tuning(tune(
+        PID(**opts), PID_SPACE, tune_scenario(), cost="thesis", method="apso", model=lim_model,
+        popsize=pop, maxiter=it, rng=cfg.seed, workers=cfg.jobs, progress=log.enabled,
+        **_THESIS_OPTIONS["apso"]), "pid_apso_limited", "PID apso tuning with limited rotors")
     log.write(f"PID apso, limited rotors: cost {tuned['apso_limited'].cost:.5g} "
               f"({pop}x{it}, {time.perf_counter() - t0:.1f} s)")
     sets = {**{f"thesis {k}": PID.preset(p, **opts) for k, p in
@@ -661,9 +705,10 @@ def _law_section(cfg, log, key, title, table_numbers, gain_table, scen_b, scen_c
     runs_a = {"thesis gains": simulate(model, ctrl, scen_a, label="thesis gains")}
     pop, it = cfg.law_budget
     t0 = time.perf_counter()
-    tuned = tune(ctrl, _law_space(ctrl), tune_scenario(), cost="thesis", method="apso",
-                 model=model, popsize=pop, maxiter=it, rng=cfg.seed, workers=cfg.jobs,
-                 progress=log.enabled, **_THESIS_OPTIONS["apso"])
+    tuned = completed_tuning(tune(
+        ctrl, _law_space(ctrl), tune_scenario(), cost="thesis", method="apso", model=model,
+        popsize=pop, maxiter=it, rng=cfg.seed, workers=cfg.jobs, progress=log.enabled,
+        **_THESIS_OPTIONS["apso"]), key, f"{key} APSO tuning")
     log.write(f"{key} APSO: cost {tuned.cost:.5g} ({pop}x{it}, {time.perf_counter() - t0:.1f} s)")
     runs_a["quadctl APSO"] = simulate(model, tuned.controller, scen_a, label="quadctl APSO")
     # MATLAB semantics over the whole run, disturbance included (Table 5.9's 7.42 s
