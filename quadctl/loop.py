@@ -14,8 +14,29 @@ and measures them with python-control: gain and phase margins and their
 crossover frequencies (``control.stability_margins``, the same numbers as
 ``control.margin`` and MATLAB's ``margin``), the delay margin, the
 stability margin (smallest distance of ``L(jw)`` to -1), the closed-loop
-bandwidth (``control.bandwidth``), the closed-loop poles, and the step
-metrics of the closed loop.
+bandwidth (``control.bandwidth``), the closed-loop poles, and two sets of
+step metrics of the linear closed loop, which answer different questions:
+
+* **reference step** (``rise_time``, ``settling_time``, ``overshoot``): the
+  unit step of ``T`` (``T_ref`` for the derivative on the measurement) from
+  rest -- what ``stepinfo(T)`` gives in MATLAB;
+* **recovery** (``recovery_rise_time``, ``recovery_settling_time``,
+  ``recovery_overshoot``): the return to 0 from an initial offset -- a tilt
+  or an altitude error at rest, controller states at zero, as in
+  :meth:`Scenario.tilt <quadctl.scenarios.Scenario.tilt>` -- with zero
+  reference.  For ``G = b / s^2`` the response is ``y0 (1 + G C_D) /
+  (s (1 + L))``, ``C_D`` the PID's derivative part (its filter starts at
+  its steady value, so it adds no kick); the system is linear, so these
+  times do not depend on the size of the offset.
+
+On these loops they differ by orders of magnitude: ``T``'s zeros (those of
+``L``) nearly cancel its slow poles, so a reference step sees only the fast
+pole (a roll rise of about 2 ms for the APSO gains), while a recovery excites
+the slow poles too (about 0.9 s).  The nonlinear recovery is
+:func:`nonlinear_comparison`'s.
+
+Margins in dB are ``20 log10`` of the factor, the dB of the magnitude axis
+of :meth:`LoopReport.bode` (which always plots the magnitude in dB).
 
 Naming of the two crossover frequencies follows MATLAB's ``margin``:
 ``phase_crossover`` (MATLAB ``Wcg``) is where the phase is -180 deg and the
@@ -382,15 +403,37 @@ def _pi_part(pid, ch):
 # ----------------------------------------------------------------------------
 # step metrics of a stable LTI closed loop
 # ----------------------------------------------------------------------------
-def _step_metrics(sys):
+def _step_metrics(sys, *, recovery: bool = False):
     """(rise time, settling time, overshoot, source) of the unit step of a stable SISO
     system, by :func:`quadctl.stepresponse.stepinfo` (exact on stiff loops, whose poles
-    lie five decades apart)."""
+    lie five decades apart).  ``recovery=True``: the step response of a recovery
+    transfer function, which starts at 1 and returns to 0 (``yinit=1, yfinal=0``)."""
     from .stepresponse import stepinfo
 
-    s = stepinfo(sys)
+    s = stepinfo(sys, yinit=1.0, yfinal=0.0) if recovery else stepinfo(sys)
     return (float(s.RiseTime), float(s.SettlingTime), float(s.Overshoot),
             "quadctl.stepresponse.stepinfo")
+
+
+def _derivative_part(pid, ch):
+    """The derivative part ``C_D`` of a loop's PID: ``Kd s``, or ``Kd N s / (s + N)``."""
+    import control
+
+    kd = getattr(pid.gains, f"{ch}_kd")
+    N = pid.derivative_filter
+    if N is None:
+        return control.tf([kd, 0.0], [1.0])
+    return control.tf([kd * N, 0.0], [1.0, N])
+
+
+def _recovery_tf(pid, ch, G, L):
+    """``(1 + G C_D) / (1 + L)``: its unit step is the recovery from a unit offset at rest
+    with zero reference (plant ``b / s^2`` at rest, controller states at zero, the
+    derivative filter at its steady value)."""
+    import control
+
+    num = 1 + G * _derivative_part(pid, ch)
+    return control.minreal(num * control.feedback(1, L), tol=1e-9, verbose=False)
 
 
 # ----------------------------------------------------------------------------
@@ -447,12 +490,25 @@ class LoopChannel:
     stable : bool
         All closed-loop poles in the open left half plane.
     rise_time, settling_time : float
-        10-90 % rise and 2 % settling time of the unit step of ``T_ref`` [s]
-        (NaN if unstable).
+        10-90 % rise and 2 % settling time of the unit *reference step* of
+        the linear closed loop ``T_ref`` (``T`` for the derivative on the
+        error), from rest [s] (NaN if unstable).  Not the recovery from a
+        tilt: see `recovery_settling_time`.
     overshoot : float
         Its overshoot [%].
     step_metrics_source : str
         ``"quadctl.stepresponse.stepinfo"`` (empty if unstable).
+    R : control.TransferFunction or None
+        Recovery transfer function ``(1 + G C_D) / (1 + L)`` [-]: ``y0``
+        times its unit step is the linear closed loop's return to 0 from an
+        initial offset ``y0`` (tilt or altitude error) at rest, with zero
+        reference and the controller states at zero (``C_D`` the PID's
+        derivative part).
+    recovery_rise_time, recovery_settling_time : float
+        10-90 % rise and 2 % settling time of that recovery [s] (the same
+        for any ``y0``: the system is linear; NaN if unstable).
+    recovery_overshoot : float
+        How far it crosses 0, in % of the offset.
     """
 
     channel: str
@@ -480,6 +536,10 @@ class LoopChannel:
     settling_time: float
     overshoot: float
     step_metrics_source: str
+    R: object = None
+    recovery_rise_time: float = math.nan
+    recovery_settling_time: float = math.nan
+    recovery_overshoot: float = math.nan
 
     @property
     def margins(self) -> LoopMargins:
@@ -499,15 +559,30 @@ _COLUMNS = (
     ("delay margin", "s", "delay_margin", ".4g"),
     ("stability margin", "-", "stability_margin", ".4g"),
     ("bandwidth", "rad/s", "bandwidth", ".4g"),
-    ("rise", "s", "rise_time", ".4g"),
-    ("settling", "s", "settling_time", ".4g"),
-    ("overshoot", "%", "overshoot", ".3g"),
+    ("ref. step rise", "s", "rise_time", ".4g"),
+    ("ref. step settling", "s", "settling_time", ".4g"),
+    ("ref. step overshoot", "%", "overshoot", ".3g"),
+    ("recovery rise", "s", "recovery_rise_time", ".4g"),
+    ("recovery settling", "s", "recovery_settling_time", ".4g"),
+    ("recovery overshoot", "%", "recovery_overshoot", ".3g"),
     ("stable", "", "stable", None),
 )
 _CSV_FIELDS = ("channel", "state", "input", "gain_margin", "gain_margin_db", "gain_margin_lower",
                "gain_margin_upper", "phase_margin", "phase_crossover", "gain_crossover",
                "delay_margin", "stability_margin", "stability_margin_frequency", "bandwidth",
-               "stable", "rise_time", "settling_time", "overshoot", "step_metrics_source")
+               "stable", "rise_time", "settling_time", "overshoot", "step_metrics_source",
+               "recovery_rise_time", "recovery_settling_time", "recovery_overshoot")
+
+#: What the table's columns mean, as its notes.
+_TABLE_NOTES = (
+    "GM, PM: gain and phase margins as control.margin and MATLAB's margin report them; GM in "
+    "dB is 20 log10 of the factor, the dB of the Bode magnitude axis (bode()).",
+    "ref. step: the unit reference step of the linear closed loop T = L / (1 + L) from rest "
+    "(MATLAB's stepinfo(T)).",
+    "recovery: the linear closed loop's return to 0 from an initial offset at rest (a tilt, "
+    "an altitude error), zero reference -- the scenario of Scenario.tilt; the same for any "
+    "offset size.  The nonlinear recovery: nonlinear_comparison().",
+)
 
 
 def _cell(v):
@@ -632,20 +707,22 @@ class LoopReport(_Tabulated):
         -------
         Table
             Columns channel, GM [dB], GM upper, PM [deg], the two crossovers,
-            delay, stability margin, bandwidth, rise, settling, overshoot,
-            stable; the report's notes as its notes.  ``print`` it for
-            Markdown, or call ``to_csv``/``to_latex``/``to_html``/``to_pandas``.
+            delay, stability margin, bandwidth, the reference step's rise,
+            settling and overshoot, the recovery's rise, settling and
+            overshoot, stable; notes saying what the columns measure, then
+            the report's notes.  ``print`` it for Markdown, or call
+            ``to_csv``/``to_latex``/``to_html``/``to_pandas``.
 
         Examples
         --------
         >>> import quadctl as qc
         >>> rep = loop_report(qc.PID.preset("apso"), channels=("roll",))
         >>> print(rep.table().to_markdown().splitlines()[2])
-        | channel | GM [dB] | GM upper [-] | PM [deg] | w_GM [rad/s] | w_PM = wc [rad/s] | delay margin [s] | stability margin [-] | bandwidth [rad/s] | rise [s] | settling [s] | overshoot [%] | stable |
+        | channel | GM [dB] | GM upper [-] | PM [deg] | w_GM [rad/s] | w_PM = wc [rad/s] | delay margin [s] | stability margin [-] | bandwidth [rad/s] | ref. step rise [s] | ref. step settling [s] | ref. step overshoot [%] | recovery rise [s] | recovery settling [s] | recovery overshoot [%] | stable |
         """
         return Table([h for h, _, _, _ in _COLUMNS],
                      [[_cell(getattr(c, a)) for _, _, a, _ in _COLUMNS] for c in self.channels],
-                     title=f"Loop analysis of {self.pid!r}", notes=self.notes,
+                     title=f"Loop analysis of {self.pid!r}", notes=_TABLE_NOTES + tuple(self.notes),
                      units=[u for _, u, _, _ in _COLUMNS], fmt=[f for _, _, _, f in _COLUMNS],
                      na_rep="-")
 
@@ -680,7 +757,10 @@ class LoopReport(_Tabulated):
 
         Drawn with python-control's ``bode_plot`` (``display_margins=True``),
         plus annotations of GM at the phase crossover and PM at the gain
-        crossover.
+        crossover.  The magnitude is always in dB (``20 log10 |L|``,
+        whatever ``control.config.defaults["freqplot.dB"]`` says), the unit
+        of the gain margin in the annotation and in :meth:`table`; the
+        phase is in degrees, as the phase margin.
 
         Parameters
         ----------
@@ -702,16 +782,16 @@ class LoopReport(_Tabulated):
         import matplotlib.pyplot as plt
 
         chans = self.channels if channel is None else (self[channel],)
-        db = bool(control.config.defaults.get("freqplot.dB", False))
         n = len(chans)
         fig, axes = plt.subplots(2, n, figsize=(4.6 * n, 6.0), squeeze=False, sharex="col")
         for j, c in enumerate(chans):
             ax = np.array([[axes[0, j]], [axes[1, j]]])
             control.bode_plot(c.L, ax=ax, display_margins=True, title="", label=f"L_{c.channel}",
-                              omega_limits=_omega_limits(c))
+                              omega_limits=_omega_limits(c), dB=True,
+                              magnitude_label="|L| [dB]", phase_label="phase of L [deg]")
             axm, axp = axes[0, j], axes[1, j]
             if math.isfinite(c.phase_crossover) and c.phase_crossover > 0:
-                ygm = -c.gain_margin_db if db else 1.0 / c.gain_margin
+                ygm = -c.gain_margin_db
                 axm.annotate(f"GM = {c.gain_margin_db:.3g} dB\nat {c.phase_crossover:.3g} rad/s",
                              xy=(c.phase_crossover, ygm), xytext=(8, -28),
                              textcoords="offset points", fontsize=8,
@@ -817,8 +897,10 @@ def loop_report(pid, model=None, channels=_chan.ATTITUDE_ALTITUDE, *, params=Non
     -----
     The gravity compensation of the PID vanishes from the linearization at
     hover; ``output_limits`` are ignored (listed in ``notes``).  The step
-    metrics are computed by :func:`quadctl.stepresponse.stepinfo` on the exact
-    step response of ``T_ref``.
+    metrics are computed by :func:`quadctl.stepresponse.stepinfo` on exact
+    step responses: of ``T_ref`` for the reference step, of the recovery
+    transfer function ``R`` for the recovery from an initial offset (see
+    :class:`LoopChannel`).
 
     Examples
     --------
@@ -829,6 +911,8 @@ def loop_report(pid, model=None, channels=_chan.ATTITUDE_ALTITUDE, *, params=Non
     (89.9, 1059)
     >>> r.gain_margin < 1, r.gain_margin_upper, r.stable             # conditionally stable
     (True, inf, True)
+    >>> round(r.rise_time, 4), round(r.recovery_rise_time, 3)       # ref. step vs recovery [s]
+    (0.0021, 0.888)
     """
     import control
 
@@ -864,10 +948,13 @@ def loop_report(pid, model=None, channels=_chan.ATTITUDE_ALTITUDE, *, params=Non
             bw = float(control.bandwidth(T))
         except Exception:  # bandwidth undefined (zero or infinite DC gain)
             bw = math.nan
+        R = control.tf(_recovery_tf(pid, ch, G, L), inputs=[f"{state}_0"], outputs=[state],
+                       name=f"R_{ch}")
         if stable:
             rise, settle, over, src = _step_metrics(T_ref)
+            r_rise, r_settle, r_over, _ = _step_metrics(R, recovery=True)
         else:
-            rise = settle = over = math.nan
+            rise = settle = over = r_rise = r_settle = r_over = math.nan
             src = ""
         out.append(LoopChannel(
             channel=ch, state=state, input=inp, C=C, G=G, L=L, T=T, T_ref=T_ref,
@@ -878,7 +965,8 @@ def loop_report(pid, model=None, channels=_chan.ATTITUDE_ALTITUDE, *, params=Non
             stability_margin=m.stability_margin,
             stability_margin_frequency=m.stability_margin_frequency,
             bandwidth=bw, poles=poles, stable=stable, rise_time=rise, settling_time=settle,
-            overshoot=over, step_metrics_source=src))
+            overshoot=over, step_metrics_source=src, R=R, recovery_rise_time=r_rise,
+            recovery_settling_time=r_settle, recovery_overshoot=r_over))
     notes = []
     if pid.output_limits:
         notes.append(f"output_limits {pid.output_limits} are ignored by the linear analysis")

@@ -231,14 +231,71 @@ def test_report_other_params_and_model():
         loop_report("apso", channels=("roll",))["roll"].phase_margin, rel=1e-12)
 
 
+def _hand_built_recovery(pid_name, ch, N=None):
+    """The linear loop b/s^2 with the PID, hand-built: states (int_e, y, y'[, w]),
+    e = -y (zero reference), derivative Kd s or Kd N s/(s + N) realised as Kd N (e - w),
+    w' = N (e - w), w(0) = e(0) (the filter at its steady value); unit offset y(0) = 1."""
+    kp, ki, kd = gains(pid_name, ch)
+    b = PLANT_GAIN[ch]
+    if N is None:
+        A = np.array([[0, -1, 0], [0, 0, 1], [b * ki, -b * kp, -b * kd]], dtype=float)
+        x0 = [0.0, 1.0, 0.0]
+    else:
+        A = np.array([[0, -1, 0, 0], [0, 0, 1, 0],
+                      [b * ki, -b * (kp + kd * N), 0, -b * kd * N],
+                      [0, -N, 0, -N]], dtype=float)
+        x0 = [0.0, 1.0, 0.0, -1.0]
+    C = np.zeros((1, A.shape[0]))
+    C[0, 1] = 1.0
+    return ct.ss(A, np.zeros((A.shape[0], 1)), C, 0), x0
+
+
+@pytest.mark.parametrize("N", [None, 40.0], ids=["ideal-derivative", "filtered"])
+@pytest.mark.parametrize("ch", ["roll", "altitude"])
+def test_recovery_metrics_are_the_hand_built_loop_from_an_offset(ch, N):
+    from quadctl.stepresponse import stepinfo
+
+    name = "trial_and_error"
+    c = loop_report(qc.PID.preset(name, derivative_filter=N), channels=(ch,))[ch]
+    sys3, x0 = _hand_built_recovery(name, ch, N)
+    slow = min(-p.real for p in np.linalg.eigvals(sys3.A))
+    t = np.linspace(0.0, min(12.0 / slow, 60.0), 300001)
+    y = np.ravel(ct.initial_response(sys3, t, x0).outputs)
+    s = stepinfo(y, t, yinit=1.0, yfinal=0.0)
+    assert c.recovery_rise_time == pytest.approx(s.RiseTime, rel=1e-3)
+    assert c.recovery_settling_time == pytest.approx(s.SettlingTime, rel=1e-3)
+    assert c.recovery_overshoot == pytest.approx(s.Overshoot, rel=1e-3, abs=1e-6)
+    # R's unit step is that response
+    yr = np.ravel(ct.step_response(c.R, t[:2001]).outputs)
+    np.testing.assert_allclose(yr, y[:2001], atol=1e-7)
+
+
+def test_reference_step_and_recovery_differ_as_the_poles_say(reports):
+    """APSO roll: T's zeros nearly cancel its slow poles, so its reference step is the
+    fast pole's (about 3 / 1057 rad/s), while the recovery is set by the slow ones."""
+    c = reports["apso"]["roll"]
+    fast = max(-p.real for p in c.poles)
+    assert c.settling_time < 5.0 / fast
+    assert c.recovery_settling_time > 100 * c.settling_time
+    assert c.recovery_rise_time > 100 * c.rise_time
+
+
 # ---------------------------------------------------------------------------
 # rendering
 # ---------------------------------------------------------------------------
 def test_table_csv_html(reports, tmp_path):
     rep = reports["apso"]
     tab = rep.table()
-    assert isinstance(tab, qc.Table) and tab.shape == (len(CHANNELS), 13)
+    assert isinstance(tab, qc.Table) and tab.shape == (len(CHANNELS), 16)
     assert tab.headings[:4] == ("channel", "GM [dB]", "GM upper [-]", "PM [deg]")
+    # the two kinds of step metrics are labelled, and the notes say what they are
+    assert tab.headings[9:15] == ("ref. step rise [s]", "ref. step settling [s]",
+                                  "ref. step overshoot [%]", "recovery rise [s]",
+                                  "recovery settling [s]", "recovery overshoot [%]")
+    assert any(n.startswith("ref. step: the unit reference step of the linear closed loop T")
+               for n in tab.notes)
+    assert any(n.startswith("recovery: ") for n in tab.notes)
+    assert any("GM in dB" in n and "Bode" in n for n in tab.notes)
     assert [r[0] for r in tab.rows] == list(CHANNELS)
     # the table holds the report's numbers, not rounded copies
     pm = tab.header.index("PM")
@@ -255,6 +312,7 @@ def test_table_csv_html(reports, tmp_path):
         assert float(r["phase_margin"]) == c.phase_margin
         assert float(r["gain_margin"]) == c.gain_margin
         assert float(r["bandwidth"]) == c.bandwidth
+        assert float(r["recovery_settling_time"]) == c.recovery_settling_time
     h = rep._repr_html_()
     assert h == tab.to_html()
     assert h.startswith("<table>") and h.count("<tr>") == 1 + len(CHANNELS)
@@ -269,6 +327,10 @@ def test_bode_marks_the_margins(reports):
     fig = rep.bode("pitch")
     c = rep["pitch"]
     assert len(fig.axes) == 2
+    # magnitude in dB, like the margins, whatever python-control's default
+    assert fig.axes[0].get_ylabel() == "|L| [dB]" and fig.axes[0].get_yscale() == "linear"
+    mag_db = 20 * np.log10(abs(complex(np.ravel(c.L(1j * c.phase_crossover))[0])))
+    assert mag_db == pytest.approx(-c.gain_margin_db, rel=1e-6)
     texts = [t.get_text() for ax in fig.axes for t in ax.texts]
     assert any(t.startswith("GM = ") and f"{c.phase_crossover:.3g} rad/s" in t for t in texts)
     assert any(t.startswith("PM = ") and f"{c.gain_crossover:.3g} rad/s" in t for t in texts)
@@ -343,6 +405,20 @@ def test_linear_prediction_equals_hand_built_channel_loop(comparison):
     sys3 = ct.ss(A, np.zeros((3, 1)), np.array([[1.0, 0, 0]]), 0)
     y = ct.initial_response(sys3, t, [-1.0, 0, 0]).outputs
     np.testing.assert_allclose(comparison.linear["altitude"], 4.0 + np.ravel(y), atol=1e-9)
+
+
+def test_recovery_metrics_are_the_linear_recovery_from_15_degrees(reports, comparison):
+    """The report's recovery columns are the stepinfo of the linearized closed loop's
+    recovery that nonlinear_comparison simulates (10 s from Scenario.tilt(15))."""
+    from quadctl.stepresponse import stepinfo
+
+    for ch in CHANNELS:
+        c = reports["apso"][ch]
+        y = comparison.linear[ch]
+        yf = 4.0 if ch == "altitude" else 0.0
+        s = stepinfo(y, comparison.t, yfinal=yf)
+        assert c.recovery_rise_time == pytest.approx(s.RiseTime, rel=2e-3), ch
+        assert c.recovery_settling_time == pytest.approx(s.SettlingTime, rel=2e-3), ch
 
 
 def test_comparison_at_15_degrees(comparison):
