@@ -50,8 +50,9 @@ OTHER = QuadrotorParams(mass=0.55, Ixx=1.1e-2, Iyy=9.0e-3, Izz=2.0e-2, Jr=1.0e-4
 # ---------------------------------------------------------------------------
 # the thesis's laws, typed from the text
 # ---------------------------------------------------------------------------
-def thesis_smc(x, R, g: SMCGains, P: QuadrotorParams, Or):
-    """Eqs 4.48, 4.49, 4.50 and 4.54 with a1..a5, b1..b3 of eq 3.45.
+def thesis_smc(x, R, g: SMCGains, P: QuadrotorParams, Or, sw=np.sign):
+    """Eqs 4.48, 4.49, 4.50 and 4.54 with a1..a5, b1..b3 of eq 3.45 (``sw``:
+    the switching function, eq 4.47's ``sign`` unless given).
 
     Changes to the printed equations, and why:
 
@@ -73,7 +74,7 @@ def thesis_smc(x, R, g: SMCGains, P: QuadrotorParams, Or):
     a4 = P.Jr / P.Iyy
     a5 = (P.Ixx - P.Iyy) / P.Izz
     b1, b2, b3 = P.arm_length / P.Ixx, P.arm_length / P.Iyy, 1.0 / P.Izz
-    sg = np.sign
+    sg = sw
 
     c, k1, k2 = g.roll_c, g.roll_k1, g.roll_k2
     s = c * (R[0, 0] - phi) + (R[0, 1] - dphi)
@@ -189,6 +190,37 @@ def test_derived_law_equals_thesis_equations(params):
         U_ref = thesis_smc(x, R, smc.gains, params, Or)
         worst = max(worst, float(np.max(np.abs(U - U_ref) / (1.0 + np.abs(U_ref)))))
     assert worst < 1e-9
+
+
+@pytest.mark.parametrize("switching", ["sign", "saturation", "tanh"])
+def test_each_switching_reading_equals_the_typed_law(switching):
+    """Each switching reading: the derived law equals eqs 4.48-4.54 with
+    ``sign(s)`` (eq 4.47, the law as printed), ``clip(s / phi, -1, 1)`` or
+    ``tanh(s / phi)`` typed by hand, for a boundary layer per channel."""
+    layer = {"roll": 0.3, "pitch": 0.05, "yaw": 0.2, "altitude": 2.0}
+    model = QuadrotorModel()
+    smc = SlidingMode(model, switching=switching, boundary_layer=layer)
+    f = smc.function()
+    rng = np.random.default_rng(5)
+    kv, pv = smc.gains.to_vector(), model.params.to_vector()
+    order = ("roll", "pitch", "yaw", "altitude")
+    calls = []
+
+    def sw(s):
+        # the typed law calls sw once per channel, in the order roll, pitch, yaw, altitude
+        phi = layer[order[len(calls) % 4]]
+        calls.append(s)
+        if switching == "sign":
+            return np.sign(s)
+        return np.clip(s / phi, -1.0, 1.0) if switching == "saturation" else np.tanh(s / phi)
+
+    for _ in range(200):
+        x, R = random_case(rng)
+        R[:4, :2] *= 0.1          # small errors: every s inside and outside the layers
+        Or = rng.uniform(-500.0, 500.0)
+        U = np.asarray(f(x, R, kv, pv, Or)).ravel()
+        U_ref = thesis_smc(x, R, smc.gains, model.params, Or, sw=sw)
+        assert np.max(np.abs(U - U_ref) / (1.0 + np.abs(U_ref))) < 1e-9
 
 
 def test_closed_law_measures_omega_r_at_voltage_level():
