@@ -105,7 +105,9 @@ class Job:
 
 
 _MODELS: dict = {}
-_LOCK = threading.Lock()
+_LOCK = threading.RLock()
+"""Guards the builds (models, closed loops, campaign loops): threads of one process,
+e.g. the workers of an in-process Dask cluster, share these caches."""
 
 
 def _model(args) -> QuadrotorModel:
@@ -327,10 +329,12 @@ def run_chunk(job: Job, K, P, X0, S, threads: int = 1) -> dict:
         ``(B, C)`` initial and final values.
     """
     model = job.model()
-    cl = closed_loop(model, job.controller, job.scenario, job.cost, job.backend)
     idx = tuple(model.state_names.index(c) for c in job.channels)
     fields = fields_for(job.metrics)
     B, C = len(K), len(idx)
+    with _LOCK:
+        cl = closed_loop(model, job.controller, job.scenario, job.cost, job.backend)
+        f, rows = _mapped(cl, idx, fields, job.rotor, B, max(1, min(threads, B)))
     pc = model.params.to_vector()
     ref_state = [REF_CHANNELS.index(c) for c in job.channels]
     R0 = np.asarray(cl.ref_fn(0.0, S[0]))
@@ -342,7 +346,6 @@ def run_chunk(job: Job, K, P, X0, S, threads: int = 1) -> dict:
     lo, hi = job.rise_limits
     Mv = np.hstack([y0, yf, np.tile([job.settling_threshold, lo, hi], (B, 1))])
     A0 = np.tile(_acc0(fields, C, job.rotor), (B, 1))
-    f, rows = _mapped(cl, idx, fields, job.rotor, B, max(1, min(threads, B)))
     PC = np.tile(pc, (B, 1)) if B > 1 else pc[None, :]
     zr, aN = _call(f, [Z0[:, rows], A0, K, P, PC, S, Mv], [(B, len(rows)), (B, A0.shape[1])])
     zN = np.full((B, cl.nz), np.nan)

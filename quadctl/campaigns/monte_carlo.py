@@ -238,7 +238,7 @@ def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple:
 # the result
 # ---------------------------------------------------------------------------
 
-@dataclass(frozen=True, repr=False)
+@dataclass(frozen=True, repr=False, eq=False)
 class MonteCarloResult:
     """Per-sample outcomes of a Monte-Carlo campaign, with their statistics.
 

@@ -63,7 +63,7 @@ def default_template(t_final: float = 10.0) -> Scenario:
     return Scenario(x0={z: 3.0}, references=refs, t_final=t_final, name="region of attraction")
 
 
-@dataclass(frozen=True, repr=False)
+@dataclass(frozen=True, repr=False, eq=False)
 class RegionOfAttraction:
     """Which grid points each law recovers from.
 
