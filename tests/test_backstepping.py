@@ -233,7 +233,7 @@ def test_rotor_guard_keeps_the_law_finite():
 
 
 @pytest.mark.parametrize("level, variant", [
-    ("voltage", "thesis"), ("voltage", "exact"), ("voltage", "drag"),
+    ("voltage", "thesis"), ("voltage", "exact"), ("voltage", "drag"), ("voltage", "z5_acc"),
     ("wrench", "thesis"), ("wrench", "exact"), ("wrench", "drag"), ("wrench", "crazyflie")])
 def test_lyapunov_identity_on_the_plant(level, variant):
     """V' = -sum a_i |z_i|^2 exactly along the plant's vector field, for the
@@ -242,12 +242,14 @@ def test_lyapunov_identity_on_the_plant(level, variant):
     diagonals within each pair, so the sum needs only the parts of V.)  The
     Crazyflie runs at the wrench level only: its motor constants for eq 3.24
     are not published in the sources used."""
-    params = {"thesis": QuadrotorParams(), "exact": QuadrotorParams(),
+    params = {"thesis": QuadrotorParams(), "exact": QuadrotorParams(), "z5_acc": QuadrotorParams(),
               "drag": QuadrotorParams(**DRAG), "crazyflie": CRAZYFLIE}[variant]
     model = QuadrotorModel(params=params, actuation="voltage" if level == "voltage" else "wrench",
                            fidelity="exact" if variant == "exact" else "thesis",
                            ideal_actuators=level == "wrench")
-    bs = Backstepping(model, level=level, omega_r_iterations=8)
+    # the default z5 form (eq 4.35 as printed) and quadctl's variant ("z5_acc")
+    bs = Backstepping(model, level=level, omega_r_iterations=8,
+                      **({"z5": "acceleration"} if variant == "z5_acc" else {}))
     rng = np.random.default_rng(2)
     n = 200
     X, Rs = zip(*[random_case(rng, model.nx, params.hover_speed) for _ in range(n)])
