@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import quadctl as qc
-from quadctl.controllers.base import REF_CHANNELS
+from quadctl.controllers.base import REF_CHANNELS, RefView
 from quadctl.controllers.pid import PID, READING_OPTIONS, PIDGains
 from quadctl.model import QuadrotorModel
 from quadctl.params import QuadrotorParams
@@ -61,7 +61,7 @@ def random_case(rng):
     x = rng.uniform(-0.6, 0.6, 12)
     x[6] += 3.0
     xc = rng.uniform(-0.3, 0.3, 4)
-    R = np.zeros((len(REF_CHANNELS), 4))
+    R = np.zeros((len(REF_CHANNELS), RefView.ORDERS))
     R[:4, :2] = rng.uniform(-0.5, 0.5, (4, 2))
     R[3, 0] += 4.0
     gains = PIDGains(**{n: float(v) for n, v in
