@@ -83,6 +83,21 @@ def test_backstepping_as_printed_reproduces_tables_5_6_to_5_8():
     assert len(table.cells) == len(scores)
 
 
+def test_the_reproduction_readings_are_the_chosen_ones():
+    """Sliding mode: the readings score within TIE of each other, so the
+    printed law is kept; PID: the reproduction's reading (acceleration output)
+    is closer to Tables 5.1-5.4 than eqs 4.7-4.10 as printed and than
+    quadctl's wrench-output PID, and its overshoots are within 5 pp on average."""
+    smc = rd.rank_readings("smc")
+    assert rd.chosen("smc", smc).reading == rd.REPRODUCTION["smc"] == rd.AS_PRINTED["smc"]
+    assert smc[-1].distance - smc[0].distance < 0.02
+    ours = rd.score_reading(rd.REPRODUCTION["pid"])
+    for other in (rd.AS_PRINTED["pid"], rd.QUADCTL_VARIANTS["pid"]):
+        assert ours.distance < rd.score_reading(other).distance - 0.05
+    assert ours.overshoot <= 5.0
+    assert rd.REPRODUCTION["pid"] in rd.readings("pid", quick=True)
+
+
 def test_disturbance_sizes_agree_with_what_the_thesis_states():
     """The study's pulses are the estimates: the altitude pulse makes the
     backstepping altitude re-enter its band at Table 5.9's 7.42 s (to 0.3 s: the pulse just reaches the band edge, where the re-entry time is steep in the size),
