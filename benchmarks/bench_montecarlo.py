@@ -109,7 +109,7 @@ def main(argv=None):
     # (a) numpy + solve_ivp, one sample at a time
     mc_small = montecarlo(model, pid, sc, n=args.ivp, rng=1, workers=1, **kw)
     X0 = B.tilt_initial_state()
-    t = time.perf_counter()
+    t, c0 = time.perf_counter(), time.process_time()
     worst = 0.0
     for b in range(args.ivp):
         p = dict(B.PARAMS)
@@ -119,18 +119,19 @@ def main(argv=None):
         worst = max(worst, abs(cost - mc_small.cost[b]) / abs(mc_small.cost[b]))
     t_a = time.perf_counter() - t
     rows.append(("(a) numpy rhs + `solve_ivp` RK45 + `stepinfo`, one sample at a time",
-                 args.ivp, t_a))
+                 args.ivp, t_a, time.process_time() - c0))
 
     # (b) local threads
-    t = time.perf_counter()
+    t, c0 = time.perf_counter(), time.process_time()
     mc = montecarlo(model, pid, sc, n=args.n, rng=2, workers=2, **kw)
     t_b = time.perf_counter() - t
-    rows.append(("(b) `montecarlo`, workers=2 (local threads)", args.n, t_b))
+    cpu_b = time.process_time() - c0
+    rows.append(("(b) `montecarlo`, workers=2 (local threads)", args.n, t_b, cpu_b))
     if not args.no_b1:
-        t = time.perf_counter()
+        t, c0 = time.perf_counter(), time.process_time()
         mc1 = montecarlo(model, pid, sc, n=args.n, rng=2, workers=1, **kw)
         rows.append(("(b1) `montecarlo`, workers=1 (diagnostic)", args.n,
-                     time.perf_counter() - t))
+                     time.perf_counter() - t, time.process_time() - c0))
         same_b = mc1.cost.tobytes() == mc.cost.tobytes()
     else:
         same_b = None
@@ -155,26 +156,30 @@ def main(argv=None):
             mcd.metrics[c][m].tobytes() == ref.metrics[c][m].tobytes()
             for c in mcd.metrics for m in mcd.metrics[c])
         rows.append(("(c) `montecarlo`, workers=Dask client (LocalCluster, 2 worker "
-                     "processes x 1 thread)", args.dask, t_c))
+                     "processes x 1 thread)", args.dask, t_c, None))
 
     # (d) every metric and the rotor statistics
     if args.full > 0:
-        t = time.perf_counter()
+        t, c0 = time.perf_counter(), time.process_time()
         montecarlo(model, pid, sc, n=args.full, rng=4, workers=2, params=specs)
         rows.append(("(d) `montecarlo` default (every stepinfo metric, rotor statistics), "
-                     "workers=2", args.full, time.perf_counter() - t))
+                     "workers=2", args.full, time.perf_counter() - t, time.process_time() - c0))
 
     ivp_rate = args.ivp / t_a
     print()
-    print("| row | samples | wall [s] | samples/s | x (a) |")
-    print("|---|---:|---:|---:|---:|")
-    for name, n, w in rows:
-        print(f"| {name} | {n} | {w:.2f} | {n / w:.0f} | {n / w / ivp_rate:.0f} |")
+    print("| row | samples | wall [s] | samples/s | x (a) | CPU ms / sample |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for name, n, w, cpu in rows:
+        c = "n/a (worker processes)" if cpu is None else f"{1e3 * cpu / n:.2f}"
+        print(f"| {name} | {n} | {w:.2f} | {n / w:.0f} | {n / w / ivp_rate:.0f} | {c} |")
     print()
     t10k = GOAL_SAMPLES / (args.n / t_b)
+    t10k_cpu = GOAL_SAMPLES * cpu_b / args.n / 2
     print(f"- one-off build and compile of the campaign loops: {t_build:.1f} s")
     print(f"- goal: {GOAL_SAMPLES} samples in <= {GOAL_SECONDS:.0f} s on 2 cores -> "
-          f"{t10k:.1f} s at row (b)'s rate: {'met' if t10k <= GOAL_SECONDS else 'NOT met'}")
+          f"{t10k:.1f} s at row (b)'s rate: {'met' if t10k <= GOAL_SECONDS else 'NOT met'} "
+          f"(its CPU time over 2 cores: {t10k_cpu:.1f} s, what 2 otherwise idle cores would "
+          f"take; read this when the load average is above 2)")
     print(f"- success rate of (b): {100 * mc.success_rate:.2f} % "
           f"[{100 * mc.confidence_interval()[0]:.2f}, {100 * mc.confidence_interval()[1]:.2f}]")
     if same_b is not None:
