@@ -3,11 +3,12 @@
 The thesis's future work asks "how much it is practical to develop such
 controllers on embedded systems ... the capacity needed in the
 microcontroller".  Because every quadctl law is one CasADi expression, its
-cost can be read off exactly: :func:`embedded_cost` builds the law with the
-gains and model parameters as constants (as flight code would), counts the
-floating-point operations of the generated code by kind, its working memory
-and source size, and times one evaluation of the compiled C code on this
-machine.
+cost can be read off exactly: :func:`embedded_cost` takes the code
+:func:`quadctl.codegen.codegen` generates (the law and its controller-state
+update, with the gains and model parameters as constants, as flight code
+would have them; :func:`quadctl.codegen.step_function`), counts its
+floating-point operations by kind, its working memory and source size, and
+times one evaluation of the compiled C code on this machine.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ import numpy as np
 
 from . import _compile
 from .channels import channel
-from .controllers.base import REF_CHANNELS, Controller, RefView
+from .codegen import step_function
+from .controllers.base import Controller
 from .tables import Table
 
 __all__ = ["EmbeddedCost", "embedded_cost", "embedded_table", "OP_KINDS"]
@@ -79,15 +81,9 @@ class EmbeddedCost:
 
 
 def _law(controller, model, gains, params):
-    x = ca.SX.sym("x", model.nx)
-    xc = ca.SX.sym("xc", controller.n_states)
-    R = ca.SX.sym("R", len(REF_CHANNELS), RefView.ORDERS)
-    k = ca.DM(gains.to_vector())
-    pc = ca.DM(params.to_vector())
-    law = controller.law(model, x, xc, RefView(R), ca.SX(k), ca.SX(pc))
-    outs = [ca.vec(law.u)] + ([ca.vec(law.xc_dot)] if controller.n_states else [])
-    # the reference derivatives a law does not use drop out of the code
-    return ca.Function("qc_law", [x, xc, R], [ca.cse(ca.vertcat(*outs))], ["x", "xc", "R"], ["u"])
+    # the Function codegen() emits: (x, xc, R) -> (u, xc_next), gains and
+    # parameters built in; the reference derivatives a law does not use drop out
+    return step_function(controller, model, gains=gains, params=params, name="qc_law")
 
 
 def _body_lines(source: str) -> int:
@@ -142,7 +138,7 @@ def embedded_cost(controller: Controller, model, *, gains=None, params=None,
     t_ns = float("nan")
     if measure and _compile.compiler() is not None:
         ins = f.mx_in()
-        loop = ca.Function("qc_law_bench", ins, [f.map(repeat, "serial")(*ins)])
+        loop = ca.Function("qc_law_bench", ins, list(f.map(repeat, "serial")(*ins)))
         cf = _compile.compile_function(loop)
         if cf is not None:
             args = [np.zeros(a.shape) for a in f.mx_in()]

@@ -5,8 +5,9 @@ References and disturbances are small parametric families whose *numbers*
 enter the compiled closed loop as inputs, so changing a setpoint, a
 disturbance's size or time, or the horizon's initial state needs no
 recompilation; only their *kinds* are structural.  Reference derivatives (up
-to third order, needed by sliding-mode and backstepping laws) come from
-automatic differentiation of the reference expression.
+to fourth order, needed by sliding-mode and backstepping laws and by the
+position loop) come from automatic differentiation of the reference
+expression.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ class Reference:
     a CasADi expression of time ``t`` and a parameter vector ``q``, and
     :meth:`values` gives this instance's numbers for ``q``.  The compiled
     closed loop takes ``q`` as an input, so references of the same class
-    share a compiled loop, and the derivatives up to ``r'''`` that the
+    share a compiled loop, and the derivatives up to ``r''''`` that the
     control laws need come from automatic differentiation in ``t``.  A
     reference is in the units of its channel: rad for ``phi, theta, psi``,
     m for ``z, x, y``.

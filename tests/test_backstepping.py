@@ -120,8 +120,8 @@ def random_case(rng, nx, hover=225.7):
     x[6] += 3.0
     if nx == 16:
         x[12:16] = hover * rng.uniform(0.6, 1.4, 4)
-    R = np.zeros((6, 4))
-    R[:4, :] = rng.uniform(-1.0, 1.0, (4, 4))
+    R = np.zeros((6, RefView.ORDERS))
+    R[:4, :] = rng.uniform(-1.0, 1.0, (4, RefView.ORDERS))
     R[3, 0] += 4.0
     return x, R
 
@@ -226,7 +226,7 @@ def test_rotor_guard_keeps_the_law_finite():
     f = law_function(bs, model)
     x = model.hover_state(3.0)
     x[12] = 0.0
-    R = np.zeros((6, 4))
+    R = np.zeros((6, RefView.ORDERS))
     R[3, 0] = 3.0
     u = np.asarray(f(x, R, bs.gains.to_vector(), model.params.to_vector())).ravel()
     assert np.all(np.isfinite(u))

@@ -46,7 +46,7 @@ def test_law_function_shapes(case):
     assert f.size_in(0) == (m.nx, 1) and f.size_in(1) == (ctrl.n_states, 1)
     assert f.size_out(0) == (4, 1) and f.size_out(1)[0] == ctrl.n_states
     u, xcd = f(m.hover_state(3.0), np.zeros(ctrl.n_states),
-               np.c_[[0, 0, 0, 3.0, 0, 0], np.zeros((6, 3))], ctrl.gains.to_vector(),
+               np.c_[[0, 0, 0, 3.0, 0, 0], np.zeros((6, RefView.ORDERS - 1))], ctrl.gains.to_vector(),
                m.params.to_vector())
     assert np.all(np.isfinite(np.asarray(u))) and np.all(np.isfinite(np.asarray(xcd)))
 
@@ -81,7 +81,7 @@ def test_as_iosystem_is_the_law(case):
     rng = np.random.default_rng(3)
     x = m.hover_state(3.0)
     x[:12] += rng.uniform(-0.2, 0.2, 12)
-    R = np.c_[rng.uniform(-0.2, 0.2, 6), np.zeros((6, 3))]
+    R = np.c_[rng.uniform(-0.2, 0.2, 6), np.zeros((6, RefView.ORDERS - 1))]
     R[3, 0] += 3.0
     xc = rng.uniform(-0.1, 0.1, ctrl.n_states)
     u, xcd = (np.asarray(v).ravel() for v in f(x, xc, R, ctrl.gains.to_vector(),
@@ -103,7 +103,7 @@ def test_wrench_law_drives_a_rotor_speed_model_through_adapt_command():
     sys = qc.PID().as_iosystem(m)
     assert sys.output_labels == ["Omega1", "Omega2", "Omega3", "Omega4"]
     x = m.hover_state(3.0)
-    R = np.zeros((6, 4))
+    R = np.zeros((6, RefView.ORDERS))
     R[3, 0] = 3.0
     out = sys.output(0.0, np.zeros(4), np.r_[x, R.T.ravel()])
     np.testing.assert_allclose(out, m.params.hover_speed, rtol=1e-12)

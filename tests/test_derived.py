@@ -25,6 +25,7 @@ import pytest
 
 import quadctl as qc
 from quadctl.controllers import DerivedLaw, gain
+from quadctl.controllers.base import RefView
 from quadctl.controllers.derived import channel_dynamics
 
 DEG = math.pi / 180
@@ -84,7 +85,7 @@ def test_command_matches_the_hand_derived_linearizing_law():
         x = np.zeros(12)
         x[:8] = rng.uniform(-0.6, 0.6, 8)
         x[6] += 3.0
-        R = rng.uniform(-1.0, 1.0, (6, 4))
+        R = rng.uniform(-1.0, 1.0, (6, RefView.ORDERS))
         Or = rng.uniform(-50.0, 50.0)
         U = np.asarray(f(x, R, g.to_vector(), P.to_vector(), Or)).ravel()
         phi, dphi, theta, dtheta, psi, dpsi, z, dz = x[:8]
@@ -186,7 +187,7 @@ def test_tilt_guard_bounds_the_altitude_gain():
     f = law.function()
     x = np.zeros(12)
     x[0], x[6] = 89.9 * DEG, 3.0
-    R = np.zeros((6, 4))
+    R = np.zeros((6, RefView.ORDERS))
     R[3, 0] = 3.0
     U1 = float(np.asarray(f(x, R, law.gains.to_vector(), qc.QuadrotorParams().to_vector(),
                             0.0)).ravel()[0])

@@ -10,6 +10,7 @@ import pytest
 
 import quadctl as qc
 from quadctl import _compile
+from quadctl.controllers.base import RefView
 from quadctl.embedded import OP_KINDS, embedded_cost, embedded_table
 from quadctl.tables import Table
 
@@ -17,12 +18,13 @@ from quadctl.tables import Table
 def test_pid_counts_by_hand():
     """Per loop: e = r - y, e' = r' - y' (2 sub), Kp e + Ki xi + Kd e' (3 mul, 2 add);
     altitude adds + m g (1 add), cos(phi) cos(theta) (2 cos, 1 mul), the 0.2 floor
-    (1 fmax) and the division (1 div): 17 add/sub, 13 mul, 1 div, 2 trig, 1 select."""
+    (1 fmax) and the division (1 div); the integrators' update xi + dt e (1 mul,
+    1 add per loop): 21 add/sub, 17 mul, 1 div, 2 trig, 1 select."""
     c = embedded_cost(qc.PID(), qc.QuadrotorModel(), measure=False)
-    assert c.ops == {"add/sub": 17, "mul": 13, "div": 1, "sqrt": 0, "trig": 2,
+    assert c.ops == {"add/sub": 21, "mul": 17, "div": 1, "sqrt": 0, "trig": 2,
                      "exp/log/pow": 0, "compare/select": 1, "other": 0}
-    assert c.flops == 34
-    assert c.inputs == 12 + 4 + 6 * 4  # states, integrators, reference matrix
+    assert c.flops == 42
+    assert c.inputs == 12 + 4 + 6 * RefView.ORDERS  # states, integrators, reference matrix
 
 
 def test_a_two_multiplication_law():

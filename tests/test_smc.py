@@ -101,7 +101,7 @@ def random_case(rng, nx=12, hover=225.0):
     x[6] += 3.0
     if nx == 16:
         x[12:16] = hover * rng.uniform(0.5, 1.5, 4)
-    R = np.zeros((6, 4))
+    R = np.zeros((6, RefView.ORDERS))
     R[:4, :3] = rng.uniform(-1.0, 1.0, (4, 3))
     R[3, 0] += 4.0
     return x, R
@@ -325,7 +325,7 @@ def test_altitude_guard_bounds_thrust():
     f = smc.function()
     x = np.zeros(12)
     x[0] = 89.9 * DEG
-    R = np.zeros((6, 4))
+    R = np.zeros((6, RefView.ORDERS))
     U = np.asarray(f(x, R, smc.gains.to_vector(), m.params.to_vector(), 0.0)).ravel()
     assert U[0] == pytest.approx(m.params.mass * m.params.g / 0.2)
 
@@ -455,7 +455,7 @@ def test_boundary_layer_cuts_total_variation(ideal, tilt55):
 
 def test_sample_and_hold_equals_a_hand_built_zoh_loop(ideal, tilt55):
     """The simulator's zero-order hold against an independent mapaccum loop."""
-    R = np.zeros((6, 4))
+    R = np.zeros((6, RefView.ORDERS))
     R[3, 0] = 4.0
     ctrl = SlidingMode(switching="sign")
     X, U = zoh_simulate(ideal, ctrl, tilt55.initial_state(), R, n=2000)

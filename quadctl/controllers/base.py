@@ -65,11 +65,14 @@ def reference_input_names() -> list[str]:
 class RefView:
     """Symbolic reference seen by a control law.
 
-    ``ref(channel, order)`` is the ``order``-th time derivative (0..3) of the
-    channel's reference, a CasADi expression.
+    ``ref(channel, order)`` is the ``order``-th time derivative (0..4) of the
+    channel's reference, a CasADi expression.  Orders up to 4 (the snap):
+    the outer position loop (:mod:`quadctl.controllers.position`) hands its
+    inner law the desired attitude with two time derivatives, and the second
+    needs the position reference's fourth.
     """
 
-    ORDERS = 4
+    ORDERS = 5
 
     def __init__(self, R):
         self.R = R  # SX of shape (len(REF_CHANNELS), ORDERS)
@@ -506,7 +509,7 @@ class Controller(abc.ABC):
         -------
         casadi.Function
             ``R`` is the reference matrix (channels ``REF_CHANNELS`` x
-            derivative orders 0..3).
+            derivative orders 0..4).
 
         Examples
         --------
@@ -565,7 +568,7 @@ class Controller(abc.ABC):
         >>> m = qc.QuadrotorModel()
         >>> sys = qc.PID().as_iosystem(m)
         >>> sys.nstates, sys.ninputs, sys.output_labels
-        (4, 36, ['U1', 'U2', 'U3', 'U4'])
+        (4, 42, ['U1', 'U2', 'U3', 'U4'])
         >>> sys.input_labels[12], sys.input_labels[18]
         ('ref_phi', 'ref_phi_d1')
         """
@@ -630,8 +633,8 @@ class Controller(abc.ABC):
             ``model.state_names`` (angles in rad, positions in m).
         ref0 : dict
             Reference channel (``"phi", "theta", "psi", "z", "x", "y"``) ->
-            tuple of its value and first three time derivatives at
-            ``t = 0`` (rad or m, then per s, s^2, s^3).
+            tuple of its value and first four time derivatives at
+            ``t = 0`` (rad or m, then per s, s^2, s^3, s^4).
 
         Returns
         -------

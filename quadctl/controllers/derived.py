@@ -101,7 +101,7 @@ def named_symbols(model, gains_type) -> dict:
     Returns
     -------
     dict
-        ``"x"`` (states ``phi, dphi, ...``), ``"R"`` (the 6 x 4 reference
+        ``"x"`` (states ``phi, dphi, ...``), ``"R"`` (the 6 x 5 reference
         matrix ``phi_d, dphi_d, ddphi_d, dddphi_d, ...``, rows
         :data:`~quadctl.controllers.base.REF_CHANNELS`), ``"k"`` (gains),
         ``"p"`` (parameters ``m, Ixx, ..., l, ...``), ``"Omega_r"`` and
@@ -126,7 +126,7 @@ def named_symbols(model, gains_type) -> dict:
 
 
 def reference_matrix(ref: RefView):
-    """The 6 x 4 reference matrix a law sees (values and derivatives).
+    """The 6 x 5 reference matrix a law sees (values and derivatives).
 
     Parameters
     ----------
@@ -137,13 +137,13 @@ def reference_matrix(ref: RefView):
     -------
     casadi.SX
         Rows :data:`~quadctl.controllers.base.REF_CHANNELS`, columns the
-        derivative orders 0..3.
+        derivative orders 0..4.
 
     Examples
     --------
     >>> import casadi as ca
-    >>> reference_matrix(RefView(ca.SX.sym("R", 6, 4))).shape
-    (6, 4)
+    >>> reference_matrix(RefView(ca.SX.sym("R", 6, RefView.ORDERS))).shape
+    (6, 5)
     """
     return ca.densify(ca.vertcat(*[ca.horzcat(*[ref(c, o) for o in range(RefView.ORDERS)])
                                    for c in REF_CHANNELS]))
@@ -610,7 +610,7 @@ def state_samples(x, nx):
 
 
 def reference_samples(ref, n, t=None, result=None):
-    """Reference values and derivatives at samples, shape ``(n, 6, 4)``.
+    """Reference values and derivatives at samples, shape ``(n, 6, 5)``.
 
     Parameters
     ----------
@@ -633,7 +633,7 @@ def reference_samples(ref, n, t=None, result=None):
     Examples
     --------
     >>> reference_samples({"roll": (0.1, 0.2)}, 1)[0, 0].tolist()
-    [0.1, 0.2, 0.0, 0.0]
+    [0.1, 0.2, 0.0, 0.0, 0.0]
     """
     out = np.zeros((n, len(REF_CHANNELS), RefView.ORDERS))
     refs = getattr(ref, "references", None)
@@ -683,7 +683,7 @@ def evaluate_samples(fun, X, Rs, k, p, pc):
     X : numpy.ndarray
         States, shape ``(n, nx)``.
     Rs : numpy.ndarray
-        References, shape ``(n, 6, 4)`` (:func:`reference_samples`).
+        References, shape ``(n, 6, 5)`` (:func:`reference_samples`).
     k, p, pc : array_like
         Gains, plant and controller parameters (the same for all samples).
 
@@ -1190,7 +1190,7 @@ class DerivedLaw(Controller):
         Returns
         -------
         casadi.Function
-            ``f(x, R, k, p, Omega_r) -> U`` (``R`` the 6 x 4 reference matrix,
+            ``f(x, R, k, p, Omega_r) -> U`` (``R`` the 6 x 5 reference matrix,
             ``U = (U1..U4)``).  With ``omega_r="closed"`` the ``Omega_r``
             input is ignored.
         """

@@ -1,0 +1,364 @@
+"""Standalone C code of a control law: :func:`codegen`.
+
+Every quadctl law is one CasADi expression, so its C code is CasADi's code
+generator applied to it, with the gains and the model parameters built in
+as constants (as flight code would have them).  The generated files need
+no CasADi runtime: the source includes only ``<math.h>`` and compiles with
+any C89/C99 compiler (``cc -c law.c``).
+
+The C interface (``<name>.h``)::
+
+    /* one control step, sample period dt (built in)                   */
+    int <name>_step(const casadi_real *x,    /* plant state, NX          */
+                    const casadi_real *xc,   /* controller state, NXC    */
+                    const casadi_real *ref,  /* references, NREF         */
+                    casadi_real *u,          /* command, 4               */
+                    casadi_real *xc_next);   /* next controller state    */
+
+* ``x``: the model's state in the order of eq 3.25 (``phi, dphi, theta,
+  dtheta, psi, dpsi, z, dz, x, dx, y, dy``, then ``Omega1..4`` at the
+  voltage level) [rad, rad/s, m, m/s, rad/s].
+* ``xc``: the law's own states (``Controller.state_names``; may be NULL
+  when ``<NAME>_NXC`` is 0).
+* ``ref``: the reference matrix column-major, ``ref[c + NCH * o]`` the
+  ``o``-th time derivative of channel ``c`` (channels ``phi, theta, psi,
+  z, x, y``, orders ``0..NORD-1``), exactly what the law sees in Python.
+* ``u``: the law's output (the wrench ``U1..U4`` [N, N, N, N m], or the
+  voltages of a voltage-level law).
+* ``xc_next = xc + dt * xc_dot``: the controller-state update of a digital
+  controller at sample period ``dt`` (forward Euler); ``xc_dot`` itself is
+  what the continuous law defines.
+* returns 0 on success.
+
+``<name>_step`` keeps its work arrays in static storage (no allocation;
+not reentrant).  CasADi's own entry point ``<name>_eval(arg, res, iw, w,
+mem)`` with ``<name>_eval_work`` is also exported, for callers that manage
+memory themselves.  ``precision="single"`` generates the same code with
+``casadi_real`` defined as ``float``.
+
+Examples
+--------
+>>> import tempfile, quadctl as qc
+>>> with tempfile.TemporaryDirectory() as d:
+...     code = codegen(qc.PID(), d, name="pid")
+...     sorted(p.name for p in code.files), code.nx, code.nxc, code.nref
+(['pid.c', 'pid.h'], 12, 4, 30)
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import re
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from . import _compile
+from .controllers.base import REF_CHANNELS, Controller, RefView
+
+__all__ = ["codegen", "GeneratedCode", "step_function", "PRECISIONS"]
+
+PRECISIONS = {"double": "double", "single": "float"}
+"""``precision`` -> the C type of ``casadi_real``."""
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def step_function(controller: Controller, model=None, *, gains=None, params=None,
+                  dt: float = 1e-3, name: str = "law") -> ca.Function:
+    """The Function :func:`codegen` emits: ``(x, xc, R) -> (u, xc_next)``.
+
+    Gains and parameters are constants; reference derivatives the law does
+    not use drop out of the code.
+
+    Parameters
+    ----------
+    controller : Controller
+    model : QuadrotorModel, optional
+        Default: the wrench-level model (the voltage-level one for a
+        voltage-output law).
+    gains : Gains, optional
+        Default: the controller's.
+    params : QuadrotorParams, optional
+        The parameters the law believes; default the model's.
+    dt : float
+        Sample period of the controller-state update [s].
+    name : str
+        Prefix of the Function's name (``<name>_eval``).
+
+    Returns
+    -------
+    casadi.Function
+
+    Examples
+    --------
+    >>> import quadctl as qc
+    >>> f = step_function(qc.PID())
+    >>> f.name_in(), f.name_out()
+    (['x', 'xc', 'R'], ['u', 'xc_next'])
+    """
+    from .model import QuadrotorModel
+
+    if not isinstance(controller, Controller):
+        raise TypeError(f"controller must be a quadctl Controller, got {type(controller).__name__}")
+    if model is None:
+        model = QuadrotorModel(actuation="voltage" if controller.output == "voltage" else "wrench")
+    if not isinstance(model, QuadrotorModel):
+        raise TypeError(f"model must be a QuadrotorModel, got {type(model).__name__}")
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (
+            math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive sample period [s], got {dt!r}")
+    if not (isinstance(name, str) and _NAME.match(name)):
+        raise ValueError(f"name must be a C identifier, got {name!r}")
+    g = controller.gains if gains is None else gains
+    if not isinstance(g, controller.gains_type):
+        raise TypeError(f"gains must be a {controller.gains_type.__name__}, got "
+                        f"{type(g).__name__}")
+    P = model.params if params is None else params
+    x = ca.SX.sym("x", model.nx)
+    xc = ca.SX.sym("xc", controller.n_states)
+    R = ca.SX.sym("R", len(REF_CHANNELS), RefView.ORDERS)
+    k = ca.SX(ca.DM(g.to_vector()))
+    pc = ca.SX(ca.DM(P.to_vector()))
+    law = controller.law(model, x, xc, RefView(R), k, pc)
+    u = ca.vec(law.u)
+    xcn = (xc + float(dt) * ca.vec(law.xc_dot)) if controller.n_states else ca.SX(0, 1)
+    out = ca.cse(ca.vertcat(u, xcn))
+    return ca.Function(f"{name}_eval", [x, xc, R], [out[:u.shape[0]], out[u.shape[0]:]],
+                       ["x", "xc", "R"], ["u", "xc_next"])
+
+
+@dataclass(frozen=True)
+class GeneratedCode:
+    """What :func:`codegen` wrote.
+
+    Attributes
+    ----------
+    source, header : pathlib.Path
+        ``<name>.c`` and ``<name>.h``.
+    name : str
+        Prefix of the C symbols (``<name>_step``, ``<name>_eval``).
+    precision : str
+        ``"double"`` or ``"single"``.
+    nx, nxc, nref, nu : int
+        Lengths of ``x``, ``xc``, ``ref`` and ``u``.
+    dt : float
+        Sample period built into ``xc_next`` [s].
+    controller : str
+        The law's class name.
+    function : casadi.Function
+        The Function the code computes (:func:`step_function`).
+    """
+
+    source: Path
+    header: Path
+    name: str
+    precision: str
+    nx: int
+    nxc: int
+    nref: int
+    nu: int
+    dt: float
+    controller: str
+    function: ca.Function
+
+    @property
+    def files(self) -> tuple:
+        """``(source, header)``."""
+        return (self.source, self.header)
+
+    def compile(self, output=None, *, cc=None, flags=("-O2",)) -> Path:
+        """Build a shared library from the generated source with the system compiler.
+
+        Parameters
+        ----------
+        output : str or Path, optional
+            Library path (default: ``<name>.so`` next to the source).
+        cc : str, optional
+            Compiler (default: :func:`quadctl._compile.compiler`).
+        flags : sequence of str
+            Extra flags (``-shared -fPIC`` are always given).
+
+        Returns
+        -------
+        pathlib.Path
+
+        Raises
+        ------
+        RuntimeError
+            Without a compiler, or if compilation fails (with its messages).
+        """
+        cc = cc or _compile.compiler()
+        if cc is None:
+            raise RuntimeError("no C compiler found (set CC, or install cc/gcc/clang)")
+        out = Path(output) if output is not None else self.source.with_suffix(".so")
+        cmd = [cc, *flags, "-shared", "-fPIC", "-o", str(out), str(self.source), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling {self.source.name} failed ({' '.join(cmd)}):\n"
+                               f"{proc.stderr}")
+        return out
+
+    def load(self, library=None):
+        """The compiled ``<name>_step`` as a Python callable (through ctypes).
+
+        Parameters
+        ----------
+        library : str or Path, optional
+            A library built by :meth:`compile` (built now if omitted, in a
+            temporary folder).
+
+        Returns
+        -------
+        callable
+            ``step(x, xc, R) -> (u, xc_next)`` on numpy arrays (``R`` of
+            shape ``(NCH, NORD)``), computing in the generated precision.
+        """
+        if library is None:
+            library = self.compile(Path(tempfile.mkdtemp(prefix="quadctl_codegen_"))
+                                   / f"{self.name}.so")
+        lib = ctypes.CDLL(str(library))
+        real = ctypes.c_double if self.precision == "double" else ctypes.c_float
+        dtype = np.float64 if self.precision == "double" else np.float32
+        fn = getattr(lib, f"{self.name}_step")
+        ptr = ctypes.POINTER(real)
+        fn.argtypes = [ptr, ptr, ptr, ptr, ptr]
+        fn.restype = ctypes.c_int
+        nx, nxc, nref, nu = self.nx, self.nxc, self.nref, self.nu
+
+        def arr(a, n):
+            a = np.ascontiguousarray(np.asarray(a, dtype=dtype).reshape(-1))
+            if a.size != n:
+                raise ValueError(f"expected {n} numbers, got {a.size}")
+            return a
+
+        def step(x, xc, R):
+            xa, xca = arr(x, nx), arr(xc, nxc) if nxc else np.zeros(1, dtype)
+            Ra = arr(np.asarray(R, dtype=float).reshape(len(REF_CHANNELS), -1).T, nref)
+            u, xn = np.zeros(nu, dtype), np.zeros(max(nxc, 1), dtype)
+            rc = fn(*(a.ctypes.data_as(ptr) for a in (xa, xca, Ra, u, xn)))
+            if rc != 0:
+                raise RuntimeError(f"{self.name}_step returned {rc}")
+            return u.astype(float), xn[:nxc].astype(float)
+
+        step.library = lib
+        return step
+
+
+def _wrapper(name: str, f: ca.Function) -> tuple[str, str]:
+    """The ``<name>_step`` C wrapper: prototype (for the header) and definition."""
+    ev = f"{name}_eval"
+    proto = (f"/* One control step: x[{name.upper()}_NX], xc[{name.upper()}_NXC], "
+             f"ref[{name.upper()}_NREF] in;\n"
+             f"   u[{name.upper()}_NU], xc_next[{name.upper()}_NXC] out.  Returns 0 on success.\n"
+             f"   Work arrays are static: not reentrant. */\n"
+             f"int {name}_step(const casadi_real *x, const casadi_real *xc, "
+             f"const casadi_real *ref, casadi_real *u, casadi_real *xc_next);\n")
+    body = f"""
+/* ---- quadctl: the documented entry point ---------------------------------- */
+CASADI_SYMBOL_EXPORT int {name}_step(const casadi_real *x, const casadi_real *xc,
+                                    const casadi_real *ref, casadi_real *u,
+                                    casadi_real *xc_next) {{
+  static casadi_int iw[{max(1, f.sz_iw())}];
+  static casadi_real w[{max(1, f.sz_w())}];
+  const casadi_real *arg[{max(3, f.sz_arg())}] = {{0}};
+  casadi_real *res[{max(2, f.sz_res())}] = {{0}};
+  arg[0] = x;
+  arg[1] = xc;
+  arg[2] = ref;
+  res[0] = u;
+  res[1] = xc_next;
+  return {ev}(arg, res, iw, w, 0);
+}}
+"""
+    return proto, body
+
+
+def codegen(controller: Controller, path, *, model=None, name: str | None = None,
+            precision: str = "double", gains=None, params=None,
+            dt: float = 1e-3) -> GeneratedCode:
+    """Write the standalone C source and header of a control law.
+
+    Parameters
+    ----------
+    controller : Controller
+        Any quadctl law (PID, sliding mode, backstepping, a position loop,
+        a user's law).
+    path : str or Path
+        Folder to write ``<name>.c`` and ``<name>.h`` into (created).
+    model : QuadrotorModel, optional
+        The model the law is designed for (default: see :func:`step_function`).
+    name : str, optional
+        Prefix of the file and C symbol names (a C identifier); default the
+        class name in lower case.
+    precision : {"double", "single"}
+        C type of every number (``casadi_real``).
+    gains : Gains, optional
+        Built into the code; default the controller's.
+    params : QuadrotorParams, optional
+        Parameters the law believes; default the model's.
+    dt : float
+        Sample period of the controller-state update [s].
+
+    Returns
+    -------
+    GeneratedCode
+
+    Raises
+    ------
+    ValueError
+        For an unknown precision or a name that is not a C identifier.
+
+    Examples
+    --------
+    >>> import tempfile, quadctl as qc
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     code = codegen(qc.SlidingMode(), d, precision="single")
+    ...     "int slidingmode_step(" in code.header.read_text(), code.nxc
+    (True, 0)
+    """
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {list(PRECISIONS)}, got {precision!r}")
+    name = name if name is not None else type(controller).__name__.lower()
+    f = step_function(controller, model, gains=gains, params=params, dt=dt, name=name)
+    folder = Path(path)
+    folder.mkdir(parents=True, exist_ok=True)
+    gen = ca.CodeGenerator(f"{name}.c", {"with_header": True,
+                                         "casadi_real": PRECISIONS[precision]})
+    gen.add(f)
+    c_text, h_text = gen.dump(), None
+    with tempfile.TemporaryDirectory() as tmp:
+        gen.generate(tmp + "/")
+        h_text = (Path(tmp) / f"{name}.h").read_text()
+    nx, nxc, nref, nu = (f.size1_in(0), f.size1_in(1), f.numel_in(2), f.size1_out(0))
+    proto, body = _wrapper(name, f)
+    N = name.upper()
+    doc = (f"/* {name}: the {type(controller).__name__} law of quadctl, generated with its "
+           f"gains and parameters\n   built in ({precision} precision, sample period "
+           f"dt = {dt:g} s).\n"
+           f"   x: plant state; xc: controller state; ref: references, column-major\n"
+           f"   ref[c + {N}_NCH * o] = o-th derivative of channel c "
+           f"({', '.join(REF_CHANNELS)});\n"
+           f"   u: command; xc_next = xc + dt * xc_dot. */\n")
+    sizes = (f"#define {N}_NX {nx}\n#define {N}_NXC {nxc}\n#define {N}_NCH {len(REF_CHANNELS)}\n"
+             f"#define {N}_NORD {RefView.ORDERS}\n#define {N}_NREF {nref}\n#define {N}_NU {nu}\n")
+    marker = "#ifdef __cplusplus\n} /* extern \"C\" */"
+    if marker in h_text:
+        h_text = h_text.replace(marker, doc + sizes + proto + marker, 1)
+    else:  # pragma: no cover - CasADi's header layout
+        h_text += doc + sizes + proto
+    if marker in c_text:
+        c_text = c_text.replace(marker, body + "\n" + marker, 1)
+    else:  # pragma: no cover
+        c_text += body
+    src, hdr = folder / f"{name}.c", folder / f"{name}.h"
+    src.write_text(c_text)
+    hdr.write_text(h_text)
+    return GeneratedCode(source=src, header=hdr, name=name, precision=precision, nx=nx,
+                         nxc=nxc, nref=nref, nu=nu, dt=float(dt),
+                         controller=type(controller).__name__, function=f)

@@ -1,0 +1,153 @@
+"""Generated C: compiled by the system compiler, loaded through ctypes, equal to
+the Python law (its CasADi Function) at 1000 random states; a plain C program
+builds against the header alone (no CasADi runtime)."""
+
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+import quadctl as qc
+from quadctl.codegen import codegen, step_function
+from quadctl.controllers.base import REF_CHANNELS, RefView
+from quadctl.controllers.position import PositionController
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs the system C compiler")
+
+LAWS = {
+    "pid": lambda: (qc.PID.preset("apso"), qc.QuadrotorModel()),
+    "smc": lambda: (qc.SlidingMode(), qc.QuadrotorModel()),
+    "bs_voltage": lambda: (qc.Backstepping(), qc.QuadrotorModel(actuation="voltage")),
+    "bs_wrench": lambda: (qc.Backstepping(level="wrench"), qc.QuadrotorModel()),
+    "pos_pid": lambda: (PositionController(qc.PID.preset("apso")), qc.QuadrotorModel()),
+    "pos_smc": lambda: (PositionController(qc.SlidingMode()), qc.QuadrotorModel()),
+    "pos_bs": lambda: (PositionController(qc.Backstepping(level="wrench")), qc.QuadrotorModel()),
+}
+
+SINGLE_TOL = 1e-3
+"""Single precision: relative error (to max(1, |value|)) of the float code
+against the double-precision Python law.  Float's epsilon is 1.2e-7; the
+measured worst cases at these 1000 states are 2e-6 (PID) to 2e-5 (position
+loops), and 6e-4 for voltage-level backstepping, whose symbolic 4 x 4 solve
+for the voltages amplifies rounding."""
+
+
+def _samples(model, nxc, n, rng):
+    X = rng.uniform(-0.6, 0.6, (n, model.nx))
+    X[:, 6] = rng.uniform(0.5, 5.0, n)                   # altitude
+    if model.nx > 12:
+        X[:, 12:] = rng.uniform(150.0, 350.0, (n, 4))     # rotor speeds [rad/s]
+    XC = rng.uniform(-0.5, 0.5, (n, nxc))
+    R = rng.uniform(-0.5, 0.5, (n, len(REF_CHANNELS), RefView.ORDERS))
+    return X, XC, R
+
+
+def _python(ctrl, model, dt):
+    """The Python law: Controller.law_function, with the controller's gains."""
+    f = ctrl.law_function(model)
+    k, p = ctrl.gains.to_vector(), model.params.to_vector()
+
+    def ev(x, xc, R):
+        u, xcd = f(x, xc, R, k, p)
+        u = np.array(u).ravel()
+        xcd = np.array(xcd).ravel()
+        return u, (np.asarray(xc, float) + dt * xcd) if ctrl.n_states else xcd
+    return ev
+
+
+def _rel(got, want):
+    return float(np.max(np.abs(got - want) / np.maximum(1, np.abs(want)))) if want.size else 0.0
+
+
+@pytest.mark.parametrize("precision", ["double", "single"])
+@pytest.mark.parametrize("law", list(LAWS))
+def test_generated_c_equals_the_python_law(law, precision, tmp_path):
+    """Against the law's CasADi Function with the gains built in (the
+    expression the C code is generated from, evaluated by CasADi in Python):
+    1e-12 in double, SINGLE_TOL in single.  Against the general law
+    (``Controller.law_function``, gains and parameters as inputs, so a
+    different order of operations): 1e-10 in double."""
+    ctrl, model = LAWS[law]()
+    dt = 2e-3
+    code = codegen(ctrl, tmp_path, model=model, name=law, precision=precision, dt=dt)
+    step = code.load(code.compile(tmp_path / f"{law}.so", flags=("-O1",)))
+    general = _python(ctrl, model, dt)
+    X, XC, R = _samples(model, ctrl.n_states, 1000, np.random.default_rng(7))
+    tol = 1e-12 if precision == "double" else SINGLE_TOL
+    worst = worst_general = 0.0
+    for x, xc, r in zip(X, XC, R):
+        u, xn = step(x, xc, r)
+        if precision == "single":        # the float code sees float inputs
+            x, xc, r = (np.float32(a).astype(float) for a in (x, xc, r))
+        ue, xne = (np.array(v).ravel() for v in code.function(x, xc, r))
+        worst = max(worst, _rel(u, ue), _rel(xn, xne))
+        ug, xng = general(x, xc, r)
+        worst_general = max(worst_general, _rel(ue, ug), _rel(xne, xng))
+    assert worst <= tol, f"{law} ({precision}): worst relative error {worst:.3g}"
+    assert worst_general <= 1e-10, f"{law}: built-in gains vs general law {worst_general:.3g}"
+
+
+def test_a_plain_c_program_builds_against_the_header_alone(tmp_path):
+    ctrl = PositionController(qc.SlidingMode())
+    code = codegen(ctrl, tmp_path, name="fly")
+    src = code.source.read_text()
+    assert "casadi.h" not in src and "#include <math.h>" in src
+    main = tmp_path / "main.c"
+    main.write_text("""
+#include <stdio.h>
+#include "fly.h"
+int main(void) {
+  casadi_real x[FLY_NX] = {0}, ref[FLY_NREF] = {0}, u[FLY_NU], xn[FLY_NXC + 1];
+  casadi_real xc[FLY_NXC + 1] = {0};
+  x[6] = 1.0; ref[3] = 1.0;            /* hover at z = 1 m, z reference 1 m */
+  ref[4] = 0.5;                        /* x reference 0.5 m */
+  if (fly_step(x, xc, ref, u, xn)) return 1;
+  printf("%.17g %.17g %.17g %.17g\\n", u[0], u[1], u[2], u[3]);
+  return 0;
+}
+""")
+    exe = tmp_path / "fly"
+    subprocess.run(["cc", "-std=c99", "-O1", "-o", str(exe), str(main), str(code.source), "-lm"],
+                   check=True, capture_output=True)
+    out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
+    u = np.array([float(v) for v in out.split()])
+    R = np.zeros((len(REF_CHANNELS), RefView.ORDERS))
+    R[3, 0], R[4, 0] = 1.0, 0.5
+    x = np.zeros(12)
+    x[6] = 1.0
+    f = ctrl.law_function(qc.QuadrotorModel())
+    want = np.array(f(x, np.zeros(3), R, ctrl.gains.to_vector(),
+                      qc.QuadrotorModel().params.to_vector())[0]).ravel()
+    np.testing.assert_allclose(u, want, rtol=1e-14, atol=1e-14)
+    assert u[2] > 0            # pitch torque towards +x
+
+
+def test_the_header_documents_the_signature(tmp_path):
+    code = codegen(qc.PID(), tmp_path, name="pid", dt=0.01)
+    h = code.header.read_text()
+    assert "int pid_step(const casadi_real *x, const casadi_real *xc, const casadi_real *ref, " \
+           "casadi_real *u, casadi_real *xc_next);" in h
+    for macro, value in (("PID_NX", 12), ("PID_NXC", 4), ("PID_NU", 4),
+                         ("PID_NREF", len(REF_CHANNELS) * RefView.ORDERS)):
+        assert f"#define {macro} {value}" in h
+    assert "dt = 0.01 s" in h and "xc_next = xc + dt * xc_dot" in h
+    assert "#define casadi_real float" in codegen(qc.PID(), tmp_path, name="pidf",
+                                                  precision="single").source.read_text()
+
+
+def test_step_function_builds_in_gains_and_parameters():
+    f = step_function(qc.PID())
+    assert f.name_in() == ["x", "xc", "R"] and f.sparsity_in(2).shape == (len(REF_CHANNELS),
+                                                                           RefView.ORDERS)
+
+
+@pytest.mark.parametrize("kw, err", [
+    ({"precision": "half"}, ValueError),
+    ({"name": "1bad"}, ValueError),
+    ({"dt": 0.0}, ValueError),
+    ({"gains": qc.SMCGains()}, TypeError),
+])
+def test_bad_arguments(kw, err, tmp_path):
+    with pytest.raises(err):
+        codegen(qc.PID(), tmp_path, **kw)
