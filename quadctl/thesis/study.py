@@ -1059,12 +1059,15 @@ WHY = {
             "the closest of the readings of eqs 4.6-4.10 (table 'pid readings'); what remains "
             "is mostly the trial-and-error altitude (integral gain 133) and the standard-PSO "
             "pitch, which no reading brings close"),
-    "backstepping": ("eqs 4.34-4.40 as printed reproduce Tables 5.6-5.8 within 5 %; Table "
-                     "5.9's altitude shares its design (A3 = 0.5, A4 = 5) with the yaw of "
-                     "Table 5.8, which matches, but the literal law asks for negative "
-                     "voltages during the first 0.36 s, the supply clips them at 0 V and "
-                     "the altitude rises faster than the yaw; its settling is set by the "
-                     "7 s pulse, whose size is estimated from this very entry"),
+    "backstepping": ("eqs 4.34-4.40 as printed reproduce Tables 5.6-5.8 within 2 %; Table "
+                     "5.9's altitude shares its A3, A4 with the yaw of Table 5.8, which "
+                     "matches, but in eq 4.40 the last step couples z5 to z4 through G^T, "
+                     "whose altitude entry (cos cos / m) is 50 times smaller than the yaw's "
+                     "(1/Izz): the altitude's rise then depends on the unpublished A5 (0.5 s "
+                     "to 3.1 s for A5 from 3 to 30; the angles' change by under 1 %) and on "
+                     "the 0 V floor that clips the law's negative voltages in the first "
+                     "0.36 s; its settling is set by the 7 s pulse, whose size is estimated "
+                     "from this very entry"),
     "smc": ("the thesis gives neither its disturbances nor its sign-function implementation; "
             "no reading of the switching or the sampling changes the rise/settling much: "
             "the thesis's roll, pitch and yaw are slower and its altitude faster than eqs "
