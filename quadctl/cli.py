@@ -394,7 +394,8 @@ def _cmd_reproduce(a):
         out = prepare_out(a.out, overwrite=a.overwrite)
     except (ValueError, TypeError, OSError) as exc:
         a.parser.error(str(exc))
-    study = reproduce(out=out, quick=a.quick, jobs=a.jobs, progress=not a.quiet, seed=a.seed)
+    study = reproduce(out=out, quick=a.quick, jobs=a.jobs, progress=not a.quiet, seed=a.seed,
+                      overwrite=a.overwrite)
     report = Path(study.out) / "report.md"
     if study.interrupted:
         _say(f"quadctl reproduce: INTERRUPTED (Ctrl-C) in {study.interrupted}; the report of "

@@ -432,6 +432,7 @@ def test_earlier_report_refused_unless_overwrite_and_runs_never_mix(tmp_path, ca
     (out / "figures").mkdir()
     (out / "report.md").write_text("# an earlier run\n")
     (out / "tables" / "table_5_9.csv").write_text("old")
+    (out / "tables" / "README.txt").write_text("mine too")      # keeps tables/ non-empty
     (out / "figures" / "old.png").write_bytes(b"old")
     (out / "notes.txt").write_text("mine")
     called = _toys(monkeypatch)
@@ -448,4 +449,15 @@ def test_earlier_report_refused_unless_overwrite_and_runs_never_mix(tmp_path, ca
     assert not (out / "tables" / "table_5_9.csv").exists()     # no old table next to the new
     assert not (out / "figures").exists() or not list((out / "figures").glob("old.png"))
     assert (out / "notes.txt").read_text() == "mine"           # not ours: left alone
+    assert (out / "tables" / "README.txt").read_text() == "mine too"
     assert "INTERRUPTED" in (out / "report.md").read_text().splitlines()[0]
+
+
+def test_empty_report_folders_are_not_an_earlier_report(tmp_path, monkeypatch):
+    from quadctl.thesis.report import prepare_out
+
+    (tmp_path / "tables").mkdir()
+    (tmp_path / "figures").mkdir()
+    assert prepare_out(tmp_path) == tmp_path
+    with pytest.raises(TypeError, match="overwrite"):
+        prepare_out(tmp_path, overwrite="yes")

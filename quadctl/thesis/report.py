@@ -348,14 +348,24 @@ def write_report(study: Study) -> Path:
 
 
 def _earlier_report(out: Path) -> list:
-    return [n for n in REPORT_FILES if (out / n).exists() or (out / n).is_symlink()]
+    """The entries of :data:`REPORT_FILES` in ``out`` (folders only when not empty)."""
+    found = []
+    for n in REPORT_FILES:
+        p = out / n
+        if p.is_dir() and not p.is_symlink():
+            if any(p.iterdir()):
+                found.append(n)
+        elif p.exists() or p.is_symlink():
+            found.append(n)
+    return found
 
 
 def prepare_out(out, *, overwrite: bool = False) -> Path:
     """Check the report folder before any work; with ``overwrite``, clear an earlier report.
 
     The folder is created if needed and must be writable.  If it holds an
-    earlier report (any of :data:`REPORT_FILES`), it is refused unless
+    earlier report (any of :data:`REPORT_FILES`; an empty ``tables`` or
+    ``figures`` folder does not count), it is refused unless
     ``overwrite=True``; then the earlier ``report.md``, ``report.html``,
     ``tables/*.csv`` and ``figures/*.png`` are removed (other files are left
     alone), so the new run's files never stand next to the old run's.
