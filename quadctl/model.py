@@ -26,6 +26,8 @@ from functools import cached_property
 import numpy as np
 import casadi as ca
 
+from ._validate import named_vector as _named_vector
+from ._validate import real as _real
 from .params import PARAM_NAMES, QuadrotorParams, motor_coefficients_of
 
 __all__ = [
@@ -102,6 +104,18 @@ def _mixer_inverse_matrix(Kf, Km):
 def _clip_omega_sq(w2, lo2, hi2):
     """Squared rotor speeds clipped to ``[lo2, hi2] = [omega_min^2, omega_max^2]``."""
     return ca.fmin(ca.fmax(w2, lo2), hi2)
+
+
+def _sqrt0(w2):
+    """``sqrt(w2)`` for ``w2 >= 0`` whose derivative is finite everywhere.
+
+    At ``w2 = 0`` (a rotor clipped to ``omega_min = 0``) the derivative of
+    ``sqrt`` is infinite and, times the clip's zero slope, NaN; here both
+    branches of the ``if_else`` and their derivatives stay finite, and the
+    derivative at 0 is 0 (the clipped rotor does not move).
+    """
+    pos = w2 > 0
+    return ca.if_else(pos, ca.sqrt(ca.if_else(pos, w2, 1.0)), 0.0)
 
 
 def _is_casadi(*values) -> bool:
@@ -362,17 +376,22 @@ class QuadrotorModel:
             tol = 1e-9 * (P["mass"] * P["g"] / (4 * P["Kf"]))
             sat = ca.logic_or(w2_cmd < lo**2 - tol, w2_cmd > hi**2 + tol)
             if self.ideal_actuators:
-                return u, ca.sign(w2_cmd) * ca.sqrt(ca.fabs(w2_cmd)), ca.if_else(sat, 1.0, 0.0)
+                return u, ca.sign(w2_cmd) * _sqrt0(ca.fabs(w2_cmd)), ca.if_else(sat, 1.0, 0.0)
             lo2, hi2 = lo**2, hi**2
             if self.allocation == "priority":
                 a = u[0] / (4 * P["Kf"])  # collective share: w2_cmd = a + t
                 tq = w2_cmd - a
                 tmin, tmax = ca.mmin(tq), ca.mmax(tq)
-                scale = ca.fmin(1.0, (hi2 - lo2) / ca.fmax(tmax - tmin, 1e-300))
+                # torques scaled down where their spread exceeds the range; a safe
+                # division: both branches, and their derivatives, stay finite
+                # (room is inf without an upper speed limit, the spread 0 at hover)
+                span, room = tmax - tmin, hi2 - lo2
+                wide = span > room
+                scale = ca.if_else(wide, room, 1.0) / ca.if_else(wide, span, 1.0)
                 a = ca.fmin(ca.fmax(a, lo2 - scale * tmin), hi2 - scale * tmax)
                 w2_cmd = a + scale * tq
             w2 = _clip_omega_sq(w2_cmd, lo2, hi2)
-            omega = ca.sqrt(w2)
+            omega = _sqrt0(w2)
         elif self.actuation == "rotor_speed":
             omega = ca.fmin(ca.fmax(u, lo), hi)
             sat = ca.logic_or(u < lo, u > hi)
@@ -458,9 +477,10 @@ class QuadrotorModel:
         if _is_casadi(U, p):
             P = self.param_dict(p)
             w2 = ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"]), ca.vec(ca.vertcat(U)))
-            return ca.sqrt(_clip_omega_sq(w2, P["omega_min"] ** 2, P["omega_max"] ** 2))
-        P = self.param_dict(np.asarray(p, dtype=float).ravel())
-        w2 = _mixer_inverse_matrix(P["Kf"], P["Km"]) @ np.asarray(U, dtype=float).ravel()
+            return _sqrt0(_clip_omega_sq(w2, P["omega_min"] ** 2, P["omega_max"] ** 2))
+        P = self.param_dict(self._pvec(p))
+        U = _named_vector(U, np.zeros(4), _INPUT_NAMES["wrench"], "U")
+        w2 = _mixer_inverse_matrix(P["Kf"], P["Km"]) @ U
         return np.sqrt(np.clip(w2, P["omega_min"] ** 2, P["omega_max"] ** 2))
 
     def adapt_command(self, u, output: str, p):
@@ -714,7 +734,11 @@ class QuadrotorModel:
             return params.to_vector()
         v = np.asarray(params, dtype=float).ravel()
         if v.size != self.np:
-            raise ValueError(f"params must have {self.np} entries, got {v.size}")
+            raise ValueError(f"params must have {self.np} entries ({', '.join(PARAM_NAMES)}), "
+                             f"got {v.size}")
+        if np.isnan(v).any():  # inf is a legitimate omega_max
+            i = int(np.argmax(np.isnan(v)))
+            raise ValueError(f"params must not be NaN; params[{i}] ({PARAM_NAMES[i]}) is NaN")
         return v
 
     def hover_state(self, z: float = 0.0, params: QuadrotorParams | None = None) -> np.ndarray:
@@ -738,7 +762,9 @@ class QuadrotorModel:
         (16,)
         """
         x = np.zeros(self.nx)
-        x[6] = z
+        x[6] = _real(z, "z")
+        if params is not None and not isinstance(params, QuadrotorParams):
+            raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
         if self.actuation == "voltage":
             x[12:16] = (params or self.params).hover_speed
         return x
@@ -775,10 +801,13 @@ class QuadrotorModel:
 
         Parameters
         ----------
-        x : array_like, shape (nx,)
-        u : array_like, shape (4,)
+        x : array_like, shape (nx,), or dict
+            State (a dict state name -> value sets those, the rest zero).
+        u : array_like, shape (4,), or dict
+            Input in this model's actuation units (or a dict input name ->
+            value).
         params : QuadrotorParams or array_like, optional
-        d : array_like, shape (6,), optional
+        d : array_like, shape (6,), or dict, optional
             Disturbance force [N] and torque [N m].
 
         Returns
@@ -786,14 +815,25 @@ class QuadrotorModel:
         numpy.ndarray
             Shape ``(nx,)``.
 
+        Raises
+        ------
+        ValueError
+            A vector of the wrong length, an unknown name or a non-finite
+            entry (the message names the argument and the expected length).
+
         Examples
         --------
         >>> m = QuadrotorModel()
         >>> float(m.rhs(m.hover_state(), [0, 0, 0, 0])[7])   # free fall
         -9.81
         """
-        d = np.zeros(6) if d is None else np.asarray(d, float)
-        return np.asarray(self.f(np.asarray(x, float), np.asarray(u, float), self._pvec(params), d)).ravel()
+        if x is None or u is None:
+            raise TypeError(f"rhs needs x ({self.nx} entries) and u (4 entries), got "
+                            f"{'x' if x is None else 'u'}=None")
+        xv = _named_vector(x, np.zeros(self.nx), self.state_names, "x")
+        uv = _named_vector(u, np.zeros(4), self.input_names, "u")
+        dv = _named_vector(d, np.zeros(6), DISTURBANCE_NAMES, "d")
+        return np.asarray(self.f(xv, uv, self._pvec(params), dv)).ravel()
 
     def as_iosystem(self, params=None, **kw):
         """This model as a python-control ``NonlinearIOSystem``.

@@ -365,3 +365,28 @@ def test_backend_c_without_a_compiled_library_says_why(monkeypatch):
     r = qc.simulate(qc.QuadrotorModel(), qc.PID(), sc)
     assert closed_loop(qc.QuadrotorModel(), qc.PID(), sc).backend == "vm" and not r.diverged
     qc.simulation.clear_cache()
+
+
+# -- model functions: wrong lengths are named, not CasADi-internal ---------------------
+@pytest.mark.parametrize("args, pattern", [
+    ((np.zeros(11), np.zeros(4)), r"x must have 12 entries \(phi, .*\), got shape \(11,\)"),
+    ((np.zeros(12), np.zeros(3)), r"u must have 4 entries \(U1, U2, U3, U4\), got shape \(3,\)"),
+    ((np.zeros(12), np.zeros(4), None, np.zeros(5)), r"d must have 6 entries"),
+    ((np.zeros(12), np.zeros(4), np.ones(3)), r"params must have"),
+    ((np.r_[np.nan, np.zeros(11)], np.zeros(4)), r"x must be finite; x\[0\] \(phi\)"),
+    (({"rol": 0.1}, np.zeros(4)), r"x: unknown name 'rol'"),
+])
+def test_model_rhs_names_the_bad_argument(args, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        qc.QuadrotorModel().rhs(*args)
+
+
+def test_model_rhs_takes_dicts_and_numpy_scalars():
+    m = qc.QuadrotorModel()
+    f = m.rhs({"z": np.float32(2.0)}, {"U1": np.float64(m.params.mass * m.params.g)})
+    np.testing.assert_allclose(f, 0.0, atol=1e-12)    # hover at z = 2: at rest
+    with pytest.raises(ValueError, match=r"z must not be NaN"):
+        m.hover_state(z=math.nan)
+    with pytest.raises(ValueError, match=r"z must be finite"):
+        m.hover_state(z=math.inf)
+    assert m.hover_state(z=np.int64(3))[m.state_names.index("z")] == 3.0

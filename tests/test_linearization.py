@@ -366,3 +366,97 @@ def test_voltage_model_linearizes():
     # motor poles: -(r1 + 2 r2 Omega_h) = -1 / motor time constant
     motor = np.diag(sys.A)[12:]
     np.testing.assert_allclose(motor, -1.0 / P.motor_time_constant, rtol=1e-10)
+
+
+# ---------------------------------------------------------------------------
+# every model option: finite Jacobians that are the derivatives
+# ---------------------------------------------------------------------------
+MODEL_OPTIONS = [
+    dict(actuation="wrench"),
+    dict(actuation="wrench", ideal_actuators=True),
+    dict(actuation="wrench", allocation="priority"),
+    dict(actuation="rotor_speed"),
+    dict(actuation="voltage"),
+]
+
+
+def _central_differences_d(m, x, u, p, h=1e-5):
+    f = lambda dd: m.rhs(x, u, p, dd)  # noqa: E731
+    Bd = np.empty((m.nx, m.nd))
+    for j in range(m.nd):
+        e = np.zeros(m.nd)
+        e[j] = h
+        Bd[:, j] = (f(e) - f(-e)) / (2 * h)
+    return Bd
+
+
+@pytest.mark.parametrize("fidelity", ["thesis", "exact"])
+@pytest.mark.parametrize("options", MODEL_OPTIONS, ids=lambda o: "-".join(map(str, o.values())))
+def test_every_model_option_linearizes_finite_at_hover(options, fidelity):
+    """A, B and Bd at hover are finite and equal central differences of model.rhs.
+
+    (The priority allocation once gave NaN in B: the derivative of a safe
+    division through the branch not taken.)"""
+    m = qc.QuadrotorModel(fidelity=fidelity, **options)
+    x, u = m.hover_state(z=2.0), m.hover_input()
+    sys = linearize(m, x, u, disturbances=True)
+    A, B, Bd = sys.A, sys.B[:, :m.nu], sys.B[:, m.nu:]
+    for M in (A, B, Bd):
+        assert np.isfinite(M).all()
+    A_fd, B_fd = central_differences(m, x, u, P)
+    for M, M_fd in ((A, A_fd), (B, B_fd), (Bd, _central_differences_d(m, x, u, P))):
+        scale = np.abs(M_fd).max()
+        np.testing.assert_allclose(M, M_fd, rtol=1e-6, atol=1e-6 * scale)
+
+
+def test_priority_allocation_has_the_channel_transfer_functions():
+    """At hover no rotor saturates, so the priority allocation is the clip
+    one: the same double integrators (channel_tf failed on NaN before)."""
+    mp = qc.QuadrotorModel(allocation="priority")
+    for ch in ("roll", "pitch", "yaw", "altitude"):
+        G, G0 = channel_tf(mp, ch), channel_tf(qc.QuadrotorModel(), ch)
+        np.testing.assert_allclose(G.num[0][0], G0.num[0][0], rtol=1e-9)
+        np.testing.assert_allclose(G.den[0][0], G0.den[0][0], rtol=1e-9)
+
+
+@pytest.mark.parametrize("options", MODEL_OPTIONS, ids=lambda o: "-".join(map(str, o.values())))
+def test_every_closed_loop_linearizes_finite(options):
+    """The closed loop of every model option with the PID: finite A and B."""
+    cl = qc.closed_loop(qc.QuadrotorModel(**options), qc.PID())
+    sys = cl.linearize({"altitude": 2.0}, disturbances=True)
+    assert np.isfinite(sys.A).all() and np.isfinite(sys.B).all()
+
+
+def test_saturated_rotors_linearize_finite():
+    """A rotor clipped to omega_min = 0: its speed's derivative is 0, not
+    inf * 0 = NaN, and the Jacobians equal central differences (the point
+    is away from the clip's kinks)."""
+    m = qc.QuadrotorModel()
+    x = m.hover_state()
+    x[[1, 3, 5]] = [0.5, -0.3, 0.8]                # spinning: the gyroscopic term matters
+    u = np.array([1.0, 1.0, 0.0, 0.0])               # rotor 2 or 4 needs Omega^2 < 0
+    w2 = np.asarray(m.mixer_inverse(u, P.to_vector())).ravel()
+    assert (w2 < 0).any() and (w2 > 0).any()
+    sys = linearize(m, x, u)
+    assert np.isfinite(sys.A).all() and np.isfinite(sys.B).all()
+    A_fd, B_fd = central_differences(m, x, u, P, h=1e-7)
+    for M, M_fd in ((sys.A, A_fd), (sys.B, B_fd)):
+        np.testing.assert_allclose(M, M_fd, rtol=1e-5, atol=1e-6 * np.abs(M_fd).max())
+
+
+def test_priority_allocation_scaling_torques_linearizes_finite():
+    """Torques whose spread exceeds the rotors' range (omega_max = 200 rad/s):
+    the scaled branch, finite and equal to central differences."""
+    p = P.replace(omega_max=200.0)
+    m = qc.QuadrotorModel(p, allocation="priority")
+    u = np.array([6.0, 1.5, -1.0, 0.02])
+    x = m.hover_state()
+    sys = linearize(m, x, u, p)
+    assert np.isfinite(sys.A).all() and np.isfinite(sys.B).all()
+    A_fd, B_fd = central_differences(m, x, u, p, h=1e-7)
+    for M, M_fd in ((sys.A, A_fd), (sys.B, B_fd)):
+        np.testing.assert_allclose(M, M_fd, rtol=1e-5, atol=1e-6 * np.abs(M_fd).max())
+    # the torques are really scaled, all by one factor (their ratios are kept)
+    U = np.asarray(m.actuator(x, u, p.to_vector())[0]).ravel()
+    assert 0 < U[1] < u[1]
+    np.testing.assert_allclose(U[1:] / u[1:], U[1] / u[1], rtol=1e-9)

@@ -573,7 +573,8 @@ class ClosedLoop:
         :meth:`linearize` and :meth:`as_iosystem`.
     reference_names : tuple of str
         The reference inputs ``r``: ``ref_phi .. ref_y`` (values), then
-        ``ref_phi_d1 .. ref_y_d1`` (first derivatives), up to the third.
+        ``ref_phi_d1 .. ref_y_d1`` (first derivatives), and so on up to
+        the derivatives of order ``RefView.ORDERS - 1`` that the laws read.
     traj : casadi.Function
         ``traj(z0, k, p, pc, s) -> (Z, Y)``: augmented states and outputs at
         each of the ``N + 1`` samples (compiled on first use).
@@ -600,8 +601,8 @@ class ClosedLoop:
     --------
     >>> import quadctl as qc
     >>> cl = qc.closed_loop(qc.QuadrotorModel(), qc.PID.preset("apso"))
-    >>> cl.state_names[-4:], cl.reference_names[:2], len(cl.reference_names)
-    (('int_phi', 'int_theta', 'int_psi', 'int_z'), ('ref_phi', 'ref_theta'), 24)
+    >>> cl.state_names[-4:], cl.reference_names[:2], cl.reference_names[6]
+    (('int_phi', 'int_theta', 'int_psi', 'int_z'), ('ref_phi', 'ref_theta'), 'ref_phi_d1')
     >>> sys = cl.linearize({"altitude": 4.0})           # about hover at z = 4 m
     >>> poles = sys.poles()
     >>> int((abs(poles) < 1e-9).sum()), bool((poles.real[abs(poles) >= 1e-9] < 0).all())
@@ -667,7 +668,8 @@ class ClosedLoop:
 
     @cached_property
     def reference_names(self) -> tuple:
-        """Reference inputs: values, then first to third derivatives, per channel."""
+        """Reference inputs: values, then their derivatives (order 1 to
+        ``RefView.ORDERS - 1``), per channel."""
         return tuple(f"ref_{c}" if o == 0 else f"ref_{c}_d{o}"
                      for o in range(_ORDERS) for c in REF_CHANNELS)
 
@@ -858,8 +860,8 @@ class ClosedLoop:
         >>> import quadctl as qc
         >>> cl = qc.closed_loop(qc.QuadrotorModel(), qc.PID())
         >>> sys = cl.linearize()
-        >>> sys.nstates, sys.ninputs, sys.input_labels[3]
-        (16, 24, 'ref_z')
+        >>> sys.nstates, sys.ninputs == len(cl.reference_names), sys.input_labels[3]
+        (16, True, 'ref_z')
         """
         import control
 
@@ -927,8 +929,8 @@ class ClosedLoop:
         >>> sc = qc.Scenario.tilt(15, t_final=1.0)
         >>> cl = qc.closed_loop(qc.QuadrotorModel(), qc.PID.preset("apso"), sc)
         >>> sys = cl.as_iosystem()
-        >>> sys.ninputs, sys.nstates
-        (24, 16)
+        >>> sys.ninputs == len(cl.reference_names), sys.nstates
+        (True, 16)
         >>> t = np.linspace(0, 1, 101)
         >>> x0 = np.r_[sc.initial_state(), np.zeros(4)]
         >>> resp = ct.input_output_response(sys, t, cl.reference_inputs(t).T, x0,
