@@ -17,6 +17,28 @@ is given the cost ``+inf``; the optimizer never sees a NaN.  Ctrl-C
 with ``TuningResult.interrupted`` set; interrupted before any candidate had a
 finite cost, there is nothing to return and ``KeyboardInterrupt`` is raised
 again, as for any Python computation stopped by Ctrl-C.
+
+Gains valid for the integrator
+------------------------------
+The simulations are fixed-step RK4 (step ``dt`` of the scenario).  A
+candidate whose closed loop has a pole the step cannot follow is judged by
+integration error, not by its control (an optimizer finds and rewards such
+gains).  So every candidate is checked before its cost counts, by this rule:
+the closed loop is linearized at the scenario's equilibrium (its final
+references, the plant parameters of the scenario, no disturbance; the
+controller states solved so that the vector field vanishes), and for every
+pole ``lambda`` with ``z = dt * lambda`` the *RK4 ratio*
+``rho = |z| / r(arg z)`` is formed, ``r(theta)`` being the radius of RK4's
+stability region ``|1 + z + z^2/2 + z^3/6 + z^4/24| <= 1`` in that direction
+(2.785 on the negative real axis, 2*sqrt(2) on the imaginary axis; poles in
+the right half plane use the imaginary-axis radius: their growth is the
+simulation's business, not the step's).  A candidate is valid when the
+largest ``rho`` is at most :data:`RK4_SAFETY` (0.9).  ``tune``'s
+``integrator_check`` says what happens to the others: ``"reject"`` (cost
+``+inf``, the default), ``"penalize"`` (cost times ``(rho / 0.9) ** 4``,
+exploitable in principle, kept for searches that need a gradient towards
+the region) or ``"off"``.  :func:`rk4_ratio` computes ``rho`` for a batch
+of gains.
 """
 
 from __future__ import annotations
@@ -32,13 +54,16 @@ from . import _validate as _v
 from ._progress import Progress
 from .controllers.base import Controller
 from .costs import get_cost
-from .model import QuadrotorModel
+from .model import STATE_NAMES, QuadrotorModel
 from .optimize._common import STATUS_INTERRUPTED as _STATUS_INTERRUPTED
 from .scenarios import Scenario
 from .simulation import evaluate_cost, simulate
 from .tables import Table
 
-__all__ = ["tune", "TuningResult", "GainSpace"]
+__all__ = ["tune", "TuningResult", "GainSpace", "rk4_ratio", "RK4_SAFETY"]
+
+RK4_SAFETY = 0.9
+"""Largest admitted fraction of RK4's stability radius (see the module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -166,6 +191,143 @@ class GainSpace:
         return out
 
 
+# ----------------------------------------------------------------------------
+# the integrator check
+# ----------------------------------------------------------------------------
+_RADIUS = {}  # the RK4 stability radius on a grid of directions (computed once)
+_JACOBIANS = {}  # id(field) -> (field, mapped Jacobian per batch size)
+
+
+def _rk4_radius(theta: np.ndarray) -> np.ndarray:
+    """Radius of RK4's stability region in the direction ``theta`` (rad, in [0, pi])."""
+    if "grid" not in _RADIUS:
+        th = np.linspace(0.5 * np.pi, np.pi, 1801)
+        r = np.linspace(1e-4, 3.5, 35000)
+        z = r[None, :] * np.exp(1j * th[:, None])
+        amp = np.abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24)
+        out = amp > 1.0
+        first = np.where(out.any(axis=1), out.argmax(axis=1), r.size - 1)
+        _RADIUS["grid"] = (th, r[np.maximum(first - 1, 0)])
+    th, rad = _RADIUS["grid"]
+    return np.interp(np.maximum(theta, 0.5 * np.pi), th, rad)
+
+
+def _jacobian(cl, B: int):
+    """``J(z, r, k, p, pc, d) -> (zdot, dzdot/dz)`` of the closed loop, mapped over ``B``."""
+    import casadi as ca
+
+    F = cl.field
+    entry = _JACOBIANS.get(id(F))
+    if entry is None or entry[0] is not F:
+        z = ca.SX.sym("z", F.size1_in(0))
+        ins = [z] + [ca.SX.sym(F.name_in(i), F.size1_in(i)) for i in range(1, F.n_in())]
+        f = F(*ins)
+        J = ca.Function("qc_tune_jac", ins, [f, ca.jacobian(f, z)])
+        entry = _JACOBIANS[id(F)] = (F, J, {})
+    maps = entry[2]
+    if B not in maps:
+        maps[B] = entry[1].map(B)
+    return maps[B]
+
+
+def rk4_ratio(model: QuadrotorModel, controller: Controller, scenario: Scenario,
+              gains=None) -> np.ndarray:
+    """The RK4 ratio of each gain set: its fastest pole against RK4's stability region.
+
+    The rule is the module docstring's: the closed loop linearized at the
+    scenario's equilibrium, ``rho = max |dt lambda| / r(arg(dt lambda))``
+    over its poles, ``r`` the radius of RK4's stability region in that
+    direction (2.785 on the negative real axis).  ``rho <= RK4_SAFETY``
+    (0.9) is what :func:`tune` admits.
+
+    Parameters
+    ----------
+    model : QuadrotorModel
+    controller : Controller
+        Its gains are the default.
+    scenario : Scenario
+        Gives ``dt``, the operating references (their final values) and the
+        plant parameters.
+    gains : array_like, shape (B, n_gains), optional
+        Gain sets in ``controller.gains_type.names()`` order (default: the
+        controller's).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(B,)``.  ``inf`` where the Jacobian is not finite.
+
+    Examples
+    --------
+    >>> import quadctl as qc
+    >>> sc = qc.Scenario.tilt(15)
+    >>> rho = qc.tuning.rk4_ratio(qc.QuadrotorModel(), qc.PID(), sc,
+    ...                           [qc.PIDGains.preset("apso").to_vector()])
+    >>> bool(rho[0] < qc.tuning.RK4_SAFETY)
+    True
+    """
+    return _RK4Check(model, controller, scenario)(gains)
+
+
+class _RK4Check:
+    """:func:`rk4_ratio` with the per-scenario work (closed loop, operating point) done once."""
+
+    def __init__(self, model, controller, scenario):
+        from .simulation import closed_loop
+
+        if not isinstance(scenario, Scenario):
+            raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+        self.base = controller.gains.to_vector()
+        self.dt = scenario.dt
+        cl = self.cl = closed_loop(model, controller)
+        r = cl.reference_inputs(scenario.t_final, scenario)[0]
+        values = [n[len("ref_"):] for n in cl.reference_names if "_d" not in n[len("ref_"):]]
+        r[len(values):] = 0.0  # an equilibrium: constant references
+        params = scenario.params if scenario.params is not None else model.params
+        p, pc = params.to_vector(), model.params.to_vector()
+        d = np.zeros(cl.field.size1_in(5))
+        try:
+            z = cl.equilibrium(r, params=params)
+        except ValueError:
+            z = np.r_[np.asarray(model.hover_state(0.0, params=params), dtype=float),
+                      np.zeros(cl.nc)]
+            z[[model.state_names.index(c) for c in values]] = r[:len(values)]
+        self.nz = cl.nx + cl.nc
+        self.z, self.vectors = z, (r, p, pc, d)
+        self.free = np.arange(len(STATE_NAMES), self.nz)
+
+    def __call__(self, gains=None, h_lambda: bool = False):
+        base, nz, free = self.base, self.nz, self.free
+        G = np.atleast_2d(np.asarray(base if gains is None else gains, dtype=float))
+        if G.ndim != 2 or G.shape[1] != base.size:
+            raise ValueError(f"gains must have shape (B, {base.size}), got {G.shape}")
+        B = G.shape[0]
+        Z = np.tile(self.z, (B, 1))
+        J = _jacobian(self.cl, B)
+        R, P, PC, D = (np.tile(v, (B, 1)).T for v in self.vectors)
+        K = G.T
+        with np.errstate(all="ignore"):
+            for it in range(8):
+                Fv, A = J(Z.T, R, K, P, PC, D)
+                Fv = np.array(Fv, dtype=float).T                                    # (B, nz)
+                A = np.array(A, dtype=float).reshape(nz, B, nz).transpose(1, 0, 2)  # (B, nz, nz)
+                ok = np.isfinite(Fv).all(axis=1) & np.isfinite(A).all(axis=(1, 2))
+                if not free.size or it == 7 or not ok.any() or \
+                        np.abs(Fv[ok]).max(initial=0.0) < 1e-10:
+                    break
+                step = -np.einsum("bij,bj->bi", np.linalg.pinv(A[ok][:, :, free]), Fv[ok])
+                Z[np.ix_(np.flatnonzero(ok), free)] += step
+            finite = np.isfinite(A).all(axis=(1, 2))
+            rho, hl = np.full(B, np.inf), np.full(B, np.inf)
+            if finite.any():
+                lam = np.linalg.eigvals(A[finite]) * self.dt
+                zabs = np.abs(lam)
+                theta = np.abs(np.angle(lam))
+                rho[finite] = np.max(np.where(zabs > 0, zabs / _rk4_radius(theta), 0.0), axis=1)
+                hl[finite] = zabs.max(axis=1)
+        return (rho, hl) if h_lambda else rho
+
+
 @dataclass(frozen=True, repr=False)
 class TuningResult:
     """What :func:`tune` returns.
@@ -210,6 +372,19 @@ class TuningResult:
         then `gains` and `cost` are the best *so far* (the best candidate
         evaluated completely before the interruption), ``success`` is
         ``False`` and repr and table say "interrupted".
+    response : SimulationResult or None
+        The tuned controller's run on the first scenario (``stepinfo`` is
+        its :meth:`~quadctl.simulation.SimulationResult.stepinfo`).
+    integrator : dict
+        The integrator check of the returned gains (module docstring):
+        ``"check"`` (the mode), ``"rho"`` (largest RK4 ratio over the
+        scenarios), ``"h_lambda"`` (largest ``dt |lambda|``), ``"valid"``
+        (``rho <= RK4_SAFETY``).
+    on_bounds : tuple of (str, str)
+        Tuned gains that sit on a bound of the space (within 0.1 % of its
+        width in the optimizer's coordinates), with ``"low"`` or ``"high"``:
+        the box, not the cost, chose those values.  ``tune`` warns about
+        them and repr and table say so.
 
     Examples
     --------
@@ -222,12 +397,13 @@ class TuningResult:
     >>> type(res.gains).__name__, sorted(res.validation)
     ('PIDGains', ['cost', 'cost_fine', 'dt_fine', 'rel_diff'])
     >>> print(res.table())                                   # doctest: +ELLIPSIS
-    | gain | value | bounds |
-    | --- | --- | --- |
-    | roll_kp | ... | [1, 100] |
-    | roll_kd | ... | [1, 50] |
+    | gain | value | bounds | on bound |
+    | --- | --- | --- | --- |
+    | roll_kp | ... | [1, 100] | ... |
+    | roll_kd | ... | [1, 50] | ... |
     <BLANKLINE>
     Table: pso: cost ... after 12 simulations
+    ...
     """
 
     gains: object
@@ -242,6 +418,9 @@ class TuningResult:
     scenarios: tuple = field(default=())
     validation: dict = field(default_factory=dict)
     interrupted: bool = False
+    response: object = None
+    integrator: dict = field(default_factory=dict)
+    on_bounds: tuple = ()
 
     @property
     def success(self) -> bool:
@@ -264,25 +443,76 @@ class TuningResult:
         Returns
         -------
         Table
-            One row per tuned gain: value and bounds (``log`` marks a
-            log-scale bound); the caption gives the method and the cost.
-            ``print`` it for Markdown.
+            One row per tuned gain: value, bounds (``log`` marks a
+            log-scale bound) and ``low``/``high`` when the gain sits on
+            that bound (else ``-``); the caption gives the method and the cost, the
+            notes the gains on bounds, the integrator check and the tuned
+            response's largest overshoot.  ``print`` it for Markdown.
         """
-        rows = [[n, float(getattr(self.gains, n)), f"[{lo:g}, {hi:g}]{' log' if s == 'log' else ''}"]
+        where = dict(self.on_bounds)
+        rows = [[n, float(getattr(self.gains, n)),
+                 f"[{lo:g}, {hi:g}]{' log' if s == 'log' else ''}", where.get(n, "-")]
                 for n, (lo, hi, s) in self.space.bounds.items()]
         what = "INTERRUPTED, best so far: " if self.interrupted else ""
         notes = (["interrupted (Ctrl-C): the gains are the best found before the interruption, "
                   "not the result of the full run"] if self.interrupted else [])
-        return Table(["gain", "value", "bounds"], rows, fmt=[None, ".5g", None],
+        notes += self._notes()
+        return Table(["gain", "value", "bounds", "on bound"], rows, fmt=[None, ".5g", None, None],
                      caption=f"{self.method}: {what}cost {self.cost:.6g} after "
                              f"{self.n_simulations} simulations", notes=notes)
+
+    def _notes(self) -> list:
+        out = []
+        if self.on_bounds:
+            out.append("on a bound (the box, not the cost, chose them): " + ", ".join(
+                f"{n} = {getattr(self.gains, n):.4g} ({w})" for n, w in self.on_bounds))
+        ig = self.integrator
+        if ig and ig.get("check") != "off":
+            out.append(f"integrator check: RK4 ratio {ig['rho']:.3g} "
+                       f"({'inside' if ig['valid'] else 'OUTSIDE'} RK4's region, limit "
+                       f"{RK4_SAFETY:g}; max dt|lambda| {ig['h_lambda']:.3g})")
+        worst = self._worst_overshoot()
+        if worst is not None:
+            out.append(f"tuned response: largest overshoot {worst[1]:.3g} % ({worst[0]})")
+        return out
+
+    def _worst_overshoot(self):
+        vals = [(c, float(s.Overshoot)) for c, s in (self.stepinfo or {}).items()
+                if math.isfinite(float(s.Overshoot))]
+        return max(vals, key=lambda v: v[1]) if vals else None
+
+    def stepinfo_table(self) -> Table:
+        """The tuned response's step characteristics, one row per channel.
+
+        Returns
+        -------
+        Table
+            Channel, overshoot [%], rise and settling time [s] and the
+            steady-state error (signal units: rad or m) of :attr:`stepinfo`
+            (the first scenario).
+        """
+        rows = [[c, float(s.Overshoot), float(s.RiseTime), float(s.SettlingTime),
+                 float(s.SteadyStateError)] for c, s in (self.stepinfo or {}).items()]
+        sc = self.scenarios[0].name if self.scenarios else "the first scenario"
+        return Table(["channel", "overshoot [%]", "rise time [s]", "settling time [s]",
+                      "steady-state error"], rows, fmt=[None, ".3g", ".3g", ".3g", ".2g"],
+                     caption=f"{self.method}-tuned response on {sc}")
 
     def __repr__(self):
         msg = getattr(self.optimizer_result, "message", "")
         g = ", ".join(f"{n}={getattr(self.gains, n):.4g}" for n in self.space.names)
         what = "INTERRUPTED, best so far: " if self.interrupted else ""
+        extra = ""
+        if self.on_bounds:
+            extra += "; ON BOUNDS: " + ", ".join(f"{n} ({w})" for n, w in self.on_bounds)
+        worst = self._worst_overshoot()
+        if worst is not None:
+            extra += f"; overshoot up to {worst[1]:.3g} % ({worst[0]})"
+        ig = self.integrator
+        if ig and ig.get("check") != "off" and not ig.get("valid", True):
+            extra += f"; OUTSIDE RK4's region (ratio {ig['rho']:.3g})"
         return (f"<TuningResult {self.method}: {what}cost {self.cost:.6g} after "
-                f"{self.n_simulations} simulations in {self.wall_time:.2f} s ({msg}); {g}>")
+                f"{self.n_simulations} simulations in {self.wall_time:.2f} s ({msg}); {g}{extra}>")
 
     def _repr_html_(self):
         return "<pre>" + repr(self).replace("<", "&lt;").replace(">", "&gt;") + "</pre>"
@@ -302,7 +532,8 @@ def _method(method):
 def tune(controller: Controller, space, scenarios=None, cost="thesis", method="apso", *,
          model: QuadrotorModel | None = None, popsize: int = 30, maxiter: int = 100, rng=None,
          workers: int | None = None, progress: bool = False, callback=None,
-         validate: float | bool = 1e-3, **options) -> TuningResult:
+         validate: float | bool = 1e-3, integrator_check: str = "reject",
+         **options) -> TuningResult:
     """Tune a controller's gains against scenarios and a cost.
 
     Parameters
@@ -337,6 +568,13 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
         Re-simulate the best gains at a four times finer step and warn when
         their cost changes by more than this relative tolerance (default 0.1 %;
         ``False`` skips it; see ``TuningResult.validation``).
+    integrator_check : {"reject", "penalize", "off"}
+        What happens to a candidate outside the fixed-step RK4's valid
+        region (the rule of the module docstring: the closed loop's poles at
+        the scenario's equilibrium, RK4 ratio above :data:`RK4_SAFETY`):
+        ``"reject"`` (default) gives it the cost ``+inf``; ``"penalize"``
+        multiplies its cost by ``(rho / RK4_SAFETY) ** 4``; ``"off"`` judges
+        it by its simulated cost alone.
     **options
         Passed to the optimizer (e.g. ``w_min``, ``c1``).
 
@@ -356,10 +594,23 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
         Bad arguments, before any simulation: the message names the argument
         and the value.
 
+    Warns
+    -----
+    RuntimeWarning
+        When tuned gains sit on a bound of the space (they are listed in
+        ``TuningResult.on_bounds``: widen that bound, or accept that the box
+        decided), when the returned gains fail the integrator check (only
+        possible with ``"penalize"`` or ``"off"``), and as described for
+        ``validate`` and interruptions.
+
     Notes
     -----
     A candidate whose cost is not finite (a diverged run, or a NaN from any
-    source) counts as ``+inf``, so the optimizer never sees NaN.
+    source) counts as ``+inf``, so the optimizer never sees NaN.  The
+    returned result carries the tuned response (``response``,
+    ``stepinfo``; :meth:`TuningResult.stepinfo_table`): check the
+    overshoot before flying the gains -- a cost such as eq 5.1 weights
+    effort and error, not overshoot.
 
     Examples
     --------
@@ -396,6 +647,7 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
         validate = _v.nonnegative(validate, "validate")
     if model is not None and not isinstance(model, QuadrotorModel):
         raise TypeError(f"model must be a QuadrotorModel or None, got {type(model).__name__}")
+    _v.choice(integrator_check, "integrator_check", ("reject", "penalize", "off"))
     cost = get_cost(cost)
     model = model or QuadrotorModel()
     mname, opt = _method(method)
@@ -404,11 +656,17 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
     base = controller.gains.to_vector()
     n_sims = [0]
     best = {"f": math.inf, "x": None}  # best complete evaluation so far (for Ctrl-C)
+    checks = ([] if integrator_check == "off" else
+              [_RK4Check(model, controller, sc) for sc in scenarios])
+
+    def rho_of(G):
+        return np.max([c(G) for c in checks], axis=0) if checks else np.zeros(len(G))
 
     def fitness(X):
         X = np.atleast_2d(X)
         G = np.tile(base, (X.shape[0], 1))
         G[:, cols] = space.to_gains(X)
+        rho = rho_of(G)
         total = np.zeros(X.shape[0])
         for sc in scenarios:
             r = evaluate_cost(model, controller, sc, gains=G, cost=cost, workers=workers,
@@ -417,6 +675,11 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
             c[np.asarray(r.diverged, dtype=bool)] = np.inf
             total += c
             n_sims[0] += X.shape[0]
+        bad = ~(rho <= RK4_SAFETY)
+        if integrator_check == "reject":
+            total[bad] = np.inf
+        elif integrator_check == "penalize":
+            total[bad] *= (rho[bad] / RK4_SAFETY) ** 4
         i = int(np.argmin(total))
         if total[i] < best["f"]:
             best["f"], best["x"] = float(total[i]), np.array(X[i], dtype=float)
@@ -474,6 +737,27 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
     tuned = controller.with_gains(gains)
     r0 = simulate(model, tuned, scenarios[0], cost=cost, label=f"{mname} tuned")
     info = r0.stepinfo()
+    checks = checks or [_RK4Check(model, controller, sc) for sc in scenarios]
+    both = [c(gvec[None, :], h_lambda=True) for c in checks]
+    rho, h_lam = (max(float(v[i][0]) for v in both) for i in (0, 1))
+    integrator = {"check": integrator_check, "rho": rho, "h_lambda": h_lam,
+                  "valid": bool(rho <= RK4_SAFETY)}
+    if not integrator["valid"] and math.isfinite(fun):
+        warnings.warn(f"tune ({mname}): the tuned gains lie outside RK4's valid region (RK4 "
+                      f"ratio {rho:.3g} > {RK4_SAFETY:g}, dt |lambda| = {h_lam:.3g}): their cost "
+                      "is integration error as much as control; use integrator_check='reject' "
+                      "or a smaller dt", RuntimeWarning, stacklevel=2)
+    lo_hi = np.array(space.optimizer_bounds())
+    xb = space.from_gains(gvec[cols][None, :])[0]
+    tol = 1e-3 * (lo_hi[:, 1] - lo_hi[:, 0])
+    on_bounds = tuple((n, "low" if xb[j] - lo_hi[j, 0] <= tol[j] else "high")
+                      for j, n in enumerate(space.names)
+                      if xb[j] - lo_hi[j, 0] <= tol[j] or lo_hi[j, 1] - xb[j] <= tol[j])
+    if on_bounds and math.isfinite(fun):
+        warnings.warn(f"tune ({mname}): the optimum sits on the bounds of the space: " +
+                      ", ".join(f"{n} = {getattr(gains, n):.4g} ({w} bound)" for n, w in on_bounds)
+                      + "; the box, not the cost, chose these values: widen those bounds or "
+                      "change the cost (see TuningResult.on_bounds)", RuntimeWarning, stacklevel=2)
     validation = {}
     if validate and not r0.diverged and not interrupted:
         fine = scenarios[0].replace(dt=scenarios[0].dt / 4)
@@ -488,4 +772,5 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
     return TuningResult(gains=gains, controller=tuned, cost=fun, optimizer_result=res,
                         stepinfo=info, space=space, method=mname, wall_time=wall,
                         n_simulations=n_sims[0], scenarios=tuple(scenarios),
-                        validation=validation, interrupted=interrupted)
+                        validation=validation, interrupted=interrupted, response=r0,
+                        integrator=integrator, on_bounds=on_bounds)

@@ -1,10 +1,18 @@
 """The generic tuning interface."""
 
+import math
+import os
+import sys
+import warnings
+
 import numpy as np
 import pytest
 
 import quadctl as qc
 from quadctl.thesis import PID_SPACE
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), os.pardir, "benchmarks"))
+import _baseline as BASE  # noqa: E402  (an independent numpy/scipy model of the benchmark)
 
 MODEL = qc.QuadrotorModel(ideal_actuators=True)
 SC = qc.Scenario.tilt(15, t_final=10.0)
@@ -38,7 +46,7 @@ def test_small_tuning_improves_and_is_reproducible():
     assert set(a.stepinfo) == {"phi", "theta", "psi", "z"}
     assert "apso" in repr(a) and "roll_kd" in a.table().to_markdown()
     tab = a.table()
-    assert isinstance(tab, qc.Table) and tab.header == ("gain", "value", "bounds")
+    assert isinstance(tab, qc.Table) and tab.header == ("gain", "value", "bounds", "on bound")
     assert [r[:2] for r in tab.rows] == [(n, getattr(a.gains, n)) for n in space]
     assert tab.rows[1][2].endswith("log")
 
@@ -139,3 +147,123 @@ def test_validation_reports_the_step_error():
     with pytest.warns(RuntimeWarning, match="too coarse"):
         qc.tune(gentle, {"roll_kd": (0.5, 1.5)}, sc, method="pso", model=MODEL, popsize=4,
                 maxiter=1, rng=0, validate=1e-9)
+
+
+# -- the integrator check ------------------------------------------------------------
+RK4_REAL_LIMIT = 2.785  # |h lambda| where classic RK4 becomes unstable on the real axis
+
+
+def rk4_amplification(z):
+    return abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24)
+
+
+def assert_in_rk4_region(model, controller, scenario, gains, safety=0.9):
+    """Independent of tune's code: python-control's poles of the closed loop's
+    linearization at the scenario's final references, each dt*lambda/safety inside
+    RK4's stability region (left half plane), or |dt lambda| <= safety*2 sqrt 2."""
+    cl = qc.closed_loop(model, controller)
+    ref = {c: v[0] for c, v in scenario.reference_values().items()}
+    poles = cl.linearize(ref, gains=gains).poles() * scenario.dt
+    for z in poles:
+        if z.real < 0:
+            assert rk4_amplification(z / safety) <= 1 + 1e-12, (z, gains)
+        else:
+            assert abs(z) <= safety * 2 * math.sqrt(2), (z, gains)
+
+
+def test_rk4_ratio_matches_the_rate_loop_poles():
+    """For the PID at hover the fast poles are those of I s^3 + a kd s^2 + a kp s + a ki
+    per attitude loop (a = l for roll/pitch, 1 for yaw): on the real axis the ratio is
+    max |dt lambda| / 2.785."""
+    P = BASE.PARAMS
+    rng = np.random.default_rng(0)
+    G = qc.PIDGains.preset("apso").to_vector() * rng.uniform(0.2, 3.0, (6, 12))
+    rho = qc.tuning.rk4_ratio(qc.QuadrotorModel(), qc.PID(), qc.Scenario.tilt(15), G)
+    for g, r in zip(G, rho):
+        lam = np.concatenate([np.roots([I, a * g[i + 2], a * g[i], a * g[i + 1]])
+                              for i, I, a in ((0, P["Ixx"], P["arm_length"]),
+                                              (3, P["Iyy"], P["arm_length"]),
+                                              (6, P["Izz"], 1.0))]) * 1e-3
+        fast = lam[np.argmax(abs(lam))]
+        if abs(fast.imag) < 1e-12:  # real fastest pole: the ratio is |z| / 2.785
+            assert r == pytest.approx(max(abs(lam)) / RK4_REAL_LIMIT, rel=2e-3)
+        assert (r <= 0.9) == all(rk4_amplification(z / 0.9) <= 1 for z in lam)
+
+
+SPACE12 = {n: (0.01, 100.0) for n in BASE.GAIN_NAMES}  # the space of bench_tuning.py
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_tuned_gains_are_valid_for_the_integrator(seed):
+    """On the benchmark's space (where the full-budget optimum of eq 5.1 without the
+    check sits at h|lambda| = 3.30, beyond RK4's limit), tuned gains lie inside RK4's
+    region, and their cost agrees with solve_ivp (rtol 1e-9) to 1e-3 relative."""
+    sc = qc.Scenario.tilt(15)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # gains on bounds
+        res = qc.tune(qc.PID(), SPACE12, sc, "thesis", "apso", popsize=12, maxiter=6, rng=seed)
+    assert res.integrator["check"] == "reject" and res.integrator["valid"]
+    assert res.integrator["rho"] <= qc.tuning.RK4_SAFETY
+    assert_in_rk4_region(qc.QuadrotorModel(), qc.PID(), sc, res.gains)
+    exact = BASE.cost_ivp(res.gains.to_vector(), rtol=1e-9, atol=1e-11)
+    assert res.cost == pytest.approx(exact, rel=1e-3)
+
+
+def test_integrator_check_rejects_and_penalizes():
+    """Candidates outside the region: +inf under 'reject', cost times (rho/0.9)^4 under
+    'penalize', their simulated cost under 'off'."""
+    fast = qc.PIDGains.preset("apso").replace(roll_kd=120.0)  # dt |lambda| ~ 3.7 at 1 ms
+    slow = qc.PIDGains.preset("apso")
+    sc = qc.Scenario.tilt(15, t_final=2.0)
+    rho = qc.tuning.rk4_ratio(MODEL, qc.PID(), sc, [fast.to_vector(), slow.to_vector()])
+    assert rho[0] > 0.9 >= rho[1]
+    seen = {}
+
+    def grid(func, bounds, *, popsize, maxiter, rng, callback, vectorized, **kw):
+        X = np.array([[120.0], [slow.roll_kd]])
+        f = func(X)
+        seen["f"] = f
+        return qc.OptimizeResult(x=X[1], fun=f[1], success=True, message="grid")
+
+    cost = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=[fast, slow]).cost
+    for mode, want in (("reject", math.inf), ("penalize", cost[0] * (rho[0] / 0.9) ** 4),
+                       ("off", cost[0])):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            qc.tune(qc.PID(slow), {"roll_kd": (1.0, 200.0)}, sc, method=grid, model=MODEL,
+                    integrator_check=mode, popsize=2, maxiter=1)
+        assert seen["f"][0] == pytest.approx(want, rel=1e-9)
+        assert seen["f"][1] == pytest.approx(cost[1], rel=1e-12)
+    with pytest.raises(ValueError, match="integrator_check"):
+        qc.tune(qc.PID(), {"roll_kp": (1, 2)}, integrator_check="maybe")
+
+
+# -- guardrails ----------------------------------------------------------------------
+def test_optimum_on_a_bound_warns_and_the_response_is_attached():
+    """A roll-only tuning with eq 5.1 drives kp to its upper bound: tune says so (which
+    gain, which bound), and the result carries the tuned response and its stepinfo,
+    the same as an independent simulation of the returned gains."""
+    sc = qc.Scenario.tilt(15, t_final=3.0)
+    with pytest.warns(RuntimeWarning, match=r"roll_kp = 100 \(high bound\)"):
+        res = qc.tune(qc.PID(), {"roll_kp": (1, 100), "roll_kd": (1, 50)}, sc, method="pso",
+                      model=MODEL, popsize=8, maxiter=10, rng=0)
+    assert ("roll_kp", "high") in res.on_bounds
+    assert "ON BOUNDS: roll_kp (high)" in repr(res) and "overshoot up to" in repr(res)
+    tab = res.table()
+    assert dict((r[0], r[3]) for r in tab.rows)["roll_kp"] == "high"
+    assert any("on a bound" in n for n in tab.notes)
+    again = qc.simulate(MODEL, res.controller, sc)
+    phi = again.stepinfo("phi")
+    assert res.response["phi"] == pytest.approx(again["phi"], rel=1e-12, abs=1e-15)
+    assert res.stepinfo["phi"].Overshoot == pytest.approx(phi.Overshoot, rel=1e-9)
+    st = res.stepinfo_table()
+    assert st.rows[0][0] == "phi" and st.rows[0][1] == pytest.approx(phi.Overshoot, rel=1e-9)
+
+
+def test_no_warning_inside_the_bounds():
+    sc = qc.Scenario.tilt(15, t_final=2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        res = qc.tune(qc.PID(), {"roll_kd": (0.5, 1000, "log")}, sc, method="pso", model=MODEL,
+                      popsize=6, maxiter=3, rng=0, validate=False)
+    assert res.on_bounds == ()

@@ -1,0 +1,111 @@
+"""Spec-driven PID tuning: the specs are checked independently of pidtune's code
+(python-control's margins of C G rebuilt from the gains and the parameters, the
+nonlinear run re-simulated, RK4's stability polynomial on python-control's poles)."""
+
+import math
+import warnings
+
+import control
+import numpy as np
+import pytest
+
+import quadctl as qc
+from quadctl.pidtune import pidtune
+
+MODEL = qc.QuadrotorModel()
+P = MODEL.params
+BUDGET = dict(popsize=12, maxiter=10, rng=0)
+
+
+def roll_loop(g):
+    """L = C G for the roll loop from first principles: C = kp + ki/s + kd s, and at
+    hover phi'' = (l / Ixx) U2."""
+    C = control.tf([g.roll_kd, g.roll_kp, g.roll_ki], [1.0, 0.0])
+    G = control.tf([P.arm_length / P.Ixx], [1.0, 0.0, 0.0])
+    return C * G
+
+
+def rk4_ok(res, scenario, safety=0.9):
+    cl = qc.closed_loop(MODEL, res.pid)
+    ref = {c: v[0] for c, v in scenario.reference_values().items()}
+    for z in cl.linearize(ref).poles() * scenario.dt:
+        if z.real < 0:
+            amp = abs(1 + z / safety + (z / safety) ** 2 / 2 + (z / safety) ** 3 / 6
+                      + (z / safety) ** 4 / 24)
+            if amp > 1 + 1e-12:
+                return False
+        elif abs(z) > safety * 2 * math.sqrt(2):
+            return False
+    return True
+
+
+@pytest.fixture(scope="module")
+def roll60():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # met: no warning
+        return pidtune(MODEL, "roll", phase_margin=60, overshoot=5, **BUDGET)
+
+
+def test_roll_loop_meets_60_degrees_and_5_percent(roll60):
+    res = roll60
+    assert res.met and "all specs met" in repr(res)
+    gm, pm, wcg, wcp = control.margin(roll_loop(res.gains))
+    assert pm >= 60.0
+    assert all(p.real < 0 for p in control.feedback(roll_loop(res.gains), 1).poles())
+    spec = {s.spec: s for s in res.specs}
+    assert spec["phase_margin"].achieved == pytest.approx(pm, rel=1e-6)
+    # overshoot on the nonlinear model, simulated again here
+    again = qc.simulate(MODEL, res.pid, res.scenario)
+    os_ = again.stepinfo("phi").Overshoot
+    assert os_ < 5.0 and spec["overshoot"].achieved == pytest.approx(os_, rel=1e-9)
+    tab = res.table()
+    assert [r[-1] for r in tab.rows] == ["met", "met"]
+    # only the roll gains were tuned
+    assert res.gains.pitch_kp == qc.PIDGains().pitch_kp
+    assert rk4_ok(res, res.scenario)
+    assert res.loop_report is not None
+
+
+def test_crossover_spec_against_python_control():
+    res = pidtune(MODEL, "roll", crossover=20.0, phase_margin=45, **BUDGET)
+    gm, pm, wcg, wcp = control.margin(roll_loop(res.gains))
+    spec = {s.spec: s for s in res.specs}
+    assert spec["crossover"].achieved == pytest.approx(wcp, rel=1e-6)
+    assert res.met and abs(wcp / 20.0 - 1) <= 0.1 and pm >= 45
+
+
+def test_impossible_spec_is_reported_missed_with_the_closest_value():
+    with pytest.warns(RuntimeWarning, match=r"settling_time <= 0.01 s: MISSED"):
+        res = pidtune(MODEL, "roll", phase_margin=60, settling_time=0.01, **BUDGET)
+    assert not res.met
+    (miss,) = res.missed
+    ts = qc.simulate(MODEL, res.pid, res.scenario).stepinfo("phi").SettlingTime
+    assert miss.spec == "settling_time" and miss.achieved == pytest.approx(ts, rel=1e-9)
+    assert miss.miss == pytest.approx(ts - 0.01, rel=1e-9)
+    row = [r for r in res.table().rows if r[1] == "settling_time"][0]
+    assert row[-1].startswith("MISSED by") and "MISSED" in repr(res)
+    assert rk4_ok(res, res.scenario)
+
+
+def test_rotor_limit_as_thrust_to_weight():
+    res = pidtune(MODEL, "roll", overshoot=5, thrust_to_weight=1.5, **BUDGET)
+    (om,) = [s for s in res.specs if s.spec == "omega_max"]
+    assert om.target == pytest.approx(math.sqrt(1.5 * P.mass * P.g / (4 * P.Kf)))
+    r = qc.simulate(MODEL, res.pid, res.scenario)
+    peak = max(float(np.max(r[f"Omega{i}_actual"])) for i in range(1, 5))
+    assert om.achieved == pytest.approx(peak, rel=1e-9) and om.met == (peak <= om.target)
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="at least one spec"):
+        pidtune(MODEL, "roll")
+    with pytest.raises(ValueError, match="not both"):
+        pidtune(MODEL, "roll", omega_max=300, thrust_to_weight=2)
+    with pytest.raises(ValueError, match="channels"):
+        pidtune(MODEL, "rol", overshoot=5)
+    with pytest.raises(ValueError, match="phase_margin"):
+        pidtune(MODEL, "roll", phase_margin=-3)
+    with pytest.raises(ValueError, match="bounds"):
+        pidtune(MODEL, "roll", overshoot=5, bounds={"kx": (1, 2)})
+    with pytest.raises(TypeError, match="model"):
+        pidtune("quad", "roll", overshoot=5)
