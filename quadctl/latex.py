@@ -76,9 +76,14 @@ def symbol_latex(name: str) -> str:
 
 
 def _num(v: float) -> str:
+    """A non-negative constant: ``2``, ``0.25``, ``1.5 \\times 10^{-5}``."""
     if v == int(v) and abs(v) < 1e6:
         return str(int(v))
-    return f"{v:.6g}".replace("e", r"\times 10^{") + ("}" if "e" in f"{v:.6g}" else "")
+    text = f"{v:.6g}"
+    if "e" not in text:
+        return text
+    mantissa, exponent = text.split("e")
+    return rf"{mantissa} \times 10^{{{int(exponent)}}}"
 
 
 def _paren(s, prec, need):
@@ -144,23 +149,38 @@ def _walk(e):
     if op in rel:
         (a, _), (b, _) = args
         return f"{a} {rel[op]} {b}", _ADD
-    if op == ca.OP_NOT:
-        return rf"\lnot {args[0][0]}", _UNARY
+    if op == ca.OP_NOT:  # \neg (\lnot is not in matplotlib's mathtext); a relation in ()
+        (a, pa), = args
+        return rf"\neg {_paren(a, pa, _ATOM)}", _UNARY
     raise ValueError(f"to_latex: no LaTeX for the CasADi operation {op} in {e}")
 
 
-def to_latex(expr) -> str:
-    """LaTeX of a scalar CasADi SX expression.
+def to_latex(expr, lhs=None) -> str:
+    """LaTeX of a scalar CasADi SX expression, optionally as an equation.
 
     Parameters
     ----------
     expr : casadi.SX
         A scalar (1 x 1) expression.
+    lhs : str or casadi.SX, optional
+        Left-hand side: the result is ``"<lhs> = <expr>"``.  A string is
+        LaTeX, used as it is (``"U_2"``, ``r"\\dot{\\phi}"``); a scalar
+        symbolic SX is named like the symbols of `expr` (``U2`` -> ``U_{2}``,
+        ``dphi`` -> ``\\dot{\\phi}``).
 
     Returns
     -------
     str
         LaTeX math (no surrounding ``$``).
+
+    Raises
+    ------
+    TypeError
+        `expr` is not a ``casadi.SX``; `lhs` is neither a string nor a
+        symbolic SX.
+    ValueError
+        `expr` is not scalar; `lhs` is an empty string or an SX that is not
+        one symbol.
 
     Examples
     --------
@@ -168,9 +188,29 @@ def to_latex(expr) -> str:
     >>> phi, Ixx = ca.SX.sym("phi"), ca.SX.sym("Ixx")
     >>> to_latex((2 * phi + ca.sin(phi)) / Ixx)
     '\\\\frac{2 \\\\, \\\\phi + \\\\sin\\\\left(\\\\phi\\\\right)}{I_{xx}}'
+    >>> print(to_latex(-3 * phi, lhs="U_2"))
+    U_2 = -3 \\, \\phi
+    >>> print(to_latex(phi / Ixx, lhs=ca.SX.sym("ddphi")))
+    \\ddot{\\phi} = \\frac{\\phi}{I_{xx}}
     """
     if not isinstance(expr, ca.SX):
         raise TypeError(f"expr must be a casadi.SX, got {type(expr).__name__}")
     if expr.numel() != 1:
         raise ValueError(f"expr must be scalar, got shape {expr.shape}")
-    return _walk(expr[0])[0]
+    rhs = _walk(expr[0])[0]
+    if lhs is None:
+        return rhs
+    return f"{_lhs(lhs)} = {rhs}"
+
+
+def _lhs(lhs) -> str:
+    if isinstance(lhs, str):
+        if not lhs.strip():
+            raise ValueError("lhs must be non-empty LaTeX such as 'U_2', got an empty string")
+        return lhs
+    if isinstance(lhs, ca.SX):
+        if lhs.numel() != 1 or not lhs[0].is_symbolic():
+            raise ValueError(f"lhs as a casadi.SX must be one symbol, got {lhs}")
+        return symbol_latex(lhs[0].name())
+    raise TypeError(f"lhs must be a LaTeX string or a casadi.SX symbol, got "
+                    f"{type(lhs).__name__} {lhs!r}")
