@@ -194,7 +194,17 @@ class RestToRest(Reference):
 
     @staticmethod
     def shape(s):
-        """The segment's shape on ``s`` in [0, 1] (subclasses)."""
+        """The segment's shape, rising from 0 to 1 (subclasses).
+
+        Parameters
+        ----------
+        s : casadi.SX
+            Normalized time in the segment, in [0, 1].
+
+        Returns
+        -------
+        casadi.SX
+        """
         raise NotImplementedError
 
     def values(self):
@@ -229,6 +239,13 @@ class MinimumSnap(RestToRest):
     Velocity, acceleration and jerk are zero at both ends of each segment
     (the snap jumps there); the peak speed is ``35/16 |delta| / T``.
 
+    Parameters
+    ----------
+    initial : float
+        Value before the first segment (channel unit).
+    segments : sequence of (start, duration, delta)
+        As :class:`RestToRest`.
+
     Examples
     --------
     >>> MinimumSnap(0.0, ((0.0, 1.0, 1.0),))(0.5)
@@ -237,7 +254,17 @@ class MinimumSnap(RestToRest):
 
     @staticmethod
     def shape(s):
-        """``s^4 (35 - 84 s + 70 s^2 - 20 s^3)``."""
+        """``s^4 (35 - 84 s + 70 s^2 - 20 s^3)``.
+
+        Parameters
+        ----------
+        s : casadi.SX
+            Normalized time in the segment, in [0, 1].
+
+        Returns
+        -------
+        casadi.SX
+        """
         return s**4 * (35 - 84 * s + 70 * s**2 - 20 * s**3)
 
 
@@ -249,6 +276,13 @@ class MinimumJerk(RestToRest):
     so the position loop's desired attitude rate jumps); the peak speed is
     ``15/8 |delta| / T``.
 
+    Parameters
+    ----------
+    initial : float
+        Value before the first segment (channel unit).
+    segments : sequence of (start, duration, delta)
+        As :class:`RestToRest`.
+
     Examples
     --------
     >>> MinimumJerk(0.0, ((0.0, 1.0, 1.0),))(0.5)
@@ -257,7 +291,17 @@ class MinimumJerk(RestToRest):
 
     @staticmethod
     def shape(s):
-        """``s^3 (10 - 15 s + 6 s^2)``."""
+        """``s^3 (10 - 15 s + 6 s^2)``.
+
+        Parameters
+        ----------
+        s : casadi.SX
+            Normalized time in the segment, in [0, 1].
+
+        Returns
+        -------
+        casadi.SX
+        """
         return s**3 * (10 - 15 * s + 6 * s**2)
 
 
@@ -289,11 +333,15 @@ class SegmentCheck:
     ----------
     segment : Segment
     thrust : float
-        Largest total thrust needed [N], and ``thrust_time`` [s] when.
+        Largest total thrust needed [N].
+    thrust_time : float
+        When it is needed [s].
     thrust_limit : float
         ``4 Kf omega_max^2`` [N] (``inf`` for ideal rotors).
     tilt : float
-        Largest tilt needed [rad], and ``tilt_time`` [s] when.
+        Largest tilt needed [rad].
+    tilt_time : float
+        When it is needed [s].
     tilt_limit : float
         [rad].
     min_thrust : float

@@ -1,0 +1,108 @@
+"""Tracking metrics against hand computations, the comparison table, the
+3-D figure and the animation."""
+
+import math
+
+import numpy as np
+import pytest
+
+import quadctl as qc
+from quadctl import tracking
+from quadctl.controllers.position import PositionController
+from quadctl.trajectories import figure_eight, waypoints
+
+
+@pytest.fixture(scope="module")
+def hold_offset():
+    # the attitude law alone holds its place while x is asked to be 1 m away:
+    # the x error is exactly 1 m throughout, y and z stay at zero
+    sc = qc.Scenario(x0={"z": 1.0}, references={"x": 1.0, "z": 1.0}, t_final=1.0)
+    return qc.simulate(qc.QuadrotorModel(), qc.PID(), sc, label="hold")
+
+
+@pytest.fixture(scope="module")
+def mission():
+    tr = waypoints([(0, 0, 1), (1, 0, 1), (1, 1, 1.5)], speed=0.8, dwell=1.0)
+    runs = {name: qc.simulate(qc.QuadrotorModel(), PositionController(law), tr.scenario(),
+                              label=name)
+            for name, law in (("PID", qc.PID.preset("apso")), ("SMC", qc.SlidingMode()))}
+    return tr, runs
+
+
+def test_metrics_of_a_constant_offset(hold_offset):
+    m = tracking.tracking_metrics(hold_offset)
+    assert m.rmse["x"] == pytest.approx(1.0, abs=1e-12)
+    assert m.max_error["x"] == pytest.approx(1.0, abs=1e-12)
+    assert m.rmse["y"] < 1e-12 and m.rmse["z"] < 1e-9
+    assert m.rmse_3d == pytest.approx(1.0, abs=1e-9) and m.label == "hold"
+
+
+def test_metrics_equal_the_definition(mission):
+    tr, runs = mission
+    r = runs["PID"]
+    m = tracking.tracking_metrics(r, t_from=1.0)
+    keep = r.t >= 1.0
+    for c in "xyz":
+        e = r.reference(c)[keep] - r[c][keep]
+        assert m.rmse[c] == pytest.approx(math.sqrt(np.mean(e**2)), rel=1e-12)
+        assert m.max_error[c] == pytest.approx(np.abs(e).max(), rel=1e-12)
+
+
+def test_waypoint_arrivals(mission):
+    tr, runs = mission
+    for r in runs.values():
+        m = tracking.tracking_metrics(r, tr, tolerance=0.05)
+        assert len(m.arrivals) == 2
+        for (t_sched, *_), ta, late in zip(tr.waypoints[1:], m.arrivals, m.lateness):
+            # reached within 5 cm before its scheduled time plus half a second
+            assert np.isfinite(ta) and ta <= t_sched + 0.5
+            assert late == pytest.approx(ta - t_sched)
+    never = tracking.tracking_metrics(runs["PID"], tr, tolerance=1e-9)
+    assert all(math.isnan(a) for a in never.arrivals)
+
+
+def test_tracking_table(mission):
+    tr, runs = mission
+    tab = tracking.tracking_table(runs, tr)
+    assert tab.header == ("law", "RMSE x", "RMSE y", "RMSE z", "RMSE 3-D", "max error 3-D",
+                          "reach wp 2", "reach wp 3")
+    assert [row[0] for row in tab.rows] == ["PID", "SMC"]
+    m = tracking.tracking_metrics(runs["SMC"])
+    assert tab.rows[1][1] == pytest.approx(1000 * m.rmse["x"])
+    assert "| law |" in tab.to_markdown()
+    with pytest.raises(ValueError):
+        tracking.tracking_table(runs, unit="km")
+
+
+def test_feasibility_table():
+    tab = tracking.feasibility_table(figure_eight(period=2.0).feasibility())
+    assert tab.shape == (2, 8)
+    assert [row[-1] for row in tab.rows] == [False, False]
+
+
+def test_plot_and_animation(mission, tmp_path):
+    tr, runs = mission
+    fig = tracking.plot_trajectory_3d(runs, tr, title="mission")
+    ax = fig.axes[0]
+    assert len(ax.lines) == 1 + len(runs)
+    out = tracking.animate(runs, tmp_path / "mission.gif", tr, fps=2, speed=4.0, dpi=40)
+    assert out.read_bytes()[:6] == b"GIF89a"
+    from matplotlib import animation
+
+    if animation.writers.is_available("ffmpeg"):
+        mp4 = tracking.animate(runs, tmp_path / "mission.mp4", tr, fps=2, speed=4.0, dpi=40)
+        assert mp4.stat().st_size > 0
+    else:
+        with pytest.raises(RuntimeError, match="ffmpeg"):
+            tracking.animate(runs, tmp_path / "mission.mp4", tr)
+    with pytest.raises(ValueError, match=".gif or .mp4"):
+        tracking.animate(runs, tmp_path / "mission.avi", tr)
+
+
+def test_bad_arguments(hold_offset):
+    with pytest.raises(ValueError):
+        tracking.tracking_metrics(hold_offset, tolerance=0.0)
+    with pytest.raises(ValueError):
+        tracking.tracking_metrics(hold_offset, t_from=5.0)
+    with pytest.raises(TypeError):
+        tracking.tracking_table(42)
