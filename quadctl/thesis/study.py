@@ -982,7 +982,7 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
                 continue
             ang = float(np.max(np.abs(np.rad2deg(r.x[-1, angles]))))
             band = ("every channel settles in its 2 % band" if status == "recovers" else
-                    "stable, but not every channel is inside its 2 % band by the end")
+                    "not diverged, but not every channel is inside its 2 % band by the end")
             lines.append(f"- {act}, {who}: **{status}** ({band}); at {r.t[-1]:.0f} s the "
                          f"largest angle error is {ang:.3g}° and the altitude error "
                          f"{abs(r[z][-1] - 4.0):.3g} m.")
