@@ -187,6 +187,24 @@ def _actuators(name, ideal):
     return "voltage" if name == "backstepping-voltage" else ("ideal" if ideal else "limited")
 
 
+def _scenario(a, params=None):
+    from .scenarios import Scenario
+
+    try:
+        return Scenario.tilt(a.angle, t_final=a.t_final, params=params)
+    except ValueError as exc:  # --angle is checked by argparse; what is left is the horizon
+        raise ValueError(f"argument --t-final: {exc}") from None
+
+
+def _hover_note(params, ideal):
+    """A line saying the plant cannot hover within its rotor-speed limit, or ``None``."""
+    if ideal or params is None or not params.hover_speed > params.omega_max:
+        return None
+    return (f"quadctl simulate: note: a {params.mass:g} kg plant needs rotors at "
+            f"{params.hover_speed:.4g} rad/s to hover, above its omega_max = "
+            f"{params.omega_max:.4g} rad/s: with the limited actuators it cannot hover")
+
+
 def _read_gains(path):
     """``(controller name, gains dict, the whole file)`` of a gains file."""
     try:
@@ -258,7 +276,6 @@ def _say(msg):
 # ----------------------------------------------------------------------------
 def _cmd_simulate(a):
     from .params import QuadrotorParams
-    from .scenarios import Scenario
 
     parser = a.parser
     try:
@@ -276,7 +293,7 @@ def _cmd_simulate(a):
             ctrl = _with_gains(ctrl, gains, str(a.gains))
         plant = None if a.mass is None else QuadrotorParams().replace(mass=a.mass)
         model = _model(name, a.ideal, plant if a.mass_known else None)
-        scenario = Scenario.tilt(a.angle, t_final=a.t_final, params=plant)
+        scenario = _scenario(a, params=plant)
         if a.out is not None:
             from ._files import writable_folder
 
@@ -297,6 +314,9 @@ def _cmd_simulate(a):
             _say(f"quadctl simulate: note: the gains in {a.gains} were tuned with {acts} "
                  f"actuators; simulating with {mine} actuators"
                  + (" (add --ideal)" if acts == "ideal" else ""))
+    note = _hover_note(plant, a.ideal or name == "backstepping-voltage")
+    if note:
+        _say(note)
     from .simulation import simulate
     from .tables import compare
 
@@ -333,7 +353,6 @@ def _cmd_simulate(a):
 
 def _cmd_tune(a):
     from .costs import get_cost
-    from .scenarios import Scenario
     from .tuning import tune
 
     parser = a.parser
@@ -355,9 +374,10 @@ def _cmd_tune(a):
             space = {n: (v / 10.0, v * 10.0, "log") for n, v in ctrl.gains.to_dict().items()
                      if v > 0}
             if not space:
-                raise ValueError(f"--gain: give the gains to tune ({list(ctrl.gains_type.names())})")
+                raise ValueError("--gain: give the gains to tune "
+                                 f"({list(ctrl.gains_type.names())})")
         cost = get_cost(a.cost)
-        scenario = Scenario.tilt(a.angle, t_final=a.t_final)
+        scenario = _scenario(a)
         model = _model(a.controller, a.actuators == "ideal")
         if a.save is not None:
             from ._files import writable_folder

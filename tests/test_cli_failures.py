@@ -39,6 +39,8 @@ def _usage_error(capsys, argv):
     (["simulate", "--t-final", "0"], "--t-final", "0"),
     (["simulate", "--t-final", "-2"], "--t-final", "-2"),
     (["simulate", "--t-final", "nan"], "--t-final", "nan"),
+    (["simulate", "--t-final", "0.0005"], "--t-final", "0.0005"),   # below one step
+    (["simulate", "--t-final", "1.0005"], "--t-final", "1.0005"),   # not whole steps
     (["simulate", "--mass", "0"], "--mass", "0"),
     (["simulate", "--plot", "figure.jpeg"], "--plot", "figure.jpeg"),
     (["simulate", "--controller", "lqr"], "--controller", "lqr"),
@@ -363,8 +365,8 @@ def test_reproduce_stops_on_a_section_whose_tuning_was_interrupted(tmp_path, mon
     assert "smc" not in [s.key for s in study.sections]     # no numbers from a cut tuning
     assert not (tmp_path / "tables" / "smc_table.csv").exists()
     top = (tmp_path / "report.md").read_text(encoding="utf-8")[:1500]
-    assert "backstepping 8 x 3 of 4 iterations, 32 simulations" in top
-    assert "smc 8 x 3 of 4 iterations, 40 simulations (INTERRUPTED)" in top
+    assert "backstepping: 3 of 4 iterations (population 8), 32 simulations;" in top
+    assert "smc: 3 of 4 iterations (population 8), 40 simulations (INTERRUPTED)" in top
 
 
 def test_study_section_raises_when_its_tuning_was_interrupted(monkeypatch):

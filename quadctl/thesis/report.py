@@ -288,7 +288,7 @@ def _tuning_used(name, res, cfg):
     pop, it = _budget(cfg, name)
     nit = getattr(res.optimizer_result, "nit", None)
     its = f"{nit} of {it} iterations" if nit is not None else f"{it} iterations budgeted"
-    return (f"{name} {pop} x {its}, {res.n_simulations} simulations"
+    return (f"{name}: {its} (population {pop}), {res.n_simulations} simulations"
             + (" (INTERRUPTED)" if getattr(res, "interrupted", False) else ""))
 
 
