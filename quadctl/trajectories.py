@@ -70,7 +70,7 @@ _YAW = _channels.channel("yaw")
 
 
 def _warp(t, tw):
-    """Warped time ``tau(t)``: 0 before 0, ``tau' `` a 7th-order smooth step up to ``tw``."""
+    """Warped time ``tau(t)``: 0 before 0, ``tau'`` a 7th-order smooth step up to ``tw``."""
     tws = ca.fmax(tw, 1e-9)
     s = ca.fmin(ca.fmax(t / tws, 0), 1)
     integral = s**5 * (7 - 14 * s + 10 * s**2 - 2.5 * s**3)   # int_0^s of the smooth step

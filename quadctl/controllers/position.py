@@ -27,7 +27,7 @@ wrench output):
    track ``phi_d, theta_d`` with their first and second time derivatives.
    They are computed *symbolically from the outer law*, by differentiating
    ``phi_d(x, xi, R)`` along the closed-loop flow
-   (:func:`~quadctl.controllers.derived.time_derivative`): ``p'' `` is the
+   (:func:`~quadctl.controllers.derived.time_derivative`): ``p''`` is the
    model's translational acceleration under the thrust ``U1`` (eq 4.11
    form, drag included), ``xi' = p_r - p`` and the reference columns are
    functions of time whose derivative is the next column.  ``phi_d`` depends
