@@ -11,10 +11,15 @@ simulations (pyswarms ``iters=100``; quadctl ``maxiter=99``: initial swarm +
   over an hour here, so only the first ``--pyswarms-iters`` iterations are run
   and the time is extrapolated linearly to 100; the table says so.  Also once
   with ``n_processes=2`` (both cores), 1 iteration, extrapolated likewise.
-* (b) ``qc.tune(..., method="pso")``, (c) ``qc.tune(..., method="apso")``,
-  ``workers=2`` threads; wall time of the whole ``tune`` call (compiled loop
-  already warm).  Repeated with seeds 0, 1, ... interleaved with the
-  pyswarms runs; median and min.
+* (b) ``qc.tune(..., method="pso")``, (c) ``qc.tune(..., method="apso")`` (the
+  default ``variant="adaptive"``), (c2) APSO ``variant="thesis"`` (eq 4.5),
+  (d) ``method="de"``, ``workers=2`` threads; wall time of the whole ``tune``
+  call (compiled loop already warm).  Repeated with seeds 0, 1, ... interleaved
+  with the pyswarms runs; median and min.  Every quadctl run uses ``tune``'s
+  default ``integrator_check="reject"``; the last columns give the RK4 ratio
+  of the returned gains (``TuningResult.integrator``, valid <= 0.9) and their
+  fastest rate-loop pole x 1 ms at hover, and one more row shows what
+  ``integrator_check="off"`` returns (seed 0).
 
 Then a cost check (quadctl's in-loop RK4 cost vs an independent numpy RK4 at
 1 ms and vs solve_ivp at rtol 1e-8) and the optimizer-quality table (APSO vs
@@ -86,10 +91,19 @@ def run_pyswarms(iters, seed, n_processes=None):
     return wall, stamps, float(best)
 
 
-def run_qc(method, seed, workers=WORKERS):
+VARIANTS = {"pso": ("pso", {}), "apso": ("apso", {}),
+            "apso_thesis": ("apso", {"variant": "thesis"}), "de": ("de", {})}
+
+
+def run_qc(method, seed, workers=WORKERS, **kw):
+    import warnings
+
+    name, opts = VARIANTS[method]
     t = time.perf_counter()
-    res = qc.tune(qc.PID(), SPACE, qc.Scenario.tilt(15), "thesis", method, popsize=POP,
-                  maxiter=ITERS - 1, rng=seed, workers=workers)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # gains on bounds: expected here
+        res = qc.tune(qc.PID(), SPACE, qc.Scenario.tilt(15), "thesis", name, popsize=POP,
+                      maxiter=ITERS - 1, rng=seed, workers=workers, **opts, **kw)
     return time.perf_counter() - t, res
 
 
@@ -127,10 +141,10 @@ def main(argv=None):
     t_warm = time.perf_counter() - t
 
     # -- timing, interleaved ---------------------------------------------------------
-    qc_runs = {"pso": [], "apso": [], "de": []}   # (wall, result) by seed index
+    qc_runs = {m: [] for m in VARIANTS}   # (wall, result) by seed index
     ps = {}
     for r in range(args.qc_repeats):
-        for m in ("pso", "apso"):
+        for m in ("pso", "apso", "apso_thesis", "de"):
             log(f"qc.tune {m} seed {r}")
             qc_runs[m].append(run_qc(m, r))
         if r == 0:
@@ -141,6 +155,8 @@ def main(argv=None):
             ps["procs"] = run_pyswarms(1, 0, n_processes=2)
     log("qc.tune apso seed 0, workers=1")
     w1_wall, w1_res = run_qc("apso", 0, workers=1)
+    log("qc.tune apso seed 0, integrator_check='off'")
+    off_wall, off_res = run_qc("apso", 0, integrator_check="off")
     if "procs" not in ps:
         ps["procs"] = run_pyswarms(1, 0, n_processes=2)
 
@@ -158,21 +174,35 @@ def main(argv=None):
           f"median (min) of {args.qc_repeats} runs, seeds 0..{args.qc_repeats - 1}, "
           f"interleaved with the pyswarms runs; best cost of seed 0.")
     print()
-    print("| run | wall time [s] | best cost | ratio to (a) |")
-    print("|---|---:|---:|---:|")
+    def rk4_cols(res):
+        g = res.gains.to_vector()
+        hl = fast_rate_pole_dt(g)
+        return (f"{res.integrator['rho']:.3f}{'' if res.integrator['valid'] else ' (OUTSIDE)'} "
+                f"| {hl:.2f}{' (RK4-unstable)' if hl > RK4_LIMIT else ''}")
+
+    print("| run | wall time [s] | best cost | ratio to (a) | RK4 ratio (<= 0.9) "
+          "| max h abs(lambda) |")
+    print("|---|---:|---:|---:|---:|---:|")
     print(f"| (a) pyswarms `GlobalBestPSO` + numpy/`solve_ivp` fitness, serial: **EXTRAPOLATED** "
           f"to 100 iterations from {args.pyswarms_iters} measured iterations "
           f"({a_wall:.1f} s; per iteration {', '.join(f'{s:.1f}' for s in a_stamps)} s) "
-          f"| {a_ext:.0f} | {a_best:.5g} (after {args.pyswarms_iters} iterations) | 1 |")
+          f"| {a_ext:.0f} | {a_best:.5g} (after {args.pyswarms_iters} iterations) | 1 | - | - |")
     print(f"| (a') the same with `n_processes=2`: **EXTRAPOLATED** from 1 measured iteration "
           f"({p_wall:.1f} s) | {p_ext:.0f} | {p_best:.5g} (after 1 iteration) "
-          f"| {p_ext / a_ext:.3f} |")
+          f"| {p_ext / a_ext:.3f} | - | - |")
     for k, m, label in (("b", "pso", "quadctl PSO, `qc.tune(method=\"pso\")`"),
-                        ("c", "apso", "quadctl APSO, `qc.tune(method=\"apso\")`")):
+                        ("c", "apso", "quadctl APSO, `qc.tune(method=\"apso\")` (adaptive)"),
+                        ("c2", "apso_thesis", "quadctl APSO eq 4.5, `variant=\"thesis\"`"),
+                        ("d", "de", "quadctl DE, `qc.tune(method=\"de\")`")):
         print(f"| ({k}) {label}, workers={WORKERS} | {med[m]:.2f} ({min(wall[m]):.2f}) "
-              f"| {cost0[m]:.5g} | {med[m] / a_ext:.5f} ({a_ext / med[m]:.0f}x faster) |")
+              f"| {cost0[m]:.5g} | {med[m] / a_ext:.5f} ({a_ext / med[m]:.0f}x faster) "
+              f"| {rk4_cols(qc_runs[m][0][1])} |")
     print(f"| (c1) quadctl APSO, workers=1 (diagnostic, seed 0) | {w1_wall:.2f} | "
-          f"{w1_res.cost:.5g} | {w1_wall / a_ext:.5f} ({a_ext / w1_wall:.0f}x faster) |")
+          f"{w1_res.cost:.5g} | {w1_wall / a_ext:.5f} ({a_ext / w1_wall:.0f}x faster) "
+          f"| {rk4_cols(w1_res)} |")
+    print(f"| (c3) quadctl APSO, `integrator_check=\"off\"` (seed 0; the cost rewards "
+          f"integration error) | {off_wall:.2f} | {off_res.cost:.5g} | "
+          f"{off_wall / a_ext:.5f} | {rk4_cols(off_res)} |")
     print()
     ok_t, ok_r = med["apso"] <= 3.0, a_ext / med["apso"] >= 25
     print(f"Target (2 cores): (c) <= 3 s wall: {med['apso']:.2f} s -> "
@@ -181,15 +211,11 @@ def main(argv=None):
           f"(One-off compile/warm-up of the cost loop before timing: {t_warm:.2f} s.)")
 
     # -- optimizer quality (reuses the timing runs) ----------------------------------
-    spent = sum(sum(wall[m]) for m in ("pso", "apso"))
+    spent = sum(sum(wall[m]) for m in VARIANTS)
     n = args.qc_repeats
-    for s in range(n):
-        log(f"qc.tune de seed {s}")
-        qc_runs["de"].append(run_qc("de", s))
-        spent += qc_runs["de"][-1][0]
-    per_seed = med["pso"] + med["apso"] + statistics.median(w for w, _ in qc_runs["de"])
+    per_seed = sum(med[m] for m in VARIANTS)
     while spent + per_seed <= args.quality_budget:
-        for m in ("pso", "apso", "de"):
+        for m in VARIANTS:
             log(f"qc.tune {m} seed {n}")
             qc_runs[m].append(run_qc(m, n))
             spent += qc_runs[m][-1][0]
@@ -199,8 +225,8 @@ def main(argv=None):
     log("cost check")
     sets = [(f"Table 5.5 {p}", qc.PIDGains.preset(p).to_vector())
             for p in ("trial_and_error", "pso", "apso")]
-    sets += [(f"tuned {m.upper()} (seed 0)", qc_runs[m][0][1].gains.to_vector())
-             for m in ("pso", "apso", "de")]
+    sets += [(f"tuned {m} (seed 0)", qc_runs[m][0][1].gains.to_vector()) for m in VARIANTS]
+    sets += [("tuned apso, integrator_check='off' (seed 0)", off_res.gains.to_vector())]
     G = np.array([g for _, g in sets])
     c_qc = qc.evaluate_cost(qc.QuadrotorModel(), qc.PID(), qc.Scenario.tilt(15), gains=G,
                             workers=WORKERS).cost
@@ -232,7 +258,8 @@ def main(argv=None):
     print()
     print("| method | median best cost | min | max | median wall [s] |")
     print("|---|---:|---:|---:|---:|")
-    for m, label in (("apso", "APSO (`method=\"apso\"`, eq 4.5)"),
+    for m, label in (("apso", "APSO (`method=\"apso\"`, adaptive)"),
+                     ("apso_thesis", "APSO eq 4.5 (`variant=\"thesis\"`)"),
                      ("pso", "PSO (`method=\"pso\"`)"),
                      ("de", "differential evolution (`method=\"de\"`)")):
         cs = [r.cost for _, r in qc_runs[m][:n]]
