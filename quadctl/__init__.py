@@ -22,6 +22,7 @@ from .plot import plot_response
 from .linearization import linearize, channel_tf, as_iosystem
 from .loop import loop_report, LoopReport
 from .embedded import embedded_cost, embedded_table, EmbeddedCost
+from .latex import to_latex
 
 __version__ = "0.1.0"
 
@@ -38,5 +39,5 @@ __all__ = [
     "pso", "apso", "differential_evolution", "OptimizeResult", "plot_convergence",
     "tune", "TuningResult", "GainSpace", "plot_response",
     "linearize", "channel_tf", "as_iosystem", "loop_report", "LoopReport",
-    "embedded_cost", "embedded_table", "EmbeddedCost",
+    "embedded_cost", "embedded_table", "EmbeddedCost", "to_latex",
 ]
