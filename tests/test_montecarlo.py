@@ -224,3 +224,26 @@ def test_samples_as_scenarios_rerun_the_same_runs():
         assert s.params.mass == mc.samples["mass"][b]
     with pytest.raises(ValueError, match="n must be"):
         mc.scenarios(4)
+
+
+def test_robust_objective_reduces_the_per_sample_costs_of_each_candidate():
+    from quadctl.campaigns import robust_objective, robust_tune
+
+    sample = montecarlo(MODEL, PID, qc.Scenario.tilt(15, t_final=1.0), n=3, rng=5, workers=1,
+                        params={"mass": Uniform(0.55, 0.65)}, metrics=(), rotor=False)
+    space = {"altitude_kp": (50.0, 150.0), "altitude_kd": (20.0, 60.0)}
+    X = np.array([[97.8, 42.3], [140.0, 25.0]])
+    want = np.array([[qc.simulate(MODEL, PID, s, gains={"altitude_kp": a, "altitude_kd": d}).cost
+                      for s in sample.scenarios()] for a, d in X])
+    for objective, reduce in (("mean", np.mean), ("max", np.max),
+                              (50.0, lambda c, axis: np.percentile(c, 50.0, axis=axis))):
+        f = robust_objective(sample, space, objective=objective, workers=2)
+        np.testing.assert_allclose(f(X), reduce(want, axis=1), rtol=1e-12)
+    tuned = robust_tune(sample, space, objective="max", popsize=6, maxiter=3, rng=0, workers=1)
+    assert tuned.value == pytest.approx(tuned.result.fun, rel=1e-12)
+    assert 50.0 <= tuned.gains.altitude_kp <= 150.0
+    assert tuned.value == pytest.approx(max(
+        qc.simulate(MODEL, PID, s, gains=tuned.gains).cost for s in sample.scenarios()),
+        rel=1e-12)
+    with pytest.raises(ValueError, match="objective"):
+        robust_objective(sample, space, objective="median")

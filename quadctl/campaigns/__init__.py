@@ -14,7 +14,10 @@ the loop, so no trajectory is stored; both take ``workers``: local threads,
 a map-like callable, an executor or a Dask ``distributed.Client``
 (:mod:`quadctl.campaigns.workers`), with the same results bit for bit.
 
-Submodules: ``monte_carlo``, ``roa``, ``workers``.
+* :func:`robust_tune` tunes gains for the expected cost, the worst case or a
+  percentile of the cost over a Monte-Carlo sample.
+
+Submodules: ``monte_carlo``, ``roa``, ``robust``, ``workers``.
 
 Examples
 --------
@@ -29,6 +32,8 @@ Examples
 
 from .monte_carlo import METRICS, MonteCarloResult, Normal, Uniform, montecarlo, wilson_interval
 from .roa import RegionOfAttraction, default_template, region_of_attraction
+from .robust import RobustTuning, robust_objective, robust_tune
 
 __all__ = ["montecarlo", "MonteCarloResult", "Uniform", "Normal", "wilson_interval", "METRICS",
-           "region_of_attraction", "RegionOfAttraction", "default_template"]
+           "region_of_attraction", "RegionOfAttraction", "default_template",
+           "robust_tune", "robust_objective", "RobustTuning"]

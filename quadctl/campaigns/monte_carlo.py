@@ -820,8 +820,9 @@ def montecarlo(model: QuadrotorModel, controller, scenario=None, n: int = 1000, 
             ds.append(Disturbance(d.channel, *(float(S[b, o]) for o in offs)))
         return scenario.replace(disturbances=tuple(ds))
 
-    ctx = {"model": model, "controller": controller, "scenarios": scenario_of,
-           "params": params_of, "K": K, "X0": X0, "cost": cost, "backend": backend}
+    ctx = {"model": model, "controller": controller, "scenario": scenario,
+           "scenarios": scenario_of, "params": params_of, "K": K, "P": P, "X0": X0, "S": S,
+           "cost": cost, "backend": backend}
     result = MonteCarloResult(
         n=n, samples=samples, cost=res["cost"], diverged=res["diverged"],
         t_diverged=res["t_diverged"], success=success, metrics=res["metrics"],
