@@ -20,6 +20,7 @@ Frames and signs (see ``docs/conventions.rst``):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from functools import cached_property
 
@@ -110,12 +111,17 @@ def _sqrt0(w2):
     """``sqrt(w2)`` for ``w2 >= 0`` whose derivative is finite everywhere.
 
     At ``w2 = 0`` (a rotor clipped to ``omega_min = 0``) the derivative of
-    ``sqrt`` is infinite and, times the clip's zero slope, NaN; here both
-    branches of the ``if_else`` and their derivatives stay finite, and the
-    derivative at 0 is 0 (the clipped rotor does not move).
+    ``sqrt`` is infinite and, times the clip's zero slope, NaN.  Here
+    ``sqrt(w2 + e) - sqrt(e)`` with ``e = 1e-300``: exactly 0 at 0 and, in
+    floating point, exactly ``sqrt(w2)`` wherever ``sqrt(w2) > 1e-134``,
+    with a finite slope everywhere (0 at a clipped rotor); two operations
+    per rotor in the hot loop.
     """
-    pos = w2 > 0
-    return ca.if_else(pos, ca.sqrt(ca.if_else(pos, w2, 1.0)), 0.0)
+    return ca.sqrt(w2 + _SQRT_EPS) - _SQRT_EPS_ROOT
+
+
+_SQRT_EPS = 1e-300
+_SQRT_EPS_ROOT = math.sqrt(_SQRT_EPS)
 
 
 def _is_casadi(*values) -> bool:
