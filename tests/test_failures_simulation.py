@@ -94,6 +94,15 @@ def test_a_reference_turning_nan_is_divergence_on_every_path(actuation, channel)
         assert np.isfinite(a).all()
 
 
+@pytest.mark.parametrize("channel", ["z", "x"])
+def test_the_last_sample_is_tested_too(channel):
+    """NaN from t_bad = 0.49975 s: only the last sample (t = 0.5 s, no step
+    after it) is bad; every path, the cost-only ones included, says so."""
+    r, out = _all_paths(qc.QuadrotorModel(), qc.PID(), _scenario(channel, t_bad=0.49975))
+    _assert_diverged_at(out, 0.5)
+    assert len(r.t) == 500
+
+
 def test_sample_and_hold_follows_the_same_rule():
     _, out = _all_paths(qc.QuadrotorModel(), qc.PID(), _scenario(sample_and_hold=True))
     _assert_diverged_at(out, 0.201)

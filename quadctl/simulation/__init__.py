@@ -26,9 +26,9 @@ beyond 90 degrees, an entry beyond ``1e10`` or an entry outside the
 scenario's ``bounds``.  The first bad sample ends the run: the result keeps
 the good samples before it (none if sample 0 is bad), ``diverged`` is
 true, ``t_diverged`` is that sample's time and the cost is ``inf`` -- never
-NaN.  (A trajectory's samples are also checked for their outputs --
-wrench, rotor speeds -- after the run; the cost-only path never computes
-the last sample's command, which cannot change the cost.)  Arguments are
+NaN.  (The last sample, which no step follows, is tested once after the
+roll; a trajectory's outputs -- wrench, rotor speeds -- are checked as
+well.)  Arguments are
 checked before any work: a non-finite ``x0`` or gain, or a batch argument
 of the wrong type or length, raises instead of running.
 

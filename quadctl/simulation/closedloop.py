@@ -225,11 +225,15 @@ class _Rolled:
             # (0: the new state was bad, -1: sample k itself was), once
             dead = ca.if_else(alive > 0.5, ca.if_else(sample_ok, 0.0, -1.0), alive)
             z_next = ca.if_else(ok, ca.vertcat(zn, 1.0, idx + 1), ca.vertcat(zr, dead, idx))
+            # the last sample is followed by no step: the same test of it, once
+            # per run, after the roll
+            z_last = ca.vertcat(zr, ca.if_else(ca.logic_and(alive > 0.5, ca.logic_not(sample_ok)),
+                                               -1.0, alive), idx)
             # share repeated subexpressions (the same sin/cos in plant and law)
-            return z, ca.cse(z_next), tk, zr
+            return z, ca.cse(z_next), tk, zr, ca.cse(z_last)
 
         # trajectories: every state
-        z, z_next, tk, zr = rk4_step(list(range(nz)))
+        z, z_next, tk, zr, z_last = rk4_step(list(range(nz)))
         # one elimination over both, so the sample's outputs share the first RK4 stage
         both = ca.cse(ca.vertcat(z_next, out(tk, zr, k, p, pc, s)))
         z_next, y = both[:nz + 2], both[nz + 2:]
@@ -256,7 +260,7 @@ class _Rolled:
                     keep.add(j)
                     stack.append(j)
         keep = sorted(keep)
-        zf, zf_next, _, _ = rk4_step(keep)
+        zf, zf_next, _, _, zf_last = rk4_step(keep)
         self.final_index = np.array(keep + [nz, nz + 1])
         # Hoist what depends only on the constants (1/Ixx, m g, ...) out of the
         # loop, and carry the hoisted values in the fold's state: no per-step
@@ -264,7 +268,7 @@ class _Rolled:
         consts = ca.vertcat(k, p, pc, s)
         step_c, cexpr, self.n_hoisted = _carried_step(zf, zf_next, consts, "qc_stepc")
         hoist = ca.Function("qc_hoist", [k, p, pc, s], [cexpr])
-        self._cost_parts = (zf, zf_next, k, p, pc, s)
+        self._cost_parts = (zf, zf_next, zf_last, k, p, pc, s)
         self._special = {}
 
         Z0 = ca.MX.sym("z0", nz + 2)
@@ -284,13 +288,16 @@ class _Rolled:
         chunk = ca.Function("qc_chunk", [zcar], [ca.vertcat(Zc[:, -1], cpart), Zc, Yc])
         _, Zs, Ys = chunk.mapaccum("qc_outer", self.N // M)(ca.vertcat(Z0, K, Pm, PC, S))
         last = ca.Function("qc_out", [z, k, p, pc, s], [y])(Zs[:, -1], K, Pm, PC, S)
+        zlast = ca.Function("qc_last", [z, k, p, pc, s], [z_last])(Zs[:, -1], K, Pm, PC, S)
         tag = f"{abs(hash((self.N, self.dt))) % 10**8}"
         traj = ca.Function(f"qc_traj_{tag}", [Z0, K, Pm, PC, S],
-                           [ca.horzcat(Z0, Zs), ca.horzcat(Ys, last)],
+                           [ca.horzcat(Z0, Zs[:, :self.N - 1], zlast), ca.horzcat(Ys, last)],
                            ["z0", "k", "p", "pc", "s"], ["Z", "Y"])
         zc0 = ca.vertcat(Z0[self.final_index.tolist()], hoist(K, Pm, PC, S))
+        fin_last = ca.Function("qc_flast", [zf, k, p, pc, s], [zf_last])
         final = ca.Function(f"qc_final_{tag}", [Z0, K, Pm, PC, S],
-                            [step_c.fold(self.N)(zc0)[:len(self.final_index)]],
+                            [fin_last(step_c.fold(self.N)(zc0)[:len(self.final_index)],
+                                      K, Pm, PC, S)],
                             ["z0", "k", "p", "pc", "s"], ["zN"])
         if backend not in ("auto", "c", "vm"):
             raise ValueError(f"backend must be 'auto', 'c' or 'vm', got {backend!r}")
@@ -417,9 +424,11 @@ class _Rolled:
                np.asarray(S, float).tobytes())
         base = self._special.get(key)
         if base is None:
-            zf, zf_next, k, p, pc, s = self._cost_parts
+            zf, zf_next, zf_last, k, p, pc, s = self._cost_parts
             const = ca.DM(np.concatenate([P, PC, S]))
             body = ca.substitute(zf_next, ca.vertcat(p, pc, s), const)
+            fin_last = ca.Function("qc_flasts", [zf, k], [ca.substitute(
+                zf_last, ca.vertcat(p, pc, s), const)])
             step, cexpr, _ = _carried_step(zf, body, k, "qc_steps")
             hoist = ca.Function("qc_hoists", [k], [cexpr])
             Z0 = ca.MX.sym("z0", self.nz)
@@ -427,7 +436,8 @@ class _Rolled:
             zc0 = ca.vertcat(Z0[self.final_index.tolist()], hoist(K))
             tag = hashlib.sha256(b"".join(key)).hexdigest()[:10]
             f = ca.Function(f"qc_special_{tag}_{self.N}", [Z0, K],
-                            [step.fold(self.N)(zc0)[:len(self.final_index)]], ["z0", "k"], ["zN"])
+                            [fin_last(step.fold(self.N)(zc0)[:len(self.final_index)], K)],
+                            ["z0", "k"], ["zN"])
             if self.backend == "c":
                 f = _compile.compile_function(f) or f
             base = self._special[key] = {"f": f}

@@ -112,11 +112,12 @@ def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model):
     """Z: (N + 1, nz) augmented states and Y: (N + 1, ny) outputs at each sample."""
     nx, nc = cl.nx, cl.nc
     n = int(_good_samples(Z[-1, nx + nc + 1], Z[-1, nx + nc + 2]))
-    # the outputs of the last sample are not seen by the loop's test (no step
-    # follows it); any non-finite output ends the good samples as well
-    bad = ~np.isfinite(Y[:n]).all(axis=1)
-    if bad.any():
-        n = int(np.argmax(bad))
+    # a non-finite output (wrench, rotor speeds: derived from the tested
+    # command and state, so a safety net) ends the good samples as well
+    if not np.isfinite(Y[:n].sum()):  # one pass; rows only when something is wrong
+        bad = ~np.isfinite(Y[:n]).all(axis=1)
+        if bad.any():
+            n = int(np.argmax(bad))
     diverged = n <= cl.N
     S = Z[:n]  # (n, nz): the columns below are views
     Yv = Y[:n]  # outputs at the good samples (a frozen run repeats its last one)
