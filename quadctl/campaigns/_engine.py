@@ -151,8 +151,18 @@ def _metric_fold(cl, idx: tuple, fields: tuple, rotor: bool):
 
         def outputs(zz):
             return step(zz, k, p, pc, s)[1]
+
+        # the last sample is followed by no step: a non-finite output there
+        # (its command, references, disturbance) makes it a bad sample
+        alive = z[nz - 2]
+        z_last = ca.vertcat(z[:nz - 2], ca.if_else(ca.logic_and(
+            alive > 0.5, ca.logic_not(_finite(y))), -1.0, alive),
+            z[nz - 1])
     else:
-        z, z_next, k, p, pc, s = cl._cost_parts
+        parts = cl._cost_parts
+        z, z_next = parts[0], parts[1]
+        z_last = parts[2] if len(parts) == 7 else None  # the loop's test of the last sample
+        k, p, pc, s = parts[-4:]
         sizes = [k.shape[0], p.shape[0], pc.shape[0], s.shape[0]]
         rows = [int(v) for v in cl.final_index]
         nz = len(rows)
@@ -189,6 +199,8 @@ def _metric_fold(cl, idx: tuple, fields: tuple, rotor: bool):
                         zip(("k", "p", "pc", "s", "m"), [*sizes, mv.shape[0]]))
     out = stepc.fold(cl.N)(ca.vertcat(Z0, A0, hoist(K, Pm, PC, S, Mv)))
     zN, aN = out[:nz], out[nz:nz + na]
+    if z_last is not None:
+        zN = ca.Function("qc_mc_last", [z, k, p, pc, s], [z_last])(zN, K, Pm, PC, S)
     aN = tail(zN, aN, K, Pm, PC, S, Mv)
     tag = hashlib.sha256(repr((cl.N, cl.dt, idx, fields, rotor)).encode()).hexdigest()[:10]
     f = ca.Function(f"qc_mc_{tag}", [Z0, A0, K, Pm, PC, S, Mv], [zN, aN],
@@ -197,6 +209,11 @@ def _metric_fold(cl, idx: tuple, fields: tuple, rotor: bool):
         f = _compile.compile_function(f) or f
     _FUNS[key] = (cl.step, f, rows, {})
     return f, rows
+
+
+def _finite(v):
+    """1 where every entry of ``v`` is finite (NaN and inf fail ``|x| < inf``)."""
+    return ca.sum1(ca.fabs(v)) < ca.inf
 
 
 def _mapped(cl, idx, fields, rotor, B: int, threads: int):
@@ -375,8 +392,11 @@ def finish(out: dict, job: Job, nx: int, nc: int, N: int, dt: float) -> dict:
     fields = fields_for(job.metrics)
     nf = len(fields)
     st, (lo, hi) = job.settling_threshold, job.rise_limits
-    n_ok = np.round(zN[:, nx + nc + 2]).astype(int)
-    div = n_ok < N
+    # good samples: 0 .. steps, or 0 .. steps - 1 when sample ``steps`` itself was
+    # bad (alive = -1), as the simulation's results count them
+    steps = np.round(zN[:, nx + nc + 2]).astype(int)
+    good = np.where(zN[:, nx + nc + 1] < -0.5, steps, steps + 1)
+    div = good <= N
     n = N + 1
     nan = np.nan
     B = len(zN)
@@ -427,7 +447,7 @@ def finish(out: dict, job: Job, nx: int, nc: int, N: int, dt: float) -> dict:
     else:
         peak_w = satf = np.full(B, nan)
     return {"cost": cost, "diverged": div,
-            "t_diverged": np.where(div, (n_ok + 1) * dt, nan),
+            "t_diverged": np.where(div, good * dt, nan),
             "final_state": zN[:, :nx].copy(),
             "peak_rotor_speed": peak_w, "saturated_fraction": satf,
             "metrics": metrics}
