@@ -4,7 +4,8 @@
 ``quadctl simulate`` runs the tilt scenario with one controller, prints its
 step metrics and can save the run (CSV) and its figure (PNG);
 ``quadctl tune`` tunes a controller's gains and can save them as JSON for
-``quadctl simulate --gains``.
+``quadctl simulate --gains``; ``quadctl codegen`` writes the standalone C
+source and header of a law (optionally inside the position loop).
 
 Every option is checked by argparse before any work starts (a bad value is
 a one-line error naming the option and the value, exit status 2).  Exit
@@ -430,6 +431,40 @@ def _cmd_reproduce(a):
     return 0
 
 
+def _cmd_codegen(a):
+    from .codegen import codegen
+    from .controllers.position import PositionController
+
+    parser = a.parser
+    try:
+        name = a.controller
+        file_data = None
+        if a.gains is not None:
+            fname, gains, file_data = _read_gains(a.gains)
+            if name is not None and name != fname:
+                raise ValueError(f"--controller {name} does not match the controller of "
+                                 f"{a.gains} ({fname})")
+            name = fname
+        name = name or "pid:apso"
+        ctrl = _controller(name)
+        if file_data is not None:
+            ctrl = _with_gains(ctrl, gains, str(a.gains))
+        if a.position:
+            ctrl = PositionController(ctrl)
+        model = _model(name, False)
+        cname = a.name or _norm(name).replace("-", "_")
+        from ._files import writable_folder
+
+        out = writable_folder(a.out, "--out")
+        code = codegen(ctrl, out, model=model, name=cname, precision=a.precision, dt=a.dt)
+    except (ValueError, TypeError, OSError) as exc:
+        parser.error(str(exc))
+    print(f"quadctl codegen: wrote {code.source} and {code.header}: "
+          f"int {code.name}_step(x[{code.nx}], xc[{code.nxc}], ref[{code.nref}], "
+          f"u[{code.nu}], xc_next[{code.nxc}]), {code.precision} precision, dt = {code.dt:g} s")
+    return 0
+
+
 # ----------------------------------------------------------------------------
 # the parser
 # ----------------------------------------------------------------------------
@@ -537,6 +572,28 @@ def _parser():
                    help="write the tuned gains to this JSON file")
     t.add_argument("--quiet", action="store_true", help="no progress output")
     t.set_defaults(func=_cmd_tune, parser=t)
+
+    c = sub.add_parser(
+        "codegen", formatter_class=_Formatter,
+        help="write the standalone C source and header of a control law",
+        description="Write <name>.c and <name>.h into --out: the law with its gains and "
+                    "parameters built in, no CasADi runtime needed. Entry point: int "
+                    "<name>_step(x, xc, ref, u, xc_next) (see the header).\n\n"
+                    f"Controller aliases: {aliases}.")
+    c.add_argument("--controller", type=_controller_name, choices=names, default=None,
+                   help="control law (default: pid:apso, or the controller of --gains)")
+    c.add_argument("--gains", type=Path, default=None, metavar="JSON",
+                   help="gains file written by 'quadctl tune --save'")
+    c.add_argument("--position", action="store_true",
+                   help="wrap the law in the outer position loop (wrench-level laws only)")
+    c.add_argument("--precision", choices=("double", "single"), default="double",
+                   help="C type of the numbers")
+    c.add_argument("--dt", type=_positive, default=1e-3,
+                   help="sample period of the controller-state update [s]")
+    c.add_argument("--name", default=None,
+                   help="prefix of the files and C symbols (default: from the controller)")
+    c.add_argument("--out", default="codegen", metavar="DIR", help="output folder")
+    c.set_defaults(func=_cmd_codegen, parser=c)
     return p
 
 

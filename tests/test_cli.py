@@ -51,3 +51,21 @@ def test_tune_prints_gains(capsys):
     assert main(["tune", "--method", "pso", "--maxiter", "2", "--popsize", "4", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "TuningResult pso" in out and "| roll_kp |" in out
+
+
+def test_codegen_writes_the_c_files(tmp_path, capsys):
+    out = tmp_path / "c"
+    assert main(["codegen", "--controller", "smc", "--position", "--precision", "single",
+                 "--dt", "0.002", "--out", str(out)]) == 0
+    h = (out / "smc.h").read_text()
+    assert "int smc_step(" in h and "#define SMC_NXC 3" in h and "dt = 0.002 s" in h
+    assert "#define casadi_real float" in (out / "smc.c").read_text()
+    assert "smc_step" in capsys.readouterr().out
+
+
+def test_codegen_refuses_a_voltage_law_in_the_position_loop(tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["codegen", "--controller", "backstepping-voltage", "--position",
+              "--out", str(tmp_path)])
+    assert info.value.code == 2
+    assert "wrench" in capsys.readouterr().err
