@@ -325,6 +325,13 @@ def test_bad_batch_arguments_fail_before_any_work(monkeypatch, kw, exc, pattern)
                           **kw)
 
 
+def test_a_list_of_scenarios_is_refused():
+    sc = qc.Scenario.tilt(15, t_final=T_FINAL)
+    for f in (qc.simulate, qc.simulate_batch, qc.evaluate_cost):
+        with pytest.raises(TypeError, match=r"one Scenario .* got a list of 2 scenarios"):
+            f(qc.QuadrotorModel(), qc.PID(), [sc, sc])
+
+
 def test_wrong_length_initial_state_names_expected_and_actual():
     with pytest.raises(ValueError, match=r"x0 must have 16 entries \(phi, .*Omega4\) .* got 13"):
         qc.simulate_batch(qc.QuadrotorModel(actuation="voltage"), qc.PID(),
