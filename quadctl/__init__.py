@@ -23,6 +23,8 @@ from .linearization import linearize, channel_tf, as_iosystem
 from .loop import loop_report, LoopReport
 from .embedded import embedded_cost, embedded_table, EmbeddedCost
 from .latex import to_latex
+from .campaigns import (montecarlo, region_of_attraction, robust_tune, MonteCarloResult,
+                        RegionOfAttraction, RobustTuning)
 
 __version__ = "0.1.0"
 
@@ -40,4 +42,6 @@ __all__ = [
     "tune", "TuningResult", "GainSpace", "plot_response",
     "linearize", "channel_tf", "as_iosystem", "loop_report", "LoopReport",
     "embedded_cost", "embedded_table", "EmbeddedCost", "to_latex",
+    "montecarlo", "region_of_attraction", "robust_tune", "MonteCarloResult", "RegionOfAttraction",
+    "RobustTuning",
 ]
