@@ -147,6 +147,11 @@ class PIDTuneResult:
         The time-domain experiment.
     space : GainSpace
         The tuned gains and their (log-scale) bounds.
+    on_bounds : tuple of (str, str)
+        Tuned gains on a bound of the search (``"low"``/``"high"``, within
+        0.1 % of the log-scale width), as :attr:`quadctl.TuningResult.on_bounds`;
+        the table's notes list them (an integral gain on its lower bound
+        means the specs did not need integral action).
     """
 
     pid: PID
@@ -163,6 +168,7 @@ class PIDTuneResult:
     n_simulations: int
     scenario: Scenario = None
     space: GainSpace = field(default=None)
+    on_bounds: tuple = ()
 
     @property
     def gains(self) -> PIDGains:
@@ -194,6 +200,10 @@ class PIDTuneResult:
                          "met" if s.met else f"MISSED by {s.miss:.3g}"])
         g = ", ".join(f"{n}={getattr(self.gains, n):.4g}" for n in self.space.names)
         notes = [f"gains: {g}"]
+        verdict = "all specs met" if self.met else f"{len(self.missed)} spec(s) missed"
+        if self.on_bounds:
+            notes.append("on a bound of the search: " + ", ".join(
+                f"{n} ({w})" for n, w in self.on_bounds))
         if self.integrator:
             notes.append(f"integrator check: RK4 ratio {self.integrator['rho']:.3g} (limit "
                          f"{RK4_SAFETY:g}: {'valid' if self.integrator['valid'] else 'OUTSIDE'})")
@@ -201,9 +211,7 @@ class PIDTuneResult:
                      "time, rotor speed: the nonlinear recovery (stepinfo)")
         return Table(["channel", "spec", "unit", "target", "achieved", "result"], rows,
                      fmt=[None, None, None, None, ".4g", None],
-                     caption=f"pidtune ({self.method}): "
-                             f"{'all specs met' if self.met else f'{len(self.missed)} spec(s) missed'}",
-                     notes=notes)
+                     caption=f"pidtune ({self.method}): {verdict}", notes=notes)
 
     def __repr__(self):
         head = "all specs met" if self.met else "MISSED: " + "; ".join(
@@ -521,13 +529,18 @@ def pidtune(model=None, channels="roll", *, phase_margin=None, crossover=None,
         a = float(ach[("all", "omega_max")][0]) if not r0.diverged else math.inf
         miss = max(0.0, a - t)
         specs.append(SpecResult("omega_max", "all", "<=", t, a, "rad/s", miss == 0.0, miss))
+    lo_hi = np.array(space.optimizer_bounds())
+    tol = 1e-3 * (lo_hi[:, 1] - lo_hi[:, 0])
+    on_bounds = tuple((n, "low" if x[j] - lo_hi[j, 0] <= tol[j] else "high")
+                      for j, n in enumerate(space.names)
+                      if x[j] - lo_hi[j, 0] <= tol[j] or lo_hi[j, 1] - x[j] <= tol[j])
     out = PIDTuneResult(
         pid=tuned, channels=chs, specs=tuple(specs), loop_report=report, response=r0,
         stepinfo={states[c]: r0.stepinfo(states[c]) for c in chs}, objective=float(r0.cost),
         integrator={"check": "reject", "rho": rho, "h_lambda": hl,
                     "valid": bool(rho <= RK4_SAFETY)},
         optimizer_result=res, method=mname, wall_time=wall, n_simulations=n_sims[0],
-        scenario=scenario, space=space)
+        scenario=scenario, space=space, on_bounds=on_bounds)
     if not out.met:
         warnings.warn("pidtune: " + "; ".join(s.describe() for s in out.missed),
                       RuntimeWarning, stacklevel=2)
