@@ -21,6 +21,7 @@ from .tuning import tune, TuningResult, GainSpace
 from .plot import plot_response
 from .linearization import linearize, channel_tf, as_iosystem
 from .loop import loop_report, LoopReport
+from .pidtune import pidtune, PIDTuneResult
 from .embedded import embedded_cost, embedded_table, EmbeddedCost
 from .latex import to_latex
 from .campaigns import (montecarlo, region_of_attraction, robust_tune, MonteCarloResult,
@@ -40,7 +41,7 @@ __all__ = [
     "closed_loop", "ClosedLoop",
     "pso", "apso", "differential_evolution", "OptimizeResult", "plot_convergence",
     "tune", "TuningResult", "GainSpace", "plot_response",
-    "linearize", "channel_tf", "as_iosystem", "loop_report", "LoopReport",
+    "linearize", "channel_tf", "as_iosystem", "loop_report", "LoopReport", "pidtune", "PIDTuneResult",
     "embedded_cost", "embedded_table", "EmbeddedCost", "to_latex",
     "montecarlo", "region_of_attraction", "robust_tune", "MonteCarloResult", "RegionOfAttraction",
     "RobustTuning",
