@@ -38,7 +38,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...], str], ...] = (
      "python-control bridge: linearize, channel_tf, margins, loop reports"),
     ("campaigns", ("quadctl.campaigns",),
      "Monte-Carlo campaigns, regions of attraction; workers = threads or Dask"),
-    ("emitted code", ("quadctl.embedded", "quadctl.codegen"),
+    ("emitted code", ("quadctl.embedded", "quadctl.ccode"),
      "standalone C of a law; operation counts and timing of that code"),
     ("thesis", ("quadctl.thesis",), "the chapter-5 study: sections returning data, the report"),
     ("cli", ("quadctl.cli", "quadctl.__main__"), "the quadctl command"),

@@ -432,7 +432,7 @@ def _cmd_reproduce(a):
 
 
 def _cmd_codegen(a):
-    from .codegen import codegen
+    from .ccode import codegen
     from .controllers.position import PositionController
 
     parser = a.parser

@@ -4,9 +4,9 @@ The thesis's future work asks "how much it is practical to develop such
 controllers on embedded systems ... the capacity needed in the
 microcontroller".  Because every quadctl law is one CasADi expression, its
 cost can be read off exactly: :func:`embedded_cost` takes the code
-:func:`quadctl.codegen.codegen` generates (the law and its controller-state
+:func:`quadctl.ccode.codegen` generates (the law and its controller-state
 update, with the gains and model parameters as constants, as flight code
-would have them; :func:`quadctl.codegen.step_function`), counts its
+would have them; :func:`quadctl.ccode.step_function`), counts its
 floating-point operations by kind, its working memory and source size, and
 times one evaluation of the compiled C code on this machine.
 """
@@ -21,7 +21,7 @@ import numpy as np
 
 from . import _compile
 from .channels import channel
-from .codegen import step_function
+from .ccode import step_function
 from .controllers.base import Controller
 from .tables import Table
 

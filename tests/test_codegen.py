@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import quadctl as qc
-from quadctl.codegen import codegen, step_function
+from quadctl.ccode import codegen, step_function
 from quadctl.controllers.base import REF_CHANNELS, RefView
 from quadctl.controllers.position import PositionController
 
