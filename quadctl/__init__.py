@@ -21,7 +21,7 @@ from .tuning import tune, TuningResult, GainSpace
 from .plot import plot_response
 from .linearization import linearize, channel_tf, as_iosystem
 from .loop import loop_report, LoopReport
-from .pidtune import pidtune, PIDTuneResult
+from .pidtuning import pidtune, PIDTuneResult
 from .embedded import embedded_cost, embedded_table, EmbeddedCost
 from .latex import to_latex
 from .campaigns import (montecarlo, region_of_attraction, robust_tune, MonteCarloResult,

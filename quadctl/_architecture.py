@@ -34,7 +34,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...], str], ...] = (
      "the closed loop (one builder), simulate / simulate_batch / evaluate_cost"),
     ("optimize, tuning", ("quadctl.optimize", "quadctl.tuning"),
      "PSO, APSO, DE with scipy conventions; tune"),
-    ("linear analysis", ("quadctl.linearization", "quadctl.loop", "quadctl.pidtune"),
+    ("linear analysis", ("quadctl.linearization", "quadctl.loop", "quadctl.pidtuning"),
      "python-control bridge: linearize, channel_tf, margins, loop reports"),
     ("campaigns", ("quadctl.campaigns",),
      "Monte-Carlo campaigns, regions of attraction; workers = threads or Dask"),

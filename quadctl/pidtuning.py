@@ -356,7 +356,7 @@ def pidtune(model=None, channels="roll", *, phase_margin=None, crossover=None,
     Examples
     --------
     >>> import quadctl as qc
-    >>> from quadctl.pidtune import pidtune
+    >>> from quadctl.pidtuning import pidtune
     >>> res = pidtune(qc.QuadrotorModel(), "roll", phase_margin=60, overshoot=5,
     ...               popsize=8, maxiter=4, rng=0)
     >>> [s.spec for s in res.specs]

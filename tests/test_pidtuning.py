@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import quadctl as qc
-from quadctl.pidtune import pidtune
+from quadctl.pidtuning import pidtune
 
 MODEL = qc.QuadrotorModel()
 P = MODEL.params
