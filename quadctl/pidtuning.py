@@ -302,6 +302,9 @@ def pidtune(model=None, channels="roll", *, phase_margin=None, crossover=None,
     crossover : float, optional
         Gain-crossover frequency [rad/s] (MATLAB's ``wc``), met within
         ``crossover_tol`` (relative, default 10 %).
+    crossover_tol : float
+        Relative tolerance of the crossover spec: met when
+        ``wc / (1 + tol) <= wc_achieved <= wc (1 + tol)``.
     overshoot : float, optional
         Largest admitted overshoot [%] of the nonlinear recovery of every
         tuned channel.

@@ -3,7 +3,9 @@
 One law per module: :mod:`~quadctl.controllers.base` (the contract),
 :mod:`~quadctl.controllers.derived` (the toolkit of laws derived from the
 model), :mod:`~quadctl.controllers.pid`, :mod:`~quadctl.controllers.smc`,
-:mod:`~quadctl.controllers.backstepping`.
+:mod:`~quadctl.controllers.backstepping`, :mod:`~quadctl.controllers.linear`
+(state feedback and python-control LTI laws) and
+:mod:`~quadctl.controllers.position` (an outer position loop around any law).
 """
 
 from .base import Controller, ControlLaw, Gains, REF_CHANNELS, RefView, gain, channel_gains
@@ -12,9 +14,11 @@ from .linear import LinearController, StateFeedback, NoGains
 from .pid import PID, PIDGains, PID_PRESETS
 from .smc import SlidingMode, SMCGains, SMC_PRESETS
 from .backstepping import Backstepping, BacksteppingGains, BACKSTEPPING_PRESETS
+from .position import PositionController, PositionGains
 
 __all__ = ["Controller", "ControlLaw", "Gains", "REF_CHANNELS", "RefView", "gain",
            "channel_gains", "DerivedLaw", "LyapunovTrace", "LinearController", "StateFeedback",
            "NoGains",
            "PID", "PIDGains", "PID_PRESETS", "SlidingMode", "SMCGains", "SMC_PRESETS",
-           "Backstepping", "BacksteppingGains", "BACKSTEPPING_PRESETS"]
+           "Backstepping", "BacksteppingGains", "BACKSTEPPING_PRESETS",
+           "PositionController", "PositionGains"]
