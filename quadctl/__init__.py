@@ -32,7 +32,7 @@ from .ccode import codegen, GeneratedCode
 from .campaigns import (montecarlo, region_of_attraction, robust_tune, MonteCarloResult,
                         RegionOfAttraction, RobustTuning)
 
-__version__ = "0.1.0"
+__version__ = "0.2.0.dev0"
 
 __all__ = [
     "QuadrotorParams", "PARAM_NAMES", "Channel", "QuadrotorModel", "STATE_NAMES", "DISTURBANCE_NAMES",
