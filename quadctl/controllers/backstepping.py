@@ -170,6 +170,11 @@ BACKSTEPPING_PRESETS = {
 BacksteppingGains.PRESETS = BACKSTEPPING_PRESETS
 
 
+def _error_names(parts):
+    """The tracking errors of a derivation: ``z1..z4``, and ``z5`` at the voltage level."""
+    return ("z1", "z2", "z3", "z4") + (("z5",) if "z5" in parts else ())
+
+
 class Backstepping(DerivedLaw):
     """Backstepping control of roll, pitch, yaw and altitude, derived from the model.
 
@@ -399,9 +404,8 @@ class Backstepping(DerivedLaw):
         -------
         dict
         """
-        names = ["z1", "z2", "z3", "z4"] + (["z5"] if "z5" in parts else [])
-        sig = {"V": sum(self.lyapunov_terms(parts).values())}
-        sig.update({n: parts[n] for n in names})
+        sig = {"V": self._lyap_expr(parts)}
+        sig.update({n: parts[n] for n in _error_names(parts)})
         return sig
 
     def lyapunov_terms(self, parts) -> dict:
@@ -416,10 +420,7 @@ class Backstepping(DerivedLaw):
         -------
         dict
         """
-        terms = {n: 0.5 * ca.sumsqr(parts[n]) for n in ("z1", "z2", "z3", "z4")}
-        if "z5" in parts:
-            terms["z5"] = 0.5 * ca.sumsqr(parts["z5"])
-        return terms
+        return {n: 0.5 * ca.sumsqr(parts[n]) for n in _error_names(parts)}
 
     def _lyap_expr(self, parts):
         return sum(self.lyapunov_terms(parts).values())

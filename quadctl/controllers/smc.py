@@ -257,7 +257,7 @@ class SlidingMode(DerivedLaw):
         dict
         """
         sig = {f"s_{c}": parts["s"][i] for i, c in enumerate(CHANNELS)}
-        sig.update({f"e_{c}": parts["e"][i] for i, c in enumerate(CHANNELS)})
+        sig.update(super().law_signals(parts))
         return sig
 
     def lyapunov_terms(self, parts) -> dict:
