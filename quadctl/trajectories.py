@@ -192,9 +192,13 @@ class RestToRest(Reference):
                              f"got {len(segs)}")
         object.__setattr__(self, "segments", tuple(segs))
 
-    @staticmethod
-    def shape(s):
-        """The segment's shape, rising from 0 to 1 (subclasses).
+    # the shape ``s^_LOW (c_0 + c_1 s + c_2 s^2 + ...)``, c = _COEFFS (subclasses)
+    _LOW = 0
+    _COEFFS = ()
+
+    @classmethod
+    def shape(cls, s):
+        """The segment's shape, rising from 0 to 1 (the subclass's polynomial).
 
         Parameters
         ----------
@@ -205,7 +209,13 @@ class RestToRest(Reference):
         -------
         casadi.SX
         """
-        raise NotImplementedError
+        if not cls._COEFFS:
+            raise NotImplementedError
+        c = cls._COEFFS
+        poly = c[0]
+        for i in range(1, len(c)):
+            poly = poly + c[i] * (s if i == 1 else s**i)
+        return s**cls._LOW * poly
 
     def values(self):
         pad = [(0.0, 1.0, 0.0)] * (MAX_SEGMENTS - len(self.segments))
@@ -252,20 +262,7 @@ class MinimumSnap(RestToRest):
     0.5
     """
 
-    @staticmethod
-    def shape(s):
-        """``s^4 (35 - 84 s + 70 s^2 - 20 s^3)``.
-
-        Parameters
-        ----------
-        s : casadi.SX
-            Normalized time in the segment, in [0, 1].
-
-        Returns
-        -------
-        casadi.SX
-        """
-        return s**4 * (35 - 84 * s + 70 * s**2 - 20 * s**3)
+    _LOW, _COEFFS = 4, (35, -84, 70, -20)
 
 
 @dataclass(frozen=True)
@@ -289,20 +286,7 @@ class MinimumJerk(RestToRest):
     0.5
     """
 
-    @staticmethod
-    def shape(s):
-        """``s^3 (10 - 15 s + 6 s^2)``.
-
-        Parameters
-        ----------
-        s : casadi.SX
-            Normalized time in the segment, in [0, 1].
-
-        Returns
-        -------
-        casadi.SX
-        """
-        return s**3 * (10 - 15 * s + 6 * s**2)
+    _LOW, _COEFFS = 3, (10, -15, 6)
 
 
 _PEAK_SPEED = {MinimumSnap: 35.0 / 16.0, MinimumJerk: 15.0 / 8.0}
