@@ -59,8 +59,39 @@ def _real(name, v):
     return v
 
 
+class _Spec:
+    """What :class:`Uniform` and :class:`Normal` share: the `relative` flag and `draw`."""
+
+    def _settle(self, **values):
+        """Check `relative`, then store the checked float `values`."""
+        if not isinstance(self.relative, bool):
+            raise TypeError(f"{type(self).__name__}.relative must be a bool, got {self.relative!r}")
+        for name, v in values.items():
+            object.__setattr__(self, name, v)
+
+    def draw(self, rng: np.random.Generator, n: int, nominal: float) -> np.ndarray:
+        """``n`` values (``rng.uniform`` for :class:`Uniform`, ``rng.normal``
+        for :class:`Normal`), scaled to `nominal` if relative.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+        n : int
+            Number of values.
+        nominal : float
+            The quantity's nominal value (used if `relative`).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(n,)``.
+        """
+        u = self._sample(rng, n)
+        return nominal * (1.0 + u) if self.relative else u
+
+
 @dataclass(frozen=True)
-class Uniform:
+class Uniform(_Spec):
     """A uniformly distributed quantity on ``[low, high)``.
 
     Parameters
@@ -89,33 +120,14 @@ class Uniform:
         lo, hi = _real("Uniform.low", self.low), _real("Uniform.high", self.high)
         if not hi > lo:
             raise ValueError(f"Uniform.high must exceed Uniform.low, got low={lo!r}, high={hi!r}")
-        if not isinstance(self.relative, bool):
-            raise TypeError(f"Uniform.relative must be a bool, got {self.relative!r}")
-        object.__setattr__(self, "low", lo)
-        object.__setattr__(self, "high", hi)
+        self._settle(low=lo, high=hi)
 
-    def draw(self, rng: np.random.Generator, n: int, nominal: float) -> np.ndarray:
-        """``n`` values (``rng.uniform``), scaled to `nominal` if relative.
-
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-        n : int
-            Number of values.
-        nominal : float
-            The quantity's nominal value (used if `relative`).
-
-        Returns
-        -------
-        numpy.ndarray
-            Shape ``(n,)``.
-        """
-        u = rng.uniform(self.low, self.high, n)
-        return nominal * (1.0 + u) if self.relative else u
+    def _sample(self, rng, n):
+        return rng.uniform(self.low, self.high, n)
 
 
 @dataclass(frozen=True)
-class Normal:
+class Normal(_Spec):
     """A normally distributed quantity.
 
     Parameters
@@ -142,29 +154,10 @@ class Normal:
         m, s = _real("Normal.mean", self.mean), _real("Normal.std", self.std)
         if not s >= 0:
             raise ValueError(f"Normal.std must be non-negative, got {s!r}")
-        if not isinstance(self.relative, bool):
-            raise TypeError(f"Normal.relative must be a bool, got {self.relative!r}")
-        object.__setattr__(self, "mean", m)
-        object.__setattr__(self, "std", s)
+        self._settle(mean=m, std=s)
 
-    def draw(self, rng: np.random.Generator, n: int, nominal: float) -> np.ndarray:
-        """``n`` values (``rng.normal``), scaled to `nominal` if relative.
-
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-        n : int
-            Number of values.
-        nominal : float
-            The quantity's nominal value (used if `relative`).
-
-        Returns
-        -------
-        numpy.ndarray
-            Shape ``(n,)``.
-        """
-        u = rng.normal(self.mean, self.std, n)
-        return nominal * (1.0 + u) if self.relative else u
+    def _sample(self, rng, n):
+        return rng.normal(self.mean, self.std, n)
 
 
 def _draw(spec, rng, n, nominal, name) -> np.ndarray:
