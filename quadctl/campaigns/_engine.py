@@ -40,7 +40,7 @@ from ..model import QuadrotorModel
 from ..params import QuadrotorParams
 from ..scenarios import Scenario
 from ..simulation import closed_loop
-from ..simulation.closedloop import _call
+from ..simulation.closedloop import _call, _carried_step, _finite
 
 __all__ = ["Job", "ACC_FIELDS", "METRICS", "fields_for", "run_chunk", "finish"]
 
@@ -178,18 +178,8 @@ def _metric_fold(cl, idx: tuple, fields: tuple, rotor: bool):
     consts = ca.vertcat(k, p, pc, s, mv)
     # carry the constants in the fold's state (hoisting what depends on them
     # only), so no input is broadcast to every step
-    body = ca.vertcat(z_next, acc_next)
-    zz = ca.vertcat(z, acc)
-    body, wsym, wexpr = ca.extract_parametric(body, consts)
-    wsym = ca.vertcat(*wsym) if len(wsym) else ca.SX(0, 1)
-    wexpr = ca.vertcat(*wexpr) if len(wexpr) else ca.SX(0, 1)
-    rest = ca.symvar(body)
-    extra = [v for v in ca.vertsplit(consts) if any(ca.is_equal(v, r) for r in rest)]
-    csym = ca.vertcat(wsym, *extra) if extra else wsym
-    cexpr = ca.vertcat(wexpr, *extra) if extra else wexpr
-    carry = ca.SX.sym("carry", csym.shape[0])
-    body = ca.substitute(body, csym, carry)
-    stepc = ca.Function("qc_mc_step", [ca.vertcat(zz, carry)], [ca.vertcat(body, carry)])
+    stepc, cexpr, _ = _carried_step(ca.vertcat(z, acc), ca.vertcat(z_next, acc_next),
+                                    consts, "qc_mc_step")
     hoist = ca.Function("qc_mc_hoist", [k, p, pc, s, mv], [cexpr])
     tail = ca.Function("qc_mc_tail", [z, acc, k, p, pc, s, mv],
                        [_update(acc, z, outputs(z), mv, pos, fields, nz)])
@@ -209,11 +199,6 @@ def _metric_fold(cl, idx: tuple, fields: tuple, rotor: bool):
         f = _compile.compile_function(f) or f
     _FUNS[key] = (cl.step, f, rows, {})
     return f, rows
-
-
-def _finite(v):
-    """1 where every entry of ``v`` is finite (NaN and inf fail ``|x| < inf``)."""
-    return ca.sum1(ca.fabs(v)) < ca.inf
 
 
 def _mapped(cl, idx, fields, rotor, B: int, threads: int):

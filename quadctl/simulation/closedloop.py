@@ -80,6 +80,17 @@ def _model_key(model: QuadrotorModel) -> tuple:
     return (model.actuation, model.fidelity, model.ideal_actuators, model.allocation)
 
 
+def _finite(*parts):
+    """1 where every entry of the expressions ``parts`` is finite (the finiteness rule).
+
+    A sum is NaN or inf as soon as one term is, and ``|NaN| < inf`` is
+    false, so one comparison of the summed entries tests every entry
+    (``mmax`` and ``fmax`` skip NaN, and CasADi simplifies ``v == v`` and
+    ``v - v`` away, so neither can test finiteness).
+    """
+    return ca.fabs(sum(ca.sum1(v) for v in parts)) < math.inf
+
+
 def _carried_step(z, z_next, consts, name):
     """A fold step that carries its loop constants in its state.
 
@@ -204,10 +215,7 @@ class _Rolled:
             k4 = F(tk + h, zr + h * k3)
             zn = zr + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             xi = [j for j, i in enumerate(keep) if i < nx]
-            # The finiteness rule.  A sum is NaN or inf as soon as one term is,
-            # and |NaN| < inf is false, so one comparison per sum tests every
-            # entry (mmax and fmax skip NaN, and CasADi simplifies v == v and
-            # v - v away, so neither can test finiteness).  Sample k is bad if
+            # The finiteness rule (_finite).  Sample k is bad if
             # its state is not finite or out of range (an entry beyond _BIG or
             # outside the bounds), or its command, reference values,
             # disturbance or vector field are not finite.  The step from
@@ -215,9 +223,8 @@ class _Rolled:
             # command, references, disturbance and vector field (its state
             # was tested as the previous step's new state, or before the run
             # for sample 0: _first_samples_ok), and the new state is good.
-            sample_ok = ca.fabs(ca.sum1(u_k) + sig_fn(tk, s) + ca.sum1(k1)) < math.inf
-            next_ok = ca.logic_and(ca.fabs(ca.sum1(zn)) < math.inf,
-                                   ca.mmax(ca.fabs(zn)) < _BIG)
+            sample_ok = _finite(u_k, sig_fn(tk, s), k1)
+            next_ok = ca.logic_and(_finite(zn), ca.mmax(ca.fabs(zn)) < _BIG)
             next_ok = ca.logic_and(
                 next_ok, ca.mmax(ca.fabs(zn[xi]) - bounds[[keep[j] for j in xi]]) < 0)
             ok = ca.logic_and(alive > 0.5, ca.logic_and(sample_ok, next_ok))
