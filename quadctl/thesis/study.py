@@ -693,7 +693,26 @@ def _law_space(ctrl):
     return space
 
 
-def _law_section(cfg, log, key, title, table_numbers, gain_table, scen_b, scen_c, fig_numbers):
+# the derived-law sections: title, tables of the 15° scenario, gain table, the
+# disturbances of the uncertainty runs (besides study_scenario(55)'s), figures
+_LAWS = {
+    "backstepping": ("5.2 Backstepping (Tables 5.6-5.10, Figures 5.9-5.20)",
+                     ("5.6", "5.7", "5.8", "5.9"), "5.10", {"z_dist_at": 5.0, "roll_dist_at": 7.0},
+                     ("5.9-5.12", "5.13-5.16", "5.17-5.20")),
+    "smc": ("5.3 Sliding mode control (Tables 5.11-5.15, Figures 5.21-5.32)",
+            ("5.11", "5.12", "5.13", "5.14"), "5.15", {},
+            ("5.21-5.24", "5.25-5.28", "5.29-5.32")),
+}
+
+
+def _law_section(config, progress, key):
+    cfg, log = config or StudyConfig(), Progress.of(progress, "quadctl reproduce")
+    title, table_numbers, gain_table, uncertain, fig_numbers = _LAWS[key]
+    scen_b = study_scenario(55)
+
+    def scen_c(m):
+        return study_scenario(55, **uncertain, mass=m)
+
     from ..plot import plot_response
 
     tables, figures, drows = {}, {}, []
@@ -805,12 +824,7 @@ def section_backstepping(config: StudyConfig | None = None, *, progress=None) ->
     >>> s = section_backstepping(StudyConfig.make(quick=True))   # doctest: +SKIP
     >>> print(s.tables["table 5.6"].to_markdown())               # doctest: +SKIP
     """
-    return _law_section(
-        config or StudyConfig(), Progress.of(progress, "quadctl reproduce"), "backstepping",
-        "5.2 Backstepping (Tables 5.6-5.10, Figures 5.9-5.20)",
-        ("5.6", "5.7", "5.8", "5.9"), "5.10", study_scenario(55),
-        lambda m: study_scenario(55, z_dist_at=5.0, roll_dist_at=7.0, mass=m),
-        ("5.9-5.12", "5.13-5.16", "5.17-5.20"))
+    return _law_section(config, progress, "backstepping")
 
 
 def section_smc(config: StudyConfig | None = None, *, progress=None) -> LawSection:
@@ -831,11 +845,7 @@ def section_smc(config: StudyConfig | None = None, *, progress=None) -> LawSecti
     >>> s = section_smc(StudyConfig.make(quick=True))   # doctest: +SKIP
     >>> s.tuning.gains                                  # doctest: +SKIP
     """
-    return _law_section(
-        config or StudyConfig(), Progress.of(progress, "quadctl reproduce"), "smc",
-        "5.3 Sliding mode control (Tables 5.11-5.15, Figures 5.21-5.32)",
-        ("5.11", "5.12", "5.13", "5.14"), "5.15", study_scenario(55),
-        lambda m: study_scenario(55, mass=m), ("5.21-5.24", "5.25-5.28", "5.29-5.32"))
+    return _law_section(config, progress, "smc")
 
 
 def _disturbance_table():
