@@ -238,6 +238,25 @@ def _with_gains(ctrl, gains, where):
     return ctrl.with_gains(**gains)
 
 
+def _controller_of_args(a):
+    """``(name, controller, gains file data or None)`` of ``--controller`` and ``--gains``:
+    the controller of the gains file (which ``--controller``, if given, must match) with the
+    file's gains, else ``--controller`` (default ``pid:apso``)."""
+    name = a.controller
+    file_data = None
+    if a.gains is not None:
+        fname, gains, file_data = _read_gains(a.gains)
+        if name is not None and name != fname:
+            raise ValueError(f"--controller {name} does not match the controller of "
+                             f"{a.gains} ({fname})")
+        name = fname
+    name = name or "pid:apso"
+    ctrl = _controller(name)
+    if file_data is not None:
+        ctrl = _with_gains(ctrl, gains, str(a.gains))
+    return name, ctrl, file_data
+
+
 def _gains_file_data(ctrl_name, res, a):
     return {"format": GAINS_FORMAT, "controller": ctrl_name,
             "gains": {k: float(v) for k, v in res.gains.to_dict().items()},
@@ -280,18 +299,7 @@ def _cmd_simulate(a):
 
     parser = a.parser
     try:
-        name = a.controller
-        file_data = None
-        if a.gains is not None:
-            fname, gains, file_data = _read_gains(a.gains)
-            if name is not None and name != fname:
-                raise ValueError(f"--controller {name} does not match the controller of "
-                                 f"{a.gains} ({fname})")
-            name = fname
-        name = name or "pid:apso"
-        ctrl = _controller(name)
-        if file_data is not None:
-            ctrl = _with_gains(ctrl, gains, str(a.gains))
+        name, ctrl, file_data = _controller_of_args(a)
         plant = None if a.mass is None else QuadrotorParams().replace(mass=a.mass)
         model = _model(name, a.ideal, plant if a.mass_known else None)
         scenario = _scenario(a, params=plant)
@@ -437,18 +445,7 @@ def _cmd_codegen(a):
 
     parser = a.parser
     try:
-        name = a.controller
-        file_data = None
-        if a.gains is not None:
-            fname, gains, file_data = _read_gains(a.gains)
-            if name is not None and name != fname:
-                raise ValueError(f"--controller {name} does not match the controller of "
-                                 f"{a.gains} ({fname})")
-            name = fname
-        name = name or "pid:apso"
-        ctrl = _controller(name)
-        if file_data is not None:
-            ctrl = _with_gains(ctrl, gains, str(a.gains))
+        name, ctrl, file_data = _controller_of_args(a)
         if a.position:
             ctrl = PositionController(ctrl)
         model = _model(name, False)
@@ -468,6 +465,23 @@ def _cmd_codegen(a):
 # ----------------------------------------------------------------------------
 # the parser
 # ----------------------------------------------------------------------------
+# options that several commands share, spelled once
+_JOBS = dict(type=_integer(1), default=None,
+             help="threads for batch simulations (default: all cores)")
+_QUIET = dict(action="store_true", help="no progress output")
+_ANGLE = dict(type=_angle, default=15.0, help="initial roll/pitch/yaw [deg], |angle| < 90")
+_GAINS = dict(type=Path, default=None, metavar="JSON",
+              help="gains file written by 'quadctl tune --save'")
+
+
+def _command(sub, name, func, **kwargs):
+    """The subparser of command ``name``, run by ``func(args)`` (``args.parser`` is the
+    subparser, for usage errors found after parsing)."""
+    p = sub.add_parser(name, formatter_class=_Formatter, **kwargs)
+    p.set_defaults(func=func, parser=p)
+    return p
+
+
 def _parser():
     from .costs import COST_KINDS
 
@@ -482,8 +496,8 @@ def _parser():
     p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = p.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
 
-    r = sub.add_parser(
-        "reproduce", formatter_class=_Formatter,
+    r = _command(
+        sub, "reproduce", _cmd_reproduce,
         help="re-run the thesis's chapter 5 and write a report",
         description="Re-run the thesis's chapter 5 (PID, backstepping, sliding mode, the "
                     "comparison, the embedded cost) and write report.md, a self-contained "
@@ -501,14 +515,12 @@ def _parser():
                    help="replace an earlier report in --out (its tables and figures are "
                         "removed first)")
     r.add_argument("--quick", action="store_true", help="coarser tuning budget (CI: < 1 min)")
-    r.add_argument("--jobs", type=_integer(1), default=None,
-                   help="threads for batch simulations (default: all cores)")
+    r.add_argument("--jobs", **_JOBS)
     r.add_argument("--seed", type=_integer(0), default=2019, help="seed of the PSO/APSO tunings")
-    r.add_argument("--quiet", action="store_true", help="no progress output")
-    r.set_defaults(func=_cmd_reproduce, parser=r)
+    r.add_argument("--quiet", **_QUIET)
 
-    s = sub.add_parser(
-        "simulate", formatter_class=_Formatter,
+    s = _command(
+        sub, "simulate", _cmd_simulate,
         help="simulate the thesis's tilt scenario, print step metrics, save CSV/PNG",
         description="Simulate the thesis's tilt scenario (roll, pitch and yaw start at "
                     "--angle and return to 0; altitude climbs from 3 to 4 m) with one "
@@ -517,10 +529,8 @@ def _parser():
     s.add_argument("--controller", type=_controller_name, choices=names, default=None,
                    help="control law (pid:<preset> = the PID with the thesis's Table 5.5 "
                         "gains; default: pid:apso, or the controller of --gains)")
-    s.add_argument("--gains", type=Path, default=None, metavar="JSON",
-                   help="gains file written by 'quadctl tune --save'")
-    s.add_argument("--angle", type=_angle, default=15.0,
-                   help="initial roll/pitch/yaw [deg], |angle| < 90")
+    s.add_argument("--gains", **_GAINS)
+    s.add_argument("--angle", **_ANGLE)
     s.add_argument("--t-final", type=_positive, default=10.0, help="horizon [s]")
     s.add_argument("--mass", type=_positive, default=None, metavar="KG",
                    help="mass of the simulated quadrotor [kg] (default: the thesis's 0.65); "
@@ -536,10 +546,9 @@ def _parser():
                         "files are replaced, and the command says so)")
     s.add_argument("--plot", type=_plot_path, default=None, metavar="FILE",
                    help="save the response figure to FILE (.png, .pdf or .svg)")
-    s.set_defaults(func=_cmd_simulate, parser=s)
 
-    t = sub.add_parser(
-        "tune", formatter_class=_Formatter,
+    t = _command(
+        sub, "tune", _cmd_tune,
         help="tune a controller's gains on the tilt scenario; save them as JSON",
         description="Tune a controller's gains on the tilt scenario by minimizing a cost, "
                     "print the gains and save them (--save) for 'quadctl simulate --gains'.\n\n"
@@ -557,8 +566,7 @@ def _parser():
     t.add_argument("--cost", choices=("thesis", *COST_KINDS), default="thesis",
                    help="cost: 'thesis' = eq 5.1, or an integral criterion")
     t.add_argument("--method", default="apso", choices=("apso", "pso", "de"), help="optimizer")
-    t.add_argument("--angle", type=_angle, default=15.0,
-                   help="initial roll/pitch/yaw [deg], |angle| < 90")
+    t.add_argument("--angle", **_ANGLE)
     t.add_argument("--t-final", type=_positive, default=10.0, help="horizon of the cost [s]")
     t.add_argument("--actuators", choices=("ideal", "limited"), default="ideal",
                    help="tune with the wrench applied unclipped (as the study does) or with "
@@ -566,15 +574,13 @@ def _parser():
     t.add_argument("--popsize", type=_integer(2), default=30, help="swarm/population size")
     t.add_argument("--maxiter", type=_integer(1), default=100, help="iterations")
     t.add_argument("--seed", type=_integer(0), default=0, help="random seed")
-    t.add_argument("--jobs", type=_integer(1), default=None,
-                   help="threads for batch simulations (default: all cores)")
+    t.add_argument("--jobs", **_JOBS)
     t.add_argument("--save", type=Path, default=None, metavar="JSON",
                    help="write the tuned gains to this JSON file")
-    t.add_argument("--quiet", action="store_true", help="no progress output")
-    t.set_defaults(func=_cmd_tune, parser=t)
+    t.add_argument("--quiet", **_QUIET)
 
-    c = sub.add_parser(
-        "codegen", formatter_class=_Formatter,
+    c = _command(
+        sub, "codegen", _cmd_codegen,
         help="write the standalone C source and header of a control law",
         description="Write <name>.c and <name>.h into --out: the law with its gains and "
                     "parameters built in, no CasADi runtime needed. Entry point: int "
@@ -582,8 +588,7 @@ def _parser():
                     f"Controller aliases: {aliases}.")
     c.add_argument("--controller", type=_controller_name, choices=names, default=None,
                    help="control law (default: pid:apso, or the controller of --gains)")
-    c.add_argument("--gains", type=Path, default=None, metavar="JSON",
-                   help="gains file written by 'quadctl tune --save'")
+    c.add_argument("--gains", **_GAINS)
     c.add_argument("--position", action="store_true",
                    help="wrap the law in the outer position loop (wrench-level laws only)")
     c.add_argument("--precision", choices=("double", "single"), default="double",
@@ -593,7 +598,6 @@ def _parser():
     c.add_argument("--name", default=None,
                    help="prefix of the files and C symbols (default: from the controller)")
     c.add_argument("--out", default="codegen", metavar="DIR", help="output folder")
-    c.set_defaults(func=_cmd_codegen, parser=c)
     return p
 
 

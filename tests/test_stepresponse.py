@@ -17,36 +17,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadctl.stepresponse import StepInfo, stepinfo
+from _helpers import DEG, fake_run, first_order, second_order
 
 # python-control's documented-wrong answers are demonstrated only for the
 # version they were observed with (0.10.2); the asserted truth never depends
 # on python-control.
 PC_0102 = control.__version__ == "0.10.2"
 LN9, LN50 = math.log(9.0), math.log(50.0)
-DEG = math.pi / 180.0
 
 
 # ---------------------------------------------------------------------------
 # Analytic responses
 # ---------------------------------------------------------------------------
-
-
-def first_order(t, tau):
-    return 1.0 - np.exp(-t / tau)
-
-
-def second_order(t, zeta, wn):
-    """Unit step response of wn^2 / (s^2 + 2 zeta wn s + wn^2)."""
-    if abs(zeta - 1.0) < 1e-6:
-        return 1.0 - (1.0 + wn * t) * np.exp(-wn * t)
-    if zeta < 1.0:
-        wd = wn * math.sqrt(1.0 - zeta**2)
-        return 1.0 - np.exp(-zeta * wn * t) * (
-            np.cos(wd * t) + zeta / math.sqrt(1.0 - zeta**2) * np.sin(wd * t)
-        )
-    r = math.sqrt(zeta**2 - 1.0)
-    p1, p2 = -wn * (zeta - r), -wn * (zeta + r)
-    return 1.0 + (p2 * np.exp(p1 * t) - p1 * np.exp(p2 * t)) / (p1 - p2)
 
 
 def second_order_grid(zeta, wn, n=1500):
@@ -427,33 +409,6 @@ def test_lti_mimo_and_discrete():
 def test_lti_not_asymptotically_stable(den):
     s = stepinfo(control.tf([1.0], den))
     assert s.unstable and math.isnan(s.RiseTime) and "pole" in s.reason
-
-
-class FakeResult:
-    """Duck-typed stand-in for quadctl.simulation.SimulationResult."""
-
-    def __init__(self, t, series, refs, diverged=False, t_diverged=None, label="run"):
-        self.t = np.asarray(t)
-        self._series, self._refs = series, refs
-        self.channels = tuple(series)
-        self.diverged, self.t_diverged, self.label = diverged, t_diverged, label
-
-    def __getitem__(self, name):
-        return self._series[name]
-
-    def reference(self, name):
-        return self._refs[name]
-
-
-def fake_run(tau=0.3, zeta=None, diverged=False, t_diverged=None, label="run", t_end=10.0):
-    t = np.linspace(0.0, t_end, 5001)
-    shape = first_order(t, tau) if zeta is None else second_order(t, zeta, 1.0 / tau)
-    a = 15.0 * DEG
-    series = {"phi": a * (1 - shape), "theta": a * (1 - shape), "psi": a * (1 - shape),
-              "z": 3.0 + shape}
-    refs = {"phi": np.zeros_like(t), "theta": np.zeros_like(t), "psi": np.zeros_like(t),
-            "z": np.full_like(t, 4.0)}
-    return FakeResult(t, series, refs, diverged, t_diverged, label)
 
 
 def test_simulation_result():

@@ -20,48 +20,7 @@ import pytest
 
 from quadctl.stepresponse import StepInfo, stepinfo
 from quadctl.tables import Table, compare
-
-DEG = math.pi / 180.0
-
-
-def first_order(t, tau):
-    return 1.0 - np.exp(-t / tau)
-
-
-def second_order(t, zeta, wn):
-    """Unit step response of wn^2 / (s^2 + 2 zeta wn s + wn^2), zeta < 1."""
-    wd = wn * math.sqrt(1.0 - zeta**2)
-    return 1.0 - np.exp(-zeta * wn * t) * (
-        np.cos(wd * t) + zeta / math.sqrt(1.0 - zeta**2) * np.sin(wd * t))
-
-
-class FakeResult:
-    """Duck-typed stand-in for a quadctl SimulationResult."""
-
-    def __init__(self, t, series, refs, diverged=False, t_diverged=None, label="run"):
-        self.t = np.asarray(t)
-        self._series, self._refs = series, refs
-        self.channels = tuple(series)
-        self.diverged, self.t_diverged, self.label = diverged, t_diverged, label
-
-    def __getitem__(self, name):
-        return self._series[name]
-
-    def reference(self, name):
-        return self._refs[name]
-
-
-def fake_run(tau=0.3, zeta=None, diverged=False, t_diverged=None, label="run", t_end=10.0):
-    t = np.linspace(0.0, t_end, 5001)
-    shape = first_order(t, tau) if zeta is None else second_order(t, zeta, 1.0 / tau)
-    a = 15.0 * DEG
-    series = {"phi": a * (1 - shape), "theta": a * (1 - shape), "psi": a * (1 - shape),
-              "z": 3.0 + shape}
-    refs = {"phi": np.zeros_like(t), "theta": np.zeros_like(t), "psi": np.zeros_like(t),
-            "z": np.full_like(t, 4.0)}
-    return FakeResult(t, series, refs, diverged, t_diverged, label)
-
-
+from _helpers import DEG, fake_run, first_order
 
 
 @pytest.fixture
