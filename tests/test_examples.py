@@ -116,7 +116,11 @@ def test_there_are_enough_examples():
             f"{path.name}: the docstring must open with a title underlined by '='"
 
 
-@pytest.mark.parametrize("path", EXAMPLES, ids=[p.name for p in EXAMPLES])
+_HEAVY = {"plot_robustness.py", "plot_waypoint_mission.py"}  # about a minute each
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.name in _HEAVY else p
+                                  for p in EXAMPLES], ids=[p.name for p in EXAMPLES])
 def test_example_runs(path, tmp_path):
     _run([str(path)], cwd=tmp_path)
 
