@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -165,6 +166,13 @@ class QuadrotorParams:
                 f"QuadrotorParams.omega_max must exceed omega_min, got omega_max="
                 f"{self.omega_max!r} <= omega_min={self.omega_min!r}"
             )
+        if self.omega_max < self.hover_speed:
+            warnings.warn(
+                f"QuadrotorParams.omega_max = {self.omega_max:g} rad/s is below the hover speed "
+                f"{self.hover_speed:g} rad/s: four rotors at full speed give "
+                f"{4 * self.Kf * self.omega_max ** 2:g} N against a weight of "
+                f"{self.mass * self.g:g} N, so this airframe cannot hover",
+                UserWarning, stacklevel=3)
 
     # -- convenience -------------------------------------------------------
     def replace(self, **changes) -> "QuadrotorParams":

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -685,3 +686,29 @@ def test_failures_page_examples_run():
         result = doctest.testfile(str(page), module_relative=False, report=True,
                                   optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 10 and result.failed == 0
+
+
+# -----------------------------------------------------------------------------
+# objectives and parameters that used to pass without a word
+# -----------------------------------------------------------------------------
+@pytest.mark.parametrize("bad", [None, "1.0"])
+def test_an_objective_returning_no_number_is_a_type_error(bad):
+    with pytest.raises(TypeError, match="real scalar"):
+        qc.pso(lambda x: bad, [(0, 1), (0, 1)], popsize=4, maxiter=2, rng=0)
+
+
+def test_an_objective_returning_minus_inf_is_refused():
+    with pytest.raises(ValueError, match="-inf"):
+        qc.pso(lambda x: -np.inf, [(0, 1), (0, 1)], popsize=4, maxiter=2, rng=0)
+    with pytest.raises(ValueError, match="unbounded below"):
+        qc.apso(lambda X: np.full(len(X), -np.inf), [(0, 1)], popsize=4, maxiter=2, rng=0,
+                vectorized=True)
+
+
+def test_omega_max_below_the_hover_speed_is_said():
+    hover = qc.QuadrotorParams().hover_speed
+    with pytest.warns(UserWarning, match="cannot hover"):
+        qc.QuadrotorParams(omega_max=0.9 * hover)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        qc.QuadrotorParams(omega_max=1.1 * hover)

@@ -226,6 +226,9 @@ class Mapper:
 
 
 def _to_scalar(value, x):
+    if value is None or isinstance(value, (str, bytes)):
+        raise TypeError(f"func must return a real scalar, got "
+                        f"{type(value).__name__}: {value!r} at x = {x!r}")
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as e:
@@ -298,6 +301,12 @@ class Evaluator:
                     f"points; it must behave like map(func, iterable)")
             f = np.array([_to_scalar(v, r) for v, r in zip(raw, rows)],
                          dtype=float)
+        neg = np.isneginf(f)
+        if neg.any():
+            i = int(np.flatnonzero(neg)[0])
+            raise ValueError(f"func returned -inf at x = {X[i]!r}: the objective is "
+                             f"unbounded below there, so there is no minimum to find "
+                             f"(return +inf or NaN for a point that is to be avoided)")
         nan = np.isnan(f)
         self.n_nan += int(nan.sum())
         self.n_nonfinite += int((~np.isfinite(f)).sum())
