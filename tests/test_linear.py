@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import quadctl as qc
+from quadctl.controllers.base import reference_input_names
 from quadctl.channels import ANGLE_CHANNELS, channel
 from quadctl.controllers import LinearController, StateFeedback
 
@@ -119,7 +120,7 @@ def test_as_iosystem_outputs_the_law(model, lqr_gain):
     sys = sf.as_iosystem(model)
     x = model.hover_state(Z_OP)
     x[0] = 0.1
-    inp = np.concatenate([x, np.zeros(24)])
+    inp = np.concatenate([x, np.zeros(len(reference_input_names()))])
     inp[12 + 3] = Z_OP                               # ref_z
     u = sys.output(0.0, [], inp)
     p = model.params
