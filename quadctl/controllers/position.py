@@ -227,7 +227,7 @@ class PositionController(Controller):
     Attributes
     ----------
     inner : Controller
-    gains_type : type
+        The inner (attitude and thrust) law; the controller's gains class is
         ``position_gains_type(type(inner.gains))``.
     state_names : tuple of str
         ``int_x, int_y, int_z`` then the inner law's states.

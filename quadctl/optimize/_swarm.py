@@ -511,13 +511,13 @@ def apso(func, bounds, *, popsize=30, maxiter=100, c1=None, c2=None,
         pyswarms ``GlobalBestPSO`` (documented and Clerc settings) and
         pymoo's adaptive PSO on sphere, Rosenbrock, Rastrigin and Ackley:
 
-        ============  ==========  ==========  =========  =========
-        median        sphere      Rosenbrock  Rastrigin  Ackley
-        ============  ==========  ==========  =========  =========
-        'adaptive'    8.6e-14     3.99        0.061      3.4e-6
-        best external 2.0e-9      5.45        6.07       4.1e-4
-        'thesis'      4.8e-6      5.65        7.46       2.6e-5
-        ============  ==========  ==========  =========  =========
+        =============  ==========  ==========  =========  =========
+        median         sphere      Rosenbrock  Rastrigin  Ackley
+        =============  ==========  ==========  =========  =========
+        'adaptive'     8.6e-14     3.99        0.061      3.4e-6
+        best external  2.0e-9      5.45        6.07       4.1e-4
+        'thesis'       4.8e-6      5.65        7.46       2.6e-5
+        =============  ==========  ==========  =========  =========
 
     ``'thesis'``
         Eq 4.5 verbatim with the thesis's settings (``c1 = c2 = 2``,
