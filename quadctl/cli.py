@@ -301,7 +301,7 @@ def _cmd_simulate(a):
     try:
         name, ctrl, file_data = _controller_of_args(a)
         plant = None if a.mass is None else QuadrotorParams().replace(mass=a.mass)
-        model = _model(name, a.ideal, plant if a.mass_known else None)
+        model = _model(name, a.ideal)
         scenario = _scenario(a, params=plant)
         if a.out is not None:
             from ._files import writable_folder
@@ -332,7 +332,8 @@ def _cmd_simulate(a):
     label = name if file_data is None else f"{name}, gains of {Path(a.gains).name}"
     if a.mass is not None:
         label += f", {1000 * a.mass:g} g plant" + (" (known)" if a.mass_known else "")
-    r = simulate(model, ctrl, scenario, label=label)
+    # the plant is the scenario's params, what the controller believes is design
+    r = simulate(model, ctrl, scenario, label=label, design=plant if a.mass_known else None)
     print(f"{r!r}\n")
     for tab in compare({label: r}).values():
         print(tab.to_markdown())
@@ -537,7 +538,7 @@ def _parser():
                         "the controller keeps the nominal mass unless --mass-known")
     s.add_argument("--mass-known", action="store_true",
                    help="give the controller the --mass too (its model and gravity "
-                        "compensation use it)")
+                        "compensation use it: simulate(..., design=...) in Python)")
     s.add_argument("--ideal", action="store_true",
                    help="apply the wrench unclipped (no rotor-speed limits)")
     s.add_argument("--out", default=None, metavar="DIR",

@@ -468,8 +468,12 @@ class Scenario:
         Force and torque pulses added to the plant (stored as a tuple);
         pulses on the same channel add up.
     params : QuadrotorParams, optional
-        The *plant's* parameters (for uncertainty studies); the controller
-        keeps the model's nominal ones.  ``None``: the model's.
+        The *plant's* parameters, the airframe that flies (for uncertainty
+        studies); ``None``: the model's.  They do not change what the
+        controller believes: that is the model's parameters, or the
+        ``design`` argument of :func:`~quadctl.simulate` (a controller that
+        knows the change: ``design=`` the same parameters).  The repr shows
+        the fields that differ from Table 3.1.
     t_final : float
         Horizon [s], a whole number of steps ``dt``.  Default 10.
     dt : float
@@ -697,5 +701,14 @@ class Scenario:
     def __repr__(self):
         refs = ", ".join(f"{c}={r}" for c, r in self.references.items()
                          if not (isinstance(r, Constant) and r.value == self.x0[STATE_NAMES.index(c)]))
+        plant = ""
+        if self.params is not None:
+            import dataclasses
+
+            nominal = QuadrotorParams()
+            diff = [f"{f.name}={getattr(self.params, f.name):g} {f.metadata.get('unit', '')}"
+                    .strip() for f in dataclasses.fields(QuadrotorParams)
+                    if getattr(self.params, f.name) != getattr(nominal, f.name)]
+            plant = f", plant: {', '.join(diff) or 'Table 3.1'}"
         return (f"Scenario({self.name!r}, t_final={self.t_final:g}, dt={self.dt:g}, "
-                f"refs: {refs or 'hold'}, disturbances={len(self.disturbances)})")
+                f"refs: {refs or 'hold'}, disturbances={len(self.disturbances)}{plant})")

@@ -21,6 +21,7 @@ is ``result["ref_z"]``).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -30,7 +31,7 @@ from ..channels import channel as _channel
 from ..channels import state_names as _state_names
 from ..controllers.base import REF_CHANNELS
 from ..model import _INPUT_NAMES, DISTURBANCE_NAMES
-from ..params import QuadrotorParams
+from ..params import PARAM_NAMES, QuadrotorParams
 
 __all__ = ["SimulationResult", "CostResult"]
 
@@ -112,7 +113,7 @@ class SimulationResult:
     input_names : tuple of str
         Names of the controller's outputs, the columns of :attr:`u`.
     params : QuadrotorParams
-        The plant parameters of this run.
+        The plant parameters of this run (the airframe that flew).
     label : str
         Name of the run in tables and plots (may be empty).
     scenario : str
@@ -126,6 +127,11 @@ class SimulationResult:
         pitch, yaw and altitude, ``("phi", "theta", "psi", "z")``): the
         columns of :attr:`outputs` and the default of :meth:`stepinfo` and
         :meth:`plot`.
+    design_params : QuadrotorParams or None
+        The parameters the controller was designed with (what its law
+        believed: the ``design`` argument of :func:`~quadctl.simulate`, else
+        the model's); ``None`` if not recorded.  :attr:`mismatch` lists where
+        they differ from :attr:`params`.
 
     Examples
     --------
@@ -166,6 +172,34 @@ class SimulationResult:
     controller: str = ""
     cost_name: str = ""
     channels: tuple = _state_names()
+    design_params: QuadrotorParams | None = None
+
+    @property
+    def mismatch(self) -> dict:
+        """Where the plant differs from what the controller was designed with.
+
+        Returns
+        -------
+        dict
+            Parameter name -> ``(plant value, design value)``, in
+            :data:`~quadctl.params.PARAM_NAMES` order, for every parameter
+            of :attr:`params` that differs from :attr:`design_params` (SI
+            units); empty when they agree or the design is not recorded.
+
+        Examples
+        --------
+        >>> import quadctl as qc
+        >>> light = qc.QuadrotorParams().replace(mass=0.55)
+        >>> r = qc.simulate(qc.QuadrotorModel(), qc.PID(), qc.Scenario.tilt(15, t_final=0.1),
+        ...                 params=light)
+        >>> r.mismatch
+        {'mass': (0.55, 0.65)}
+        """
+        if self.design_params is None or self.params is None:
+            return {}
+        a, b = self.params.to_vector(), self.design_params.to_vector()
+        return {n: (float(a[i]), float(b[i])) for i, n in enumerate(PARAM_NAMES)
+                if not (a[i] == b[i] or (np.isnan(a[i]) and np.isnan(b[i])))}
 
     # -- signals by name ------------------------------------------------------
     @cached_property
@@ -366,8 +400,13 @@ class SimulationResult:
         sat = f", saturated {100 * self.saturation_fraction:.1f} % of samples" \
             if self.saturated.any() else ""
         span = f"to t = {self.t[-1]:.3f} s" if len(self.t) else "(no good sample)"
+        diff = self.mismatch
+        units = {f.name: f.metadata.get("unit", "") for f in dataclasses.fields(QuadrotorParams)}
+        mis = (", plant differs from design: " + ", ".join(
+            f"{n} {p:g} {units[n]} (design {d:g})".replace("  ", " ")
+            for n, (p, d) in diff.items())) if diff else ""
         return (f"<SimulationResult {self.label or self.controller!s} on {self.scenario!r}: "
-                f"{len(self.t)} samples {span}, {status}{sat}>")
+                f"{len(self.t)} samples {span}, {status}{sat}{mis}>")
 
     def _repr_html_(self):
         return "<pre>" + repr(self).replace("<", "&lt;").replace(">", "&gt;") + "</pre>"

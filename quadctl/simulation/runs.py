@@ -18,8 +18,8 @@ from ..controllers.base import REF_CHANNELS, Controller
 from ..costs import get_cost
 from ..model import _INPUT_NAMES, QuadrotorModel
 from ..params import QuadrotorParams
-from ._args import (as_scenario, check_model_controller, gain_matrix, initial_states,
-                    param_list)
+from ._args import (_check_params_for, as_scenario, check_model_controller, gain_matrix,
+                    initial_states, param_list)
 from .closedloop import _call, closed_loop
 from .results import CostResult, SimulationResult
 
@@ -31,8 +31,19 @@ def _ref0(cl, S):
     return {c: tuple(R[i]) for i, c in enumerate(REF_CHANNELS)}
 
 
+def _design(model, design):
+    """The parameters the controller is designed with: ``design``, else the model's."""
+    if design is None:
+        return model.params
+    if not isinstance(design, QuadrotorParams):
+        raise TypeError(f"design must be a QuadrotorParams (the parameters the controller "
+                        f"believes) or None, got {type(design).__name__}")
+    _check_params_for(model, design, "design")
+    return design
+
+
 def _prepare(model, controller, scenario, gains, params, x0, cost, backend, workers=None,
-             labels=None):
+             labels=None, design=None):
     """Check every argument of a run, then get the closed loop and the numbers.
 
     The checks come first, so a bad argument fails before any expression is
@@ -42,6 +53,7 @@ def _prepare(model, controller, scenario, gains, params, x0, cost, backend, work
     cost_obj = None if cost is None else get_cost(cost)
     K = gain_matrix(controller, gains)
     plist = param_list(model, scenario, params)
+    design = _design(model, design)
     xs = initial_states(model, scenario, x0, plist)
     sizes = {len(K), len(plist), len(xs)} - {1}
     if len(sizes) > 1:
@@ -59,11 +71,11 @@ def _prepare(model, controller, scenario, gains, params, x0, cost, backend, work
     # bounds) ends the run before its first step, diverged at t = 0
     Z0[~cl._first_samples_ok(Z0, S), cl.nx + cl.nc + 1] = -1.0
     P = np.stack([p.to_vector() for p in plist])
-    PC = model.params.to_vector()
+    PC = design.to_vector()
     # every batched input has B rows (CasADi's map needs all or one)
     Z0, K, P = (np.ascontiguousarray(np.broadcast_to(a, (B, a.shape[1])) if len(a) == 1 and B > 1
                                      else a) for a in (Z0, K, P))
-    return cl, B, Z0, K, P, PC, S, plist, w, labels
+    return cl, B, Z0, K, P, PC, S, plist, w, labels, design
 
 
 def _tile(B, *vectors):
@@ -108,7 +120,7 @@ def _good_samples(alive, steps):
     return np.where(np.asarray(alive) < -0.5, steps, steps + 1)
 
 
-def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model):
+def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model, design):
     """Z: (N + 1, nz) augmented states and Y: (N + 1, ny) outputs at each sample."""
     nx, nc = cl.nx, cl.nc
     n = int(_good_samples(Z[-1, nx + nc + 1], Z[-1, nx + nc + 2]))
@@ -131,11 +143,12 @@ def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model):
         diverged=diverged, t_diverged=n * cl.dt if diverged else None,
         state_names=model.state_names, controller_state_names=tuple(controller.state_names),
         input_names=_INPUT_NAMES[controller.output], params=params, label=label,
-        scenario=scenario.name, controller=type(controller).__name__, cost_name=cost_name)
+        scenario=scenario.name, controller=type(controller).__name__, cost_name=cost_name,
+        design_params=design)
 
 
 def simulate(model: QuadrotorModel, controller: Controller, scenario=None, t_final=None,
-             dt=None, *, gains=None, params=None, cost=None, backend="auto",
+             dt=None, *, gains=None, params=None, design=None, cost=None, backend="auto",
              label: str = "") -> SimulationResult:
     """Simulate one closed loop with fixed-step RK4.
 
@@ -154,8 +167,17 @@ def simulate(model: QuadrotorModel, controller: Controller, scenario=None, t_fin
         dict gain name -> value that replaces those gains of the
         controller's (an unknown name raises ``TypeError``).
     params : QuadrotorParams, optional
-        Plant parameters (default: the scenario's, else the model's).  The
-        controller always uses the model's nominal parameters.
+        The *plant's* parameters, the airframe that flies (default: the
+        scenario's ``params``, else the model's).
+    design : QuadrotorParams, optional
+        The parameters the *controller* is designed with, what its law
+        believes (hover thrust, inertias, motor constants; default: the
+        model's).  ``params`` alone is a controller that does not know the
+        change; ``params=p, design=p`` one that does, the same run as
+        ``simulate(QuadrotorModel(p), controller, scenario)``.  The result
+        keeps both (:attr:`~SimulationResult.params`,
+        :attr:`~SimulationResult.design_params`) and its repr says where they
+        differ.
     cost : Cost or str, optional
         Running cost to integrate (default eq 5.1, ``"thesis"``).
     backend : {"auto", "c", "vm"}
@@ -174,6 +196,18 @@ def simulate(model: QuadrotorModel, controller: Controller, scenario=None, t_fin
     ...                 t_final=2.0)
     >>> float(r.t[-1]), r.x.shape
     (2.0, (2001, 12))
+
+    A plant 100 g lighter than the controller believes, then a controller
+    designed for it:
+
+    >>> light = qc.QuadrotorParams().replace(mass=0.55)
+    >>> qc.simulate(qc.QuadrotorModel(), qc.PID(), qc.Scenario.tilt(15, t_final=2.0),
+    ...             params=light)
+    <SimulationResult PID on 'tilt 15 deg': ..., plant differs from design: mass 0.55 kg (design 0.65)>
+    >>> r = qc.simulate(qc.QuadrotorModel(), qc.PID(), qc.Scenario.tilt(15, t_final=2.0),
+    ...                 params=light, design=light)
+    >>> r.params == r.design_params, r.mismatch
+    (True, {})
     """
     scenario = as_scenario(scenario, t_final, dt)
     check_model_controller(model, controller)
@@ -188,15 +222,15 @@ def simulate(model: QuadrotorModel, controller: Controller, scenario=None, t_fin
         raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}{hint}")
     if not isinstance(label, str):
         raise TypeError(f"label must be a str, got {type(label).__name__} {label!r}")
-    cl, B, Z0, K, P, PC, S, plist, _, _ = _prepare(model, controller, scenario, gains, params,
-                                                   None, cost, backend)
+    cl, B, Z0, K, P, PC, S, plist, _, _, design = _prepare(
+        model, controller, scenario, gains, params, None, cost, backend, design=design)
     N = cl.N
     Z, Y = _call(cl.traj, [Z0[0], K[0], P[0], PC, S], [(N + 1, cl.nz), (N + 1, cl.ny)])
-    return _unpack(cl, Z, Y, scenario, controller, plist[0], label, cl.cost.name, model)
+    return _unpack(cl, Z, Y, scenario, controller, plist[0], label, cl.cost.name, model, design)
 
 
 def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None, *, gains=None,
-                   params=None, x0=None, cost=None, workers=None, backend="auto",
+                   params=None, design=None, x0=None, cost=None, workers=None, backend="auto",
                    labels=None) -> list:
     """Simulate a batch of closed loops in one compiled call.
 
@@ -213,6 +247,9 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
         array of shape ``(B, n_gains)`` in ``gains_type.names()`` order.
     params : sequence of QuadrotorParams, optional
         Plant parameters per run (Monte Carlo, mass uncertainty).
+    design : QuadrotorParams, optional
+        The parameters the controller is designed with, one set for every
+        run (default: the model's); see :func:`simulate`.
     x0 : array_like, shape (B, nx), optional
         Initial states per run.
     cost : Cost or str, optional
@@ -235,8 +272,8 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
     2
     """
     scenario = as_scenario(scenario, None, None)
-    cl, B, Z0, K, P, PC, S, plist, w, labels = _prepare(
-        model, controller, scenario, gains, params, x0, cost, backend, workers, labels)
+    cl, B, Z0, K, P, PC, S, plist, w, labels, design = _prepare(
+        model, controller, scenario, gains, params, x0, cost, backend, workers, labels, design)
     f = cl.mapped("traj", B, w)
     N = cl.N
     Z, Y = _call(f, [Z0, K, P, *_tile(B, PC, S)], [(B * (N + 1), cl.nz), (B * (N + 1), cl.ny)])
@@ -245,12 +282,13 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
         lab = labels[b] if labels is not None else f"run {b}"
         rows = slice(b * (N + 1), (b + 1) * (N + 1))
         out.append(_unpack(cl, Z[rows], Y[rows],
-                           scenario, controller, plist[b % len(plist)], lab, cl.cost.name, model))
+                           scenario, controller, plist[b % len(plist)], lab, cl.cost.name, model,
+                           design))
     return out
 
 
 def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, *, gains=None,
-                  params=None, x0=None, cost=None, workers=None, backend="auto",
+                  params=None, design=None, x0=None, cost=None, workers=None, backend="auto",
                   specialize: bool = False) -> CostResult:
     """Integrated cost of a batch of closed loops, without keeping trajectories.
 
@@ -258,7 +296,7 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
 
     Parameters
     ----------
-    model, controller, scenario, gains, params, x0, cost, workers, backend
+    model, controller, scenario, gains, params, design, x0, cost, workers, backend
         As :func:`simulate_batch`.
     specialize : bool
         Build the plant, controller and scenario numbers into the compiled
@@ -282,8 +320,8 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
     if not isinstance(specialize, (bool, np.bool_)):
         raise TypeError(f"specialize must be a bool, got {type(specialize).__name__} "
                         f"{specialize!r}")
-    cl, B, Z0, K, P, PC, S, plist, w, _ = _prepare(model, controller, scenario, gains, params,
-                                                   x0, cost, backend, workers)
+    cl, B, Z0, K, P, PC, S, plist, w, _, _ = _prepare(model, controller, scenario, gains, params,
+                                                      x0, cost, backend, workers, design=design)
     if specialize and (len(P) == 1 or np.all(P == P[0])):
         f = cl.specialized_final(P[0], PC, S, B, w)
         (ZR,) = _call(f, [Z0, K], [(B, len(cl.final_index))])
