@@ -426,7 +426,9 @@ class Controller(abc.ABC):
         k : casadi.SX
             Gain vector (``self.gains_type.names()`` order).
         pc : casadi.SX
-            Model parameters as known to the controller.
+            Model parameters as known to the controller (the design
+            parameters: the model's, or ``design=`` of
+            :func:`~quadctl.simulate`), which may differ from the plant's.
 
         Returns
         -------
