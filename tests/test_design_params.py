@@ -11,6 +11,7 @@ import pytest
 
 import quadctl as qc
 from quadctl.cli import main
+from quadctl.controllers.base import reference_input_names
 
 LIGHT = qc.QuadrotorParams().replace(mass=0.55)
 NOMINAL = qc.QuadrotorParams()
@@ -118,3 +119,20 @@ def test_cli_mass_known_is_the_design(capsys):
     for out, design in ((unknown, None), (known, LIGHT)):
         r = qc.simulate(m, c, sc, params=LIGHT, design=design)
         assert f"cost = {r.cost:.4g}" in out
+
+
+def test_iosystem_design_is_params():
+    # the hover thrust the nlsys commands at hover is what it believes: m_design g
+    m = qc.QuadrotorModel()
+    names = reference_input_names()
+    inputs = np.r_[m.hover_state(z=4.0), np.zeros(len(names))]
+    inputs[m.nx + names.index("ref_z")] = 4.0
+    for kw in ({"design": LIGHT}, {"params": LIGHT}, {}):
+        sys = qc.PID().as_iosystem(m, **kw)
+        u = sys.output(0.0, np.zeros(sys.nstates), inputs)
+        mass = kw.get("design", kw.get("params", NOMINAL)).mass
+        assert math.isclose(u[0], mass * NOMINAL.g, rel_tol=1e-12)
+    with pytest.raises(TypeError, match="not both"):
+        qc.PID().as_iosystem(m, design=LIGHT, params=LIGHT)
+    with pytest.raises(TypeError, match="design must be a QuadrotorParams"):
+        qc.PID().as_iosystem(m, design={"mass": 1.0})

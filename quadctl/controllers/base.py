@@ -535,7 +535,7 @@ class Controller(abc.ABC):
         return ca.Function("law", [x, xc, R, k, pc], [ca.vec(law.u), xcd],
                            ["x", "xc", "R", "k", "pc"], ["u", "xc_dot"])
 
-    def as_iosystem(self, model, *, params=None, name=None):
+    def as_iosystem(self, model, *, design=None, params=None, name=None):
         """This law as a python-control ``NonlinearIOSystem``.
 
         So a quadctl law can be ``control.interconnect``-ed with
@@ -548,8 +548,11 @@ class Controller(abc.ABC):
             The plant the law drives.  A wrench law driving a rotor-speed or
             voltage-level model outputs that model's input
             (:meth:`~quadctl.model.QuadrotorModel.adapt_command`).
+        design : QuadrotorParams, optional
+            The parameters the law believes, its design (default: the
+            model's), as ``design=`` of :func:`~quadctl.simulate`.
         params : QuadrotorParams, optional
-            The parameters the law believes (default: the model's nominal ones).
+            The older name of ``design`` (give one of the two).
         name : str, optional
             System name (default: the class name, lowercase).
 
@@ -580,10 +583,14 @@ class Controller(abc.ABC):
 
         if not isinstance(model, QuadrotorModel):
             raise TypeError(f"model must be a QuadrotorModel, got {type(model).__name__}")
-        if params is None:
-            params = model.params
+        arg = "design"
+        if params is not None:
+            if design is not None:
+                raise TypeError("give design= or its older name params=, not both")
+            design, arg = params, "params"
+        params = model.params if design is None else design
         if not hasattr(params, "to_vector") or not hasattr(params, "replace"):
-            raise TypeError(f"params must be a QuadrotorParams or None, got "
+            raise TypeError(f"{arg} must be a QuadrotorParams or None, got "
                             f"{type(params).__name__}")
         pc_val = params.to_vector()
         nx, nc = model.nx, self.n_states
