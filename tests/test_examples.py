@@ -2,8 +2,8 @@
 
 * every ``examples/plot_*.py`` runs as a plain script in a subprocess
   (``MPLBACKEND=Agg``), as ``python examples/plot_x.py`` would;
-* the ``.. code-block:: python`` blocks of ``docs/getting_started.rst`` and
-  ``docs/user_guide/*.rst`` run page by page, each page's blocks in order in
+* the ``.. code-block:: python`` blocks of ``docs/getting_started.rst``,
+  ``docs/reproduction.rst`` and ``docs/user_guide/*.rst`` run page by page, each page's blocks in order in
   one fresh interpreter (a block with ``:class: no-run`` is skipped).
 
 Both use the compile cache of the test session (``QUADCTL_CACHE``, set by
@@ -22,7 +22,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("plot_*.py"))
-DOC_PAGES = sorted([ROOT / "docs" / "getting_started.rst",
+DOC_PAGES = sorted([ROOT / "docs" / "getting_started.rst", ROOT / "docs" / "reproduction.rst",
                     *(ROOT / "docs" / "user_guide").glob("*.rst")])
 DOC_PAGES = [p for p in DOC_PAGES if p.is_file() and ".. code-block:: python" in p.read_text("utf-8")]
 TIMEOUT = 300  # seconds per script; each is meant to take well under 30 s

@@ -1,7 +1,7 @@
 """The guide's snippets print what the pages show.
 
-The ``.. code-block:: pycon`` blocks of ``docs/getting_started.rst`` and
-``docs/user_guide/*.rst`` are doctests: each page runs, its blocks in order,
+The ``.. code-block:: pycon`` blocks of ``docs/getting_started.rst``,
+``docs/reproduction.rst`` and ``docs/user_guide/*.rst`` are doctests: each page runs, its blocks in order,
 in one namespace, and every output must match the one shown, with
 ``ELLIPSIS | NORMALIZE_WHITESPACE`` and a float tolerance (a number shown
 with ``d`` decimals matches any within one unit of its last decimal, the
@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = sorted([ROOT / "docs" / "getting_started.rst",
+PAGES = sorted([ROOT / "docs" / "getting_started.rst", ROOT / "docs" / "reproduction.rst",
                 *(ROOT / "docs" / "user_guide").glob("*.rst")])
 PAGES = [p for p in PAGES if ".. code-block:: pycon" in p.read_text("utf-8")]
 OPTIONFLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
@@ -100,7 +100,8 @@ def test_float_checker():
 def test_every_guide_page_shows_outputs():
     names = {p.name for p in PAGES}
     assert {"getting_started.rst", "model.rst", "controllers.rst", "own_law.rst",
-            "simulation.rst", "metrics.rst", "loop_analysis.rst", "tuning.rst"} <= names, names
+            "simulation.rst", "metrics.rst", "loop_analysis.rst", "tuning.rst",
+            "reproduction.rst"} <= names, names
     for page in PAGES:
         test = doctest.DocTestParser().get_doctest(page.read_text("utf-8"), {}, page.name,
                                                    str(page), 0)
