@@ -17,11 +17,14 @@ CHANNEL_LABELS: dict[str, tuple[str, str]] = {
 
 
 def plot_response(results, channels=None, axes=None, *, reference=True, title=None,
-                  layout="grid", styles=None):
+                  layout="grid", styles=None, marks=None):
     """Plot controlled channels of several runs, one panel per channel.
 
     Diverged runs are drawn up to their divergence and marked with a cross
-    and "unstable (t = ...)" in the legend.
+    and "unstable (t = ...)" in the legend.  An event of a run (a crash:
+    "saturated and falling") is marked with a triangle on its curve in every
+    panel, labelled in the altitude panel (the first panel without one) and
+    named in the legend.
 
     Parameters
     ----------
@@ -41,6 +44,9 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
         2 x 2 grid or one column.
     styles : dict, optional
         Label -> dict of matplotlib line keyword arguments.
+    marks : dict, optional
+        Label -> ``(t, text)``: an event of that run at time ``t`` [s]
+        (e.g. ``(0.11, "saturated and falling")``), drawn as described above.
 
     Returns
     -------
@@ -65,6 +71,12 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
     _v.choice(layout, "layout", ("grid", "column"))
     chans = _channels.channels(channels or None)
     styles = _v.mapping_keys(styles or {}, "styles", list(results))
+    marks = _v.mapping_keys(marks or {}, "marks", list(results))
+    for label, m in marks.items():
+        if not (isinstance(m, tuple) and len(m) == 2 and isinstance(m[1], str)
+                and isinstance(m[0], (int, float)) and math.isfinite(m[0])):
+            raise TypeError(f"marks[{label!r}] must be a tuple (t, text) with a finite time "
+                            f"and a str, got {m!r}")
     if axes is None:
         n = len(chans)
         if layout == "grid" and n > 1:
@@ -82,13 +94,16 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
             raise ValueError(f"axes: {len(axes)} given for {len(chans)} channels "
                              f"({', '.join(c.name for c in chans)}); pass one per channel")
         fig = axes[0].figure
-    for ch, ax in zip(chans, axes):
+    text_panel = next((k for k, ch in enumerate(chans) if ch.state == "z"), 0)
+    for k, (ch, ax) in enumerate(zip(chans, axes)):
         c, name, unit, scale = ch.state, ch.title, ch.display_unit, ch.scale
         for i, (label, r) in enumerate(results.items()):
             lab = label
             if r.diverged:
                 td = getattr(r, "t_diverged", None)
                 lab = f"{label}: unstable" + ("" if td is None else f" (t = {td:.2f} s)")
+            elif label in marks:
+                lab = f"{label}: {marks[label][1]} (t = {marks[label][0]:.2f} s)"
             kw = dict(lw=1.4)
             kw.update(styles.get(label, {}))
             if r.diverged:
@@ -96,6 +111,16 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
             line, = ax.plot(r.t, r[c] * scale, label=lab, **kw)
             if r.diverged and len(r.t):  # a run may have no good sample at all
                 ax.plot(r.t[-1], r[c][-1] * scale, "x", ms=9, mew=2, color=line.get_color())
+            if label in marks and len(r.t):
+                tm, text = marks[label]
+                j = min(int(np.searchsorted(r.t, tm)), len(r.t) - 1)
+                ym = float(r[c][j] * scale)
+                ax.plot(r.t[j], ym, "v", ms=10, mec="k", color=line.get_color(), zorder=5)
+                if k == text_panel:
+                    ax.annotate(f"{text}\nfrom t = {tm:.2f} s", (r.t[j], ym),
+                                xytext=(12, -4), textcoords="offset points", fontsize=8,
+                                va="top", color=line.get_color(),
+                                arrowprops=dict(arrowstyle="-", color=line.get_color()))
         if reference:
             # the longest run's reference (a diverged first run may have stopped at once)
             r0 = max(results.values(), key=lambda r: len(r.t))

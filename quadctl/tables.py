@@ -41,9 +41,41 @@ from . import channels as _channels
 from .stepresponse import StepInfo, stepinfo
 from .stepresponse import _canonical, _check_options, _is_simresult, _pct
 
-__all__ = ["Table", "compare"]
+__all__ = ["Table", "compare", "APPROX_ZERO"]
 
 _NAN = float("nan")
+
+APPROX_ZERO = "≈ 0"
+"""What a number below a table's ``approx_zero`` tolerance shows."""
+
+_EMPTY = ("", "—", "-")
+
+
+def _check_approx_zero(value, header):
+    """``approx_zero`` as None, a float, a tuple (one per column) or a dict (row label -> float)."""
+    def tol(v, name):
+        if v is None:
+            return None
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not (math.isfinite(float(v)) and float(v) >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0 or None, got {v!r}")
+        return float(v)
+
+    if value is None or isinstance(value, (int, float, np.integer, np.floating)):
+        return tol(value, "approx_zero")
+    if isinstance(value, Mapping):
+        return {str(k): tol(v, f"approx_zero[{k!r}]") for k, v in value.items()}
+    if isinstance(value, str):
+        raise TypeError(f"approx_zero must be a number, a sequence or a mapping, got {value!r}")
+    try:
+        seq = tuple(value)
+    except TypeError:
+        raise TypeError(f"approx_zero must be a number, a sequence (one per column) or a "
+                        f"mapping (row label -> number), got {value!r}") from None
+    if len(seq) != len(header):
+        raise ValueError(f"approx_zero has {len(seq)} entries but the header has "
+                         f"{len(header)} columns")
+    return tuple(tol(v, f"approx_zero[{j}]") for j, v in enumerate(seq))
 
 
 # ---------------------------------------------------------------------------
@@ -117,6 +149,14 @@ class Table:
     na_rep : str, optional
         What a NaN cell shows (default ``"n/a"``; e.g. ``"nan"`` for a
         machine-read CSV).
+    approx_zero : float, sequence or Mapping, optional
+        Tolerance below which a nonzero number is shown as ``"≈ 0"``
+        (:data:`APPROX_ZERO`) instead of its digits (``8.95e-282``): one
+        float for every number of the table, a sequence with one entry per
+        column (``None`` for none), or a mapping from a row's first cell
+        (its label) to the tolerance of that row's numbers, for tables whose
+        rows are metrics.  Default: none.  The raw value is kept (`rows`,
+        `to_pandas`).
 
     Attributes
     ----------
@@ -129,6 +169,7 @@ class Table:
     units : tuple of str
         Empty, or one entry per column.
     na_rep : str
+    approx_zero : float, tuple, dict or None
 
     Examples
     --------
@@ -152,6 +193,7 @@ class Table:
     fmt: Any = field(default=None, compare=False)
     units: tuple[str, ...] = ()
     na_rep: str = "n/a"
+    approx_zero: Any = field(default=None, compare=False)
 
     def __post_init__(self):
         if isinstance(self.header, str):
@@ -189,6 +231,7 @@ class Table:
         object.__setattr__(self, "title", str(self.title or ""))
         if not isinstance(self.na_rep, str):
             raise TypeError(f"na_rep must be a str, got {self.na_rep!r}")
+        object.__setattr__(self, "approx_zero", _check_approx_zero(self.approx_zero, header))
 
     # -- cells ---------------------------------------------------------------
     @property
@@ -247,6 +290,11 @@ class Table:
                 return "inf" if x > 0 else "-inf"
             if isinstance(value, (int, np.integer)):
                 return str(int(value))
+            tol = self.approx_zero
+            if isinstance(tol, tuple):
+                tol = tol[column or 0]
+            if isinstance(tol, float) and x != 0 and abs(x) < tol:
+                return APPROX_ZERO
             fmt = self.fmt
             if isinstance(fmt, tuple):
                 fmt = fmt[column or 0] if fmt else None
@@ -257,8 +305,64 @@ class Table:
 
     @property
     def cells(self) -> tuple[tuple[str, ...], ...]:
-        """The body as displayed: every cell formatted to a str."""
+        """The body as displayed: every cell formatted to a str.
+
+        Examples
+        --------
+        >>> t = Table(["", "a"], [["Overshoot (%)", 6.7e-14], ["Settling time (s)", 2e-3]],
+        ...           approx_zero={"Overshoot (%)": 1e-3})
+        >>> t.cells
+        (('Overshoot (%)', '≈ 0'), ('Settling time (s)', '0.00200'))
+        """
+        if isinstance(self.approx_zero, dict):
+            out = []
+            for r in self.rows:
+                tol = self.approx_zero.get(str(r[0]) if r else "")
+                out.append(tuple(self._approx(v, tol) or self.format_cell(v, j)
+                                 for j, v in enumerate(r)))
+            return tuple(out)
         return tuple(tuple(self.format_cell(v, j) for j, v in enumerate(r)) for r in self.rows)
+
+    @staticmethod
+    def _approx(value, tol):
+        """``"≈ 0"`` for a nonzero number below ``tol``, else None."""
+        if tol is None or isinstance(value, (bool, np.bool_, str)) or value is None:
+            return None
+        if isinstance(value, (int, float, np.integer, np.floating)):
+            x = float(value)
+            if x != 0 and abs(x) < tol:
+                return APPROX_ZERO
+        return None
+
+    def without_empty_columns(self) -> "Table":
+        """The table without the columns whose every body cell shows nothing
+        (``""``, ``"—"`` or ``"-"``); the first column always stays.
+
+        Returns
+        -------
+        Table
+
+        Examples
+        --------
+        >>> t = Table(["gain", "thesis", "tuned"], [["kp", 1.0, "—"], ["kd", 2.0, None]])
+        >>> t.without_empty_columns().header
+        ('gain', 'thesis')
+        """
+        cells = self.cells
+        keep = [j for j in range(len(self.header))
+                if j == 0 or not cells or any(r[j] not in _EMPTY for r in cells)]
+        if len(keep) == len(self.header):
+            return self
+
+        def pick(seq):
+            return [seq[j] for j in keep]
+
+        az = self.approx_zero
+        return Table(pick(self.header), [pick(r) for r in self.rows], caption=self.caption,
+                     title=self.title, notes=self.notes,
+                     fmt=pick(self.fmt) if isinstance(self.fmt, tuple) else self.fmt,
+                     units=pick(self.units) if self.units else (), na_rep=self.na_rep,
+                     approx_zero=pick(az) if isinstance(az, tuple) else az)
 
     # -- renderers -----------------------------------------------------------
     def to_markdown(self) -> str:

@@ -70,3 +70,30 @@ def test_bad_arguments():
         plot_response({"run": FakeResult()}, layout="spiral")
     with pytest.raises(ValueError, match="non-empty"):
         plot_response({})
+
+
+def test_a_mark_shows_on_every_panel_with_its_label():
+    """A crash ("saturated and falling" at t = 0.55 s) is a triangle on the run's curve in
+    every panel, a label in the altitude panel and a legend entry."""
+    r = FakeResult()
+    fig = plot_response({"ok": FakeResult(), "crash": r},
+                        marks={"crash": (0.55, "saturated and falling")})
+    try:
+        visible = [ax for ax in fig.axes if ax.get_visible()]
+        j = int(np.searchsorted(r.t, 0.55))
+        for ax in visible:
+            tri = [ln for ln in ax.get_lines() if ln.get_marker() == "v"]
+            assert len(tri) == 1
+            assert tri[0].get_xdata()[0] == pytest.approx(r.t[j])
+        z_panel = next(ax for ax in visible if ax.get_ylabel().startswith(channel("z").title))
+        texts = [a.get_text() for ax in visible for a in ax.texts]
+        assert texts == ["saturated and falling\nfrom t = 0.55 s"]
+        assert z_panel.texts and z_panel.texts[0].get_text() == texts[0]
+        labels = [ln.get_label() for ln in visible[0].get_lines()]
+        assert "crash: saturated and falling (t = 0.55 s)" in labels
+    finally:
+        plt.close(fig)
+    with pytest.raises(TypeError, match=r"marks\['crash'\]"):
+        plot_response({"crash": r}, marks={"crash": 0.55})
+    with pytest.raises(ValueError, match="marks"):
+        plot_response({"crash": r}, marks={"other": (0.5, "x")})

@@ -249,3 +249,42 @@ def test_metrics_shim_warns_and_reexports():
     assert metrics.Table is quadctl.tables.Table
     assert metrics.compare is quadctl.tables.compare
     assert set(metrics.__all__) == {"stepinfo", "StepInfo", "compare", "Table"}
+
+
+def test_values_below_the_approx_zero_tolerance_show_as_such():
+    """A number below the tolerance shows "≈ 0" (not 8.95e-282) in every renderer; the raw
+    value stays; exact zeros and numbers at the tolerance are shown as numbers."""
+    from quadctl.tables import APPROX_ZERO
+
+    t = Table(["", "thesis gains", "tuned"],
+              [["Steady-state error (deg)", 8.95e-282, 0.1], ["Overshoot (%)", 6.66e-14, 0.0],
+               ["Settling time (s)", 1e-5, 2.0]],
+              approx_zero={"Steady-state error (deg)": 0.1, "Overshoot (%)": 1e-3})
+    assert t.cells == (("Steady-state error (deg)", APPROX_ZERO, "0.100"),
+                       ("Overshoot (%)", APPROX_ZERO, "0"),
+                       ("Settling time (s)", "1.00e-05", "2.00"))
+    assert t.rows[0][1] == 8.95e-282
+    for text in (t.to_markdown(), t.to_csv(), t.to_html()):
+        assert "e-282" not in text and "e-14" not in text and APPROX_ZERO in text
+    per_column = Table(["a", "b"], [[1e-9, 1e-9]], approx_zero=[None, 1e-6])
+    assert per_column.cells == (("1.00e-09", APPROX_ZERO),)
+    assert Table(["a"], [[-1e-300]], approx_zero=1e-12).cells == ((APPROX_ZERO,),)
+    with pytest.raises(ValueError, match="approx_zero has 1 entries"):
+        Table(["a", "b"], [], approx_zero=[0.1])
+    with pytest.raises(ValueError, match=r"approx_zero\['x'\]"):
+        Table(["a"], [], approx_zero={"x": -1})
+    with pytest.raises(TypeError, match="approx_zero"):
+        Table(["a"], [], approx_zero="0.1")
+
+
+def test_without_empty_columns():
+    t = Table(["", "thesis", "(not tuned)", "tuned"],
+              [["Settling time (s)", 1.0, "—", 2.0], ["Rise time (s)", 0.5, None, 0.4]],
+              units=["", "s", "s", "s"], fmt=[None, ".2f", None, ".3f"], title="T")
+    d = t.without_empty_columns()
+    assert d.header == ("", "thesis", "tuned") and d.units == ("", "s", "s")
+    assert d.cells == (("Settling time (s)", "1.00", "2.000"), ("Rise time (s)", "0.50", "0.400"))
+    assert d.title == "T"
+    assert t.without_empty_columns().without_empty_columns() == d
+    full = Table(["a", "b"], [[1, 2]])
+    assert full.without_empty_columns() is full

@@ -96,11 +96,31 @@ def test_claim_55_degrees(report):
         act, cname, status, settling = row[0], row[2], row[3], row[4:8]
         slug = lambda s: re.sub(r"[^a-z0-9]+", "_", s.lower()).strip("_")  # noqa: E731
         key = f"55deg_{slug(cname)}_{slug(act)}"
-        word = "unstable" if status.startswith("unstable") else status.replace(" ", "-")
+        word = status.split(" (", 1)[0].replace(" ", "-")   # "saturated-and-falling"...
         assert f[key] == word
         # "recovers" exactly when every channel settled (a number in each settling column)
         if not status.startswith("unstable"):
             assert (status == "recovers") == all(_num(v) is not None for v in settling)
+
+
+def test_report_leads_with_the_findings(report):
+    """report.md's first section judges the thesis's claims, on one screen, and every
+    status of a run that does not recover names what it does instead."""
+    from quadctl.thesis.findings import OUTCOMES
+    from quadctl.thesis.report import SUMMARY_TITLE
+
+    lines = (report / "report.md").read_text(encoding="utf-8").splitlines()
+    heads = [i for i, ln in enumerate(lines) if ln.startswith("## ")]
+    assert lines[heads[0]] == f"## {SUMMARY_TITLE}" and heads[1] <= 25
+    rows = [ln for ln in lines[heads[0]:heads[1]] if ln.startswith("| ") and "**" in ln]
+    assert len(rows) >= 8
+    for ln in rows:
+        verdict = ln.split(" | ")[1].strip("*")
+        assert verdict in ("confirmed", "not confirmed") or verdict.startswith("depends on ")
+    for name in ("comparison", "comparison_variants", "backstepping_scenarios", "smc_scenarios"):
+        for row in _csv(report, name)[1:]:
+            status = row[3] if name.startswith("comparison") else row[1]
+            assert status.split(" (", 1)[0] in OUTCOMES, status
 
 
 def test_claim_mass_uncertainty(report):

@@ -43,16 +43,22 @@ from pathlib import Path
 
 from .._files import writable_folder
 from .._progress import Progress
+from .findings import summary_table, thesis_claims
 from .published import TABLES
-from .study import (PIDSection, Section, StudyConfig, section_backstepping, section_comparison,
-                    section_distance, section_embedded, section_findings, section_pid,
-                    section_smc, slug)
+from .study import (OVERSHOOT_FREE, PIDSection, Section, StudyConfig, section_backstepping,
+                    section_comparison, section_distance, section_embedded, section_findings,
+                    section_pid, section_smc, slug, tune_scenario)
+from .scenarios import study_scenario
 
 __all__ = ["Study", "reproduce", "prepare_out", "write_section", "render_markdown",
-           "render_html", "write_report", "REPORT_TITLE", "REPORT_FILES"]
+           "render_html", "render_summary", "write_report", "REPORT_TITLE", "REPORT_FILES",
+           "SUMMARY_TITLE"]
 
 REPORT_TITLE = "quadctl reproduction of chapter 5 (Sayed 2019)"
 """Heading of ``report.md``."""
+
+SUMMARY_TITLE = "Findings: the thesis's claims on quadctl's model"
+"""Heading of the report's first section, the one-screen summary."""
 
 REPORT_FILES = ("report.md", "report.html", "tables", "figures")
 """What :func:`reproduce` writes into its folder (two files, two folders)."""
@@ -153,6 +159,12 @@ class Study:
         return self._merged("findings")
 
     @property
+    def claims(self) -> tuple:
+        """The thesis's claims with their cases and verdicts
+        (:func:`quadctl.thesis.findings.thesis_claims` of the sections)."""
+        return thesis_claims(self.sections, overshoot_free=OVERSHOOT_FREE)
+
+    @property
     def tunings(self) -> dict:
         """``"pid_pso"``, ``"pid_apso"``, ``"backstepping"``, ``"smc"`` -> TuningResult."""
         out = {}
@@ -212,8 +224,9 @@ def _figure_link(name):
 def render_markdown(sections, *, title: str = REPORT_TITLE, preamble=()) -> str:
     """The report's Markdown: a heading, preamble paragraphs, one part per section.
 
-    Tables are rendered by :meth:`Table.to_markdown`; figures are linked as
-    ``figures/<slug(name)>.png``.
+    Tables are rendered by :meth:`Table.to_markdown`, without the columns that
+    show nothing in any row (:meth:`Table.without_empty_columns`; their CSV
+    keeps them); figures are linked as ``figures/<slug(name)>.png``.
 
     Parameters
     ----------
@@ -233,7 +246,7 @@ def render_markdown(sections, *, title: str = REPORT_TITLE, preamble=()) -> str:
             if b.kind == "text":
                 parts.append(b.value)
             elif b.kind == "table":
-                parts.append(s.tables[b.value].to_markdown())
+                parts.append(s.tables[b.value].without_empty_columns().to_markdown())
             elif b.kind == "figure":
                 parts.append(_figure_link(b.value))
             else:
@@ -280,6 +293,61 @@ def render_html(markdown_text: str, base=None, *, title: str = REPORT_TITLE) -> 
             f"</title><style>{_STYLE}</style></head><body>{body}</body></html>")
 
 
+def render_summary(claims, config=None) -> str:
+    """The report's first section: each claim of the thesis, its verdict, the deciding number.
+
+    Parameters
+    ----------
+    claims : sequence of quadctl.thesis.findings.Claim
+    config : StudyConfig, optional
+        The run's budget, stated under the table with the cost horizons.
+
+    Returns
+    -------
+    str
+        Markdown: a heading, one sentence, the table
+        (:func:`~quadctl.thesis.findings.summary_table`) and one line of
+        budget and horizons; about 20 lines, one screen.
+
+    Examples
+    --------
+    >>> from quadctl.thesis.findings import Claim
+    >>> c = Claim("SMC has no overshoot (5.3)", (({}, True),), "largest 0.002 %")
+    >>> print(render_summary([c]))                        # doctest: +ELLIPSIS
+    ## Findings: the thesis's claims on quadctl's model
+    <BLANKLINE>
+    Each claim of the thesis's chapter 5, ...
+    <BLANKLINE>
+    | the thesis claims | verdict | deciding number |
+    | --- | --- | --- |
+    | SMC has no overshoot (5.3) | **confirmed** | largest 0.002 % |
+    <BLANKLINE>
+    Horizons: ...
+    """
+    lines = [f"## {SUMMARY_TITLE}",
+             "Each claim of the thesis's chapter 5, checked on this run: **confirmed** (it "
+             "holds in every case run), **not confirmed** (in none), or **depends on** what "
+             "decides it, with the number that decides it. Details in the sections below."]
+    if claims:
+        t = summary_table(claims)
+        rows = [[r[0], f"**{r[1]}**", r[2]] for r in t.cells]
+        lines.append("\n".join(["| " + " | ".join(t.header) + " |",
+                                "| " + " | ".join("---" for _ in t.header) + " |",
+                                *["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |"
+                                  for r in rows]]))
+    else:
+        lines.append("No claim could be checked: the sections it needs did not run.")
+    tune_h, eval_h = tune_scenario().t_final, study_scenario(15).t_final
+    foot = (f"Horizons: the tunings minimize eq 5.1 over {tune_h:g} s; every cost in the "
+            f"tables is eq 5.1 over the {eval_h:g} s evaluation run.")
+    if config is not None:
+        foot = (f"Budget: {'quick' if config.quick else 'full'}, seed {config.seed}"
+                + (" (the tuning claims are indicative at this budget)" if config.quick else "")
+                + ". " + foot)
+    lines.append(foot)
+    return "\n\n".join(lines)
+
+
 def _budget(cfg, key):
     return cfg.pid_budget if key.startswith("pid") else cfg.law_budget
 
@@ -318,6 +386,9 @@ def _preamble(study: Study):
     if study.errors:
         head.append("**Sections that failed** (the rest of the report is complete):")
         head.append("\n".join(f"- {name}: `{msg}`" for name, msg in study.errors))
+    # the findings first (after an interruption notice), then the run's details
+    head = head[:1] + [render_summary(study.claims, cfg), "## The run"] + head[1:] \
+        if study.interrupted else [render_summary(study.claims, cfg), "## The run"] + head
     return head
 
 

@@ -47,6 +47,7 @@ from ..simulation import simulate, simulate_batch
 from ..stepresponse import stepinfo
 from ..tables import Table, compare
 from ..tuning import tune
+from .findings import recovery_outcome
 from .published import CHANNEL_TABLES, GAIN_TABLES, METRIC_ROWS
 from .readings import (FLOORS, QUADCTL_VARIANTS, REPRODUCTION, SSE_TOL, TIE, chosen,
                        distance, rank_readings, ranking_table)
@@ -67,6 +68,10 @@ PID_METHODS = {"Trial and error": "trial_and_error", "Standard PSO": "pso", "Ada
 """Column of Tables 5.1-5.5 -> the :meth:`quadctl.PID.preset` of its gains."""
 OVERSHOOT_FREE = 1.0
 """Overshoot [%] below which a response counts as having "no overshoot"."""
+OVERSHOOT_ZERO = 1e-3
+"""Overshoot [%] below which the report's tables show "≈ 0" (numerically none)."""
+PID_WORDS = {"trial_and_error": "T&E", "pso": "PSO", "apso": "APSO"}
+""":meth:`quadctl.PID.preset` name -> the words of the report's labels."""
 
 PID_SPACE = {
     **{f"{c}_kp": (0.0, 100.0) for c in ATTITUDE_ALTITUDE},
@@ -336,7 +341,8 @@ class ComparisonSection(Section):
         ``(actuators, scenario, controller)`` -> SimulationResult.
     pid_55 : Mapping
         Actuators -> status of the PID on the 55-degree scenario
-        (``"recovers"``, ``"no recovery"`` or ``"unstable (t = ...)"``).
+        (:func:`~quadctl.thesis.findings.recovery_outcome` as text: ``"recovers"``,
+        ``"saturated and falling (t = ...)"``, ``"unstable (t = ...)"``...).
     """
 
     runs: Mapping = field(default_factory=dict)
@@ -403,16 +409,27 @@ def _symbol(ch):
 
 
 def _status(r, info):
-    """"unstable (t = ...)", "recovers" (every channel settles) or "no recovery"."""
-    if r.diverged:
-        return f"unstable (t = {r.t_diverged:.2f} s)"
-    ok = all(math.isfinite(info[c].SettlingTime) for c in _STATES)
-    return "recovers" if ok else "no recovery"
+    """The run's :func:`~quadctl.thesis.findings.recovery_outcome` as text:
+    "recovers", "settles outside the band (...)", "stable but off (...)",
+    "saturated and falling (t = ...)" or "unstable (t = ...)"."""
+    return str(recovery_outcome(r, info))
 
 
 def _status_word(status):
-    """The status as one word: "recovers", "no-recovery" or "unstable"."""
-    return "unstable" if status.startswith("unstable") else status.replace(" ", "-")
+    """The status's kind as one word: "recovers", "saturated-and-falling", "unstable"..."""
+    return status.split(" (", 1)[0].replace(" ", "-")
+
+
+def _approx_rows(ch):
+    """Table.approx_zero of a step-metric table of channel ``ch`` (rows = metrics)."""
+    unit = " (deg)" if channel(ch).is_angle else " (m)"
+    return {ROW_NAME["SteadyStateError"] + unit: SSE_TOL["angle" if channel(ch).is_angle else "z"],
+            ROW_NAME["Overshoot"]: OVERSHOOT_ZERO}
+
+
+_APPROX_NOTE = (f"≈ 0: a steady-state error within {SSE_TOL['angle']:g}° / "
+                f"{SSE_TOL['z'] * 100:g} cm (the thesis's 'approx. 0'), an overshoot below "
+                f"{OVERSHOOT_ZERO:g} %.")
 
 
 def _infos(results):
@@ -540,7 +557,7 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
             ["", *cols], rows, title=f"Table {tab}: {_title(ch)}, PID",
             caption=f"Table {tab} — {_title(ch)}, 15° → 0 (z 3 → 4 m); 2 % settling band, "
                     "10-90 % rise; thesis | Table 5.5 gains on quadctl's model | gains tuned "
-                    "by quadctl.")
+                    "by quadctl. " + _APPROX_NOTE, approx_zero=_approx_rows(ch))
         content.append(_tab(f"table {tab}"))
 
     # Table 5.5: gains
@@ -558,8 +575,8 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
         title="Table 5.5: PID gains",
         caption=f"Table 5.5 — PID gains; quadctl's tunings: eq 5.1 integrated over 10 s, "
                 f"{pop} particles x {it} iterations, seed {cfg.seed}.")
-    runs = {**{f"thesis {k}": v for k, v in thesis_runs.items()},
-            **{f"quadctl {k}": v for k, v in ours.items()}}
+    runs = {**{f"thesis {PID_WORDS[k]}": v for k, v in thesis_runs.items()},
+            **{f"quadctl {PID_WORDS[k]}": v for k, v in ours.items()}}
     costs = {lab: r.cost for lab, r in runs.items()}
     tables["pid costs"] = Table(["gains", "cost (eq 5.1, 15 s)"],
                                 [[k, v] for k, v in costs.items()], title="PID costs", fmt=".6g")
@@ -576,7 +593,8 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
     fig, ax = _pyplot().subplots(figsize=(7, 4))
     plot_convergence({f"{m.upper()} (seed {cfg.seed})": tuned[m].optimizer_result
                       for m in ("pso", "apso")}, ax=ax)
-    ax.set_title("PID tuning: best cost per iteration")
+    ax.set_title(f"PID tuning: best cost per iteration (eq 5.1 over "
+                 f"{tune_scenario().t_final:g} s)")
     figures["PID tuning convergence"] = fig
     content += [_fig("Figures 5.1-5.4 PID 15 deg"), _fig("PID tuning convergence")]
 
@@ -603,7 +621,9 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
         ["gains", "mass", "cost", "z settling (s)", "z overshoot (%)",
          "z steady-state error (m)", "roll settling (s)"], rows,
         title="PID with model uncertainty (figures 5.5-5.8)",
-        caption="Plant mass 650/600/550 g, controllers designed for 650 g.")
+        caption=f"Plant mass 650/600/550 g, controllers designed for 650 g; cost: eq 5.1 over "
+                f"{sc.t_final:g} s. " + _APPROX_NOTE,
+        approx_zero=(None, None, None, None, OVERSHOOT_ZERO, SSE_TOL["z"], None))
     figures["Figures 5.5-5.8 PID mass uncertainty"] = plot_response(
         {f"{1000 * m:.0f} g": unc[("quadctl APSO", m)] for m in masses},
         title="Figures 5.5-5.8: quadctl-tuned APSO PID, plant mass 650/600/550 g")
@@ -754,14 +774,17 @@ def _law_section(config, progress, key):
             thesis_v = pub[col][row]
             ours = _metric(infos["thesis gains"][ch], row, ch)
             mine = _metric(infos["quadctl APSO"][ch], row, ch)
-            rows.append([ROW_NAME[row], thesis_v, ours, mine])
+            unit = ""
+            if row == "SteadyStateError":
+                unit = " (deg)" if channel(ch).is_angle else " (m)"
+            rows.append([ROW_NAME[row] + unit, thesis_v, ours, mine])
             drows.append(dict(table=tab, channel=ch, column=col, metric=row, thesis=thesis_v,
                               ours=ours, tuned=mine))
         tables[f"table {tab}"] = Table(
             ["", "thesis", "thesis gains, quadctl", "quadctl-tuned"], rows,
             title=f"Table {tab}: {_title(ch)}, {col}",
             caption=f"Table {tab} — {_title(ch)}, {col}; {scen_a.name}; 2 % settling band, "
-                    "10-90 % rise.")
+                    "10-90 % rise. " + _APPROX_NOTE, approx_zero=_approx_rows(ch))
         content.append(_tab(f"table {tab}"))
     g_rows = [[n, getattr(ctrl.gains, n), getattr(tuned.gains, n)] for n in ctrl.gains_type.names()]
     tables[f"table {gain_table}"] = Table(
@@ -789,13 +812,14 @@ def _law_section(config, progress, key):
                    **{f"55°, {k}": v for k, v in runs_b.items()},
                    **{f"55° uncertain, {k}": v for k, v in runs_c.items()}}.items():
         inf = stepinfo(r)
-        rows.append([lab, "unstable (t = %.2f s)" % r.t_diverged if r.diverged else "stable",
+        rows.append([lab, _status(r, inf),
                      *[_metric(inf[c], "SettlingTime", c) for c in _STATES],
                      max(_metric(inf[c], "Overshoot", c) if not r.diverged else 0
                          for c in _STATES)])
     tables[f"{key} scenarios"] = Table(
         ["run", "status", *[f"{_symbol(c)} settling (s)" for c in _STATES], "max overshoot (%)"],
-        rows, title=f"{col}: all scenarios")
+        rows, title=f"{col}: all scenarios",
+        approx_zero=(None, None, None, None, None, None, OVERSHOOT_ZERO))
     content += [_tab(f"{key} scenarios"), *map(_fig, names)]
     return LawSection(key=key, title=title, content=tuple(content), tables=tables,
                       figures=figures, distance_rows=tuple(drows), tuning=tuned,
@@ -975,8 +999,11 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
     for act in actuators:
         for sname in ("15°", "55°"):
             runs = {c: all_runs[(act, sname, c)] for c in ctrls}
+            outcomes = {c: recovery_outcome(r) for c, r in runs.items()}
+            marks = {c: (o.t, o.kind) for c, o in outcomes.items()
+                     if o.kind in ("saturated and falling", "falling")}
             figures[f"Comparison {sname} {act}"] = plot_response(
-                runs, title=f"5.4: {sname} → 0, {act} actuators")
+                runs, title=f"5.4: {sname} → 0, {act} actuators", marks=marks)
     angles = [channel(c).index for c in ANGLE_CHANNELS if c in ATTITUDE_ALTITUDE]
     z = channel("altitude").state
     lines, pid_55 = [], {}
@@ -991,8 +1018,11 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
                 lines.append(f"- {act}, {who}: **{status}**.")
                 continue
             ang = float(np.max(np.abs(np.rad2deg(r.x[-1, angles]))))
-            band = ("every channel settles in its 2 % band" if status == "recovers" else
-                    "not diverged, but not every channel is inside its 2 % band by the end")
+            band = {"recovers": "every channel settles in its 2 % band",
+                    "settles outside the band": "at rest by the end, but outside its 2 % band",
+                    "stable but off": "not diverged, but outside its 2 % band and still moving",
+                    }.get(_status_word(status).replace("-", " "),
+                          "the altitude is below its band and still falling at the end")
             lines.append(f"- {act}, {who}: **{status}** ({band}); at {r.t[-1]:.0f} s the "
                          f"largest angle error is {ang:.3g}° and the altitude error "
                          f"{abs(r[z][-1] - 4.0):.3g} m.")
@@ -1219,8 +1249,10 @@ def section_findings(sections) -> FindingsSection:
         rows.append(["pid_mass_unstable", "PID gain sets unstable with a 600 or 550 g plant: "
                      + (", ".join(bad) if bad else "none") + ".", "; ".join(bad) or "none"])
     claims = {r[0]: r[2] for r in rows}
-    return FindingsSection(key="findings", title="Findings",
-                           content=(_text("\n".join(f"- {r[1]}" for r in rows)),),
+    return FindingsSection(key="findings", title="Findings by id",
+                           content=(_text("The report's first section judges each claim of "
+                                          "the thesis; the same findings by id, for scripts: "
+                                          "`tables/findings.csv`."),),
                            tables={"findings": Table(["id", "claim", "value"], rows,
                                                      title="Findings")},
                            findings={"claims": claims}, claims=claims)

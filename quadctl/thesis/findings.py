@@ -1,0 +1,494 @@
+"""What the study finds: the outcome of a recovery, and each claim of the thesis
+with a verdict computed from the study's tables.
+
+:func:`recovery_outcome` names what a run that does not recover does instead
+(:data:`OUTCOMES`): it settles outside its band, it is stable but off, or it
+is saturated and falling (the crash, with the time it starts to fall), or it
+diverged.  :func:`thesis_claims` reads the claims of the thesis's chapter 5
+against the sections' tables and :func:`verdict` gives each one "confirmed",
+"not confirmed" or "depends on <what>" from its cases; :func:`summary_table`
+is the report's first screen.
+
+Examples
+--------
+>>> verdict([({"actuators": "ideal"}, True), ({"actuators": "limited"}, False)])
+'depends on actuators (holds: ideal)'
+>>> verdict([({"actuators": a}, a != "limited") for a in ("ideal", "limited", "priority")])
+'depends on actuators (fails: limited)'
+>>> verdict([({"actuators": "ideal"}, True)])
+'confirmed'
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..channels import channel, state_names
+from ..stepresponse import stepinfo
+from ..tables import Table
+from .published import CHANNEL_TABLES
+from .readings import SSE_TOL
+
+__all__ = ["Outcome", "OUTCOMES", "recovery_outcome", "Claim", "verdict", "thesis_claims",
+           "summary_table", "CONFIRMED", "NOT_CONFIRMED"]
+
+CONFIRMED = "confirmed"
+NOT_CONFIRMED = "not confirmed"
+
+OUTCOMES = ("recovers", "settles outside the band", "stable but off", "saturated and falling",
+            "falling", "unstable")
+"""The kinds of :class:`Outcome`, from best to worst:
+
+- ``"recovers"``: every channel settles in its band (2 % of its change);
+- ``"settles outside the band"``: not diverged, and every channel that is
+  outside its band at the end has come to rest there (over the last part of
+  the run it moves less than its band): a steady offset;
+- ``"stable but off"``: not diverged, but a channel is outside its band and
+  still moving at the end (slow, drifting or oscillating);
+- ``"saturated and falling"``: the altitude is below its band and still
+  descending at the end, with rotors saturated: the airframe is crashing
+  (``"falling"`` if no rotor saturated);
+- ``"unstable"``: the run diverged (the simulation's finiteness rule).
+"""
+
+_FALLING = ("saturated and falling", "falling")
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How a run ends: one of :data:`OUTCOMES`, when, and which channel decides it.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`OUTCOMES`.
+    t : float or None
+        The time it refers to [s]: the last channel's settling time
+        (``"recovers"``), when the fall starts (the altitude one band below
+        its last peak, ``"saturated and falling"``), the divergence
+        (``"unstable"``); None otherwise.
+    channel : str or None
+        The state name of the channel that decides it (``"z"`` for a fall).
+    error : float
+        That channel's error at the end of the run, in display units (deg,
+        m); NaN when it does not apply.
+
+    Examples
+    --------
+    >>> str(Outcome("saturated and falling", 1.234, "z", -12.0))
+    'saturated and falling (t = 1.23 s)'
+    >>> str(Outcome("settles outside the band", None, "psi", 0.5))
+    'settles outside the band (ψ off by 0.5 deg)'
+    """
+
+    kind: str
+    t: float | None = None
+    channel: str | None = None
+    error: float = float("nan")
+
+    def __post_init__(self):
+        if self.kind not in OUTCOMES:
+            raise ValueError(f"kind must be one of {OUTCOMES}, got {self.kind!r}")
+
+    def __str__(self):
+        if self.kind in ("unstable", *_FALLING) and self.t is not None:
+            return f"{self.kind} (t = {self.t:.2f} s)"
+        if self.kind in ("settles outside the band", "stable but off") and self.channel:
+            ch = channel(self.channel)
+            sym = ch.title.rsplit(" ", 1)[-1]
+            return f"{self.kind} ({sym} off by {abs(self.error):.2g} {ch.display_unit})"
+        return self.kind
+
+    @property
+    def recovered(self) -> bool:
+        """Whether the kind is ``"recovers"``."""
+        return self.kind == "recovers"
+
+
+def _window(t, fraction=0.1, least=1.0):
+    """Index where the run's last part starts: its last ``fraction``, at least ``least`` s."""
+    span = max(fraction * (t[-1] - t[0]), min(least, t[-1] - t[0]))
+    return int(np.searchsorted(t, t[-1] - span))
+
+
+def recovery_outcome(result, infos=None) -> Outcome:
+    """The :class:`Outcome` of a run: recovers, or what it does instead.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        Or any object with ``t``, ``diverged``, ``t_diverged``,
+        ``result[state]``, ``reference(state)``, ``channels`` and optionally
+        ``saturated`` (samples x rotors, bool).
+    infos : Mapping, optional
+        Channel -> :class:`~quadctl.StepInfo` of the run (default:
+        :func:`quadctl.stepinfo` of it, 2 % band).
+
+    Returns
+    -------
+    Outcome
+        Decided in this order: diverged (``"unstable"``); every channel
+        settled (``"recovers"``); the altitude below its band and descending
+        over the last part of the run (the last 10 %, at least 1 s):
+        ``"saturated and falling"`` with ``t`` the time the altitude is one
+        band below its last peak (the peak after its last time in the band,
+        if it was ever there), if a rotor saturates from then on, else
+        ``"falling"``; every unsettled channel at rest there (its range
+        over the last part within its band): ``"settles outside the band"``;
+        else ``"stable but off"``.
+
+    Examples
+    --------
+    >>> import quadctl as qc
+    >>> r = qc.simulate(qc.QuadrotorModel(), qc.PID(), qc.Scenario.tilt(15, t_final=4.0))
+    >>> recovery_outcome(r).kind
+    'recovers'
+    """
+    if result.diverged:
+        return Outcome("unstable", getattr(result, "t_diverged", None))
+    infos = stepinfo(result) if infos is None else infos
+    chans = [c for c in getattr(result, "channels", state_names()) if c in infos]
+    unsettled = [c for c in chans if not math.isfinite(infos[c].SettlingTime)]
+    if not unsettled:
+        return Outcome("recovers", max(infos[c].SettlingTime for c in chans))
+    t = np.asarray(result.t, dtype=float)
+    k0 = _window(t)
+
+    def band(c):
+        i = infos[c]
+        return i.settling_threshold * abs(i.yfinal - i.yinit)
+
+    def error(c):
+        return np.asarray(result[c], dtype=float) - np.asarray(result.reference(c), dtype=float)
+
+    if "z" in unsettled:
+        e, b = error("z"), band("z")
+        z = np.asarray(result["z"], dtype=float)
+        if e[-1] < -b and z[-1] < z[k0] - b:
+            inside = np.flatnonzero(e >= -b)
+            k_in = int(inside[-1]) if inside.size else 0
+            k_peak = k_in + int(np.argmax(z[k_in:]))
+            below = np.flatnonzero(z[k_peak:] < z[k_peak] - b)
+            k_fall = k_peak + (int(below[0]) if below.size else 0)
+            sat = np.asarray(getattr(result, "saturated", np.zeros((len(t), 1))), dtype=bool)
+            saturated = sat.ndim == 2 and sat.shape[0] == len(t) and bool(sat[k_fall:].any())
+            return Outcome("saturated and falling" if saturated else "falling",
+                           float(t[k_fall]), "z", float(e[-1]))
+    moving = []
+    for c in unsettled:
+        y = np.asarray(result[c], dtype=float)[k0:]
+        if float(np.ptp(y)) > band(c):
+            moving.append(c)
+    worst = max(moving or unsettled, key=lambda c: abs(error(c)[-1]) / max(band(c), 1e-12))
+    return Outcome("stable but off" if moving else "settles outside the band", None, worst,
+                   float(error(worst)[-1] * channel(worst).scale))
+
+
+# ----------------------------------------------------------------------------
+# claims and verdicts
+# ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the thesis and what the study measured for it.
+
+    Attributes
+    ----------
+    claim : str
+        The claim in words, with where the thesis makes it.
+    cases : tuple of (Mapping, bool)
+        Each case the claim was checked on: its conditions (dimension ->
+        value, e.g. ``{"actuators": "limited"}``) and whether the claim
+        holds there.
+    number : str
+        The one number that decides the verdict, in words.
+
+    Examples
+    --------
+    >>> c = Claim("PID fails at 55° (5.4)", (({"actuators": "ideal"}, False),), "recovers in 1.5 s")
+    >>> c.verdict
+    'not confirmed'
+    """
+
+    claim: str
+    cases: tuple
+    number: str
+
+    @property
+    def verdict(self) -> str:
+        """:func:`verdict` of the cases."""
+        return verdict(self.cases)
+
+
+def verdict(cases) -> str:
+    """"confirmed" (the claim holds in every case), "not confirmed" (in none), or
+    "depends on <dimension> (holds: <values>)".
+
+    Parameters
+    ----------
+    cases : sequence of (Mapping, bool)
+        Each case's conditions (dimension -> value) and whether the claim holds.
+
+    Returns
+    -------
+    str
+        For mixed cases, the dimension whose value alone decides (the first
+        such in the cases' order), with the values where the claim holds
+        (or, when they are fewer, where it fails), separated by "; "; if no
+        single dimension decides, every dimension is named and the cases
+        that hold are listed.
+
+    Raises
+    ------
+    ValueError
+        If there are no cases.
+
+    Examples
+    --------
+    >>> verdict([({"law": "SMC", "actuators": "ideal"}, True),
+    ...          ({"law": "SMC", "actuators": "limited"}, False),
+    ...          ({"law": "backstepping", "actuators": "ideal"}, True),
+    ...          ({"law": "backstepping", "actuators": "limited"}, False)])
+    'depends on actuators (holds: ideal)'
+    >>> verdict([({"law": "SMC"}, False), ({"law": "backstepping"}, False)])
+    'not confirmed'
+    """
+    cases = [(dict(c), bool(h)) for c, h in cases]
+    if not cases:
+        raise ValueError("cases: no case to decide on")
+    holds = [h for _, h in cases]
+    if all(holds):
+        return CONFIRMED
+    if not any(holds):
+        return NOT_CONFIRMED
+    dims = []
+    for c, _ in cases:
+        dims += [d for d in c if d not in dims]
+    for d in dims:
+        by_value = {}
+        for c, h in cases:
+            by_value.setdefault(c.get(d), set()).add(h)
+        if all(len(v) == 1 for v in by_value.values()):
+            yes = [str(v) for v, s in by_value.items() if True in s]
+            no = [str(v) for v, s in by_value.items() if True not in s]
+            if len(no) < len(yes):
+                return f"depends on {d} (fails: {'; '.join(no)})"
+            return f"depends on {d} (holds: {'; '.join(yes)})"
+    yes = ["/".join(str(v) for v in c.values()) for c, h in cases if h]
+    return f"depends on {' and '.join(dims)} (holds: {'; '.join(yes)})"
+
+
+def _rows(tables, name):
+    t = tables.get(name)
+    return [] if t is None else list(t.rows)
+
+
+def _num(v):
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return None
+    return None if math.isnan(x) else x
+
+
+def _status_kind(status) -> str:
+    """The outcome kind of a status cell: its text before " (" ("unstable (t = 2.3 s)")."""
+    return str(status).split(" (", 1)[0]
+
+
+def _pid_claims(T):
+    out = []
+    costs = {r[0]: _num(r[1]) for r in _rows(T, "pid costs")}
+    thesis = {k: v for k, v in costs.items() if k.startswith("thesis") and v is not None}
+    if thesis:
+        best = min(thesis, key=thesis.get)
+        apso = next((k for k in thesis if k.lower().endswith("apso")), None)
+        if apso is not None:
+            other = min((k for k in thesis if k != apso), key=thesis.get, default=None)
+            out.append(Claim(
+                "PID: the APSO gains give the best response of the three tunings (5.1)",
+                (({}, best == apso),),
+                f"eq 5.1 cost {thesis[apso]:.3g} (APSO) vs {thesis[other]:.3g} ({other})"
+                if other else f"eq 5.1 cost {thesis[apso]:.3g}"))
+    ours = {k: v for k, v in costs.items() if k.startswith("quadctl") and v is not None}
+    pso = next((k for k in ours if k.lower().endswith(" pso")), None)
+    apso = next((k for k in ours if k.lower().endswith(" apso")), None)
+    if pso and apso:
+        out.append(Claim("APSO tunes the PID better than the standard PSO (4.2, 5.1)",
+                         (({}, ours[apso] < ours[pso]),),
+                         f"tuned cost {ours[apso]:.3g} (APSO) vs {ours[pso]:.3g} (PSO)"))
+    sse = []
+    for tab, (sec, ch, _pub) in CHANNEL_TABLES.items():
+        if sec != "pid" or f"table {tab}" not in T:
+            continue
+        t = T[f"table {tab}"]
+        row = next((r for r in t.rows if str(r[0]).startswith("Steady-state error")), None)
+        if row is None:
+            continue
+        tol = SSE_TOL["angle" if channel(ch).is_angle else "z"]
+        for head, v in zip(t.header, row):
+            if head.endswith(": thesis gains, quadctl") and _num(v) is not None:
+                sse.append((head.split(":")[0], abs(_num(v)) / tol, ch, abs(_num(v))))
+    if sse:
+        w = max(sse, key=lambda s: s[1])
+        sym = channel(w[2]).title.rsplit(" ", 1)[-1]
+        unit = channel(w[2]).display_unit
+        tol = SSE_TOL["angle" if channel(w[2]).is_angle else "z"]
+        gains = list(dict.fromkeys(s[0] for s in sse))  # a gain set holds on every channel
+        cases = tuple(({"gains": g}, all(s[1] <= 1 for s in sse if s[0] == g)) for g in gains)
+        out.append(Claim("PID: no steady-state error with any of the three gain sets (5.1)",
+                         cases, f"largest {w[3]:.2g} {unit} ({w[0]}, {sym}); "
+                         f"≈ 0 is within {tol:g} {unit}"))
+    mass = [r for r in _rows(T, "pid mass uncertainty") if r[0] == "thesis APSO"]
+    if mass:
+        cases = tuple(({"mass": r[1]}, r[2] != "unstable") for r in mass)
+        z = {r[1]: r[3] for r in mass}
+        light = mass[-1][1]
+        num = _num(z[light])
+        out.append(Claim("PID (APSO gains) stays stable with a lighter airframe, 650-550 g (5.1)",
+                         cases, f"z settles in {num:.3g} s at {light}" if num is not None
+                         else f"z: {z[light]} at {light}"))
+    return out
+
+
+def _comparison_cases(T, scenario, controller):
+    """((conditions, status), ...) of one controller on one scenario of the comparison."""
+    out = []
+    for name, reading in (("comparison", "reading used"), ("comparison variants", "variant")):
+        for r in _rows(T, name):
+            act, sname, cname, status = r[:4]
+            if sname == scenario and cname == controller:
+                out.append(({"actuators": act}, str(status), r))
+    return out
+
+
+def _first_failing(cases, holds):
+    for c, status, _ in cases:
+        if not holds(status):
+            return f"{c['actuators']}: {status}"
+    return None
+
+
+def _law_claims(T, overshoot_free):
+    out = []
+    recovers = lambda s: _status_kind(s) == "recovers"  # noqa: E731
+    pid = _comparison_cases(T, "55°", "PID (APSO gains)")
+    if pid:
+        fails = [(c, not recovers(s)) for c, s, _ in pid]
+        bad = [f"{c['actuators']}: {s}" for c, s, _ in pid if not recovers(s)]
+        good = [c["actuators"] for c, s, _ in pid if recovers(s)]
+        out.append(Claim("PID fails to stabilize outside the linear region, 55° (5.4)",
+                         tuple(fails), "; ".join(bad) if bad else
+                         f"recovers with {', '.join(good)} actuators"))
+    for law, sec in (("Backstepping", "5.2"), ("Sliding mode", "5.3")):
+        for scen, what in (("55°", "stabilizes at 55°"),
+                           ("55°, 550 g", "handles 55° with a lighter airframe, 550 g")):
+            cases = _comparison_cases(T, scen, law)
+            if cases:
+                worst = _first_failing(cases, recovers)
+                out.append(Claim(f"{law} {what} ({sec}, 5.4)",
+                                 tuple((c, recovers(s)) for c, s, _ in cases),
+                                 worst or "recovers with every actuator model"))
+    dist = [(c, s, law) for law in ("Backstepping", "Sliding mode")
+            for c, s, _ in _comparison_cases(T, "15°, disturbances", law)]
+    if dist:
+        bad = next((f"{law}, {c['actuators']}: {s}" for c, s, law in dist if not recovers(s)),
+                   None)
+        out.append(Claim("Backstepping and sliding mode reject the disturbances (5.2, 5.3)",
+                         tuple(({"law": law, **c}, recovers(s)) for c, s, law in dist),
+                         bad or "both recover from the pulses with every actuator model"))
+    settle = {}
+    for law in ("PID (APSO gains)", "Backstepping", "Sliding mode"):
+        for c, s, r in _comparison_cases(T, "15°", law):
+            if c["actuators"] == "ideal":
+                vals = [_num(v) for v in r[4:8]]
+                settle[law] = max(vals) if all(v is not None for v in vals) else None
+    if settle.get("PID (APSO gains)") is not None and len(settle) == 3:
+        p = settle["PID (APSO gains)"]
+        cases = tuple(({"law": law}, settle[law] is not None and settle[law] < p)
+                      for law in ("Backstepping", "Sliding mode"))
+        out.append(Claim("Backstepping and sliding mode settle faster than the optimal PID "
+                         "(5.2, 5.3)", cases,
+                         "slowest channel " + ", ".join(
+                             f"{'PID' if law.startswith('PID') else law} {v:.3g} s"
+                             for law, v in settle.items() if v is not None)
+                         + " (15°, ideal)"))
+    over = []
+    for key, law, tabs in (("backstepping", "Backstepping", ("5.6", "5.7", "5.8", "5.9")),
+                           ("smc", "Sliding mode", ("5.11", "5.12", "5.13", "5.14"))):
+        for tab in tabs:
+            row = next((r for r in _rows(T, f"table {tab}")
+                        if str(r[0]).startswith("Overshoot")), None)
+            if row is not None and _num(row[2]) is not None:
+                over.append((law, CHANNEL_TABLES[tab][1], _num(row[2])))
+    if over:
+        w = max(over, key=lambda o: o[2])
+        sym = channel(w[1]).title.rsplit(" ", 1)[-1]
+        present = list(dict.fromkeys(o[0] for o in over))
+        names = " and ".join([present[0]] + [p.lower() for p in present[1:]])
+        secs = ", ".join({"Backstepping": "5.2", "Sliding mode": "5.3"}[p] for p in present)
+        out.append(Claim(f"{names}: no overshoot ({secs})",
+                         tuple(({"law": law}, v < overshoot_free) for law, _, v in over),
+                         f"largest {w[2]:.2g} % ({w[0]}, {sym}); 'none' is below "
+                         f"{overshoot_free:g} %"))
+    return out
+
+
+def thesis_claims(sections, *, overshoot_free: float = 1.0) -> tuple:
+    """The claims of the thesis's chapter 5, each with its cases from the sections' tables.
+
+    A claim whose tables are missing (a section failed or did not run) is
+    left out.
+
+    Parameters
+    ----------
+    sections : sequence of Section
+        As returned by the study (:mod:`quadctl.thesis.study`); only their
+        ``tables`` are read.
+    overshoot_free : float
+        Overshoot [%] below which a response counts as having none.
+
+    Returns
+    -------
+    tuple of Claim
+
+    Examples
+    --------
+    >>> thesis_claims([])
+    ()
+    """
+    T = {}
+    for s in sections:
+        T.update(getattr(s, "tables", {}))
+    return tuple(_pid_claims(T) + _law_claims(T, overshoot_free))
+
+
+def summary_table(claims: Sequence[Claim]) -> Table:
+    """The report's first screen: each claim, its verdict and the number that decides it.
+
+    Parameters
+    ----------
+    claims : sequence of Claim
+
+    Returns
+    -------
+    Table
+        Columns ``"the thesis claims"``, ``"verdict"``, ``"deciding number"``.
+
+    Examples
+    --------
+    >>> c = Claim("SMC has no overshoot (5.3)", (({}, True),), "largest 0.002 %")
+    >>> print(summary_table([c]).to_markdown())
+    | the thesis claims | verdict | deciding number |
+    | --- | --- | --- |
+    | SMC has no overshoot (5.3) | confirmed | largest 0.002 % |
+    """
+    for c in claims:
+        if not isinstance(c, Claim):
+            raise TypeError(f"claims must be Claim records, got {type(c).__name__}")
+    return Table(["the thesis claims", "verdict", "deciding number"],
+                 [[c.claim, c.verdict, c.number] for c in claims])
+
