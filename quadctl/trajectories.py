@@ -330,6 +330,20 @@ class SegmentCheck:
         [rad].
     min_thrust : float
         Smallest vertical force needed [N] (negative: faster than free fall).
+    torque : tuple of float
+        Largest moments needed about the body x, y, z axes, ``(l U2, l U3,
+        U4)`` in absolute value [N m]: what flying the trajectory's attitude
+        (its angular acceleration, the gyroscopic and drag terms) takes.
+    rotor_sq_max, rotor_sq_min : float
+        Largest and smallest squared rotor speed any rotor needs to give
+        the thrust *and* the moments at once, ``Omega^2 = M^-1 U`` (eq 3.27)
+        [rad^2/s^2].
+    rotor_max_time, rotor_min_time : float
+        When they are needed [s].
+    rotor_max, rotor_min : int
+        Which rotor (1..4).
+    rotor_limits : (float, float)
+        ``(omega_min^2, omega_max^2)`` [rad^2/s^2].
     """
 
     segment: Segment
@@ -340,12 +354,22 @@ class SegmentCheck:
     tilt_time: float
     tilt_limit: float
     min_thrust: float
+    torque: tuple = (0.0, 0.0, 0.0)
+    rotor_sq_max: float = 0.0
+    rotor_max_time: float = 0.0
+    rotor_max: int = 1
+    rotor_sq_min: float = 0.0
+    rotor_min_time: float = 0.0
+    rotor_min: int = 1
+    rotor_limits: tuple = (0.0, math.inf)
 
     @property
     def feasible(self) -> bool:
-        """Whether thrust and tilt stay within their limits and the vertical force positive."""
+        """Whether thrust, tilt and every rotor's speed stay within their limits and the
+        vertical force is positive."""
+        lo, hi = self.rotor_limits
         return (self.thrust <= self.thrust_limit and self.tilt <= self.tilt_limit
-                and self.min_thrust > 0)
+                and self.min_thrust > 0 and self.rotor_sq_max <= hi and self.rotor_sq_min >= lo)
 
     def problems(self) -> list:
         """What exceeds which limit, by how much (empty if feasible).
@@ -370,6 +394,20 @@ class SegmentCheck:
         if self.min_thrust <= 0:
             out.append(f"{where} needs to fall faster than gravity (vertical force "
                        f"{self.min_thrust:.3g} N)")
+        lo, hi = self.rotor_limits
+        moments = ", ".join(f"{v:.3g}" for v in self.torque)
+        if self.rotor_sq_max > hi:
+            need, lim = math.sqrt(self.rotor_sq_max), math.sqrt(hi)
+            out.append(f"{where} needs rotor {self.rotor_max} at {need:.4g} rad/s at t = "
+                       f"{self.rotor_max_time:.3g} s for the thrust and the moments at once "
+                       f"(moments up to {moments} N m), {need - lim:.3g} rad/s "
+                       f"({100 * (need - lim) / lim:.0f} %) above omega_max = {lim:.4g} rad/s")
+        if self.rotor_sq_min < lo:
+            out.append(f"{where} needs rotor {self.rotor_min} at Omega^2 = "
+                       f"{self.rotor_sq_min:.4g} rad^2/s^2 at t = {self.rotor_min_time:.3g} s "
+                       f"for the thrust and the moments at once (moments up to {moments} N m), "
+                       f"{lo - self.rotor_sq_min:.3g} rad^2/s^2 below omega_min^2 = {lo:.4g}"
+                       + (" (a rotor cannot push)" if lo == 0 else ""))
         return out
 
 
@@ -565,8 +603,22 @@ class Trajectory:
         The force needed is ``F = m (p'' + g e3) + Kt p'`` (drag of the
         model); four equally loaded rotors give it at
         ``Omega = sqrt(|F| / (4 Kf))``, so the thrust limit is ``4 Kf
-        omega_max^2``, and the tilt is ``atan(|F_h| / F_z)``.  The attitude
-        torques need a margin on top, which this check leaves to the loop.
+        omega_max^2``, and the tilt is ``atan(|F_h| / F_z)``.
+
+        The rotors must also turn the airframe: the attitude that points the
+        thrust along ``F`` at the trajectory's yaw (the position loop's
+        ``theta_d = atan2(a1, F_z)``, ``phi_d = atan2(a2, sqrt(a1^2 +
+        F_z^2))``), and its first and second time derivatives (exact, from
+        the trajectory's jerk and snap and the yaw's derivatives), give the
+        moments ``l U2, l U3, U4`` through the model's rotational dynamics
+        (:meth:`~quadctl.QuadrotorModel.rotational_acceleration`, the
+        gyroscopic term with the rotor speeds of the previous of three
+        fixed-point passes).  The squared rotor speeds ``Omega^2 = M^-1 (U1,
+        U2, U3, U4)`` (eq 3.27, ``U1 = |F|``) must all lie in
+        ``[omega_min^2, omega_max^2]``: thrust and moments at once.  A
+        rest-to-rest minimum-jerk segment's snap is impulsive at its ends
+        (the jerk jumps there); the samples see the polynomial's snap
+        inside the segment.
 
         Parameters
         ----------
@@ -595,6 +647,8 @@ class Trajectory:
         checks = []
         limit = 4 * P.Kf * P.omega_max**2 if math.isfinite(P.omega_max) else math.inf
         drag = np.array([P.kt_x, P.kt_y, P.kt_z])
+        wrench = _wrench_needed(P)
+        rotor_limits = (P.omega_min**2, P.omega_max**2)
         for s in self.segments:
             n = max(2, int(math.ceil((s.end - s.start) * samples_per_second)) + 1)
             t = np.linspace(s.start, s.end, n)
@@ -603,8 +657,17 @@ class Trajectory:
             T = np.linalg.norm(F, axis=1)
             tilt = np.arctan2(np.hypot(F[:, 0], F[:, 1]), F[:, 2])
             i, j = int(np.argmax(T)), int(np.argmax(tilt))
-            checks.append(SegmentCheck(s, float(T[i]), float(t[i]), limit, float(tilt[j]),
-                                       float(t[j]), tilt_max, float(F[:, 2].min())))
+            yaw = np.stack([np.atleast_1d(self.yaw(t, o)) * np.ones(n) for o in range(3)])
+            U, W2 = (M.full() for M in wrench.map(n)(v.T, a.T, self(t, 3).T,
+                                                          self(t, 4).T, yaw))
+            im, jm = np.unravel_index(np.argmax(W2), W2.shape)
+            il, jl = np.unravel_index(np.argmin(W2), W2.shape)
+            l = P.arm_length
+            torque = tuple(float(v) for v in np.abs(U[1:] * [[l], [l], [1.0]]).max(axis=1))
+            checks.append(SegmentCheck(
+                s, float(T[i]), float(t[i]), limit, float(tilt[j]), float(t[j]), tilt_max,
+                float(F[:, 2].min()), torque, float(W2[im, jm]), float(t[jm]), int(im) + 1,
+                float(W2[il, jl]), float(t[jl]), int(il) + 1, rotor_limits))
         return Feasibility(self.name, tuple(checks))
 
     def check(self, params=None, *, tilt_max: float = math.radians(35.0)) -> Feasibility:
@@ -637,6 +700,54 @@ class Trajectory:
         if not f.feasible:
             raise InfeasibleTrajectory(f)
         return f
+
+
+def _wrench_needed(P: QuadrotorParams) -> ca.Function:
+    """``(v, a, j, s, yaw) -> (U, Omega^2)``: the wrench that flies a trajectory sample.
+
+    ``v, a, j, s`` are the position's first four derivatives (3 x 1 each),
+    ``yaw`` the yaw and its first two derivatives; ``U = (|F|, U2, U3,
+    U4)`` is the thrust along ``F`` and the moments that give the attitude
+    pointing the thrust along ``F`` its second derivative (see
+    :meth:`Trajectory.feasibility`); ``Omega^2 = M^-1 U`` (eq 3.27).
+    """
+    from .model import QuadrotorModel, mixer_matrix
+
+    model = QuadrotorModel(P)
+    p = ca.DM(P.to_vector())
+    v, a, j, sn = (ca.SX.sym(n, 3) for n in ("v", "a", "j", "s"))
+    yaw = ca.SX.sym("yaw", 3)
+    kt = ca.DM([P.kt_x, P.kt_y, P.kt_z])
+    # the attitude in symbols z = (F, psi) and their derivatives z1, z2
+    z, z1, z2 = (ca.SX.sym(n, 4) for n in ("z", "z1", "z2"))
+    Fs, psi = z[:3], z[3]
+    a1 = Fs[0] * ca.cos(psi) + Fs[1] * ca.sin(psi)
+    a2 = Fs[0] * ca.sin(psi) - Fs[1] * ca.cos(psi)
+    eta = ca.vertcat(ca.atan2(a2, ca.sqrt(a1**2 + Fs[2]**2)), ca.atan2(a1, Fs[2]), psi)
+    eta1 = ca.jtimes(eta, z, z1)
+    eta2 = ca.jtimes(eta1, ca.vertcat(z, z1), ca.vertcat(z1, z2))
+    F = P.mass * (a + ca.DM([0.0, 0.0, P.g])) + kt * v
+    F1, F2 = P.mass * j + kt * a, P.mass * sn + kt * j          # F', F''
+    eta, eta1, eta2 = ca.substitute([eta, eta1, eta2], [z, z1, z2],
+                                    [ca.vertcat(F, yaw[0]), ca.vertcat(F1, yaw[1]),
+                                     ca.vertcat(F2, yaw[2])])
+    x = ca.SX.zeros(model.nx)
+    for i in range(3):                     # phi, dphi, theta, dtheta, psi, dpsi (eq 3.25)
+        x[2 * i], x[2 * i + 1] = eta[i], eta1[i]
+    T = ca.norm_2(F)
+    Um, omega_r = ca.SX.sym("U", 3), ca.SX.sym("omega_r")
+    acc = model.rotational_acceleration(x, ca.vertcat(T, Um), omega_r, p)
+    A = ca.jacobian(acc, Um)                                   # acc is affine in the moments
+    b = ca.substitute(acc, Um, ca.DM.zeros(3))
+    Minv = ca.DM(np.linalg.inv(mixer_matrix(P.Kf, P.Km)))
+    orr = ca.SX(0)
+    for _ in range(3):                     # the gyroscopic term: a fixed point in Omega
+        U = ca.vertcat(T, ca.substitute(ca.solve(A, eta2 - b), omega_r, orr))
+        W2 = ca.mtimes(Minv, U)
+        W = ca.sqrt(ca.fmax(W2, 0))
+        orr = -W[0] + W[1] - W[2] + W[3]
+    return ca.Function("qc_wrench_needed", [v, a, j, sn, yaw], [U, W2],
+                       ["v", "a", "j", "s", "yaw"], ["U", "Omega2"])
 
 
 # =============================================================================

@@ -192,3 +192,32 @@ def test_an_inner_law_needing_more_derivatives_is_refused():
     ctrl = PositionController(Jerky())
     with pytest.raises(ValueError, match="phi order 3"):
         ctrl.law_function(qc.QuadrotorModel())
+
+
+@pytest.mark.parametrize("law", list(LAWS))
+def test_one_sweep_derivative_equals_the_per_column_total_derivative(law, monkeypatch):
+    # the loop differentiates along the flow in one forward sweep; the
+    # per-column form (derived.time_derivative: one sweep for the state and
+    # one per reference column) is the same total derivative, so the
+    # commands agree to rounding at random states
+    import quadctl.controllers.position as position
+    from quadctl.controllers.derived import time_derivative
+
+    m = qc.QuadrotorModel()
+    ctrl = PositionController(LAWS[law]())
+    fast = ctrl.law_function(m)
+    monkeypatch.setattr(position, "_flow_derivative", time_derivative)
+    slow = PositionController(LAWS[law]()).law_function(m)
+    assert fast.n_instructions() < slow.n_instructions()
+    k, pc = ctrl.gains.to_vector(), m.params.to_vector()
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for _ in range(1000):
+        x = rng.uniform(-1, 1, 12) * [0.5, 2, 0.5, 2, 0.5, 2, 1, 2, 1, 2, 1, 2]
+        x[channel("altitude").index] += 1.0
+        xc = rng.uniform(-0.5, 0.5, ctrl.n_states)
+        R = rng.uniform(-1, 1, (len(REF_CHANNELS), RefView.ORDERS))
+        a = np.concatenate([np.ravel(v) for v in fast(x, xc, R, k, pc)])
+        b = np.concatenate([np.ravel(v) for v in slow(x, xc, R, k, pc)])
+        worst = max(worst, float(np.max(np.abs(a - b) / np.maximum(1.0, np.abs(b)))))
+    assert worst < 1e-12, worst

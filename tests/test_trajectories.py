@@ -153,3 +153,59 @@ def test_too_much_tilt_is_named():
 def test_bad_arguments_are_refused(call, err):
     with pytest.raises(err):
         call()
+
+
+def test_a_yaw_acceleration_beyond_the_rotors_torque_is_named():
+    # hover with yaw = sin(2 pi t): thrust m g is fine for omega_max = 320 rad/s,
+    # but the yaw moment U4 = Izz psi'' + kr_z psi' (eq 3.32 at level flight) peaks
+    # at w sqrt((Izz w)^2 + kr_z^2); through eq 3.27 rotor 1 needs
+    # Omega^2 = m g / (4 Kf) + U4 / (4 Km), beyond omega_max^2, and at the
+    # opposite phase a negative Omega^2
+    from quadctl.scenarios import Constant
+
+    P = qc.QuadrotorParams(omega_max=320.0)
+    tr = T.Trajectory(Constant(0.0), Constant(0.0), Constant(1.0),
+                      yaw=T.Periodic(1.0, 1.0), duration=2.0)
+    w = 2 * math.pi
+    U4 = w * math.hypot(P.Izz * w, P.kr_z)
+    hover = P.mass * P.g / (4 * P.Kf)
+    f = tr.feasibility(P)
+    c = f.checks[0]
+    assert c.thrust <= c.thrust_limit and c.tilt == 0.0            # thrust and tilt alone: fine
+    assert c.torque[2] == pytest.approx(U4, rel=1e-6)
+    assert c.rotor_sq_max == pytest.approx(hover + U4 / (4 * P.Km), rel=1e-6)
+    assert c.rotor_sq_min == pytest.approx(hover - U4 / (4 * P.Km), rel=1e-6)
+    assert not f.feasible
+    need = math.sqrt(hover + U4 / (4 * P.Km))
+    msg = " ".join(f.problems())
+    assert "whole trajectory" in msg and f"{need - 320.0:.3g} rad/s" in msg
+    assert f"{100 * (need - 320.0) / 320.0:.0f} %" in msg and "cannot push" in msg
+    # a gentle yaw is fine
+    slow = T.Trajectory(Constant(0.0), Constant(0.0), Constant(1.0),
+                        yaw=T.Periodic(0.2, 0.2), duration=2.0)
+    assert slow.feasibility(P).feasible
+
+
+def test_the_pitch_moment_is_the_one_of_the_finite_differenced_attitude():
+    # a fast small x oscillation: tilt 20 deg and thrust are fine, the pitch
+    # acceleration is not.  The attitude theta = atan2(F_x, F_z) computed here
+    # from the force, differentiated by central differences, gives
+    # l U3 = Iyy theta'' + kr_y theta' (eq 3.32 with phi = psi = 0)
+    P = qc.QuadrotorParams(omega_max=320.0, kt_x=0.0, kt_y=0.0, kt_z=0.0)
+    tr = T.Trajectory(T.Periodic(0.01, 3.0), T.Constant(0.0), T.Constant(1.0), duration=1.0)
+    f = tr.feasibility(P, samples_per_second=2000)
+    c = f.checks[0]
+
+    def theta(t):
+        a = tr(t, 2)
+        return np.arctan2(P.mass * a[:, 0], P.mass * (a[:, 2] + P.g))
+
+    t = np.linspace(0.0, 1.0, 2001)
+    h = 1e-4
+    d1 = (theta(t + h) - theta(t - h)) / (2 * h)
+    d2 = (theta(t + h) - 2 * theta(t) + theta(t - h)) / h**2
+    assert c.torque[1] == pytest.approx(np.abs(P.Iyy * d2 + P.kr_y * d1).max(), rel=1e-5)
+    # roll: only the gyroscopic moment Jr theta' Omega_r of the unequal rotors
+    assert c.torque[2] == 0.0 and 0.0 < c.torque[0] < 0.2 * c.torque[1]
+    assert c.thrust <= c.thrust_limit and c.tilt < math.radians(35.0)
+    assert not f.feasible and any("rotor" in p for p in f.problems())

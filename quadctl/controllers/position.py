@@ -26,8 +26,9 @@ wrench output):
 4. **The derivatives the inner law needs.**  Sliding mode and backstepping
    track ``phi_d, theta_d`` with their first and second time derivatives.
    They are computed *symbolically from the outer law*, by differentiating
-   ``phi_d(x, xi, R)`` along the closed-loop flow
-   (:func:`~quadctl.controllers.derived.time_derivative`): ``p''`` is the
+   ``phi_d(x, xi, R)`` along the closed-loop flow (the derivative of
+   :func:`~quadctl.controllers.derived.time_derivative`, with the state and
+   all reference columns seeded in one forward-mode sweep): ``p''`` is the
    model's translational acceleration under the thrust ``U1`` (eq 4.11
    form, drag included), ``xi' = p_r - p`` and the reference columns are
    functions of time whose derivative is the next column.  ``phi_d`` depends
@@ -84,7 +85,7 @@ import numpy as np
 from ..channels import ANGLE_CHANNELS
 from ..channels import channel as _channel
 from .base import REF_CHANNELS, Controller, ControlLaw, Gains, RefView, gain
-from .derived import reference_matrix, reference_row, time_derivative
+from .derived import reference_matrix, reference_row
 
 __all__ = ["PositionController", "PositionGains", "position_gains_type", "AXES"]
 
@@ -130,6 +131,28 @@ class PositionGains(Gains):
     z_kp: float = gain(12.0, "z position error gain [1/s^2]")
     z_ki: float = gain(8.0, "z integrated position error gain [1/s^3]")
     z_kd: float = gain(6.0, "z velocity error gain [1/s]")
+
+
+def _flow_derivative(expr, z, zdot, R):
+    """Total time derivative of ``expr(z, R)`` along ``z' = zdot``, in one sweep.
+
+    The same quantity as :func:`~quadctl.controllers.derived.time_derivative`
+    (reference column ``o`` has derivative column ``o + 1``), but the state
+    and the reference columns are one seed of a single forward-mode sweep
+    instead of one sweep each: differentiating twice along the flow then
+    costs a few times the expression, not ``(1 + orders)^2`` times.
+
+    Raises
+    ------
+    ValueError
+        If ``expr`` depends on the last reference column.
+    """
+    last = R.shape[1] - 1
+    if ca.depends_on(expr, R[:, last]):
+        raise ValueError(f"differentiating this law would need reference derivatives of order "
+                         f"{last + 1}; references carry orders 0..{last}")
+    return ca.jtimes(expr, ca.vertcat(z, ca.vec(R[:, :last])),
+                     ca.vertcat(zdot, ca.vec(R[:, 1:])))
 
 
 _COMBINED: dict = {}
@@ -420,14 +443,14 @@ class PositionController(Controller):
         zs = ca.vertcat(xs, xi)
         zflow = ca.vertcat(*flow, e)
         att = ca.vertcat(phi_d, theta_d)
-        att1 = time_derivative(att, zs, zflow, Rs)
-        att2 = time_derivative(att1, zs, zflow, Rs)
+        att1 = _flow_derivative(att, zs, zflow, Rs)
+        att2 = _flow_derivative(att1, zs, zflow, Rs)
         unk = ca.vertcat(*unknown)
         if ca.depends_on(att2, unk):  # pragma: no cover - guarded by the structure above
             raise ValueError("the desired attitude's second derivative needs the angular "
                              "acceleration: the outer law must not depend on the body rates")
         az = acc[0]
-        az1 = time_derivative(az, zs, zflow, Rs)
+        az1 = _flow_derivative(az, zs, zflow, Rs)
 
         # the inner law, in its own reference symbols, then the attitude substituted
         Rin = ca.SX.sym("R_inner", len(REF_CHANNELS), RefView.ORDERS)
