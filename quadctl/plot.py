@@ -24,7 +24,7 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
     and "unstable (t = ...)" in the legend.  An event of a run (a crash:
     "saturated and falling") is marked with a triangle on its curve in every
     panel, labelled in the altitude panel (the first panel without one) and
-    named in the legend.
+    named in the legend (several runs with the same event share one label).
 
     Parameters
     ----------
@@ -95,6 +95,7 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
                              f"({', '.join(c.name for c in chans)}); pass one per channel")
         fig = axes[0].figure
     text_panel = next((k for k, ch in enumerate(chans) if ch.state == "z"), 0)
+    events = {}   # event text -> (t, x, y, colour) of each run's mark in the text panel
     for k, (ch, ax) in enumerate(zip(chans, axes)):
         c, name, unit, scale = ch.state, ch.title, ch.display_unit, ch.scale
         for i, (label, r) in enumerate(results.items()):
@@ -117,10 +118,21 @@ def plot_response(results, channels=None, axes=None, *, reference=True, title=No
                 ym = float(r[c][j] * scale)
                 ax.plot(r.t[j], ym, "v", ms=10, mec="k", color=line.get_color(), zorder=5)
                 if k == text_panel:
-                    ax.annotate(f"{text}\nfrom t = {tm:.2f} s", (r.t[j], ym),
-                                xytext=(12, -4), textcoords="offset points", fontsize=8,
-                                va="top", color=line.get_color(),
-                                arrowprops=dict(arrowstyle="-", color=line.get_color()))
+                    events.setdefault(text, []).append((tm, r.t[j], ym, line.get_color()))
+        for text, evs in events.items():  # one label per kind of event, at its first one
+            tm, tx, ym, color = min(evs, key=lambda e: e[0])
+            if len(evs) > 1:
+                color = "k"
+                last = f"{max(e[0] for e in evs):.2f}"
+                span = f"{tm:.2f}" + ("" if last == f"{tm:.2f}" else f"-{last}")
+                text = f"{text}: {len(evs)} runs\nfrom t = {span} s"
+            else:
+                text = f"{text}\nfrom t = {tm:.2f} s"
+            ax.annotate(text, (tx, ym), xytext=(24, -18), textcoords="offset points",
+                        fontsize=8, va="top", color=color,
+                        bbox=dict(boxstyle="round", fc="white", ec=color, alpha=0.9),
+                        arrowprops=dict(arrowstyle="-", color=color))
+        events = {}
         if reference:
             # the longest run's reference (a diverged first run may have stopped at once)
             r0 = max(results.values(), key=lambda r: len(r.t))

@@ -97,3 +97,16 @@ def test_a_mark_shows_on_every_panel_with_its_label():
         plot_response({"crash": r}, marks={"crash": 0.55})
     with pytest.raises(ValueError, match="marks"):
         plot_response({"crash": r}, marks={"other": (0.5, "x")})
+
+
+def test_runs_with_the_same_event_share_one_label():
+    fig = plot_response({"a": FakeResult(), "b": FakeResult(), "c": FakeResult()},
+                        marks={"a": (0.11, "saturated and falling"),
+                               "b": (0.114, "saturated and falling"),
+                               "c": (0.5, "falling")})
+    try:
+        texts = sorted(t.get_text() for ax in fig.axes for t in ax.texts)
+        assert texts == ["falling\nfrom t = 0.50 s",
+                         "saturated and falling: 2 runs\nfrom t = 0.11 s"]
+    finally:
+        plt.close(fig)

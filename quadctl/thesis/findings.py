@@ -34,7 +34,10 @@ from .published import CHANNEL_TABLES
 from .readings import SSE_TOL
 
 __all__ = ["Outcome", "OUTCOMES", "recovery_outcome", "Claim", "verdict", "thesis_claims",
-           "summary_table", "CONFIRMED", "NOT_CONFIRMED"]
+           "summary_table", "CONFIRMED", "NOT_CONFIRMED", "OVERSHOOT_ZERO"]
+
+OVERSHOOT_ZERO = 1e-3
+"""Overshoot [%] below which the report shows "≈ 0" (numerically none)."""
 
 CONFIRMED = "confirmed"
 NOT_CONFIRMED = "not confirmed"
@@ -319,7 +322,8 @@ def _pid_claims(T):
     if pso and apso:
         out.append(Claim("APSO tunes the PID better than the standard PSO (4.2, 5.1)",
                          (({}, ours[apso] < ours[pso]),),
-                         f"tuned cost {ours[apso]:.3g} (APSO) vs {ours[pso]:.3g} (PSO)"))
+                         f"eq 5.1 cost of the tuned gains {ours[apso]:.3g} (APSO) vs "
+                         f"{ours[pso]:.3g} (PSO)"))
     sse = []
     for tab, (sec, ch, _pub) in CHANNEL_TABLES.items():
         if sec != "pid" or f"table {tab}" not in T:
@@ -432,7 +436,8 @@ def _law_claims(T, overshoot_free):
         secs = ", ".join({"Backstepping": "5.2", "Sliding mode": "5.3"}[p] for p in present)
         out.append(Claim(f"{names}: no overshoot ({secs})",
                          tuple(({"law": law}, v < overshoot_free) for law, _, v in over),
-                         f"largest {w[2]:.2g} % ({w[0]}, {sym}); 'none' is below "
+                         ("largest ≈ 0 %" if w[2] < OVERSHOOT_ZERO else
+                          f"largest {w[2]:.2g} % ({w[0]}, {sym})") + "; 'none' is below "
                          f"{overshoot_free:g} %"))
     return out
 

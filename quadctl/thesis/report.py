@@ -352,11 +352,19 @@ def _budget(cfg, key):
     return cfg.pid_budget if key.startswith("pid") else cfg.law_budget
 
 
+def _tuning_words(key):
+    """A tuning's key in words: ``"pid_apso_limited"`` -> ``"PID APSO, limited rotors"``."""
+    words = {"pid": "PID", "pso": "PSO", "apso": "APSO", "smc": "sliding mode",
+             "limited": ", limited rotors"}
+    out = " ".join(words.get(w, w) for w in key.split("_")).replace(" ,", ",")
+    return out + (" APSO" if key in ("backstepping", "smc") else "")
+
+
 def _tuning_used(name, res, cfg):
     pop, it = _budget(cfg, name)
     nit = getattr(res.optimizer_result, "nit", None)
     its = f"{nit} of {it} iterations" if nit is not None else f"{it} iterations budgeted"
-    return (f"{name}: {its} (population {pop}), {res.n_simulations} simulations"
+    return (f"{_tuning_words(name)}: {its} (population {pop}), {res.n_simulations} simulations"
             + (" (INTERRUPTED)" if getattr(res, "interrupted", False) else ""))
 
 

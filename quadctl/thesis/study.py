@@ -47,7 +47,7 @@ from ..simulation import simulate, simulate_batch
 from ..stepresponse import stepinfo
 from ..tables import Table, compare
 from ..tuning import tune
-from .findings import recovery_outcome
+from .findings import OVERSHOOT_ZERO, recovery_outcome
 from .published import CHANNEL_TABLES, GAIN_TABLES, METRIC_ROWS
 from .readings import (FLOORS, QUADCTL_VARIANTS, REPRODUCTION, SSE_TOL, TIE, chosen,
                        distance, rank_readings, ranking_table)
@@ -68,8 +68,6 @@ PID_METHODS = {"Trial and error": "trial_and_error", "Standard PSO": "pso", "Ada
 """Column of Tables 5.1-5.5 -> the :meth:`quadctl.PID.preset` of its gains."""
 OVERSHOOT_FREE = 1.0
 """Overshoot [%] below which a response counts as having "no overshoot"."""
-OVERSHOOT_ZERO = 1e-3
-"""Overshoot [%] below which the report's tables show "≈ 0" (numerically none)."""
 PID_WORDS = {"trial_and_error": "T&E", "pso": "PSO", "apso": "APSO"}
 """:meth:`quadctl.PID.preset` name -> the words of the report's labels."""
 
@@ -418,6 +416,11 @@ def _status(r, info):
 def _status_word(status):
     """The status's kind as one word: "recovers", "saturated-and-falling", "unstable"..."""
     return status.split(" (", 1)[0].replace(" ", "-")
+
+
+def _words(options):
+    """A law's options as ``"name=value, ..."`` (the readings tables' form)."""
+    return ", ".join(f"{k}={v}" for k, v in options.items())
 
 
 def _approx_rows(ch):
@@ -1028,8 +1031,9 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
                          f"{abs(r[z][-1] - 4.0):.3g} m.")
     claim = ("The thesis concludes that the PID controller fails to stabilize the quadrotor "
              "outside the linear region (55°). On quadctl's model, with the PID reading used "
-             f"({PID.preset('apso', **law_opts['pid']).readings()}) and quadctl's variant "
-             f"({PID.preset('apso', **var['pid']).readings()}), per actuator model:\n"
+             f"({_words(PID.preset('apso', **law_opts['pid']).readings())}) and quadctl's "
+             f"variant ({_words(PID.preset('apso', **var['pid']).readings())}), per actuator "
+             "model:\n"
              + "\n".join(lines))
     content = [_text(claim), _tab("comparison"), _tab("comparison variants"),
                *[_fig(f"Comparison {s} {a}") for a in actuators for s in ("15°", "55°")]]
