@@ -491,7 +491,8 @@ def _parser():
     p = argparse.ArgumentParser(
         prog="quadctl", formatter_class=_Formatter,
         description="Quadrotor control toolbox: reproduce the thesis's chapter 5, simulate "
-                    "and tune controllers.",
+                    "and tune controllers,\nwrite a law as C.  'quadctl COMMAND --help' lists "
+                    "a command's options with their defaults.",
         epilog="Exit status: 0 done, 1 a reproduction section failed, 2 bad arguments, "
                "130 interrupted (Ctrl-C).")
     p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
