@@ -354,9 +354,10 @@ class TuningResult:
         Optimizer run time [s] (wall clock, without the final simulation
         and validation).
     n_simulations : int
-        Closed-loop simulations run by the optimizer (candidates times
-        scenarios).  For an interrupted tuning, those completed before the
-        interruption.
+        Closed-loop simulations asked for by the optimizer (candidates
+        times scenarios; those rejected by the integrator check or stopped
+        early count as well).  For an interrupted tuning, those completed
+        before the interruption.
     scenarios : tuple of Scenario
         The scenarios the cost was summed over.
     validation : dict
@@ -533,7 +534,7 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
          model: QuadrotorModel | None = None, popsize: int = 30, maxiter: int = 100, rng=None,
          workers: int | None = None, progress: bool = False, callback=None,
          validate: float | bool = 1e-3, integrator_check: str = "reject",
-         **options) -> TuningResult:
+         early_stop: bool = True, **options) -> TuningResult:
     """Tune a controller's gains against scenarios and a cost.
 
     Parameters
@@ -575,6 +576,17 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
         ``"reject"`` (default) gives it the cost ``+inf``; ``"penalize"``
         multiplies its cost by ``(rho / RK4_SAFETY) ** 4``; ``"off"`` judges
         it by its simulated cost alone.
+    early_stop : bool
+        Stop a candidate's simulation once its running cost is above the
+        cost it must beat (default ``True``).  Only optimizers that ask for
+        it get it: ``"pso"`` and ``"apso"`` with ``variant="adaptive"``,
+        whose updates only ask whether a particle beat its personal best
+        (see :func:`quadctl.pso`, ``func.accepts_bound``); the returned
+        gains, cost and history of bests are the same bit for bit as with
+        ``early_stop=False``.  What changes: ``population_energies`` and
+        ``history.mean`` see the stopped candidates' costs at the stop
+        (lower bounds).  ``"de"``, ``"apso"`` with ``variant="thesis"`` or
+        ``"linear"`` and user optimizers run every simulation to the end.
     **options
         Passed to the optimizer (e.g. ``w_min``, ``c1``).
 
@@ -641,6 +653,8 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
         workers = _v.count(workers, "workers", minimum=1)
     if not isinstance(progress, (bool, np.bool_)):
         raise TypeError(f"progress must be a bool, got {progress!r}")
+    if not isinstance(early_stop, (bool, np.bool_)):
+        raise TypeError(f"early_stop must be a bool, got {early_stop!r}")
     if callback is not None and not callable(callback):
         raise TypeError(f"callback must be callable or None, got {callback!r}")
     if not isinstance(validate, (bool, np.bool_)):
@@ -662,20 +676,29 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
     def rho_of(G):
         return np.max([c(G) for c in checks], axis=0) if checks else np.zeros(len(G))
 
-    def fitness(X):
+    def fitness(X, bound=None):
         X = np.atleast_2d(X)
         G = np.tile(base, (X.shape[0], 1))
         G[:, cols] = space.to_gains(X)
         rho = rho_of(G)
+        bad = ~(rho <= RK4_SAFETY)
         total = np.zeros(X.shape[0])
+        # rows whose cost is already decided need no simulation: rejected by
+        # the integrator check, or (early stop) a partial sum above the bound
+        run = ~bad if integrator_check == "reject" else np.ones(X.shape[0], dtype=bool)
+        stop = None if bound is None or not early_stop else np.asarray(bound, dtype=float)
         for sc in scenarios:
-            r = evaluate_cost(model, controller, sc, gains=G, cost=cost, workers=workers,
-                              specialize=True)
+            n_sims[0] += X.shape[0]
+            if stop is not None:
+                run &= ~(total > stop)
+            if not run.any():
+                continue
+            rows = np.flatnonzero(run)
+            r = evaluate_cost(model, controller, sc, gains=G[rows], cost=cost, workers=workers,
+                              specialize=True, stop_above=None if stop is None else stop[rows])
             c = _v.finite_or_inf(r.cost)  # NaN or -inf is divergence, never a number
             c[np.asarray(r.diverged, dtype=bool)] = np.inf
-            total += c
-            n_sims[0] += X.shape[0]
-        bad = ~(rho <= RK4_SAFETY)
+            total[rows] += c
         if integrator_check == "reject":
             total[bad] = np.inf
         elif integrator_check == "penalize":
@@ -684,6 +707,8 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
         if total[i] < best["f"]:
             best["f"], best["x"] = float(total[i]), np.array(X[i], dtype=float)
         return total
+
+    fitness.accepts_bound = True
 
     bar = Progress(f"tune {mname}", total=maxiter, enabled=progress)
 

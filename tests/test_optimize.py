@@ -498,7 +498,8 @@ def test_apso_inertia_in_range_property(rows, wa, wb):
 def test_apso_history_inertia_is_eq45_of_the_run(variant, band):
     """The weights used in the run equal eq 4.5 recomputed from every cost
     the run evaluated (pbest = running minimum per particle), in the
-    variant's band."""
+    variant's band; for 'adaptive' with F_p known only as improved (ratio 1)
+    or not (ratio 0)."""
     n, it = 8, 12
     rec = Recorder(quartic)
     res = apso(rec, BOUNDS3, popsize=n, maxiter=it, rng=9, variant=variant)
@@ -507,8 +508,10 @@ def test_apso_history_inertia_is_eq45_of_the_run(variant, band):
     assert W.shape == (it + 1, n) and np.all(np.isnan(W[0]))
     pbest = np.minimum.accumulate(F, axis=0)
     for k in range(1, it + 1):
-        expect = apso_inertia(F[k - 1], pbest[k - 1], pbest[k - 1].min(),
-                              *band)
+        cur = F[k - 1]
+        if variant == "adaptive":
+            cur = np.where(np.isfinite(cur) & (cur <= pbest[k - 1]), pbest[k - 1], np.inf)
+        expect = apso_inertia(cur, pbest[k - 1], pbest[k - 1].min(), *band)
         np.testing.assert_array_equal(W[k], expect)
 
 
@@ -807,3 +810,39 @@ def test_plot_convergence():
     np.testing.assert_array_equal(ax.get_lines()[0].get_ydata(),
                                   runs["pso"].history.best)
     plt.close(fig)
+
+
+# -- the bound protocol (func.accepts_bound) ---------------------------------------------
+def _censoring(func):
+    """func with accepts_bound: above its bound a row gets bound + 1 (not its value)."""
+    seen = []
+
+    def f(X, bound=None):
+        v = func(X)
+        seen.append(bound is not None)
+        if bound is None:
+            return v
+        return np.where(v > bound, bound + 1.0, v)
+
+    f.accepts_bound = True
+    return f, seen
+
+
+@pytest.mark.parametrize("opt,kw", [(pso, {}), (apso, {}), (apso, {"variant": "thesis"}),
+                                    (apso, {"variant": "linear"})])
+def test_a_bounded_func_gives_the_same_run_bit_for_bit(opt, kw):
+    """A func that only tells "not better than pbest" (any value above the bound) for the
+    points that do not improve gives pso and apso(variant='adaptive') the same x, fun,
+    personal bests and history of bests; the variants whose weights need every value
+    (eq 4.5 as printed, 'linear') never get a bound."""
+    from quadctl.optimize.functions import rastrigin
+
+    b = [(-5.12, 5.12)] * 4
+    ref = opt(rastrigin, b, popsize=12, maxiter=30, rng=7, vectorized=True, **kw)
+    f, seen = _censoring(rastrigin)
+    res = opt(f, b, popsize=12, maxiter=30, rng=7, vectorized=True, **kw)
+    bounded = opt is pso or kw.get("variant", "adaptive") == "adaptive"
+    assert any(seen) == bounded and not seen[0]  # never for the initial swarm
+    assert np.array_equal(res.x, ref.x) and res.fun == ref.fun
+    assert np.array_equal(res.pbest_energies, ref.pbest_energies)
+    assert np.array_equal(res.history.best, ref.history.best)

@@ -267,3 +267,87 @@ def test_no_warning_inside_the_bounds():
         res = qc.tune(qc.PID(), {"roll_kd": (0.5, 1000, "log")}, sc, method="pso", model=MODEL,
                       popsize=6, maxiter=3, rng=0, validate=False)
     assert res.on_bounds == ()
+
+
+# -- early stop ------------------------------------------------------------------------
+def test_stop_above_is_exact_below_the_bound_and_a_lower_bound_above():
+    """evaluate_cost(stop_above=b): a run whose full cost is <= b is computed bit for bit
+    as without b; a stopped one reports a cost above b and at most its full cost (the
+    running cost never decreases)."""
+    sc = qc.Scenario.tilt(15, t_final=2.0)
+    rng = np.random.default_rng(3)
+    G = qc.PIDGains.preset("apso").to_vector() * rng.uniform(0.3, 3.0, (16, 12))
+    full = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G, specialize=True, workers=2)
+    fin = full.cost[np.isfinite(full.cost)]
+    b = np.full(16, np.median(fin))
+    b[0] = np.inf
+    part = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G, specialize=True, workers=2,
+                            stop_above=b)
+    below = full.cost <= b
+    assert below.sum() >= 4 and (~below).sum() >= 4
+    assert np.array_equal(part.cost[below], full.cost[below])
+    assert np.array_equal(part.diverged[below], full.diverged[below])
+    assert np.all(part.cost[~below] > b[~below])
+    assert np.all(part.cost[~below] <= full.cost[~below])
+    assert part.cost[0] == full.cost[0]
+    with pytest.raises(ValueError, match="stop_above"):
+        qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G, specialize=True, stop_above=[1.0])
+
+
+@pytest.mark.parametrize("method,opts", [("pso", {}), ("apso", {}),
+                                         ("apso", {"variant": "thesis"})])
+def test_early_stop_gives_the_same_tuning_bit_for_bit(method, opts):
+    """Same seed, early_stop on and off: the same gains, cost and history of bests."""
+    sc = qc.Scenario.tilt(15, t_final=2.0)
+    runs = []
+    for es in (False, True):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            runs.append(qc.tune(qc.PID(), SPACE12, sc, "thesis", method, popsize=10, maxiter=8,
+                                rng=4, early_stop=es, validate=False, **opts))
+    a, b = runs
+    assert np.array_equal(a.gains.to_vector(), b.gains.to_vector())
+    assert a.cost == b.cost
+    assert np.array_equal(a.optimizer_result.history.best, b.optimizer_result.history.best)
+    assert np.array_equal(a.optimizer_result.pbest_energies, b.optimizer_result.pbest_energies)
+    with pytest.raises(TypeError, match="early_stop"):
+        qc.tune(qc.PID(), {"roll_kp": (1, 2)}, early_stop="yes")
+
+
+@pytest.mark.parametrize("method", ["pso", "apso"])
+def test_the_study_tuning_calls_give_gains_inside_the_integrators_region(method):
+    """The study's PID tunings as the study calls tune (its space, scenario and the
+    thesis's optimizer options: PSO with w = 1, APSO eq 4.5), at a small budget: the
+    gains lie inside RK4's region on python-control's poles."""
+    from quadctl.thesis.study import _THESIS_OPTIONS, tune_scenario
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = qc.tune(qc.PID(), PID_SPACE, tune_scenario(), "thesis", method, model=MODEL,
+                      popsize=8, maxiter=4, rng=2019, validate=False, **_THESIS_OPTIONS[method])
+    assert res.integrator["check"] == "reject" and res.integrator["valid"]
+    assert_in_rk4_region(MODEL, res.controller, tune_scenario(), res.gains)
+
+
+@pytest.mark.slow
+def test_the_study_tunings_lie_inside_the_integrators_region():
+    """Every tuning of the thesis study (quick budget: PID by PSO and APSO, the
+    backstepping and sliding-mode laws by APSO) returns gains inside RK4's region,
+    checked on python-control's poles (assert_in_rk4_region), not tune's own ratio."""
+    from quadctl.thesis.study import (StudyConfig, section_backstepping, section_pid,
+                                      section_smc, tune_scenario)
+
+    cfg = StudyConfig.make(quick=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pid = section_pid(cfg)
+        laws = [section_backstepping(cfg), section_smc(cfg)]
+    # the PID section's model (its rotor-limited tuning differs in omega_max only,
+    # which the linearization at the equilibrium does not see)
+    pid_model = qc.QuadrotorModel(ideal_actuators=True)
+    tunings = [(pid_model, r) for r in pid.tunings.values()]
+    tunings += [(s.reading.model(), s.tuning) for s in laws]
+    assert len(tunings) >= 4
+    for model, res in tunings:
+        assert res.integrator["check"] == "reject" and res.integrator["valid"], res
+        assert_in_rk4_region(model, res.controller, tune_scenario(), res.gains)

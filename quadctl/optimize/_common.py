@@ -158,6 +158,11 @@ def check_callback(callback):
 # --------------------------------------------------------------------------
 # evaluation
 # --------------------------------------------------------------------------
+def accepts_bound(func) -> bool:
+    """Whether a vectorized ``func`` takes the ``bound=`` keyword (see :func:`quadctl.pso`)."""
+    return getattr(func, "accepts_bound", False) is True
+
+
 def _resolve_futures(results):
     """Resolve Future-like items (objects with .result()) in order."""
     out = list(results)
@@ -261,8 +266,8 @@ class Evaluator:
         self.best_x = None
         self.best_f = np.inf
 
-    def _vectorized_call(self, X):
-        out = np.asarray(self.func(X))
+    def _vectorized_call(self, X, bound=None):
+        out = np.asarray(self.func(X) if bound is None else self.func(X, bound=bound))
         expected = (X.shape[0],)
         if out.shape != expected:
             raise ValueError(
@@ -275,13 +280,16 @@ class Evaluator:
             raise TypeError(f"vectorized func must return real numbers, got "
                             f"dtype {out.dtype}") from e
 
-    def __call__(self, X):
+    def __call__(self, X, bound=None):
         X = np.asarray(X, dtype=float)
         Xc = X.copy()  # func gets a copy: it may keep or modify it
         n = X.shape[0]
         if self.vectorized:
             if self.mapper.map is None or self.mapper.nblocks == 1:
-                f = self._vectorized_call(Xc)
+                if bound is not None and accepts_bound(self.func):
+                    f = self._vectorized_call(Xc, np.array(bound, dtype=float))
+                else:
+                    f = self._vectorized_call(Xc)
             else:
                 blocks = [b for b in np.array_split(Xc, self.mapper.nblocks)
                           if b.shape[0]]

@@ -191,7 +191,7 @@ def _check_common(func, bounds, popsize, maxiter, c1, c2, rng, callback,
 
 def _run_swarm(method, func, lo, hi, popsize, maxiter, c1, c2, inertia,
                vmax, boundary, gen, callback, workers, vectorized, x0, ftol,
-               patience, disp, progress, per_particle, relocate=None):
+               patience, disp, progress, per_particle, relocate=None, bounded=False):
     n, d = popsize, lo.size
     span = hi - lo
     diag = float(np.linalg.norm(span))
@@ -238,7 +238,10 @@ def _run_swarm(method, func, lo, hi, popsize, maxiter, c1, c2, inertia,
                 Xn = np.clip(Xn, lo, hi)
             if relocate is not None:
                 relocate(k, Xn, Vn, pbest, pbest_f, g)
-            fn = ev(Xn)
+            # a bound-accepting func may return any value above pbest_f for a
+            # point that does not improve on it: the update below only asks
+            # "f < pbest_f?" (and, with bounded=True, nothing else of f)
+            fn = ev(Xn, bound=pbest_f if bounded else None)
             # commit the iteration only once its evaluation is complete
             X, V, f = Xn, Vn, fn
             better = f < pbest_f
@@ -369,7 +372,18 @@ def pso(func, bounds, *, popsize=30, maxiter=100, c1=2.0, c2=2.0,
         depend on `workers`.
     vectorized : bool, optional
         Whether `func` takes the whole swarm ``(popsize, ndim)`` at once.  A
-        return value of the wrong shape raises ``ValueError``.
+        return value of the wrong shape raises ``ValueError``.  A vectorized
+        ``func`` with the attribute ``accepts_bound = True`` is called as
+        ``func(X, bound=b)`` after the initial evaluation (one call per
+        iteration, ``workers=1``), ``b`` of shape ``(popsize,)`` the
+        particles' personal-best costs: for a row whose cost is above
+        ``b[i]`` it may return any value above ``b[i]`` instead (e.g. the
+        cost of a simulation stopped once its running cost passed
+        ``b[i]``).  The swarm's update only asks "below ``b[i]``?", so the
+        result (``x, fun``, personal bests, ``history.best``) is the same
+        bit for bit; ``population_energies`` and ``history.mean`` then hold
+        the returned values.  :func:`apso` passes the bound with
+        ``variant='adaptive'`` only (eq 4.5 as printed needs every cost).
     x0 : array_like, optional
         A point inside the bounds that replaces the first random particle.
     ftol, patience : float, int, optional
@@ -422,7 +436,7 @@ def pso(func, bounds, *, popsize=30, maxiter=100, c1=2.0, c2=2.0,
     return _run_swarm("pso", func, lo, hi, popsize, maxiter, c1, c2,
                       inertia, vmax, boundary, gen, callback, workers,
                       vectorized, x0, ftol, patience, disp, progress,
-                      per_particle=False)
+                      per_particle=False, bounded=True)
 
 
 def _elitist_relocation(n, lo, hi, maxiter, gen):
@@ -477,7 +491,16 @@ def apso(func, bounds, *, popsize=30, maxiter=100, c1=None, c2=None,
         * acceleration ``c1 = c2 = 1.49618`` and eq 4.5's band
           ``[w_min, w_max] = [0.65, 0.7298]``, i.e. Clerc's constriction
           factor ``chi = 0.7298`` is the upper limit and a particle at the
-          global best slows to 0.65.  Every weight of that band satisfies
+          global best slows to 0.65.
+        * eq 4.5's first ratio from success alone: ``alpha_1 = 1/2`` for a
+          particle whose last move improved its personal best (eq 4.5's
+          value there: ``F_pbest = F_p``), ``alpha_1 = 0`` for any other
+          (eq 4.5's limit of a far worse move); ``alpha_2 =
+          F_gbest / (2 F_pbest)`` as printed.  So the update asks of a
+          particle's cost only whether it beat its personal best, which
+          lets a cost that is expensive to evaluate stop early (``func``
+          with ``accepts_bound``, see :func:`pso`; :func:`quadctl.tune`
+          stops simulations this way), with the same result bit for bit.  Every weight of that band satisfies
           Poli's (2009) second-order stability condition of the velocity
           recursion, ``c1 + c2 < 24 (1 - w^2) / (7 - 5 w)``; with the
           thesis's ``c1 = c2 = 2`` it holds only for ``1/3 < w < 1/2``, so
@@ -598,6 +621,13 @@ vectorized, x0, ftol, patience, disp, progress
     vmax = _check_vmax(vmax, lo, hi)
 
     def inertia(k, f, pbest_f, gbest_f):
+        if variant == "adaptive":
+            # eq 4.5 with F_p,i known only as "improved" or not: an improved
+            # particle's ratio F_pbest / F_p is 1 (alpha_1 = 1/2), any other
+            # particle's is taken as 0 (inf: alpha_1 = 0)
+            improved = np.isfinite(f) & (f <= pbest_f)
+            return _apso_inertia(np.where(improved, pbest_f, np.inf), pbest_f, gbest_f,
+                                 w_min, w_max)
         w_hi = w_max
         if variant == "linear" and maxiter > 1:
             w_hi = w_min + (w_max - w_min) * (maxiter - k) / (maxiter - 1)
@@ -610,4 +640,5 @@ vectorized, x0, ftol, patience, disp, progress
     return _run_swarm("apso", func, lo, hi, popsize, maxiter, c1, c2,
                       inertia, vmax, boundary, gen, callback, workers,
                       vectorized, x0, ftol, patience, disp, progress,
-                      per_particle=True, relocate=relocate)
+                      per_particle=True, relocate=relocate,
+                      bounded=variant == "adaptive")

@@ -427,6 +427,17 @@ class _Rolled:
         casadi.Function
             ``f(z0, k) -> zN`` mapped over ``B``.
         """
+        base = self._specialized(P, PC, S)
+        maps = base.setdefault("maps", {})
+        if (B, workers) not in maps:
+            f = base["f"]
+            maps[(B, workers)] = f if B == 1 else (
+                f.map(B, "thread", workers) if workers > 1 else f.map(B, "serial"))
+        return maps[(B, workers)]
+
+    def _specialized(self, P, PC, S):
+        """The specialized pieces for ``(P, PC, S)`` (built once, cached in memory):
+        ``f(z0, k) -> zN`` (the whole roll) and the parts of the chunked roll."""
         key = (np.asarray(P, float).tobytes(), np.asarray(PC, float).tobytes(),
                np.asarray(S, float).tobytes())
         base = self._special.get(key)
@@ -447,13 +458,96 @@ class _Rolled:
                             ["z0", "k"], ["zN"])
             if self.backend == "c":
                 f = _compile.compile_function(f) or f
-            base = self._special[key] = {"f": f}
-        maps = base.setdefault("maps", {})
-        if (B, workers) not in maps:
-            f = base["f"]
-            maps[(B, workers)] = f if B == 1 else (
-                f.map(B, "thread", workers) if workers > 1 else f.map(B, "serial"))
-        return maps[(B, workers)]
+            base = self._special[key] = {"f": f, "step": step, "fin_last": fin_last,
+                                         "start": ca.Function(f"qc_start_{tag}", [Z0, K], [zc0]),
+                                         "tag": tag}
+        return base
+
+    def chunk_steps(self) -> int:
+        """Steps per chunk of the stoppable roll (:meth:`specialized_until`), 0 if none.
+
+        The largest divisor of ``N`` in ``[N / 40, N / 20]`` (500 for the
+        10 000 steps of 10 s at 1 ms): a run is checked against its bound
+        after every chunk, 20 to 40 times per run.
+        """
+        N = self.N
+        fits = [m for m in range(max(1, -(-N // 40)), N // 20 + 1) if N % m == 0]
+        return max(fits) if fits and N >= 20 else 0
+
+    def specialized_until(self, P, PC, S, Z0, K, stop_above, workers: int):
+        """:meth:`specialized_final`'s roll, stopping runs whose cost passed a bound.
+
+        The roll runs in chunks of :meth:`chunk_steps` steps; after each
+        chunk, the runs whose running cost (non-decreasing: every cost's
+        integrand is >= 0, and RK4 adds non-negative stage values) is above
+        ``stop_above`` stop, and so do the runs that have diverged (a
+        diverged run's state is frozen).  A run that goes on computes
+        exactly what the whole roll computes (the same step, in the same
+        order); a stopped one keeps its state at the stop, so its cost there
+        is a lower bound of its final cost, already above its bound.
+
+        Parameters
+        ----------
+        P, PC, S : numpy.ndarray
+            As :meth:`specialized_final`.
+        Z0, K : numpy.ndarray
+            Shapes ``(B, nz)`` and ``(B, n_gains)``.
+        stop_above : numpy.ndarray
+            Shape ``(B,)``: stop a run once its cost is above this (``inf``:
+            never, NaN is ``inf``).
+        workers : int
+            Threads.
+
+        Returns
+        -------
+        ZR : numpy.ndarray
+            Shape ``(B, len(final_index))``: as :meth:`specialized_final`'s
+            output for the runs that went to the end.
+        stopped : numpy.ndarray of bool
+            Shape ``(B,)``: the runs stopped by their bound.
+        steps : int
+            Steps run, summed over the runs.
+        """
+        M = self.chunk_steps()
+        base = self._specialized(P, PC, S)
+        B = Z0.shape[0]
+        if "chunk" not in base:
+            step = base["step"]
+            zc = step.mx_in(0)
+            f = ca.Function(f"qc_chunk_{base['tag']}_{M}", [zc], [step.fold(M)(zc)])
+            base["chunk"] = (_compile.compile_function(f) or f) if self.backend == "c" else f
+        nzc = base["start"].size1_out(0)
+        nf = len(self.final_index)
+        (ZC,) = _call(base["start"].map(B, "serial") if B > 1 else base["start"], [Z0, K],
+                      [(B, nzc)])
+        bound = np.where(np.isnan(stop_above), np.inf, np.asarray(stop_above, dtype=float))
+        iq = int(np.flatnonzero(self.final_index == self.nx + self.nc)[0])
+        ia = int(np.flatnonzero(self.final_index == self.nx + self.nc + 1)[0])
+        live = np.flatnonzero(ZC[:, ia] > 0.5)
+        stopped = np.zeros(B, dtype=bool)
+        steps = 0
+        chunks = base.setdefault("chunk_maps", {})
+        for _ in range(self.N // M):
+            if not live.size:
+                break
+            n = live.size
+            w = max(1, min(workers, n))
+            if (n, w) not in chunks:
+                chunks[(n, w)] = base["chunk"] if n == 1 else base["chunk"].map(
+                    n, "thread", w) if w > 1 else base["chunk"].map(n, "serial")
+            (ZC[live],) = _call(chunks[(n, w)], [ZC[live]], [(n, nzc)])
+            steps += n * M
+            over = ZC[live, iq] > bound[live]
+            stopped[live[over]] = True
+            live = live[~over & (ZC[live, ia] > 0.5)]
+        done = ~stopped
+        ZR = np.array(ZC[:, :nf])
+        if done.any():
+            fl = base["fin_last"]
+            nd = int(done.sum())
+            (ZR[done],) = _call(fl.map(nd, "serial") if nd > 1 else fl,
+                                [ZC[done, :nf], K[done]], [(nd, nf)])
+        return ZR, stopped, steps
 
     def mapped(self, which: str, B: int, workers: int):
         """The rolled Function mapped over a batch (cached).

@@ -289,7 +289,7 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
 
 def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, *, gains=None,
                   params=None, design=None, x0=None, cost=None, workers=None, backend="auto",
-                  specialize: bool = False) -> CostResult:
+                  specialize: bool = False, stop_above=None) -> CostResult:
     """Integrated cost of a batch of closed loops, without keeping trajectories.
 
     This is the tuning hot path: one compiled call for the whole batch.
@@ -303,6 +303,19 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
         code (only the gains and initial states stay inputs): faster per
         step, at the price of one compilation per distinct set of numbers.
         Used by :func:`quadctl.tune`; ignored when the runs' parameters differ.
+    stop_above : array_like, shape (B,), optional
+        Permission to stop early (with ``specialize=True``): run ``i`` may
+        stop once its running cost is above ``stop_above[i]``, and its cost
+        is then reported as the running cost at the stop, a lower bound of
+        the full run's cost that is already above ``stop_above[i]`` (every
+        cost's integrand is non-negative, so the running cost never
+        decreases).  Runs whose cost ends at or below their bound are
+        computed exactly as without it, bit for bit.  For searches that
+        only ask "is this run better than ``stop_above[i]``?", such as a
+        particle swarm's personal-best rule.  ``inf`` (or NaN) never stops
+        a run.  The check happens every :meth:`ClosedLoop.chunk_steps`
+        steps; a stopped run is not diverged, its ``final_state`` is the
+        state at the stop.
 
     Returns
     -------
@@ -322,7 +335,18 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
                         f"{specialize!r}")
     cl, B, Z0, K, P, PC, S, plist, w, _, _ = _prepare(model, controller, scenario, gains, params,
                                                       x0, cost, backend, workers, design=design)
-    if specialize and (len(P) == 1 or np.all(P == P[0])):
+    if stop_above is not None:
+        stop_above = np.asarray(stop_above, dtype=float)
+        if stop_above.shape != (B,):
+            raise ValueError(f"stop_above must have shape ({B},) (one bound per run), got "
+                             f"shape {stop_above.shape}")
+        if not np.isfinite(stop_above).any():
+            stop_above = None
+    stopped = np.zeros(B, dtype=bool)
+    same_p = len(P) == 1 or np.all(P == P[0])
+    if specialize and same_p and stop_above is not None and cl.chunk_steps():
+        ZR, stopped, _ = cl.specialized_until(P[0], PC, S, Z0, K, stop_above, w)
+    elif specialize and same_p:
         f = cl.specialized_final(P[0], PC, S, B, w)
         (ZR,) = _call(f, [Z0, K], [(B, len(cl.final_index))])
     else:
@@ -332,7 +356,7 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
     ZN[cl.final_index] = ZR.T
     nx, nc = cl.nx, cl.nc
     n = _good_samples(ZN[nx + nc + 1], ZN[nx + nc + 2])
-    div = n <= cl.N
+    div = (n <= cl.N) & ~stopped
     q = ZN[nx + nc]
     c = np.where(div | ~np.isfinite(q), np.inf, q)
     return CostResult(cost=c, diverged=div, t_diverged=np.where(div, n * cl.dt, np.nan),
