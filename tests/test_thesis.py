@@ -82,7 +82,7 @@ def test_claim_overshoot_free_channels(report, key, tables):
     for t, ch in zip(tables, state_names()):
         row = next(r for r in _csv(report, f"table_{t.replace('.', '_')}")
                    if r[0].startswith("Overshoot"))
-        v = _num(row[2])
+        v = 0.0 if row[2] == "≈ 0" else _num(row[2])   # below the display tolerance
         if v is not None and v < OVERSHOOT_FREE:
             free.append(ch)
     assert _findings(report)[f"{key}_overshoot_free"] == (" ".join(free) or "none")

@@ -14,6 +14,7 @@ print nothing (progress, if asked for, goes through one reporter);
 :func:`section_smc`             5.3: Tables 5.11-5.15, Figures 5.21-5.32
 :func:`section_comparison`      5.4: the three laws, ideal and limited actuators
 :func:`section_embedded`        beyond the thesis: each law's cost as C code
+:func:`.beyond.section_beyond`  beyond the thesis: which law works where
 :func:`section_distance`        how far every published number is from ours
 :func:`section_findings`        the claims, each derived from a table
 ==============================  ==================================================
@@ -45,7 +46,7 @@ from ..model import QuadrotorModel
 from ..params import QuadrotorParams
 from ..simulation import simulate, simulate_batch
 from ..stepresponse import stepinfo
-from ..tables import Table, compare
+from ..tables import APPROX_ZERO, Table, compare
 from ..tuning import tune
 from .findings import OVERSHOOT_ZERO, recovery_outcome
 from .published import CHANNEL_TABLES, GAIN_TABLES, METRIC_ROWS
@@ -1120,6 +1121,15 @@ WHY = {
 """Why each section's numbers differ from the thesis's (the distance summary's last column)."""
 
 
+def _shown(v, metric, ch):
+    """A metric as the distance table shows it: "≈ 0" below the tables' tolerance."""
+    tol = _approx_rows(ch).get(ROW_NAME[metric] + (" (deg)" if channel(ch).is_angle else " (m)")
+                               if metric == "SteadyStateError" else ROW_NAME[metric])
+    if tol is not None and isinstance(v, (int, float)) and v != 0 and abs(v) < tol:
+        return APPROX_ZERO
+    return v
+
+
 def _merged(sections, attr):
     out = {}
     for s in sections:
@@ -1160,8 +1170,9 @@ def section_distance(sections) -> Section:
         if dist > worst.get(d["table"], (-1,))[0]:
             worst[d["table"]] = (dist, d)
         rows.append([d["table"], d["channel"], d["column"], ROW_NAME[d["metric"]],
-                     d["thesis"], d["ours"], d["tuned"] if d["tuned"] is not None else "—",
-                     round(dist, 3)])
+                     d["thesis"], _shown(d["ours"], d["metric"], d["channel"]),
+                     _shown(d["tuned"], d["metric"], d["channel"]) if d["tuned"] is not None
+                     else "—", round(dist, 3)])
     t = Table(["table", "channel", "column", "metric", "thesis", "thesis gains, quadctl",
                "quadctl-tuned", "distance"], rows, title="Distance to the thesis",
               caption="distance = |ours - thesis| / max(|ours|, |thesis|, floor) for the "
@@ -1233,7 +1244,7 @@ def section_findings(sections) -> FindingsSection:
             free = []
             for t in tabs:
                 ch = CHANNEL_TABLES[t][1]
-                row = next(r for r in T[f"table {t}"].cells if r[0] == ROW_NAME["Overshoot"])
+                row = next(r for r in T[f"table {t}"].rows if r[0] == ROW_NAME["Overshoot"])
                 v = _num(row[2])
                 if v is not None and v < OVERSHOOT_FREE:
                     free.append(ch)
