@@ -149,10 +149,11 @@ def test_pid_at_55_degrees_confirmed_refuted_depends_on():
     assert c.number == "ideal: unstable (t = 0.50 s); limited: saturated and falling (t = 0.11 s)"
     ok = {k: "recovers" for k in fails}
     c = _claim(thesis_claims([_comparison(ok)]), "PID fails")
-    assert c.verdict == "not confirmed" and c.number == "recovers with ideal, limited actuators"
+    assert c.verdict == "not confirmed" and c.number == "recovers with every actuator model (ideal; limited)"
     mixed = {**ok, ("limited", "55°", pid): "saturated and falling (t = 0.11 s)"}
     c = _claim(thesis_claims([_comparison(mixed)]), "PID fails")
     assert c.verdict == "depends on actuators (holds: limited)"
+    assert c.number == "limited: saturated and falling (t = 0.11 s); recovers: ideal"
 
 
 def test_laws_faster_than_the_pid_from_the_settling_columns():

@@ -106,13 +106,13 @@ def _study(out):
     return Study(StudyConfig.make(quick=True), out, (sec,), figure_paths=paths)
 
 
-def test_first_screen_shows_the_findings_and_the_figures_load(tmp_path):
-    out = tmp_path / "report"
-    write_report(_study(out))
-    page = (out / "report.html").read_text(encoding="utf-8")
-    probe = out / "probe.html"
+def check_first_screen(report_html, tmp_path, *, min_rows=5):
+    """Open a report.html in headless Chromium at 1280 x 800 and check its first screen:
+    the findings summary (heading and whole table) is on it and every image loads.
+    Writes ``first_screen.png`` next to the page; returns the measurements."""
+    page = report_html.read_text(encoding="utf-8")
+    probe = tmp_path / "probe.html"
     probe.write_text(page.replace("</body>", _MEASURE + "</body>"), encoding="utf-8")
-
     r = _run_chromium(tmp_path, "--dump-dom", probe.as_uri())
     m = re.search(r'<pre id="quadctl-measure">([^<]*)</pre>', r.stdout)
     assert m, f"Chromium printed no measurements (exit {r.returncode}): {r.stderr[-2000:]}"
@@ -123,11 +123,17 @@ def test_first_screen_shows_the_findings_and_the_figures_load(tmp_path):
     top, bottom = got["h2_box"]
     assert 0 <= top < height, got
     # the whole summary table is on the first screen, not only its heading
-    assert got["table_box"] is not None and got["rows"] >= 5, got
+    assert got["table_box"] is not None and got["rows"] >= min_rows, got
     assert got["table_box"][1] <= height, got
     assert got["images"] >= 1 and got["loaded"] == got["images"], got
-
-    shot = out / "first_screen.png"
-    r = _run_chromium(tmp_path, f"--screenshot={shot}", probe.as_uri())
+    shot = report_html.parent / "first_screen.png"
+    r = _run_chromium(tmp_path, f"--screenshot={shot}", report_html.as_uri())
     assert shot.is_file() and shot.stat().st_size > 10_000, r.stderr[-2000:]
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    return got
+
+
+def test_first_screen_shows_the_findings_and_the_figures_load(tmp_path):
+    out = tmp_path / "report"
+    write_report(_study(out))
+    check_first_screen(out / "report.html", tmp_path)

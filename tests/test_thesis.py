@@ -123,6 +123,17 @@ def test_report_leads_with_the_findings(report):
             assert status.split(" (", 1)[0] in OUTCOMES, status
 
 
+def test_report_html_first_screen_in_a_browser(report, tmp_path):
+    """The quick run's report.html in headless Chromium: the summary fills the first
+    screen of a 1280 x 800 window and all its figures load (skipped without Chromium)."""
+    from test_report_browser import CHROMIUM, check_first_screen
+
+    if CHROMIUM is None:
+        pytest.skip("no Chromium installed (Debian: apt-get install chromium)")
+    got = check_first_screen(report / "report.html", tmp_path, min_rows=8)
+    assert got["images"] == len(list((report / "figures").glob("*.png")))
+
+
 def test_claim_mass_uncertainty(report):
     bad = [f"{r[0]} {r[1]}" for r in _csv(report, "pid_mass_uncertainty")[1:]
            if r[2] == "unstable"]

@@ -384,9 +384,10 @@ def _law_claims(T, overshoot_free):
         fails = [(c, not recovers(s)) for c, s, _ in pid]
         bad = [f"{c['actuators']}: {s}" for c, s, _ in pid if not recovers(s)]
         good = [c["actuators"] for c, s, _ in pid if recovers(s)]
+        num = "; ".join(bad) + (f"; recovers: {'; '.join(good)}" if good else "")
         out.append(Claim("PID fails to stabilize outside the linear region, 55° (5.4)",
-                         tuple(fails), "; ".join(bad) if bad else
-                         f"recovers with {', '.join(good)} actuators"))
+                         tuple(fails), num if bad else
+                         f"recovers with every actuator model ({'; '.join(good)})"))
     for law, sec in (("Backstepping", "5.2"), ("Sliding mode", "5.3")):
         for scen, what in (("55°", "stabilizes at 55°"),
                            ("55°, 550 g", "handles 55° with a lighter airframe, 550 g")):
