@@ -3,10 +3,17 @@
 :func:`to_latex` walks the expression graph (``op()``, ``dep()``) and prints
 it with the usual operator precedences, fractions for divisions and readable
 names for quadctl's symbols (``dphi`` -> ``\\dot{\\phi}``, ``ddz_d`` ->
-``\\ddot{z}_d``, ``Ixx`` -> ``I_{xx}``, ``roll_c`` -> ``c_{\\phi}``).  Shared
-subexpressions are printed where they occur (a tree, not a DAG), so very
-large expressions get long; the laws of :class:`~quadctl.SlidingMode` and
-:class:`~quadctl.Backstepping` expose it as ``latex(channel)``.
+``\\ddot{z}_d``, ``Ixx`` -> ``I_{xx}``, ``roll_c`` -> ``c_{\\phi}``).
+
+A CasADi expression is a graph whose nodes can be used many times (the
+derived laws reuse ``cos(phi) cos(theta)``, the rotor-speed estimate, ...).
+Printed as a tree, every use repeats the whole subexpression, and the
+backstepping roll law runs to tens of thousands of characters.  By
+default :func:`to_latex` prints each shared subexpression once, as a named
+intermediate ``w_{1}, w_{2}, ...`` in a "where" list after the expression
+(:func:`shared_subexpressions` gives the same split as CasADi expressions);
+``shared=False`` prints the tree.  The laws of :class:`~quadctl.SlidingMode`
+and :class:`~quadctl.Backstepping` expose it as ``latex(channel)``.
 """
 
 from __future__ import annotations
@@ -17,7 +24,7 @@ import casadi as ca
 
 from . import channels as _channels
 
-__all__ = ["to_latex", "symbol_latex"]
+__all__ = ["to_latex", "symbol_latex", "shared_subexpressions", "MIN_SHARED_LENGTH"]
 
 _SYMBOL = {c.state: c.symbol for c in _channels.CHANNELS}
 """State name -> LaTeX symbol (``phi`` -> ``\\phi``), from the channel table."""
@@ -25,10 +32,18 @@ _GREEK = {**_SYMBOL, "Omega": r"\Omega", "omega": r"\omega"}
 _CHANNEL_NAMES = "|".join(c.name for c in _channels.CHANNELS)
 _STATE_NAMES = "|".join(_SYMBOL)
 _PARAMS = {"Ixx": "I_{xx}", "Iyy": "I_{yy}", "Izz": "I_{zz}", "Jr": "J_r", "Kf": "K_f",
-           "Km": "K_M", "l": "l", "m": "m", "g": "g", "Omega_r": r"\Omega_r"}
+           "Km": "K_M", "l": "l", "m": "m", "g": "g", "Omega_r": r"\Omega_r",
+           "omega_min": r"\Omega_{\min}", "omega_max": r"\Omega_{\max}"}
 
 # precedence: larger binds tighter
 _ADD, _MUL, _UNARY, _ATOM = 1, 2, 3, 4
+
+MIN_SHARED_LENGTH = 24
+"""A subexpression used more than once is named when its LaTeX (its own
+shared parts already named) has at least this many characters."""
+
+_SHARED_NAME = "w"
+"""Base name of the intermediates: ``w1`` -> ``w_{1}``."""
 
 
 def symbol_latex(name: str) -> str:
@@ -90,16 +105,28 @@ def _paren(s, prec, need):
     return rf"\left({s}\right)" if prec < need else s
 
 
-def _walk(e):
-    """(latex, precedence) of a scalar SX element."""
+def _leaf(e):
+    """(latex, precedence) of a symbol or constant, else ``None``."""
     if e.is_symbolic():
         return symbol_latex(e.name()), _ATOM
     if e.is_constant():
         v = float(e)
         s = _num(abs(v))
         return ("-" + s, _UNARY) if v < 0 else (s, _ATOM)
+    return None
+
+
+def _walk(e):
+    """(latex, precedence) of a scalar SX element, printed as a tree."""
+    leaf = _leaf(e)
+    if leaf is not None:
+        return leaf
+    return _format(e, [_walk(e.dep(i)) for i in range(e.n_dep())])
+
+
+def _format(e, args):
+    """(latex, precedence) of the operation of ``e`` on its printed arguments."""
     op = e.op()
-    args = [_walk(e.dep(i)) for i in range(e.n_dep())]
     if op == ca.OP_ADD:
         (a, _), (b, pb) = args
         if b.startswith("-"):
@@ -155,7 +182,116 @@ def _walk(e):
     raise ValueError(f"to_latex: no LaTeX for the CasADi operation {op} in {e}")
 
 
-def to_latex(expr, lhs=None) -> str:
+def _nodes(e):
+    """The distinct nodes below scalar ``e`` (post-order: arguments first) and
+    how many times each is used as an argument, keyed by ``element_hash``."""
+    order, uses, seen = [], {}, set()
+    stack = [(e, False)]
+    while stack:
+        node, expanded = stack.pop()
+        h = node.element_hash()
+        if expanded:
+            order.append(node)
+            continue
+        if h in seen:
+            continue
+        seen.add(h)
+        stack.append((node, True))
+        if _leaf(node) is None:
+            for i in range(node.n_dep()):
+                d = node.dep(i)
+                uses[d.element_hash()] = uses.get(d.element_hash(), 0) + 1
+                stack.append((d, False))
+    return order, uses
+
+
+def _split(e, min_length):
+    """Walk the graph of scalar ``e`` once: ``(latex of e, [(k, latex of w_k)], body,
+    [(w_k symbol, definition)])`` with the shared subexpressions named."""
+    e = ca.cse(ca.SX(e))[0]   # equal subexpressions (same operations on the same nodes) merged
+    order, uses = _nodes(e)
+    text, expr = {}, {}
+    defs_tex, defs_sx = [], []
+    for node in order:
+        h = node.element_hash()
+        leaf = _leaf(node)
+        if leaf is not None:
+            text[h], expr[h] = leaf, node
+            continue
+        deps = [node.dep(i) for i in range(node.n_dep())]
+        t = _format(node, [text[d.element_hash()] for d in deps])
+        args = [expr[d.element_hash()] for d in deps]
+        x = ca.SX.unary(node.op(), args[0]) if len(args) == 1 else ca.SX.binary(
+            node.op(), args[0], args[1])
+        if uses.get(h, 0) >= 2 and len(t[0]) >= min_length:
+            k = len(defs_tex) + 1
+            w = ca.SX.sym(f"{_SHARED_NAME}{k}")
+            defs_tex.append((k, t[0]))
+            defs_sx.append((w, x))
+            t, x = (symbol_latex(w.name()), _ATOM), w
+        text[h], expr[h] = t, x
+    root = e.element_hash()
+    return text[root][0], defs_tex, expr[root], defs_sx
+
+
+def shared_subexpressions(expr, *, min_length: int = MIN_SHARED_LENGTH):
+    """Split a scalar expression into named intermediates, each shared part once.
+
+    A subexpression used more than once whose LaTeX (its own shared parts
+    already named) has at least ``min_length`` characters becomes a symbol
+    ``w1, w2, ...``; the intermediates are numbered so that each is defined
+    in terms of earlier ones.  Substituting them back, last first, gives
+    ``expr`` again.  :func:`to_latex` prints this split.
+
+    Parameters
+    ----------
+    expr : casadi.SX
+        A scalar (1 x 1) expression.
+    min_length : int
+        Shortest LaTeX worth a name [characters].
+
+    Returns
+    -------
+    body : casadi.SX
+        ``expr`` in terms of its symbols and the intermediates.
+    definitions : list of (casadi.SX, casadi.SX)
+        ``(w_k, its definition)`` in order.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`to_latex`.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> phi, theta = ca.SX.sym("phi"), ca.SX.sym("theta")
+    >>> c = ca.cos(phi) * ca.cos(theta)
+    >>> body, defs = shared_subexpressions(ca.sin(c) / c, min_length=10)
+    >>> body, [(str(w), str(d)) for w, d in defs]
+    (SX((sin(w1)/w1)), [('w1', '(cos(phi)*cos(theta))')])
+    """
+    e = _scalar(expr)
+    _, _, body, defs = _split(e, _min_length(min_length))
+    return body, defs
+
+
+def _scalar(expr):
+    if not isinstance(expr, ca.SX):
+        raise TypeError(f"expr must be a casadi.SX, got {type(expr).__name__}")
+    if expr.numel() != 1:
+        raise ValueError(f"expr must be scalar, got shape {expr.shape}")
+    return expr[0]
+
+
+def _min_length(v):
+    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+        raise ValueError(f"min_length must be a positive int, got {v!r}")
+    return v
+
+
+def to_latex(expr, lhs=None, *, shared: bool = True,
+             min_length: int = MIN_SHARED_LENGTH) -> str:
     """LaTeX of a scalar CasADi SX expression, optionally as an equation.
 
     Parameters
@@ -167,11 +303,20 @@ def to_latex(expr, lhs=None) -> str:
         LaTeX, used as it is (``"U_2"``, ``r"\\dot{\\phi}"``); a scalar
         symbolic SX is named like the symbols of `expr` (``U2`` -> ``U_{2}``,
         ``dphi`` -> ``\\dot{\\phi}``).
+    shared : bool
+        Print each shared subexpression once, as an intermediate ``w_{k}``
+        defined in a "where" list after the expression (see
+        :func:`shared_subexpressions`); ``False``: print the tree, every
+        use in full.
+    min_length : int
+        With ``shared``: shortest LaTeX worth a name [characters].
 
     Returns
     -------
     str
-        LaTeX math (no surrounding ``$``).
+        LaTeX math (no surrounding ``$``), one line:
+        ``<lhs> = <expr> \\quad \\mathrm{where} \\quad w_{1} = ..., \\quad
+        w_{2} = ...`` when intermediates are named.
 
     Raises
     ------
@@ -192,12 +337,19 @@ def to_latex(expr, lhs=None) -> str:
     U_2 = -3 \\, \\phi
     >>> print(to_latex(phi / Ixx, lhs=ca.SX.sym("ddphi")))
     \\ddot{\\phi} = \\frac{\\phi}{I_{xx}}
+    >>> dphi = ca.SX.sym("dphi")
+    >>> e = ca.sqrt(Ixx + phi**2)
+    >>> print(to_latex(phi / e + dphi * e, lhs="u", min_length=10))
+    u = \\frac{\\phi}{w_{1}} + \\dot{\\phi} \\, w_{1} \\quad \\mathrm{where} \\quad w_{1} = \\sqrt{I_{xx} + \\phi^{2}}
     """
-    if not isinstance(expr, ca.SX):
-        raise TypeError(f"expr must be a casadi.SX, got {type(expr).__name__}")
-    if expr.numel() != 1:
-        raise ValueError(f"expr must be scalar, got shape {expr.shape}")
-    rhs = _walk(expr[0])[0]
+    e = _scalar(expr)
+    if shared:
+        rhs, defs, _, _ = _split(e, _min_length(min_length))
+        if defs:
+            rhs += r" \quad \mathrm{where} \quad " + r", \quad ".join(
+                f"{symbol_latex(f'{_SHARED_NAME}{k}')} = {t}" for k, t in defs)
+    else:
+        rhs = _walk(e)[0]
     if lhs is None:
         return rhs
     return f"{_lhs(lhs)} = {rhs}"

@@ -51,10 +51,10 @@ def test_every_channel_gets_its_symbol_and_parses():
 @pytest.mark.parametrize("law", [qc.SlidingMode(), qc.Backstepping(level="wrench")],
                          ids=["smc", "backstepping"])
 def test_derived_laws_are_valid_math(law):
-    """Each channel's law parses as mathtext; laws longer than 20 000 characters (the
-    backstepping roll and pitch, printed as a tree, run to 300 000: mathtext takes
-    minutes on them) are checked for balanced groups and the operators used in the
-    short ones instead."""
+    """Each channel's law parses as mathtext; laws longer than 20 000 characters
+    (mathtext takes minutes on them; the backstepping roll and pitch printed as a
+    tree, ``shared=False``, run to 23 000) would be checked for balanced groups and
+    the operators used in the short ones instead."""
     parser = MathTextParser("path")
     for ch in ("roll", "pitch", "yaw", "altitude"):
         text = law.latex(ch)
@@ -109,3 +109,45 @@ def test_logical_not_of_a_relation():
     text = to_latex(ca.logic_not(phi < dphi))
     assert text == r"\neg \left(\phi < \dot{\phi}\right)"
     MathTextParser("path").parse(f"${text}$")
+
+
+@pytest.mark.parametrize("law", [qc.SlidingMode(), qc.Backstepping(level="wrench"),
+                                 qc.Backstepping()], ids=["smc", "bs-wrench", "bs-voltage"])
+def test_shared_subexpressions_expand_to_the_law(law):
+    """The intermediates w_k substituted back (last first) give the law again: equal
+    values at random points of all its symbols."""
+    import numpy as np
+
+    from quadctl.latex import shared_subexpressions
+
+    rng = np.random.default_rng(3)
+    for ch in ("roll", "pitch", "yaw", "altitude"):
+        expr = law.expression(ch)
+        body, defs = shared_subexpressions(expr)
+        expanded = body
+        for w, d in reversed(defs):
+            expanded = ca.substitute(expanded, w, d)
+        syms = ca.symvar(expr)
+        if defs:
+            assert not ca.depends_on(expanded, ca.vertcat(*[w for w, _ in defs]))
+        f = ca.Function("f", syms, [expr, expanded])
+        for _ in range(200):
+            vals = rng.uniform(0.2, 1.5, len(syms))
+            a, b = (float(v) for v in f(*vals))
+            assert abs(a - b) <= 1e-12 * max(1.0, abs(a)), (ch, a, b)
+
+
+def test_shared_printing_is_small_and_names_each_intermediate_once():
+    law = qc.Backstepping(level="wrench")
+    for ch in ("roll", "pitch"):
+        tree = to_latex(law.expression(ch), shared=False)
+        text = law.latex(ch)
+        assert len(text) < len(tree) / 5, (len(text), len(tree))
+        head, _, where = text.partition(r" \quad \mathrm{where} \quad ")
+        names = [d.split(" = ")[0] for d in where.split(r", \quad ")]
+        assert names == [f"w_{{{k}}}" for k in range(1, len(names) + 1)]
+        MathTextParser("path").parse(f"${text}$")
+    # no repeated part worth a name: the tree, unchanged
+    assert to_latex(c * (phi + dphi)) == to_latex(c * (phi + dphi), shared=False)
+    with pytest.raises(ValueError, match="min_length"):
+        to_latex(phi, min_length=0)
