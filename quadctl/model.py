@@ -38,6 +38,8 @@ __all__ = [
     "ACTUATIONS",
     "FIDELITIES",
     "mixer_matrix",
+    "priority_rotor_squares",
+    "priority_wrench",
     "as_iosystem",
 ]
 
@@ -105,6 +107,98 @@ def _mixer_inverse_matrix(Kf, Km):
 def _clip_omega_sq(w2, lo2, hi2):
     """Squared rotor speeds clipped to ``[lo2, hi2] = [omega_min^2, omega_max^2]``."""
     return ca.fmin(ca.fmax(w2, lo2), hi2)
+
+
+def priority_rotor_squares(U, Kf, Km, omega_min, omega_max, w2=None):
+    """Squared rotor speeds of a wrench made feasible with attitude priority.
+
+    The wrench's squared rotor speeds (eq 3.27) are split into the
+    collective share ``a = U1 / (4 Kf)`` (the same for every rotor) and the
+    torque shares ``t = M^-1 U - a``.  The torques are kept; where their
+    spread ``max t - min t`` exceeds the rotors' range
+    ``omega_max^2 - omega_min^2`` they are scaled down together (the three
+    torques keep their ratios); then the collective share is moved into the
+    range that leaves every rotor within its limits.  A feasible wrench is
+    returned unchanged (to rounding); with ``omega_max = inf`` only the
+    lower limit acts (a wrench that needs a negative ``Omega^2`` gets more
+    collective thrust).  The attitude-priority desaturation of flight
+    stacks; used by
+    ``QuadrotorModel(allocation="priority")`` and by the derived laws'
+    ``saturation="priority"``.
+
+    Parameters
+    ----------
+    U : casadi.SX
+        Wrench ``(U1, U2, U3, U4)`` [N, N m, N m, N m].
+    Kf, Km : float or casadi.SX
+        Thrust and drag-moment coefficients.
+    omega_min, omega_max : float or casadi.SX
+        Rotor-speed limits [rad/s] (``omega_max`` may be ``inf``).
+    w2 : casadi.SX, optional
+        ``M^-1 U`` if already computed.
+
+    Returns
+    -------
+    casadi.SX
+        ``Omega^2`` of the four rotors, within ``[omega_min^2, omega_max^2]``
+        up to rounding (clip them for exactness).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> U = ca.DM([12.0, 0.0, 0.0, 0.02])      # more thrust than 2 x hover allows
+    >>> w2 = np.asarray(ca.evalf(priority_rotor_squares(U, 3.13e-5, 7.5e-7, 0.0, 319.0)))
+    >>> bool(w2.max() <= 319.0 ** 2 + 1e-6)
+    True
+    >>> M = mixer_matrix(3.13e-5, 7.5e-7)
+    >>> float(np.round((M @ w2)[3, 0], 6))     # the yaw torque is kept
+    0.02
+    """
+    lo2, hi2 = omega_min**2, omega_max**2
+    w2_cmd = ca.mtimes(_mixer_inverse_matrix(Kf, Km), U) if w2 is None else w2
+    a = U[0] / (4 * Kf)  # collective share: w2_cmd = a + t
+    tq = w2_cmd - a
+    tmin, tmax = ca.mmin(tq), ca.mmax(tq)
+    # torques scaled down where their spread exceeds the range; a safe
+    # division: both branches, and their derivatives, stay finite
+    # (room is inf without an upper speed limit, the spread 0 at hover)
+    span, room = tmax - tmin, hi2 - lo2
+    wide = span > room
+    scale = ca.if_else(wide, room, 1.0) / ca.if_else(wide, span, 1.0)
+    a = ca.fmin(ca.fmax(a, lo2 - scale * tmin), hi2 - scale * tmax)
+    return a + scale * tq
+
+
+def priority_wrench(U, Kf, Km, omega_min, omega_max):
+    """A wrench made feasible with attitude priority: ``U`` itself if the
+    rotors can deliver it, else the wrench of :func:`priority_rotor_squares`.
+
+    Parameters
+    ----------
+    U : casadi.SX
+        Wrench ``(U1..U4)``.
+    Kf, Km, omega_min, omega_max : float or casadi.SX
+        As :func:`priority_rotor_squares`.
+
+    Returns
+    -------
+    casadi.SX
+        Exactly ``U`` where every ``Omega_i^2`` of eq 3.27 is within
+        ``[omega_min^2, omega_max^2]``; otherwise ``M clip(Omega^2)`` of the
+        priority allocation.
+
+    Examples
+    --------
+    >>> U = priority_wrench(ca.DM([20.0, 0.1, 0.0, 0.0]), 3.13e-5, 7.5e-7, 0.0, 319.0)
+    >>> [round(float(v), 2) for v in ca.evalf(U).full().ravel()]   # 2 x hover less the roll
+    [12.54, 0.1, 0.0, 0.0]
+    """
+    lo2, hi2 = omega_min**2, omega_max**2
+    w2_cmd = ca.mtimes(_mixer_inverse_matrix(Kf, Km), U)
+    ok = ca.logic_and(ca.mmin(w2_cmd) >= lo2, ca.mmax(w2_cmd) <= hi2)
+    w2 = _clip_omega_sq(priority_rotor_squares(U, Kf, Km, omega_min, omega_max, w2_cmd),
+                        lo2, hi2)
+    return ca.if_else(ok, U, ca.mtimes(mixer_matrix(Kf, Km), w2))
 
 
 def _sqrt0(w2):
@@ -385,17 +479,7 @@ class QuadrotorModel:
                 return u, ca.sign(w2_cmd) * _sqrt0(ca.fabs(w2_cmd)), ca.if_else(sat, 1.0, 0.0)
             lo2, hi2 = lo**2, hi**2
             if self.allocation == "priority":
-                a = u[0] / (4 * P["Kf"])  # collective share: w2_cmd = a + t
-                tq = w2_cmd - a
-                tmin, tmax = ca.mmin(tq), ca.mmax(tq)
-                # torques scaled down where their spread exceeds the range; a safe
-                # division: both branches, and their derivatives, stay finite
-                # (room is inf without an upper speed limit, the spread 0 at hover)
-                span, room = tmax - tmin, hi2 - lo2
-                wide = span > room
-                scale = ca.if_else(wide, room, 1.0) / ca.if_else(wide, span, 1.0)
-                a = ca.fmin(ca.fmax(a, lo2 - scale * tmin), hi2 - scale * tmax)
-                w2_cmd = a + scale * tq
+                w2_cmd = priority_rotor_squares(u, P["Kf"], P["Km"], lo, hi, w2_cmd)
             w2 = _clip_omega_sq(w2_cmd, lo2, hi2)
             omega = _sqrt0(w2)
         elif self.actuation == "rotor_speed":

@@ -211,13 +211,13 @@ def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple:
     >>> wilson_interval(10, 10)[1]
     1.0
     """
-    from scipy.stats import norm
+    from statistics import NormalDist  # the normal quantile (scipy.stats is slow to import)
 
     if not 0.0 < float(level) < 1.0:
         raise ValueError(f"level must be in (0, 1), got {level!r}")
     if n == 0:
         return (0.0, 1.0)
-    z = float(norm.ppf(0.5 + level / 2.0))
+    z = NormalDist().inv_cdf(0.5 + level / 2.0)
     p = successes / n
     den = 1.0 + z * z / n
     mid = (p + z * z / (2 * n)) / den
@@ -815,7 +815,7 @@ def montecarlo(model: QuadrotorModel, controller, scenario=None, n: int = 1000, 
 
     ctx = {"model": model, "controller": controller, "scenario": scenario,
            "scenarios": scenario_of, "params": params_of, "K": K, "P": P, "X0": X0, "S": S,
-           "cost": cost, "backend": backend}
+           "cost": cost, "backend": backend, "channels": chans}
     result = MonteCarloResult(
         n=n, samples=samples, cost=res["cost"], diverged=res["diverged"],
         t_diverged=res["t_diverged"], success=success, metrics=res["metrics"],

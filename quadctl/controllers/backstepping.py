@@ -204,6 +204,10 @@ class Backstepping(DerivedLaw):
         Form of the last backstepping error (voltage level, module
         docstring): eq 4.35's wrench error ``v_(2,4) - w`` (default, eqs
         4.35-4.40 as printed) or quadctl's ``G (v_(2,4) - w)``.
+    saturation : {None, "priority"}
+        ``"priority"``: the virtual wrench ``v_(2,4)`` (the command at the
+        wrench level) is made feasible for the rotors with attitude priority
+        before the last step (see :class:`~quadctl.controllers.derived.DerivedLaw`).
 
     Examples
     --------
@@ -223,11 +227,11 @@ class Backstepping(DerivedLaw):
 
     def __init__(self, model=None, gains=None, *, level: str = "voltage",
                  omega_r_iterations: int = 2, tilt_guard: float = 0.2,
-                 rotor_guard: float = 0.05, z5: str = "wrench"):
+                 rotor_guard: float = 0.05, z5: str = "wrench", saturation=None):
         if z5 not in Z5_FORMS:
             raise ValueError(f"z5 must be one of {Z5_FORMS}, got {z5!r}")
         super().__init__(model, gains, omega_r_iterations=omega_r_iterations,
-                         tilt_guard=tilt_guard)
+                         tilt_guard=tilt_guard, saturation=saturation)
         self.z5 = z5
         if level not in LEVELS:
             raise ValueError(f"level must be one of {LEVELS}, got {level!r}")

@@ -35,6 +35,30 @@ channel table :mod:`quadctl.channels`):
    vanishes at 90 degrees of tilt; it is bounded below by ``tilt_guard``
    (default 0.2) times its hover value (:func:`guard_altitude`): inactive
    below 78.5 degrees of combined tilt, it keeps ``U1`` finite beyond 90.
+5. **What the rotors can deliver** (``saturation="priority"``, optional;
+   default ``None``, the law as derived).  A law derived from ``y'' = f +
+   g w`` asks for whatever wrench its error needs; the rotors give
+   ``Omega_i^2`` in ``[omega_min^2, omega_max^2]`` only.  Past that, clipping
+   each rotor spends the limited range on the collective thrust a tilted
+   vehicle asks for (``U1 = m (g + v_z) / (cos phi cos theta)``: more than
+   twice the weight, all a thrust-to-weight ratio of 2 gives, once ``cos phi
+   cos theta < 1/2``, 45 degrees of roll and pitch together) and leaves no
+   torque to level it: the vehicle falls tilted.  With
+   ``saturation="priority"`` the law hands on only a wrench the rotors can
+   deliver, made feasible with attitude priority
+   (:func:`~quadctl.model.priority_rotor_squares`): the torques are kept
+   (scaled down together only if their spread alone exceeds the rotors'
+   range) and the collective thrust is moved into what remains.  Levelling
+   first is what makes thrust useful again: thrust lifts by ``cos phi cos
+   theta``.  The limits are those of the parameters the law believes
+   (``omega_min``, ``omega_max``), symbols like every parameter; a wrench
+   the rotors can deliver is passed on unchanged, so with unlimited rotors
+   (``omega_max = inf``), or wherever nothing saturates, the law *is* the
+   plain law.  It acts in :meth:`DerivedLaw.solve_wrench`, inside the
+   ``Omega_r`` fixed point: the wrench-level laws command the feasible wrench,
+   and the voltage-level backstepping tracks it (its virtual wrench
+   ``v_(2,4)``), so its last step no longer drives every rotor to its limit
+   after a wrench no rotor can give.
 
 :class:`DerivedLaw` holds all of this; a law subclasses it and implements
 only :meth:`DerivedLaw.derive` (its law in terms of the split), and gets
@@ -75,8 +99,12 @@ __all__ = [
     "channel_dynamics", "is_identically_zero", "time_derivative", "guard_altitude",
     "solve_channels", "to_wrench", "to_channels", "omega_r_of", "close_omega_r",
     "plant_flow", "reference_matrix", "reference_row", "named_symbols", "state_samples",
-    "reference_samples", "evaluate_samples", "params_vector",
+    "reference_samples", "evaluate_samples", "params_vector", "feasible_wrench", "SATURATIONS",
 ]
+
+SATURATIONS = (None, "priority")
+"""Values of a derived law's ``saturation`` option: the law as derived, or the
+wrench made feasible for the rotors with attitude priority (module docstring)."""
 
 LAW_CHANNELS: tuple[Channel, ...] = _channels(ATTITUDE_ALTITUDE)
 """The channels a derived law controls by default (roll, pitch, yaw, altitude),
@@ -415,6 +443,51 @@ def to_channels(U, channels=LAW_CHANNELS):
     '[[U_1, U_2, U_3, U_0]]'
     """
     return ca.vertcat(*[U[c.input_index] for c in _channels(channels)])
+
+
+# =============================================================================
+# what the rotors can deliver
+# =============================================================================
+def feasible_wrench(model, U, p):
+    """The wrench the rotors can deliver, by attitude priority.
+
+    ``U`` itself where its squared rotor speeds (eq 3.27) are within
+    ``[omega_min^2, omega_max^2]`` of the parameters ``p``; otherwise the
+    wrench of :func:`~quadctl.model.priority_rotor_squares` (torques kept,
+    collective thrust moved into range, rotor squares clipped against
+    rounding).  With ``omega_max = inf`` and ``omega_min = 0`` only a wrench
+    that needs a negative ``Omega^2`` changes.
+
+    Parameters
+    ----------
+    model : QuadrotorModel
+        Gives the parameter layout.
+    U : casadi.SX
+        Wrench ``(U1..U4)``.
+    p : casadi.SX
+        Parameters (their ``Kf``, ``Km``, ``omega_min``, ``omega_max``).
+
+    Returns
+    -------
+    casadi.SX
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from quadctl import QuadrotorModel, QuadrotorParams
+    >>> m = QuadrotorModel()
+    >>> f = ca.Function("f", [m.u, m.p], [feasible_wrench(m, m.u, m.p)])
+    >>> p = QuadrotorParams(omega_max=319.0).to_vector()
+    >>> np.asarray(f([6.3765, 0.0, 0.0, 0.0], p)).ravel().tolist()    # feasible: unchanged
+    [6.3765, 0.0, 0.0, 0.0]
+    >>> U = np.asarray(f([20.0, 0.1, 0.0, 0.0], p)).ravel()             # 20 N: too much
+    >>> round(float(U[0]), 2), round(float(U[1]), 6)                   # thrust cut, torque kept
+    (12.54, 0.1)
+    """
+    from ..model import priority_wrench
+
+    P = model.param_dict(p)
+    return priority_wrench(U, P["Kf"], P["Km"], P["omega_min"], P["omega_max"])
 
 
 # =============================================================================
@@ -817,12 +890,17 @@ class DerivedLaw(Controller):
     tilt_guard : float
         Lower bound on ``cos(phi) cos(theta)`` in the altitude input gain,
         in ``(0, 1]``.
+    saturation : {None, "priority"}
+        ``None``: the law as derived.  ``"priority"``: the law's wrench is
+        made feasible for the rotor-speed limits of the parameters it
+        believes, with attitude priority (:func:`feasible_wrench`; module
+        docstring, step 5); unchanged wherever nothing saturates.
 
     Attributes
     ----------
     law_channels : tuple of Channel
         Class attribute: the controlled channels (:data:`LAW_CHANNELS`).
-    model, omega_r_iterations, tilt_guard
+    model, omega_r_iterations, tilt_guard, saturation
         The constructor options.
 
     Examples
@@ -853,8 +931,11 @@ class DerivedLaw(Controller):
     state_names = ()
 
     def __init__(self, model=None, gains=None, *, omega_r_iterations: int = 2,
-                 tilt_guard: float = 0.2):
+                 tilt_guard: float = 0.2, saturation=None):
         super().__init__(gains)
+        if saturation not in SATURATIONS:
+            raise ValueError(f"saturation must be one of {SATURATIONS}, got {saturation!r}")
+        self.saturation = saturation
         self.model = _check_model(model)
         if isinstance(omega_r_iterations, bool) or not isinstance(omega_r_iterations, int) \
                 or omega_r_iterations < 0:
@@ -976,8 +1057,9 @@ class DerivedLaw(Controller):
     def solve_wrench(self, model, x, p, v, omega_r=None, split=None):
         """The wrench that gives the channel accelerations ``v``: ``G^-1 (v - F)``.
 
-        With the rotor-speed fixed point (or the given ``Omega_r``) and the
-        tilt guard.
+        With the rotor-speed fixed point (or the given ``Omega_r``), the
+        tilt guard and, with ``saturation="priority"``, made feasible for the
+        rotors (:func:`feasible_wrench`, inside the fixed point).
 
         Parameters
         ----------
@@ -1003,7 +1085,8 @@ class DerivedLaw(Controller):
 
         def wrench_of(or_value):
             Fi, Gi = ca.substitute([F, Gs], [Or], [or_value])
-            return to_wrench(solve_channels(Gi, v - Fi), chans)
+            U = to_wrench(solve_channels(Gi, v - Fi), chans)
+            return U if self.saturation is None else feasible_wrench(model, U, p)
 
         if omega_r is not None:
             U = wrench_of(omega_r)
@@ -1056,8 +1139,10 @@ class DerivedLaw(Controller):
         tuple
         """
         m = self.model
-        design = None if m is None else (m.actuation, m.fidelity, m.ideal_actuators, m.nx)
-        return super().structure_key() + (self.omega_r_iterations, self.tilt_guard, design)
+        design = None if m is None else (m.actuation, m.fidelity, m.ideal_actuators, m.nx,
+                                         m.allocation)
+        return super().structure_key() + (self.omega_r_iterations, self.tilt_guard, design,
+                                          self.saturation)
 
     # -- the Controller contract -----------------------------------------------------
     def law(self, model, x, xc, ref, k, pc) -> ControlLaw:

@@ -142,6 +142,9 @@ class SlidingMode(DerivedLaw):
     tilt_guard : float
         Lower bound on ``cos(phi) cos(theta)`` in the altitude input gain,
         in ``(0, 1]``.
+    saturation : {None, "priority"}
+        ``"priority"``: command only a wrench the rotors can deliver
+        (attitude priority, see :class:`~quadctl.controllers.derived.DerivedLaw`).
 
     Examples
     --------
@@ -168,9 +171,10 @@ class SlidingMode(DerivedLaw):
     function_name = "smc_wrench"
 
     def __init__(self, model=None, gains=None, *, switching: str = "sign",
-                 boundary_layer=0.05, omega_r_iterations: int = 2, tilt_guard: float = 0.2):
+                 boundary_layer=0.05, omega_r_iterations: int = 2, tilt_guard: float = 0.2,
+                 saturation=None):
         super().__init__(model, gains, omega_r_iterations=omega_r_iterations,
-                         tilt_guard=tilt_guard)
+                         tilt_guard=tilt_guard, saturation=saturation)
         if switching not in SWITCHING:
             raise ValueError(f"switching must be one of {SWITCHING}, got {switching!r}")
         self.switching = switching
