@@ -680,7 +680,8 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
                      ", ".join(on_bound) if on_bound else ("none" if lab.startswith("quadctl")
                                                            else "—")])
     tables["pid rotor demand"] = Table(
-        ["gains", "peak rotor demand, ideal (rad/s)", "% of limit", "cost, limited rotors",
+        ["gains", "peak rotor demand, ideal (rad/s)", "% of limit",
+         f"cost (eq 5.1, {sc.t_final:g} s), limited rotors",
          "saturated samples (%)", *[f"{_symbol(c)} settling, limited (s)" for c in _STATES],
          "gains on a search bound"], rows, title="PID: rotor demand and limited rotors",
         caption=f"Limit: {REALISTIC_OMEGA_MAX} rad/s per rotor (thrust-to-weight 2, "
@@ -795,7 +796,7 @@ def _law_section(config, progress, key):
         ["gain", "thesis (Table " + gain_table + ")", "quadctl APSO"], g_rows,
         title=f"Table {gain_table}: {col} gains",
         caption=f"Table {gain_table} — gains; quadctl's: APSO {pop}x{it}, seed {cfg.seed}, "
-                "eq 5.1 cost on the 15° scenario.")
+                f"eq 5.1 over {tune_scenario().t_final:g} s on the 15° scenario.")
     content.append(_tab(f"table {gain_table}"))
     # figures: 15 deg (A), 55 deg (B), uncertainty (C)
     names = [f"Figures {n} {key} {w}" for n, w in
@@ -987,7 +988,8 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
                              "unstable" if r.diverged else _fmt(r.cost, 4),
                              f"{100 * r.saturation_fraction:.1f}"])
     table = Table(["actuators", "scenario", "controller", "status",
-                   *[f"{_symbol(c)} settling (s)" for c in _STATES], "cost (eq 5.1)",
+                   *[f"{_symbol(c)} settling (s)" for c in _STATES],
+                   f"cost (eq 5.1, {study_scenario(15).t_final:g} s)",
                    "saturated samples (%)"], rows, title="5.4 Comparison",
                   caption=f"Ideal: wrench applied as commanded (PID, SMC) / unlimited motor "
                           f"speeds (backstepping, voltage level). Limited: rotor speeds "
