@@ -34,6 +34,7 @@ wait for a single build.
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import platform
 import shutil
@@ -46,7 +47,8 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["compiler", "compile_function", "cache_dir", "c_source"]
+__all__ = ["compiler", "compile_function", "compile_library", "cache_dir", "c_source",
+           "lane_source"]
 
 _FLAGS = ("-O3", "-march=native", "-fPIC", "-shared")
 _GUARD = threading.Lock()  # guards the two tables below
@@ -186,20 +188,21 @@ def _load(fun: ca.Function, so: Path, why: list | None = None) -> ca.Function | 
     return lib if same else None
 
 
-def _build(fun: ca.Function, src: str, cc: str, so: Path):
+def _build(fun, src: str, cc: str, so: Path, load=None, flags=()):
     """Compile ``src`` and load the result: ``(Function, None)`` or ``(None, what went wrong)``.
 
     The library is loaded from the private build folder and only then moved
     into the cache, so another process tidying the cache meanwhile cannot
     take it away.  Raises OSError if the cache folder cannot be written.
     """
-    name = fun.name()
+    name = fun.name() if load is None else fun
+    load = load or _load
     tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=so.parent))
     try:
         (tmp / f"{name}.c").write_text(src)
         out = tmp / so.name
         try:  # relative names: the library does not depend on the build folder (reproducible)
-            r = subprocess.run([cc, *_FLAGS, f"{name}.c", "-o", so.name, "-lm"], cwd=tmp,
+            r = subprocess.run([cc, *_FLAGS, *flags, f"{name}.c", "-o", so.name, "-lm"], cwd=tmp,
                                capture_output=True, text=True)
         except (OSError, subprocess.SubprocessError) as e:
             return None, f"{cc} could not be run: {e}"
@@ -208,7 +211,7 @@ def _build(fun: ca.Function, src: str, cc: str, so: Path):
         digest = out.with_suffix(".sha256")
         digest.write_text(_digest(out) + "\n")
         why: list = []
-        lib = _load(fun, out, why)
+        lib = load(fun, out, why)
         if lib is None:  # e.g. a cache folder on a noexec mount
             return None, f"the library {cc} built does not load ({'; '.join(why)})"
         # atomic moves, digest first: a reader sees no library, or a whole one
@@ -285,3 +288,162 @@ def compile_function(fun: ca.Function) -> ca.Function | None:
                        f"C compilation of {name} failed, using CasADi's virtual machine "
                        f"(slower, same results): {failure}")
         return lib
+
+
+# ----------------------------------------------------------------------------
+# plain libraries (ctypes) and SIMD-lane code of SX Functions
+# ----------------------------------------------------------------------------
+def _load_plain(name, so: Path, why: list | None = None):
+    import ctypes
+
+    why = [] if why is None else why
+    if not _intact(so):
+        why.append("its digest does not match")
+        return None
+    try:
+        return ctypes.CDLL(str(so))
+    except OSError as e:
+        why.append(str(e))
+        return None
+
+
+def compile_library(name: str, src: str, flags=()):
+    """Compile the C source ``src`` to a shared library (cached on disk), loaded by ctypes.
+
+    The same cache, digests and failure rules as :func:`compile_function`
+    (``None``: no compiler, an unwritable cache or a failed build, warned
+    once); ``flags`` are added to the compiler's.
+
+    Parameters
+    ----------
+    name : str
+        Library name (a C identifier).
+    src : str
+        The whole C file.
+    flags : sequence of str
+        Extra compiler flags (e.g. ``("-pthread",)``).
+
+    Returns
+    -------
+    ctypes.CDLL or None
+    """
+    cc = compiler()
+    if cc is None:
+        return None
+    flags = tuple(flags)
+    key = "\0".join([src, cc, *_FLAGS, *flags, _target(cc)])
+    folder = cache_dir()
+    so = folder / f"{name}_{hashlib.sha256(key.encode()).hexdigest()[:20]}.so"
+    with _lock_for(so):
+        if so.is_file():
+            lib = _load_plain(name, so)
+            if lib is not None:
+                return lib
+            for stale in (so, so.with_suffix(".sha256")):
+                try:
+                    stale.unlink()
+                except OSError:
+                    pass
+        if ("failed", str(so)) in _WARNED:
+            return None
+        reason = _writable(folder)
+        if reason is None:
+            try:
+                lib, failure = _build(name, src, cc, so, load=_load_plain, flags=flags)
+            except OSError as e:
+                reason = e.strerror or str(e)
+        if reason is not None:
+            _warn_once(("folder", str(folder)),
+                       f"quadctl cannot write compiled code into the cache folder {str(folder)!r} "
+                       f"({reason}); running CasADi's code instead (slower, same results). Set "
+                       f"QUADCTL_CACHE to a writable folder.")
+            return None
+        if failure is not None:
+            _warn_once(("failed", str(so)), f"C compilation of {name} failed: {failure}")
+        return lib
+
+
+def _lane_ops():
+    """CasADi operation -> C code on lane vectors ``vd`` (GCC vector extensions)."""
+    b = {"OP_ADD": "{0} + {1}", "OP_SUB": "{0} - {1}", "OP_MUL": "{0} * {1}",
+         "OP_DIV": "{0} / {1}", "OP_NEG": "-{0}", "OP_TWICE": "{0} + {0}",
+         "OP_SQ": "{0} * {0}", "OP_INV": "ONE / {0}", "OP_FABS": "(vd)((vl){0} & ABSM)",
+         "OP_SQRT": "vsqrt({0})", "OP_COS": "vmap1(cos, {0})", "OP_SIN": "vmap1(sin, {0})",
+         "OP_TAN": "vmap1(tan, {0})", "OP_EXP": "vmap1(exp, {0})", "OP_LOG": "vmap1(log, {0})",
+         "OP_ATAN": "vmap1(atan, {0})", "OP_TANH": "vmap1(tanh, {0})",
+         "OP_ATAN2": "vmap2(atan2, {0}, {1})", "OP_POW": "vmap2(pow, {0}, {1})",
+         "OP_CONSTPOW": "vmap2(pow, {0}, {1})", "OP_FMAX": "vfmax({0}, {1})",
+         "OP_FMIN": "vfmin({0}, {1})", "OP_LT": "vbool({0} < {1})", "OP_LE": "vbool({0} <= {1})",
+         "OP_EQ": "vbool({0} == {1})", "OP_NE": "vbool({0} != {1})",
+         "OP_NOT": "vbool({0} == ZERO)", "OP_AND": "vbool(({0} != ZERO) & ({1} != ZERO))",
+         "OP_OR": "vbool(({0} != ZERO) | ({1} != ZERO))",
+         "OP_IF_ELSE_ZERO": "(vd)((vl){1} & ({0} != ZERO))",
+         "OP_SIGN": "vsign({0})"}
+    return {getattr(ca, k): v for k, v in b.items() if hasattr(ca, k)}
+
+
+LANE_PRELUDE = r"""
+#include <math.h>
+typedef double vd __attribute__((vector_size(8 * NL)));
+typedef long long vl __attribute__((vector_size(8 * NL)));
+#define ZERO ((vd){0})
+static const vd ONE = {VONES};
+static const vl ABSM = {VABSM};
+static inline vd vbool(vl m) { return (vd)(m & (vl)ONE); }
+static inline vd vsel(vl m, vd a, vd b) { return (vd)(((vl)a & m) | ((vl)b & ~m)); }
+static inline vd vfmax(vd x, vd y) { return vsel((x > y) | (y != y), x, y); }
+static inline vd vfmin(vd x, vd y) { return vsel((x < y) | (y != y), x, y); }
+static inline vd vsqrt(vd x) { vd r; for (int l = 0; l < NL; ++l) r[l] = sqrt(x[l]); return r; }
+static inline vd vsign(vd x) { return vbool(x > ZERO) - vbool(x < ZERO) + (vd)((vl)x & (x != x)); }
+#define vmap1(f, x) ({ vd r_, x_ = (x); for (int l = 0; l < NL; ++l) r_[l] = f(x_[l]); r_; })
+#define vmap2(f, x, y) ({ vd r_, x_ = (x), y_ = (y); \
+    for (int l = 0; l < NL; ++l) r_[l] = f(x_[l], y_[l]); r_; })
+"""
+
+
+def lane_source(fun: ca.Function, name: str, lanes: int = 4) -> str:
+    """C code evaluating the SX Function ``fun`` on ``lanes`` inputs at once.
+
+    ``static void <name>(const vd* x, vd* y)`` for a Function of one dense
+    input and one dense output, each entry a vector of ``lanes`` doubles
+    (GCC vector extensions; lane ``l`` computes ``fun`` of input ``l``,
+    elementwise, so every lane gets the numbers of a scalar evaluation of
+    the same operations).  Preceded by :data:`LANE_PRELUDE` (the types and
+    helpers).  Raises ``NotImplementedError`` for an operation it does not
+    translate.
+    """
+    if not (fun.is_a("SXFunction") and fun.n_in() == 1 and fun.n_out() == 1
+            and fun.sparsity_in(0).is_dense() and fun.sparsity_out(0).is_dense()):
+        raise NotImplementedError("lane_source needs an SX Function of one dense input "
+                                  "and one dense output")
+    ops = _lane_ops()
+    OP_CONST, OP_INPUT, OP_OUTPUT = ca.OP_CONST, ca.OP_INPUT, ca.OP_OUTPUT
+    OP_ASSIGN = getattr(ca, "OP_ASSIGN", None)
+    nw = fun.sz_w()
+    body = []
+    for k in range(fun.n_instructions()):
+        op = fun.instruction_id(k)
+        out = fun.instruction_output(k)
+        inp = fun.instruction_input(k)
+        if op == OP_CONST:
+            c = fun.instruction_constant(k)
+            lit = ("NAN" if c != c else ("INFINITY" if c > 0 else "-INFINITY")) \
+                if not math.isfinite(c) else repr(float(c))
+            body.append(f"  a{out[0]} = ({lit}) + ZERO;")
+        elif op == OP_INPUT:
+            body.append(f"  a{out[0]} = x[{inp[1]}];")
+        elif op == OP_OUTPUT:
+            body.append(f"  y[{out[1]}] = a{inp[0]};")
+        elif op == OP_ASSIGN:
+            body.append(f"  a{out[0]} = a{inp[0]};")
+        elif op in ops:
+            body.append(f"  a{out[0]} = " + ops[op].format(*(f"a{i}" for i in inp)) + ";")
+        else:
+            raise NotImplementedError(f"lane_source: operation {op} of {fun.name()}")
+    decl = "  vd " + ", ".join(f"a{i}" for i in range(nw)) + ";" if nw else ""
+    pre = (LANE_PRELUDE.replace("NL", str(lanes))
+           .replace("VONES", ", ".join(["1.0"] * lanes))
+           .replace("VABSM", ", ".join(["0x7fffffffffffffffLL"] * lanes)))
+    return (f"#define NL {lanes}\n" + pre +
+            f"static void {name}(const vd* restrict x, vd* restrict y) {{\n{decl}\n"
+            + "\n".join(body) + "\n}\n")

@@ -210,3 +210,51 @@ def test_simulate_through_an_unwritable_cache_warns_once_and_matches_the_vm(tmp_
     vm = qc.simulate(model, qc.PID(), sc, backend="vm")
     for r in runs:
         np.testing.assert_array_equal(r.x, vm.x)
+
+
+# -- SIMD lanes ------------------------------------------------------------------------
+_LANE_TEST_DRIVER = r"""
+void run(const double *x, double *y, int n) {  /* n runs, row-major, NL at a time */
+    for (int b = 0; b < n; b += NL) {
+        vd xv[NIN], yv[NOUT];
+        for (int j = 0; j < NIN; ++j)
+            for (int l = 0; l < NL; ++l) xv[j][l] = x[(long)(b + (b + l < n ? l : 0)) * NIN + j];
+        qc_f(xv, yv);
+        for (int k = 0; k < NOUT; ++k)
+            for (int l = 0; l < NL && b + l < n; ++l) y[(long)(b + l) * NOUT + k] = yv[k][l];
+    }
+}
+"""
+
+
+@pytest.mark.skipif(_compile.compiler() is None, reason="no C compiler")
+def test_lane_source_computes_what_casadi_computes(tmp_path, monkeypatch):
+    """Every lane of the lane code gives CasADi's own numbers for every operation the
+    closed loop uses, NaN, inf and signed zeros included (fmax/fmin skip NaN as C's
+    fmax does; if_else of a NaN branch is 0 where not taken)."""
+    import ctypes
+
+    monkeypatch.setenv("QUADCTL_CACHE", str(tmp_path))
+    x = ca.SX.sym("x", 3)
+    a, b, c = x[0], x[1], x[2]
+    outs = [a + b, a - b, a * b, a / b, -a, 2 * a, a ** 2, 1 / a, ca.fabs(a), ca.sqrt(ca.fabs(a)),
+            ca.cos(a), ca.sin(b), ca.fmax(a, b), ca.fmin(a, b), a < b, a <= b, a == b,
+            ca.logic_not(a), ca.logic_and(a, b), ca.logic_or(a, c), ca.if_else(c > 0, a, b),
+            ca.sign(a), ca.exp(ca.fmin(a, 50)), ca.tanh(b)]
+    f = ca.Function("qc_lane_test", [x], [ca.vertcat(*outs)])
+    src = (_compile.lane_source(f, "qc_f", 4) + f"#define NIN 3\n#define NOUT {len(outs)}\n"
+           + _LANE_TEST_DRIVER)
+    lib = _compile.compile_library("qc_lane_test", src, ("-fno-math-errno",))
+    assert lib is not None
+    vals = [0.0, -0.0, 1.5, -2.25, 3.0, np.inf, -np.inf, np.nan, 1e-300, 7.0]
+    rng = np.random.default_rng(0)
+    X = np.array([[p, q, r] for p in vals for q in vals[:6] for r in (1.0, -1.0)] +
+                 rng.normal(size=(37, 3)).tolist())
+    Y = np.zeros((len(X), len(outs)))
+    P = ctypes.POINTER(ctypes.c_double)
+    lib.run(X.ctypes.data_as(P), Y.ctypes.data_as(P), ctypes.c_int(len(X)))
+    with np.errstate(all="ignore"):
+        want = np.array([np.array(f(row)).ravel() for row in X])
+    same = (Y == want) | (np.isnan(Y) & np.isnan(want))
+    bad = np.argwhere(~same)
+    assert not bad.size, [(X[i].tolist(), j, Y[i, j], want[i, j]) for i, j in bad[:5]]

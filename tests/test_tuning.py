@@ -351,3 +351,23 @@ def test_the_study_tunings_lie_inside_the_integrators_region():
     for model, res in tunings:
         assert res.integrator["check"] == "reject" and res.integrator["valid"], res
         assert_in_rk4_region(model, res.controller, tune_scenario(), res.gains)
+
+
+def test_a_runs_cost_does_not_depend_on_its_company_or_the_threads():
+    """What makes early stop exact: a run's cost is the same bit for bit alone, in a
+    batch, with other runs stopping around it, and on 1 or 2 threads; and the compiled
+    lane roll agrees with CasADi's virtual machine."""
+    sc = qc.Scenario.tilt(15, t_final=2.0)
+    rng = np.random.default_rng(5)
+    G = qc.PIDGains.preset("apso").to_vector() * rng.uniform(0.5, 2.0, (9, 12))
+    ref = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G, specialize=True, workers=2).cost
+    for i in (0, 4, 8):
+        alone = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G[i:i + 1], specialize=True).cost
+        assert alone[0] == ref[i]
+    one = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G, specialize=True, workers=1,
+                           stop_above=np.where(np.arange(9) % 2, 0.0, np.inf)).cost
+    assert np.array_equal(one[::2], ref[::2])
+    vm = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G, specialize=True, backend="vm",
+                          stop_above=np.where(np.arange(9) % 2, 0.0, np.inf)).cost
+    np.testing.assert_allclose(vm[::2], ref[::2], rtol=1e-12)
+    assert np.all(vm[1::2] > 0.0)

@@ -477,8 +477,9 @@ class _Rolled:
     def specialized_until(self, P, PC, S, Z0, K, stop_above, workers: int):
         """:meth:`specialized_final`'s roll, stopping runs whose cost passed a bound.
 
-        The roll runs in chunks of :meth:`chunk_steps` steps; after each
-        chunk, the runs whose running cost (non-decreasing: every cost's
+        Rolled in SIMD lanes when :meth:`lane_roll` (every run checked after
+        every step), else in chunks of :meth:`chunk_steps` steps; after each
+        step or chunk, the runs whose running cost (non-decreasing: every cost's
         integrand is >= 0, and RK4 adds non-negative stage values) is above
         ``stop_above`` stop, and so do the runs that have diverged (a
         diverged run's state is frozen).  A run that goes on computes
@@ -508,9 +509,11 @@ class _Rolled:
         steps : int
             Steps run, summed over the runs.
         """
-        M = self.chunk_steps()
         base = self._specialized(P, PC, S)
         B = Z0.shape[0]
+        if self.lane_roll(P, PC, S):
+            return self._lanes_until(base, Z0, K, stop_above, workers)
+        M = self.chunk_steps()
         if "chunk" not in base:
             step = base["step"]
             zc = step.mx_in(0)
@@ -549,6 +552,58 @@ class _Rolled:
                                 [ZC[done, :nf], K[done]], [(nd, nf)])
         return ZR, stopped, steps
 
+    def lane_roll(self, P, PC, S) -> bool:
+        """Whether :meth:`specialized_until` rolls ``(P, PC, S)`` in SIMD lanes.
+
+        It does when the C backend is in use and the lane code compiles (the
+        step's operations all have a lane translation, see
+        :func:`quadctl._compile.lane_source`): :data:`_LANES` runs per lane
+        group, lanes refilled with the next run as soon as one ends, the
+        runs spread over the threads; every run computes the same numbers
+        wherever it runs.  Otherwise it rolls in chunks of
+        :meth:`chunk_steps` steps with CasADi's fold.
+        """
+        base = self._specialized(P, PC, S)
+        if "lanes" not in base:
+            base["lanes"] = _lane_roll(base["step"], base["tag"]) if self.backend == "c" else None
+        return base["lanes"] is not None
+
+    def _lanes_until(self, base, Z0, K, stop_above, workers):
+        import ctypes
+
+        B = Z0.shape[0]
+        nzc = base["start"].size1_out(0)
+        nf = len(self.final_index)
+        (ZC,) = _call(_serial_map(base, "start", B), [Z0, K], [(B, nzc)])
+        bound = np.ascontiguousarray(np.where(np.isnan(stop_above), np.inf, stop_above),
+                                     dtype=float)
+        iq = int(np.flatnonzero(self.final_index == self.nx + self.nc)[0])
+        ia = int(np.flatnonzero(self.final_index == self.nx + self.nc + 1)[0])
+        out = ZC.copy()
+        status = np.zeros(B, dtype=np.intc)
+        live = np.ascontiguousarray(ZC[:, ia] > 0.5)
+        rows = np.flatnonzero(live)
+        steps = 0
+        if rows.size:
+            z0 = np.ascontiguousarray(ZC[rows])
+            zo = np.empty_like(z0)
+            st = np.zeros(rows.size, dtype=np.intc)
+            b = np.ascontiguousarray(bound[rows])
+            dp = ctypes.POINTER(ctypes.c_double)
+            steps = base["lanes"](z0.ctypes.data_as(dp), b.ctypes.data_as(dp),
+                                  zo.ctypes.data_as(dp),
+                                  st.ctypes.data_as(ctypes.POINTER(ctypes.c_int)),
+                                  rows.size, self.N, iq, ia, max(1, int(workers)))
+            out[rows], status[rows] = zo, st
+        stopped = status == 1
+        ZR = np.array(out[:, :nf])
+        done = ~stopped
+        if done.any():
+            nd = int(done.sum())
+            (ZR[done],) = _call(_serial_map(base, "fin_last", nd), [out[done, :nf], K[done]],
+                                [(nd, nf)])
+        return ZR, stopped, int(steps)
+
     def mapped(self, which: str, B: int, workers: int):
         """The rolled Function mapped over a batch (cached).
 
@@ -571,6 +626,118 @@ class _Rolled:
             self._maps[key] = f if B == 1 else (
                 f.map(B, "thread", workers) if workers > 1 else f.map(B, "serial"))
         return self._maps[key]
+
+
+_LANES = 4
+"""Runs per SIMD lane group of the lane roll (four doubles: AVX)."""
+
+_LANE_DRIVER = r"""
+#include <pthread.h>
+#include <string.h>
+
+typedef struct {
+    const double *z0, *bound; double *z; int *status; long long steps;
+    int B, N, iq, ia, *next; pthread_mutex_t *lock;
+} job_t;
+
+static int grab(job_t *j) {
+    pthread_mutex_lock(j->lock);
+    int i = (*j->next)++;
+    pthread_mutex_unlock(j->lock);
+    return i < j->B ? i : -1;
+}
+
+static void *work(void *arg) {
+    job_t *j = (job_t *)arg;
+    vd s[NZ], t[NZ];
+    int who[NL], cnt[NL], l, k, any = 0;
+    memset(s, 0, sizeof s);
+    for (l = 0; l < NL; ++l) {
+        who[l] = grab(j); cnt[l] = 0;
+        if (who[l] >= 0) { for (k = 0; k < NZ; ++k) s[k][l] = j->z0[(long)who[l] * NZ + k]; any = 1; }
+    }
+    while (any) {
+        STEP(s, t);
+        memcpy(s, t, sizeof s);
+        any = 0;
+        for (l = 0; l < NL; ++l) {
+            if (who[l] < 0) continue;
+            int i = who[l], st = -1;
+            cnt[l]++;
+            if (!(s[j->ia][l] > 0.5)) st = 2;                 /* diverged: frozen from here */
+            else if (s[j->iq][l] > j->bound[i]) st = 1;      /* above its bound: stopped */
+            else if (cnt[l] == j->N) st = 0;                 /* the whole roll */
+            if (st >= 0) {
+                for (k = 0; k < NZ; ++k) j->z[(long)i * NZ + k] = s[k][l];
+                j->status[i] = st; j->steps += cnt[l];
+                who[l] = grab(j); cnt[l] = 0;
+                if (who[l] >= 0)
+                    for (k = 0; k < NZ; ++k) s[k][l] = j->z0[(long)who[l] * NZ + k];
+            }
+            if (who[l] >= 0) any = 1;
+        }
+    }
+    return 0;
+}
+
+long long qc_lanes(const double *z0, const double *bound, double *z, int *status, int B, int N,
+                   int iq, int ia, int threads) {
+    pthread_t th[64]; job_t jobs[64]; int next = 0, n, ok[64];
+    pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
+    long long steps = 0;
+    if (threads < 1) threads = 1;
+    if (threads > 64) threads = 64;
+    for (n = 0; n < threads; ++n) {
+        jobs[n] = (job_t){z0, bound, z, status, 0, B, N, iq, ia, &next, &lock};
+        ok[n] = n > 0 && pthread_create(&th[n], 0, work, &jobs[n]) == 0;
+    }
+    work(&jobs[0]);
+    for (n = 1; n < threads; ++n) {
+        if (ok[n]) pthread_join(th[n], 0); else work(&jobs[n]);
+    }
+    for (n = 0; n < threads; ++n) steps += jobs[n].steps;
+    return steps;
+}
+"""
+
+
+def _serial_map(base: dict, name: str, B: int):
+    """``base[name]`` mapped serially over ``B`` (cached in ``base``)."""
+    maps = base.setdefault("serial_maps", {})
+    if (name, B) not in maps:
+        maps[(name, B)] = base[name] if B == 1 else base[name].map(B, "serial")
+    return maps[(name, B)]
+
+
+def _lane_roll(step: ca.Function, tag: str):
+    """The carried step rolled in SIMD lanes (a ctypes function), or ``None``.
+
+    ``qc_lanes(z0, bound, z, status, B, N, iq, ia, threads) -> steps``: each
+    of the ``B`` runs (rows of ``z0``, the carried states) takes up to ``N``
+    steps in one of the :data:`_LANES` lanes of a thread; it leaves its lane
+    when it has taken ``N`` steps (``status`` 0), when its running cost
+    ``z[iq]`` is above ``bound`` (1) or when it has diverged (``z[ia] <=
+    0.5``, 2: its state is frozen from there on), and the lane takes the
+    next run.  Every run computes the same numbers in whichever lane,
+    thread or company it runs, so the results do not depend on ``threads``.
+    """
+    import ctypes
+
+    try:
+        src = _compile.lane_source(step, "qc_lstep", _LANES)
+    except NotImplementedError:
+        return None
+    src += f"#define NZ {step.nnz_in(0)}\n#define STEP qc_lstep\n" + _LANE_DRIVER
+    lib = _compile.compile_library(f"qc_lanes_{tag}", src, ("-fno-math-errno", "-pthread"))
+    if lib is None:
+        return None
+    fn = lib.qc_lanes
+    P = ctypes.POINTER
+    fn.argtypes = [P(ctypes.c_double), P(ctypes.c_double), P(ctypes.c_double), P(ctypes.c_int),
+                   ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_int]
+    fn.restype = ctypes.c_longlong
+    fn._lib = lib  # keep the library loaded with the function
+    return fn
 
 
 _BUFFERS = threading.local()

@@ -302,7 +302,9 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
         Build the plant, controller and scenario numbers into the compiled
         code (only the gains and initial states stay inputs): faster per
         step, at the price of one compilation per distinct set of numbers.
-        Used by :func:`quadctl.tune`; ignored when the runs' parameters differ.
+        With a C compiler, the runs are rolled four at a time in SIMD lanes
+        (:meth:`ClosedLoop.specialized_until`).  Used by
+        :func:`quadctl.tune`; ignored when the runs' parameters differ.
     stop_above : array_like, shape (B,), optional
         Permission to stop early (with ``specialize=True``): run ``i`` may
         stop once its running cost is above ``stop_above[i]``, and its cost
@@ -344,8 +346,10 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
             stop_above = None
     stopped = np.zeros(B, dtype=bool)
     same_p = len(P) == 1 or np.all(P == P[0])
-    if specialize and same_p and stop_above is not None and cl.chunk_steps():
-        ZR, stopped, _ = cl.specialized_until(P[0], PC, S, Z0, K, stop_above, w)
+    if specialize and same_p and (cl.lane_roll(P[0], PC, S) or (stop_above is not None
+                                                                 and cl.chunk_steps())):
+        bound = np.full(B, np.inf) if stop_above is None else stop_above
+        ZR, stopped, _ = cl.specialized_until(P[0], PC, S, Z0, K, bound, w)
     elif specialize and same_p:
         f = cl.specialized_final(P[0], PC, S, B, w)
         (ZR,) = _call(f, [Z0, K], [(B, len(cl.final_index))])
