@@ -495,3 +495,57 @@ def test_expression_and_describe():
         assert piece in text
     exact = smc.describe(QuadrotorModel(fidelity="exact"))
     assert "fidelity='exact'" in exact
+
+
+@pytest.mark.parametrize("switching", ["sign", "saturation"])
+def test_degree_reading_equals_the_typed_law_in_degrees(switching):
+    """``error_units="deg"``: eqs 4.48-4.50 evaluated with the angles, rates
+    and references in degrees (``S = 180/pi``), the resulting degree-unit
+    command divided by ``S``; the altitude law (metres) is unchanged.  In
+    the typed law that is ``k1 -> k1 / S`` and ``sw(s) -> sw(S s)`` for the
+    three angle channels."""
+    S = 180.0 / math.pi
+    layer = 0.05
+    model = QuadrotorModel()
+    smc = SlidingMode(model, switching=switching, boundary_layer=layer, error_units="deg")
+    f = smc.function()
+    rng = np.random.default_rng(11)
+    kv, pv = smc.gains.to_vector(), model.params.to_vector()
+    g = smc.gains
+    g_deg = SMCGains(**{**g.to_dict(), "roll_k1": g.roll_k1 / S, "pitch_k1": g.pitch_k1 / S,
+                        "yaw_k1": g.yaw_k1 / S})
+    calls = []
+
+    def sw(s):
+        scale = S if len(calls) % 4 < 3 else 1.0       # roll, pitch, yaw, then altitude
+        calls.append(s)
+        if switching == "sign":
+            return np.sign(scale * s)
+        return np.clip(scale * s / layer, -1.0, 1.0)
+
+    for _ in range(200):
+        x, R = random_case(rng)
+        R[:4, :2] *= 0.01         # small errors: the degree boundary layer is crossed
+        Or = rng.uniform(-500.0, 500.0)
+        U = np.asarray(f(x, R, kv, pv, Or)).ravel()
+        U_ref = thesis_smc(x, R, g_deg, model.params, Or, sw=sw)
+        assert np.max(np.abs(U - U_ref) / (1.0 + np.abs(U_ref))) < 1e-9
+    rad = SlidingMode(model, switching=switching, boundary_layer=layer)
+    assert rad.structure_key() != smc.structure_key()
+    with pytest.raises(ValueError, match="error_units"):
+        SlidingMode(error_units="grad")
+
+
+def test_degree_reading_follows_the_reaching_law_in_degrees(ideal):
+    """On ideal actuators the degree reading's roll obeys
+    ``s_D' = -k1 sign(s_D) - k2 s_D`` in deg/s: before the surface is reached,
+    ``s_D(t) = (s_D(0) - k1/k2) exp(-k2 t) + k1/k2`` for ``s_D(0) < 0``."""
+    S = 180.0 / math.pi
+    smc = SlidingMode(error_units="deg")
+    r = simulate(ideal, smc, Scenario.tilt(15, t_final=0.5))
+    s = smc.sliding_surface(r)["roll"] * S
+    c, k1, k2 = smc.gains.roll_c, smc.gains.roll_k1, smc.gains.roll_k2
+    s0 = -c * 15.0
+    expected = (s0 - k1 / k2) * np.exp(-k2 * r.t) + k1 / k2
+    assert s[0] == pytest.approx(s0, rel=1e-9)
+    assert np.max(np.abs(s - expected)) < 1e-3 * abs(s0)

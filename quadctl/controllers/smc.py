@@ -46,12 +46,14 @@ import casadi as ca
 from .base import Gains, channel_gains, gain
 from .derived import LAW_CHANNELS, DerivedLaw, LyapunovTrace
 
-__all__ = ["SlidingMode", "SMCGains", "SMC_PRESETS", "LyapunovTrace", "SWITCHING"]
+__all__ = ["SlidingMode", "SMCGains", "SMC_PRESETS", "LyapunovTrace", "SWITCHING", "ERROR_UNITS"]
 
 CHANNELS: tuple[str, ...] = tuple(c.name for c in LAW_CHANNELS)
 """Controlled channels (roll, pitch, yaw, altitude), the order of all per-channel vectors."""
 SWITCHING = ("sign", "saturation", "tanh")
 """Switching functions ``sw(s)`` of the reaching law."""
+ERROR_UNITS = ("rad", "deg")
+"""Units the angle channels' law is written in (``error_units``)."""
 
 
 # =============================================================================
@@ -142,9 +144,16 @@ class SlidingMode(DerivedLaw):
     tilt_guard : float
         Lower bound on ``cos(phi) cos(theta)`` in the altitude input gain,
         in ``(0, 1]``.
-    saturation : {None, "priority"}
-        ``"priority"``: command only a wrench the rotors can deliver
-        (attitude priority, see :class:`~quadctl.controllers.derived.DerivedLaw`).
+    error_units : {"rad", "deg"}
+        Units of the angle channels' law (a reading: the thesis does not
+        say).  ``"rad"``: eqs 4.42-4.50 in SI units (as printed).  ``"deg"``:
+        the same law with the angles, rates and accelerations in degrees
+        (a Simulink model built in degrees): with ``S = 180 / pi``,
+        ``e_D = S e``, ``s_D = S s`` and the commanded acceleration
+        ``v_D = S (y_d'' + c e' + k2 s) + k1 sw(s_D)`` [deg/s^2], i.e.
+        ``v = y_d'' + c e' + (k1 / S) sw(S s) + k2 s`` [rad/s^2]: Table
+        5.15's ``k1`` then acts in deg/s^2 and the boundary layer in deg/s.
+        The altitude law is in metres either way.
 
     Examples
     --------
@@ -172,12 +181,15 @@ class SlidingMode(DerivedLaw):
 
     def __init__(self, model=None, gains=None, *, switching: str = "sign",
                  boundary_layer=0.05, omega_r_iterations: int = 2, tilt_guard: float = 0.2,
-                 saturation=None):
+                 error_units: str = "rad"):
         super().__init__(model, gains, omega_r_iterations=omega_r_iterations,
-                         tilt_guard=tilt_guard, saturation=saturation)
+                         tilt_guard=tilt_guard)
         if switching not in SWITCHING:
             raise ValueError(f"switching must be one of {SWITCHING}, got {switching!r}")
+        if error_units not in ERROR_UNITS:
+            raise ValueError(f"error_units must be one of {ERROR_UNITS}, got {error_units!r}")
         self.switching = switching
+        self.error_units = error_units
         if isinstance(boundary_layer, dict):
             unknown = set(boundary_layer) - set(CHANNELS)
             if unknown:
@@ -206,7 +218,7 @@ class SlidingMode(DerivedLaw):
         False
         """
         return super().structure_key() + (
-            self.switching, tuple(sorted(self.boundary_layer.items())))
+            self.switching, tuple(sorted(self.boundary_layer.items())), self.error_units)
 
     # -- derivation -----------------------------------------------------------
     def _switch(self, s, ch):
@@ -241,7 +253,9 @@ class SlidingMode(DerivedLaw):
             ch = c.name
             ei, dei, ddr = self.tracking_error(x, R, c)
             si = K[f"{ch}_c"] * ei + dei
-            vi = ddr + K[f"{ch}_c"] * dei + K[f"{ch}_k1"] * self._switch(si, ch) \
+            # error_units="deg": the law in degrees, v = v_D / S (see the class docstring)
+            S = c.scale if (self.error_units == "deg" and c.is_angle) else 1.0
+            vi = ddr + K[f"{ch}_c"] * dei + K[f"{ch}_k1"] / S * self._switch(S * si, ch) \
                 + K[f"{ch}_k2"] * si
             e.append(ei), de.append(dei), s.append(si), v.append(vi)
         U, parts = self.solve_wrench(model, x, p, ca.vertcat(*v), omega_r, split=split)
@@ -290,7 +304,11 @@ class SlidingMode(DerivedLaw):
     def _describe_notes(self):
         sw = {"sign": "sign(s)", "saturation": "fmin(fmax(s/phi, -1), 1)",
               "tanh": "tanh(s/phi)"}[self.switching]
-        return [f"sw(s) = {sw}"]
+        notes = [f"sw(s) = {sw}"]
+        if self.error_units == "deg":
+            notes.append("angle law in degrees: v = y_d'' + c e' + (k1/S) sw(S s) + k2 s, "
+                         "S = 180/pi")
+        return notes
 
     # -- numeric evaluation -------------------------------------------------------
     def sliding_surface(self, result, ref=None, *, model=None) -> dict:
@@ -322,4 +340,6 @@ class SlidingMode(DerivedLaw):
         g = ", ".join(f"{k}={v:g}" for k, v in self.gains.to_dict().items())
         extra = "" if self.switching == "sign" else \
             f", boundary_layer={self.boundary_layer}"
+        if self.error_units != "rad":
+            extra += f", error_units={self.error_units!r}"
         return f"SlidingMode(switching={self.switching!r}{extra}, {g})"
