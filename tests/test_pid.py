@@ -161,10 +161,13 @@ def test_structure_key_has_every_option():
             opts = {name: v}
             if name == "b3":
                 opts["loop_output"] = "acceleration"
+            if name == "filter_start":
+                opts["derivative_filter"] = 100.0
             k = PID(**opts).structure_key()
             assert k not in seen, opts
             seen.add(k)
     assert PID(derivative_filter=50.0).structure_key() not in seen
+    assert PID(derivative_filter=100.0).structure_key() not in seen
     assert PID(loop_output="acceleration").readings()["loop_output"] == "acceleration"
 
 
@@ -174,5 +177,60 @@ def test_reading_validation():
             PID(**{name: "nonsense"})
     with pytest.raises(ValueError, match="b3"):
         PID(b3="l/Izz")                      # meaningless with the wrench output
+    with pytest.raises(ValueError, match="filter_start"):
+        PID(filter_start="zero")             # no filter, no filter state
     combos = list(itertools.product(*READING_OPTIONS.values()))
-    assert len(combos) == 2 * 2 * 3 * 2 * 2 * 2
+    assert len(combos) == 2 * 2 * 3 * 2 * 2 * 2 * 2
+
+
+@pytest.mark.parametrize("derivative", READING_OPTIONS["derivative"])
+def test_filter_start_sets_the_initial_filter_state(derivative):
+    """filter_start: "steady" starts the filter at the raw derivative (no
+    transient); "zero" starts the filtered signal at 0, so the derivative
+    estimate N (sig - x_f) starts at N sig(0), sig = r - y (error) or -y."""
+    rng = np.random.default_rng(8)
+    x0 = rng.uniform(-0.5, 0.5, 12)
+    x0[6] += 3.0
+    ref0 = {c: tuple(rng.uniform(-0.5, 0.5, 4)) for c in ("phi", "theta", "psi", "z", "x", "y")}
+    N = 40.0
+    idx = (0, 2, 4, 6)
+    names = ("phi", "theta", "psi", "z")
+    err = derivative == "error"
+    steady = PID(derivative=derivative, derivative_filter=N).initial_state(x0, ref0)
+    zero = PID(derivative=derivative, derivative_filter=N,
+               filter_start="zero").initial_state(x0, ref0)
+    np.testing.assert_allclose(steady[4:], [(ref0[n][1] if err else 0.0) - x0[i + 1]
+                                            for n, i in zip(names, idx)])
+    np.testing.assert_allclose(zero[4:], [N * ((ref0[n][0] if err else 0.0) - x0[i])
+                                          for n, i in zip(names, idx)])
+    assert not zero[:4].any() and not steady[:4].any()
+
+
+def test_filter_start_zero_is_simulinks_pid_block():
+    """filter_start="zero" reproduces Simulink's PID block with its default
+    initial conditions (integrator and filter at 0), written out by hand:
+    roll on ideal actuators with the acceleration output, phi'' = Kp e +
+    Ki int(e) + Kd N (e - x), x' = N (e - x), x(0) = 0, e = -phi, integrated
+    by scipy.  (Pitch and yaw rest at 0, so the coupling terms vanish.)"""
+    from scipy.integrate import solve_ivp
+
+    kp, ki, kd, N = 6.0, 1.1, 4.5, 100.0
+    g = PIDGains.preset("trial_and_error").replace(roll_kp=kp, roll_ki=ki, roll_kd=kd)
+    phi0 = math.radians(15)
+    sc = qc.Scenario(x0={"phi": phi0, "z": 3.0}, references={"phi": 0.0, "z": 3.0},
+                     t_final=2.0)
+    model = QuadrotorModel(ideal_actuators=True)
+    r = qc.simulate(model, PID(g, loop_output="acceleration", derivative_filter=N,
+                               filter_start="zero"), sc)
+
+    def f(t, y):
+        phi, dphi, ie, xs = y
+        e = -phi
+        return [dphi, kp * e + ki * ie + kd * N * (e - xs), e, N * (e - xs)]
+
+    sol = solve_ivp(f, (0, 2.0), [phi0, 0.0, 0.0, 0.0], t_eval=r.t, method="Radau",
+                    rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(r["phi"], sol.y[0], atol=2e-6)
+    # the kick: the steady start gives a different, slower first 0.1 s
+    s = qc.simulate(model, PID(g, loop_output="acceleration", derivative_filter=N), sc)
+    assert abs(s["phi"][100] - r["phi"][100]) > 1e-2

@@ -33,7 +33,16 @@ choice is a named option (a discrete reading, never a fitted constant):
 * ``form``: ``"parallel"`` (eq 4.6, ``Kp e + Ki int(e) + Kd e'``) or
   ``"ideal"`` (``Kp (e + Ki int(e) + Kd e')``, the ideal/ISA form);
 * ``error_units``: the angle errors in ``"rad"`` or in ``"deg"`` (the gains
-  then multiply degrees; altitude is in metres either way).
+  then multiply degrees; altitude is in metres either way);
+* ``filter_start`` (with ``derivative_filter`` only): where the derivative
+  filter starts.  ``"steady"``: at the unfiltered derivative of the initial
+  state (no start-up transient).  ``"zero"``: the filtered *error* starts at
+  0, the initial condition of Simulink's PID Controller block (its "Filter"
+  initial condition defaults to 0): the derivative term is
+  ``Kd N (e - x_f)`` with ``x_f' = N (e - x_f)``, ``x_f(0) = 0``, so a loop
+  that starts with an error ``e(0)`` gets the kick ``Kd N e(0) exp(-N t)``
+  (area ``Kd e(0)``) on top of the filtered derivative, as if the error had
+  stepped from 0 to ``e(0)`` at ``t = 0``.
 """
 
 from __future__ import annotations
@@ -59,6 +68,7 @@ READING_OPTIONS = {
     "derivative": ("error", "measurement"),
     "form": ("parallel", "ideal"),
     "error_units": ("rad", "deg"),
+    "filter_start": ("steady", "zero"),
 }
 """Every discrete reading option of :class:`PID` -> its allowed values
 (``derivative_filter``, a bandwidth or ``None``, is the one numeric option)."""
@@ -148,6 +158,11 @@ class PID(Controller):
         ``Kp e + Ki int(e) + Kd e'`` (eq 4.6) or ``Kp (e + Ki int(e) + Kd e')``.
     error_units : {"rad", "deg"}
         Unit of the angle errors the gains multiply.
+    filter_start : {"steady", "zero"}
+        Initial state of the derivative filters (module docstring):
+        ``"steady"`` (no start-up transient) or ``"zero"`` (Simulink's
+        default, a derivative kick ``Kd e(0)``).  Must be ``"steady"``
+        without ``derivative_filter``.
     output_limits : dict, optional
         Channel (``"roll"``, ``"pitch"``, ``"yaw"``, ``"altitude"``) ->
         ``(low, high)`` bounds of that loop's output.  The integrator of a
@@ -170,14 +185,14 @@ class PID(Controller):
     def __init__(self, gains=None, *, gravity: str = "tilt", derivative: str = "error",
                  derivative_filter: float | None = None, output_limits: dict | None = None,
                  loop_output: str = "wrench", b3: str = "1/Izz", form: str = "parallel",
-                 error_units: str = "rad"):
+                 error_units: str = "rad", filter_start: str = "steady"):
         super().__init__(gains)
         if gravity not in ("tilt", "constant", "none"):
             raise ValueError(f"gravity must be 'tilt', 'constant' or 'none', got {gravity!r}")
         if derivative not in ("error", "measurement"):
             raise ValueError(f"derivative must be 'error' or 'measurement', got {derivative!r}")
         for name, value in (("loop_output", loop_output), ("b3", b3), ("form", form),
-                            ("error_units", error_units)):
+                            ("error_units", error_units), ("filter_start", filter_start)):
             if value not in READING_OPTIONS[name]:
                 raise ValueError(f"{name} must be one of {READING_OPTIONS[name]}, got {value!r}")
         if loop_output == "wrench" and b3 != "1/Izz":
@@ -189,6 +204,9 @@ class PID(Controller):
                 raise ValueError(f"derivative_filter must be a positive bandwidth [rad/s] or None, "
                                  f"got {derivative_filter!r}")
             derivative_filter = float(derivative_filter)
+        elif filter_start != "steady":
+            raise ValueError(f"filter_start={filter_start!r} needs a derivative_filter "
+                             "(without one there is no filter state)")
         limits = {}
         for ch, lim in (output_limits or {}).items():
             if ch not in ATTITUDE_ALTITUDE:
@@ -206,6 +224,7 @@ class PID(Controller):
         self.b3 = b3
         self.form = form
         self.error_units = error_units
+        self.filter_start = filter_start
         names = tuple(f"int_{s}" for _, s, _ in _CH)
         if derivative_filter is not None:
             names += tuple(f"dfilt_{s}" for _, s, _ in _CH)
@@ -216,7 +235,7 @@ class PID(Controller):
         return super().structure_key() + (
             self.gravity, self.derivative, self.derivative_filter,
             tuple(sorted(self.output_limits.items())), self.loop_output, self.b3, self.form,
-            self.error_units)
+            self.error_units, self.filter_start)
 
     def readings(self) -> dict:
         """The reading options of this PID (module docstring), name -> value.
@@ -232,7 +251,8 @@ class PID(Controller):
         """
         return {"loop_output": self.loop_output, "b3": self.b3, "gravity": self.gravity,
                 "derivative": self.derivative, "derivative_filter": self.derivative_filter,
-                "form": self.form, "error_units": self.error_units}
+                "form": self.form, "error_units": self.error_units,
+                "filter_start": self.filter_start}
 
     def _to_input(self, ch, v, P):
         """The loop output ``v`` as the channel's input (``loop_output``)."""
@@ -288,12 +308,15 @@ class PID(Controller):
 
     def initial_state(self, x0, ref0):
         """Initial controller state: integrators at zero, derivative filters
-        at their steady value.
+        as ``filter_start`` says.
 
-        With ``derivative_filter`` set, each filter state starts at the
-        unfiltered derivative term of its loop at ``t = 0``
-        (``r'(0) - y'(0)`` for ``derivative="error"``, ``-y'(0)`` for
-        ``"measurement"``), so the filter adds no start-up transient.
+        With ``derivative_filter`` set and ``filter_start="steady"``, each
+        filter state starts at the unfiltered derivative term of its loop at
+        ``t = 0`` (``r'(0) - y'(0)`` for ``derivative="error"``, ``-y'(0)``
+        for ``"measurement"``), so the filter adds no start-up transient;
+        with ``filter_start="zero"`` the filtered signal starts at 0, so the
+        filter state (the derivative estimate ``N (e - x_f)``) starts at
+        ``N e(0)`` (``N (r(0) - y(0))``, or ``-N y(0)`` on the measurement).
 
         Parameters
         ----------
@@ -320,11 +343,20 @@ class PID(Controller):
         [0.0, 0.0, 0.0, 0.0]
         >>> PID(derivative_filter=100.0).initial_state(x0, ref0)[4:].tolist()
         [-0.5, 0.0, 0.0, 0.0]
+        >>> x0[0] = 0.25                                     # and rolled by 0.25 rad
+        >>> PID(derivative_filter=100.0, filter_start="zero").initial_state(x0, ref0)[4:].tolist()
+        [-25.0, 0.0, 0.0, 0.0]
         """
         xc = np.zeros(self.n_states)
         if self.derivative_filter is not None:
-            # start the filters at their steady value for the initial state
             for i, (_, s, ix) in enumerate(_CH):
-                dy = x0[ix + 1]
-                xc[4 + i] = (ref0.get(s, (0, 0))[1] - dy) if self.derivative == "error" else -dy
+                r = ref0.get(s, (0, 0))
+                y, dy = x0[ix], x0[ix + 1]
+                if self.filter_start == "steady":
+                    # the filters at their steady value for the initial state
+                    xc[4 + i] = (r[1] - dy) if self.derivative == "error" else -dy
+                else:
+                    # the filtered signal (error or -y) starts at 0: N (e(0) - 0)
+                    sig = (r[0] - y) if self.derivative == "error" else -y
+                    xc[4 + i] = self.derivative_filter * sig
         return xc
