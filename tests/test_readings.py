@@ -84,13 +84,22 @@ def test_backstepping_as_printed_reproduces_tables_5_6_to_5_8():
 
 
 def test_the_reproduction_readings_are_the_chosen_ones():
-    """Sliding mode: the readings score within TIE of each other, so the
-    printed law is kept; PID: the reproduction's reading (acceleration output)
-    is closer to Tables 5.1-5.4 than eqs 4.7-4.10 as printed and than
-    quadctl's wrench-output PID, and its overshoots are within 5 pp on average."""
+    """Sliding mode: the switching and sampling readings score within TIE of
+    each other, the degree reading is clearly closer than SI units, so the
+    reproduction is the printed law in degrees (one option changed); PID: the
+    reproduction's reading (acceleration output) is closer to Tables 5.1-5.4
+    than eqs 4.7-4.10 as printed and than quadctl's wrench-output PID, and
+    its overshoots are within 5 pp on average."""
     smc = rd.rank_readings("smc")
-    assert rd.chosen("smc", smc).reading == rd.REPRODUCTION["smc"] == rd.AS_PRINTED["smc"]
-    assert smc[-1].distance - smc[0].distance < 0.02
+    assert rd.chosen("smc", smc).reading == rd.REPRODUCTION["smc"]
+    assert rd.REPRODUCTION["smc"].as_dict == {**rd.AS_PRINTED["smc"].as_dict,
+                                              "error_units": "deg"}
+    by_units = {}
+    for s in smc:
+        by_units.setdefault(s.reading.as_dict["error_units"], []).append(s.distance)
+    for units, d in by_units.items():
+        assert max(d) - min(d) < rd.TIE, units
+    assert max(by_units["deg"]) < min(by_units["rad"]) - rd.TIE
     ours = rd.score_reading(rd.REPRODUCTION["pid"])
     for other in (rd.AS_PRINTED["pid"], rd.QUADCTL_VARIANTS["pid"]):
         assert ours.distance < rd.score_reading(other).distance - 0.05
@@ -106,6 +115,9 @@ def test_disturbance_sizes_agree_with_what_the_thesis_states():
     est = rd.estimate_disturbances()
     assert Z_FORCE == pytest.approx(est.z_force, abs=0.005)
     assert 0 < ROLL_TORQUE < est.roll_torque_max
+    # inside the bound of the degree reading too (k1 in deg/s^2 rejects less)
+    deg = rd.estimate_disturbances(smc=rd.REPRODUCTION["smc"])
+    assert 0 < ROLL_TORQUE < deg.roll_torque_max < est.roll_torque_max
     bs = rd.AS_PRINTED["backstepping"]
     r = simulate(bs.model(), bs.controller(), bs.scenario())
     assert stepinfo(r)["z"].SettlingTime == pytest.approx(

@@ -24,11 +24,12 @@ the first: a reading replaces the printed law only when it is clearly closer.
 ==================  ===================================================================
 law                 reading options (:data:`READING_SPACE`)
 ==================  ===================================================================
-``"pid"``           ``loop_output`` + ``b3``, ``gravity``, ``derivative_filter``,
-                    ``form``, ``error_units`` (:class:`~quadctl.PID`)
+``"pid"``           ``loop_output`` + ``b3``, ``gravity``, ``derivative_filter`` +
+                    ``filter_start``, ``form``, ``error_units`` (:class:`~quadctl.PID`)
 ``"backstepping"``  ``level`` + ``z5`` (:class:`~quadctl.Backstepping`)
-``"smc"``           ``switching``, ``sampling`` (:class:`~quadctl.SlidingMode`; the
-                    sampling is the scenario's ``sample_and_hold``)
+``"smc"``           ``switching``, ``sampling``, ``error_units``
+                    (:class:`~quadctl.SlidingMode`; the sampling is the
+                    scenario's ``sample_and_hold``)
 ==================  ===================================================================
 
 ``derivative="error"`` and ``"measurement"`` give the same command on the
@@ -42,7 +43,7 @@ Examples
 >>> len(readings("backstepping")), AS_PRINTED["backstepping"].label
 (3, 'level=voltage, z5=wrench')
 >>> len(readings("pid")), len(readings("pid", quick=True))
-(72, 13)
+(108, 17)
 """
 
 from __future__ import annotations
@@ -91,7 +92,9 @@ READING_SPACE = {
         # (loop_output, b3): b3 is only meaningful for an acceleration output
         "output": (("wrench", "1/Izz"), ("acceleration", "1/Izz"), ("acceleration", "l/Izz")),
         "gravity": ("tilt", "constant", "none"),
-        "derivative_filter": (None, SIMULINK_DERIVATIVE_FILTER),
+        # (derivative_filter, filter_start): where the filter starts only matters with one
+        "derivative_filter": ((None, "steady"), (SIMULINK_DERIVATIVE_FILTER, "steady"),
+                              (SIMULINK_DERIVATIVE_FILTER, "zero")),
         "form": ("parallel", "ideal"),
         "error_units": ("rad", "deg"),
     },
@@ -102,6 +105,7 @@ READING_SPACE = {
     "smc": {
         "switching": ("sign", "saturation", "tanh"),
         "sampling": ("continuous", "zoh"),
+        "error_units": ("rad", "deg"),
     },
 }
 """Each law's reading dimensions -> their values (the study enumerates the product)."""
@@ -110,14 +114,15 @@ READING_SPACE = {
 def _options_of(law, point):
     """Constructor options (and the sampling) of one point of a law's space."""
     if law == "pid":
-        (lo, b3), grav, filt, form, units = point
+        (lo, b3), grav, (filt, start), form, units = point
         return (("loop_output", lo), ("b3", b3), ("gravity", grav),
-                ("derivative_filter", filt), ("form", form), ("error_units", units))
+                ("derivative_filter", filt), ("filter_start", start), ("form", form),
+                ("error_units", units))
     if law == "backstepping":
         ((level, z5),) = point
         return (("level", level),) + ((("z5", z5),) if z5 is not None else ())
-    sw, sampling = point
-    return (("switching", sw), ("sampling", sampling))
+    sw, sampling, units = point
+    return (("switching", sw), ("sampling", sampling), ("error_units", units))
 
 
 @dataclass(frozen=True)
@@ -230,7 +235,8 @@ def readings(law: str, *, quick: bool = False) -> tuple:
     quick : bool
         PID only: one option changed at a time from quadctl's PID
         (:data:`QUADCTL_VARIANTS`), and the acceleration output with each
-        gravity compensation (13 readings instead of 72), for the quick study.
+        gravity compensation and derivative filter (17 readings instead of
+        108), for the quick study.
 
     Returns
     -------
@@ -239,7 +245,7 @@ def readings(law: str, *, quick: bool = False) -> tuple:
     Examples
     --------
     >>> [r.label for r in readings("smc")][:2]
-    ['switching=sign, sampling=continuous', 'switching=sign, sampling=zoh']
+    ['switching=sign, sampling=continuous, error_units=rad', 'switching=sign, sampling=continuous, error_units=deg']
     """
     if law not in LAWS:
         raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -252,7 +258,7 @@ def readings(law: str, *, quick: bool = False) -> tuple:
                 p = list(base)
                 p[i] = v
                 points.append(tuple(p))
-        # the acceleration output with each gravity compensation, filtered or not
+        # the acceleration output with each gravity compensation and derivative filter
         points += [(space["output"][1], g, f, "parallel", "rad") for g in space["gravity"]
                    for f in space["derivative_filter"]]
         seen, out = set(), []
@@ -268,10 +274,12 @@ def readings(law: str, *, quick: bool = False) -> tuple:
 
 AS_PRINTED = {
     "pid": Reading("pid", (("loop_output", "wrench"), ("b3", "1/Izz"), ("gravity", "none"),
-                           ("derivative_filter", None), ("form", "parallel"),
+                           ("derivative_filter", None), ("filter_start", "steady"),
+                           ("form", "parallel"),
                            ("error_units", "rad"))),
     "backstepping": Reading("backstepping", (("level", "voltage"), ("z5", "wrench"))),
-    "smc": Reading("smc", (("switching", "sign"), ("sampling", "continuous"))),
+    "smc": Reading("smc", (("switching", "sign"), ("sampling", "continuous"),
+                           ("error_units", "rad"))),
 }
 """Each law as chapter 4 prints it: eqs 4.6-4.10 (``U`` is the PID output,
 no hover term), eqs 4.34-4.40 (five steps, eq 4.35's wrench error), eqs
@@ -279,10 +287,12 @@ no hover term), eqs 4.34-4.40 (five steps, eq 4.35's wrench error), eqs
 
 QUADCTL_VARIANTS = {
     "pid": Reading("pid", (("loop_output", "wrench"), ("b3", "1/Izz"), ("gravity", "tilt"),
-                           ("derivative_filter", None), ("form", "parallel"),
+                           ("derivative_filter", None), ("filter_start", "steady"),
+                           ("form", "parallel"),
                            ("error_units", "rad"))),
     "backstepping": Reading("backstepping", (("level", "voltage"), ("z5", "acceleration"))),
-    "smc": Reading("smc", (("switching", "saturation"), ("sampling", "continuous"))),
+    "smc": Reading("smc", (("switching", "saturation"), ("sampling", "continuous"),
+                           ("error_units", "rad"))),
 }
 """quadctl's improved variants, shown next to the thesis's laws: the PID with
 tilt-compensated hover thrust (quadctl's earlier default), the backstepping
@@ -295,9 +305,11 @@ REPRODUCTION = {
     "pid": Reading("pid", (("loop_output", "acceleration"), ("b3", "1/Izz"),
                            ("gravity", "tilt"),
                            ("derivative_filter", SIMULINK_DERIVATIVE_FILTER),
-                           ("form", "parallel"), ("error_units", "rad"))),
+                           ("filter_start", "steady"), ("form", "parallel"),
+                           ("error_units", "rad"))),
     "backstepping": AS_PRINTED["backstepping"],
-    "smc": AS_PRINTED["smc"],
+    "smc": Reading("smc", (("switching", "sign"), ("sampling", "continuous"),
+                           ("error_units", "deg"))),
 }
 """The readings the reproduction's sections use when they are not given
 theirs: what :func:`chosen` picks from the full rankings (the study ranks
@@ -517,8 +529,10 @@ two- or three-digit numbers resolve)."""
 
 
 def chosen(law: str, scores) -> ReadingScore:
-    """The reading the reproduction uses: the best, or the law as printed if
-    it scores within :data:`TIE` of the best.
+    """The reading the reproduction uses: the law as printed if it scores
+    within :data:`TIE` of the best, else the best; of readings the ranking
+    cannot tell apart (the same mean distance to three digits), the one that
+    changes the fewest options of the law as printed.
 
     Parameters
     ----------
@@ -535,12 +549,21 @@ def chosen(law: str, scores) -> ReadingScore:
     >>> a, b = AS_PRINTED["smc"], QUADCTL_VARIANTS["smc"]
     >>> chosen("smc", [ReadingScore(b, 0, 0, 0, 0.148), ReadingScore(a, 0, 0, 0, 0.149)]).reading == a
     True
+    >>> c, d = readings("smc")[3], REPRODUCTION["smc"]       # zoh and continuous, in degrees
+    >>> chosen("smc", [ReadingScore(c, 0, 0, 0, 0.1141), ReadingScore(d, 0, 0, 0, 0.1143),
+    ...                ReadingScore(a, 0, 0, 0, 0.139)]).reading == d
+    True
     """
     best = scores[0]
     printed = next((s for s in scores if s.reading == AS_PRINTED[law]), None)
     if printed is not None and printed.distance <= best.distance + TIE:
         return printed
-    return best
+    # readings the ranking cannot tell apart (the same mean distance to the three
+    # digits it shows): the one that changes the fewest options of the printed law
+    same = [s for s in scores if round(s.distance, 3) == round(best.distance, 3)]
+    base = AS_PRINTED[law].as_dict
+    return min(same, key=lambda s: (sum(v != base.get(k) for k, v in s.reading.options),
+                                    s.distance))
 
 
 def ranking_table(law: str, scores, *, top: int | None = None) -> Table:
@@ -564,7 +587,7 @@ def ranking_table(law: str, scores, *, top: int | None = None) -> Table:
     >>> r = AS_PRINTED["smc"]
     >>> t = ranking_table("smc", [ReadingScore(r, 0.1, 0.2, 0.0, 0.05)])
     >>> t.cells[0][1], t.cells[0][-1]
-    ('switching=sign, sampling=continuous', 'as printed; used')
+    ('switching=sign, sampling=continuous, error_units=rad', 'as printed; used')
     """
     marks = {AS_PRINTED[law]: "as printed", QUADCTL_VARIANTS[law]: "quadctl variant"}
     used = chosen(law, scores).reading if len(scores) else None
@@ -585,7 +608,8 @@ def ranking_table(law: str, scores, *, top: int | None = None) -> Table:
                          "options the thesis leaves open; mean over the published settling, "
                          "rise and overshoot entries; ranked by the mean per-entry distance; "
                          f"'used': the reproduction's reading (the law as printed when within "
-                         f"{TIE:g} of the best).",
+                         f"{TIE:g} of the best; of readings with the same mean distance to three "
+                         f"digits, the one that changes the fewest printed options).",
                  fmt=".3g")
 
 

@@ -11,11 +11,16 @@ say (:func:`quadctl.thesis.readings.estimate_disturbances` re-measures both):
   the pulse at 7 s: the pulse took the altitude out of its 2 % band and it
   came back 0.42 s after the onset.  Eqs 4.34-4.40 with Table 5.10's gains
   do that for a pulse of 0.247 N.
-* roll: a body torque of 0.005 N m (a 0.022 N push at the arm's end).
+* roll: a body torque of 0.001 N m (a 0.0043 N push at the arm's end).
   Table 5.11 gives the sliding-mode roll a settling time of 2.69 s although
   the roll pulse comes at 7 s, so the pulse never took the roll out of its
-  2 % band again: with Table 5.15's gains that holds for pulses below
-  0.0070 N m; 0.005 N m is a round size inside that bound.
+  2 % band again.  How large a pulse that allows depends on the reading of
+  the law: with Table 5.15's gains, below 0.0070 N m for eqs 4.42-4.50 in
+  SI units (as printed) and below 0.0018 N m for the same law written in
+  degrees (``error_units="deg"``, where ``k1`` acts in deg/s^2).  0.001 N m
+  is a round size inside the bound of every reading the study scores, so
+  below it the pulse changes no entry of Tables 5.11-5.14 and cannot decide
+  between the readings.
 
 Every study scenario carries both disturbance slots (with zero magnitude
 where a scenario has none), so all scenarios share one compiled closed loop
@@ -34,8 +39,9 @@ __all__ = ["Z_FORCE", "ROLL_TORQUE", "PULSE", "REALISTIC_OMEGA_MAX", "study_scen
 _P = QuadrotorParams()
 Z_FORCE = -0.25
 """Altitude disturbance [N] (downward; from Table 5.9, see the module docstring)."""
-ROLL_TORQUE = 0.005
-"""Roll disturbance [N m] (below the bound Table 5.11 implies, module docstring)."""
+ROLL_TORQUE = 0.001
+"""Roll disturbance [N m] (below the bound Table 5.11 implies under every
+reading of the sliding-mode law, module docstring)."""
 PULSE = 0.2
 """Disturbance duration [s]."""
 REALISTIC_OMEGA_MAX = round((2.0 ** 0.5) * _P.hover_speed)
