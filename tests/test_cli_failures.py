@@ -288,7 +288,7 @@ def test_tune_sigint_in_a_real_process(tmp_path):
 # reproduce: interruption, failed sections, the output folder
 # ----------------------------------------------------------------------------
 _STEPS = ("section_pid", "section_backstepping", "section_smc", "section_comparison",
-          "section_embedded")
+          "section_beyond", "section_embedded")
 
 
 def _toy(key):
@@ -340,7 +340,7 @@ def test_reproduce_interrupted_writes_a_marked_report_and_exits_130(tmp_path, ca
     assert "INTERRUPTED" in md[0]
     top = "\n".join(md[:6])
     assert "**INTERRUPTED**" in top and "5.2 backstepping" in top
-    assert "not run: 5.3 sliding mode, 5.4 comparison, embedded cost" in top
+    assert "not run: 5.3 sliding mode, 5.4 comparison, beyond the thesis, embedded cost" in top
     assert "Budget used: no tuning" in top
     assert (out / "tables" / "pid_table.csv").exists()
     assert not (out / "tables" / "backstepping_table.csv").exists()

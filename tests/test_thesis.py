@@ -103,6 +103,23 @@ def test_claim_55_degrees(report):
             assert (status == "recovers") == all(_num(v) is not None for v in settling)
 
 
+def test_beyond_the_thesis_section(report):
+    """One Table and two figures; with rotor limits the saturation-aware laws recover from
+    at least the tilts the plain laws do (a kept torque can only help levelling)."""
+    md = (report / "report.md").read_text(encoding="utf-8")
+    assert "## Beyond the thesis: which law works where" in md
+    rows = _csv(report, "beyond_the_thesis")
+    head, body = rows[0], {r[0]: r for r in rows[1:]}
+    assert sorted(body) == ["Backstepping", "PID", "Sliding mode"]
+    limited = head.index("largest tilt, limited (deg)")
+    aware = head.index("largest tilt, limited, saturation-aware (deg)")
+    assert body["PID"][aware] == "—"
+    for law in ("Sliding mode", "Backstepping"):
+        assert float(body[law][aware]) >= float(body[law][limited])
+    for name in ("beyond_recoverable_tilt", "beyond_success_and_cost"):
+        assert (report / "figures" / f"{name}.png").exists()
+
+
 def test_report_leads_with_the_findings(report):
     """report.md's first section judges the thesis's claims, on one screen, and every
     status of a run that does not recover names what it does instead."""
@@ -282,13 +299,14 @@ def test_reproduce_reports_a_failing_section_and_keeps_the_others(tmp_path, monk
     def broken(config, *, progress=None, **kw):
         raise RuntimeError("boom")
 
-    for name in ("section_pid", "section_backstepping", "section_smc", "section_embedded"):
+    for name in ("section_pid", "section_backstepping", "section_smc", "section_beyond",
+                 "section_embedded"):
         monkeypatch.setattr(report, name, toy(name.split("_", 1)[1]))
     monkeypatch.setattr(report, "section_comparison", broken)
     study = report.reproduce(tmp_path / "out", quick=True, progress=False)
     assert study.errors == (("5.4 comparison", "RuntimeError: boom"),)
-    assert [s.key for s in study.sections] == ["pid", "backstepping", "smc", "embedded",
-                                                "distance", "findings"]
+    assert [s.key for s in study.sections] == ["pid", "backstepping", "smc", "beyond",
+                                                "embedded", "distance", "findings"]
     md = (tmp_path / "out" / "report.md").read_text(encoding="utf-8")
     assert "**Sections that failed**" in md and "RuntimeError: boom" in md
     for key in ("pid", "backstepping", "smc", "embedded"):

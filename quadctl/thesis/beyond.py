@@ -1,0 +1,350 @@
+"""Beyond the thesis: which law holds up, measured rather than sampled.
+
+Chapter 5 compares PID, sliding mode and backstepping at a handful of points
+(three masses, two initial tilts).  :func:`section_beyond` measures instead,
+for the three laws as the study reads them (:mod:`quadctl.thesis.readings`):
+
+* the **success rate under uncertainty**: a Monte-Carlo campaign
+  (:func:`~quadctl.campaigns.montecarlo`) over plant masses uniform in
+  550-650 g and each inertia uniform within +-10 % of Table 3.1 on the
+  15-degree scenario, with its 95 % Wilson interval (rotor speeds
+  unlimited, as the thesis simulates);
+* the **largest recoverable tilt** (:func:`~quadctl.campaigns.region_of_attraction`):
+  initial roll and pitch swept, hover at 3 m commanded to 4 m, with
+  unlimited rotor speeds, with the rotor speeds limited to a thrust-to-weight ratio of 2
+  (each rotor clipped), and with those limits and the saturation-aware laws
+  (``saturation="priority"``: the wrench the law hands on is made feasible
+  with attitude priority; PID has no such option);
+* **tuned for robustness**: the gains :func:`~quadctl.campaigns.robust_tune`
+  finds for the expected cost over a sample of the mass and inertia range,
+  started from the thesis's gains, against those gains.
+
+One Table (``"beyond the thesis"``) and two figures (the recoverable tilts,
+the success rates and the costs).  The budget follows the study's
+(:data:`BUDGETS`): the quick run uses small samples and a coarse grid.
+
+Examples
+--------
+>>> BUDGETS["quick"].roa_angles
+(0.0, 30.0, 60.0, 80.0)
+>>> sorted(UNCERTAINTY)
+['Ixx', 'Iyy', 'Izz', 'mass']
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..campaigns import Uniform, montecarlo, region_of_attraction, robust_tune
+from ..controllers.backstepping import Backstepping
+from ..controllers.pid import PID
+from ..controllers.smc import SlidingMode
+from ..model import QuadrotorModel
+from ..params import QuadrotorParams
+from ..tables import Table
+from .scenarios import REALISTIC_OMEGA_MAX, study_scenario
+from .study import Block, Section, StudyConfig, _reading_options
+
+__all__ = ["section_beyond", "BeyondSection", "BeyondBudget", "BUDGETS", "UNCERTAINTY",
+           "LAWS", "ACTUATORS"]
+
+UNCERTAINTY = {"mass": Uniform(0.55, 0.65), "Ixx": Uniform(-0.1, 0.1, relative=True),
+               "Iyy": Uniform(-0.1, 0.1, relative=True), "Izz": Uniform(-0.1, 0.1, relative=True)}
+"""The plant uncertainty of the campaign and of the robust tuning: mass
+550-650 g (the thesis's range), each inertia within +-10 %."""
+
+LAWS = ("PID", "Sliding mode", "Backstepping")
+"""The laws of the section, in the order of its rows."""
+
+ACTUATORS = ("unlimited", "limited", "limited, saturation-aware")
+"""The actuator models of the region of attraction (columns of the Table):
+rotor speeds unlimited (each rotor still at least 0: the campaign's plant,
+with the thesis's unlimited actuators but no negative thrust), limited to a
+thrust-to-weight ratio of 2 with each rotor clipped, and limited with the
+saturation-aware laws."""
+
+
+@dataclass(frozen=True)
+class BeyondBudget:
+    """Sample sizes of the section.
+
+    Attributes
+    ----------
+    mc_samples : int
+        Monte-Carlo samples per law.
+    roa_angles : tuple of float
+        Initial roll and pitch angles of the grid [deg].
+    tune_samples : int
+        Plants the robust tuning averages over.
+    tune_budget : tuple of int
+        ``(popsize, maxiter)`` of each robust tuning (APSO).
+    """
+
+    mc_samples: int
+    roa_angles: tuple
+    tune_samples: int
+    tune_budget: tuple
+
+
+BUDGETS = {
+    "quick": BeyondBudget(8, (0.0, 30.0, 60.0, 80.0), 2, (4, 2)),
+    "full": BeyondBudget(200, tuple(float(a) for a in range(0, 86, 5)), 8, (12, 10)),
+}
+"""The quick and the full budget of :func:`section_beyond`."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class BeyondSection(Section):
+    """The beyond-the-thesis section.
+
+    Attributes
+    ----------
+    campaigns : dict
+        Law -> :class:`~quadctl.campaigns.MonteCarloResult` (thesis gains).
+    roa : RegionOfAttraction
+        Labels ``"<law>, <actuators>"`` (:data:`ACTUATORS`).
+    robust : dict
+        Law -> :class:`~quadctl.campaigns.RobustTuning`.
+    """
+
+    campaigns: dict = field(default_factory=dict)
+    roa: object = None
+    robust: dict = field(default_factory=dict)
+
+
+def _laws(readings):
+    """Law -> (thesis-gains controller, saturation-aware one or None, voltage level?)."""
+    opts = _reading_options(readings)
+    smc = {k: v for k, v in opts["smc"].items() if k != "sampling"}
+    bs = dict(opts["backstepping"])
+    voltage = bs.get("level", "voltage") == "voltage"
+    return {"PID": (PID.preset("apso", **opts["pid"]), None, False),
+            "Sliding mode": (SlidingMode(**smc), SlidingMode(**smc, saturation="priority"),
+                             False),
+            "Backstepping": (Backstepping(**bs), Backstepping(**bs, saturation="priority"),
+                             voltage)}
+
+
+def _model(voltage, params=None):
+    """The plant: every rotor clipped to its limits (none by default), or voltage-driven."""
+    return QuadrotorModel(params, actuation="voltage" if voltage else "wrench")
+
+
+def _space(ctrl, law):
+    """Every gain, within a factor 3 of the thesis's value (log scale)."""
+    space = {}
+    for n in ctrl.gains_type.names():
+        v = float(getattr(ctrl.gains, n))
+        if v > 0:
+            space[n] = (v / 3.0, v * 3.0, "log")
+    return space
+
+
+def _ci(mc):
+    lo, hi = mc.confidence_interval(0.95)
+    return f"{100 * mc.success_rate:.0f} [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def _tilt(a):
+    return "none" if not math.isfinite(a) else f"{a:.0f}"
+
+
+def section_beyond(config: StudyConfig | None = None, *, readings=None,
+                   progress=None) -> BeyondSection:
+    """Beyond the thesis: success rate under uncertainty, recoverable tilt, robust gains.
+
+    Parameters
+    ----------
+    config : StudyConfig, optional
+        ``quick``: :data:`BUDGETS` ``["quick"]`` (else ``["full"]``); its
+        ``seed`` seeds the samples and the tunings, its ``jobs`` the threads.
+    readings : Mapping, optional
+        Law (``"pid"``, ``"backstepping"``, ``"smc"``) -> the options of its
+        reading, as :func:`~quadctl.thesis.study.section_comparison`.
+    progress : bool or quadctl._progress.Progress, optional
+
+    Returns
+    -------
+    BeyondSection
+        Table ``"beyond the thesis"``; figures ``"Beyond: recoverable tilt"``
+        and ``"Beyond: success and cost"``.
+
+    Examples
+    --------
+    >>> s = section_beyond(StudyConfig.make(quick=True))            # doctest: +SKIP
+    >>> print(s.tables["beyond the thesis"].to_markdown())          # doctest: +SKIP
+    """
+    from .._progress import Progress
+    from ..tuning import GainSpace
+
+    cfg = config or StudyConfig()
+    log = Progress.of(progress, "quadctl reproduce")
+    budget = BUDGETS["quick" if cfg.quick else "full"]
+    jobs = cfg.jobs
+    limited = QuadrotorParams(omega_max=REALISTIC_OMEGA_MAX)
+    laws = _laws(readings)
+    # the comparison's scenarios, models and laws: their compiled closed loops are shared
+    scenario = study_scenario(15)
+    template = study_scenario(0.0, name="level, z 3 -> 4 m")
+
+    # success rate under uncertainty (thesis gains, rotor speeds unlimited)
+    campaigns = {}
+    for law, (ctrl, _, voltage) in laws.items():
+        campaigns[law] = montecarlo(_model(voltage), ctrl, scenario,
+                                    budget.mc_samples, params=UNCERTAINTY, rng=cfg.seed,
+                                    workers=jobs, metrics=(), rotor=False, label=law)
+    log.write("beyond the thesis: " + ", ".join(
+        f"{law} {100 * mc.success_rate:.0f} %" for law, mc in campaigns.items())
+        + f" of {budget.mc_samples} plants recover")
+
+    # largest recoverable tilt
+    grid = {}
+    for law, (ctrl, sat, voltage) in laws.items():
+        grid[f"{law}, unlimited"] = (_model(voltage), ctrl)
+        grid[f"{law}, limited"] = (_model(voltage), ctrl, limited)
+        if sat is not None:  # the law knows its rotors' limits: they are its parameters
+            grid[f"{law}, limited, saturation-aware"] = (_model(voltage, limited), sat)
+    roa = region_of_attraction(grid, roll=budget.roa_angles, pitch=budget.roa_angles,
+                               scenario=template, rotor=False, workers=jobs)
+    tilts = {lab: roa.largest_tilt(lab) for lab in roa.labels}
+    log.write("beyond the thesis: largest recoverable tilt " + ", ".join(
+        f"{lab} {_tilt(a)}°" for lab, a in tilts.items()))
+
+    # tuned for robustness: expected cost over a sample of the range, from the thesis's gains
+    robust = {}
+    pop, iters = budget.tune_budget
+    for law, (ctrl, _, voltage) in laws.items():
+        sample = montecarlo(_model(voltage), ctrl, scenario,
+                            budget.tune_samples, params=UNCERTAINTY, rng=cfg.seed + 1,
+                            workers=jobs, metrics=(), rotor=False)
+        space = GainSpace(_space(ctrl, law))
+        x0 = space.from_gains([[getattr(ctrl.gains, n) for n in space.names]])[0]
+        robust[law] = robust_tune(sample, space, objective="mean", popsize=pop, maxiter=iters,
+                                  rng=cfg.seed, workers=jobs, x0=x0)
+    # the robust gains on the campaign's plants
+    validated = {}
+    for law, (ctrl, _, voltage) in laws.items():
+        validated[law] = montecarlo(_model(voltage),
+                                    ctrl.with_gains(robust[law].gains), scenario,
+                                    budget.mc_samples, params=UNCERTAINTY, rng=cfg.seed,
+                                    workers=jobs, metrics=(), rotor=False, label=law)
+
+    rows = []
+    for law in laws:
+        mc, rt, val = campaigns[law], robust[law], validated[law]
+        rows.append([law, _ci(mc), *[_tilt(tilts.get(f"{law}, {a}", math.nan))
+                                     if f"{law}, {a}" in tilts else "—" for a in ACTUATORS],
+                     float(np.mean(mc.cost)), float(np.mean(val.cost)), _ci(val)])
+    table = Table(
+        ["law", "success, thesis gains (%) [95 % CI]",
+         *[f"largest tilt, {a} (deg)" for a in ACTUATORS],
+         "mean cost, thesis gains", "mean cost, robust gains", "success, robust gains (%)"],
+        rows, title="Beyond the thesis: which law works where",
+        caption=(f"Success: {budget.mc_samples} plants (mass 550-650 g, each inertia within "
+                 f"+-10 %), the 15° scenario (15 s), rotor speeds unlimited; a run succeeds when "
+                 f"it does not diverge and every channel ends in its 2 % band; 95 % Wilson "
+                 f"interval. Largest tilt: every initial roll and pitch up to the angle on "
+                 f"the grid {list(budget.roa_angles)}° recovers (yaw 0, hover at 3 m commanded "
+                 f"to 4 m, 15 s); unlimited: no upper rotor-speed limit (each rotor at "
+                 f"least 0); limited: rotor speeds in [0, {REALISTIC_OMEGA_MAX}] rad/s "
+                 f"(thrust-to-weight 2); saturation-aware: saturation='priority' (torques "
+                 f"kept, collective thrust moved into range, from the rotor limits the law "
+                 f"believes). Robust gains: APSO ({pop} x {iters}) on the mean eq 5.1 cost "
+                 f"over {budget.tune_samples} plants of the same range, started from the "
+                 f"thesis's gains (each within a factor 3); costs on the campaign's plants."),
+        fmt=[None, None, None, None, None, ".4g", ".4g", None])
+    figures = {"Beyond: recoverable tilt": _tilt_figure(tilts),
+               "Beyond: success and cost": _success_figure(campaigns, validated)}
+    text = (
+        "Chapter 5 compares the three laws at a few points. Here each is measured over a "
+        "range: the share of plants in the thesis's mass range (and +-10 % inertia) it "
+        "recovers on, the largest initial tilt it recovers from with unlimited and with "
+        "rotor-limited actuators, and what tuning for the whole mass range (rather than at "
+        "one mass) gains. The saturation-aware laws hand on only a wrench the rotors can "
+        "deliver, with attitude priority: with every rotor clipped, the collective thrust "
+        "a tilted vehicle asks for (more than twice the weight beyond 45° of combined "
+        "tilt) uses up the rotors and leaves no torque to level it; kept torques level it "
+        "first.")
+    zi = QuadrotorModel().state_names.index("z")
+    offsets = {law: float(np.median(np.abs(mc.final_state[:, zi] - 4.0)))
+               for law, mc in campaigns.items()}
+    text += (" Under uncertainty the laws believe the nominal 650 g: a lighter or heavier "
+             "plant is a constant vertical force they do not know. The PID's integral removes "
+             "it (slowly), the sliding mode's switching term rejects it (it is smaller than the "
+             "switching gain), backstepping has neither and settles off 4 m. The median final "
+             "altitude error over the campaign's plants: " + ", ".join(
+                 f"{law} {1000 * v:.1f} mm" for law, v in offsets.items())
+             + " (the 2 % band is 20 mm).")
+    content = (Block("text", text), Block("table", "beyond the thesis"),
+               Block("figure", "Beyond: recoverable tilt"),
+               Block("figure", "Beyond: success and cost"))
+    findings = {"success_rate": {law: mc.success_rate for law, mc in campaigns.items()},
+                "largest_tilt": tilts, "altitude_offset": offsets,
+                "robust_cost": {law: (rt.initial_value, rt.value) for law, rt in robust.items()}}
+    return BeyondSection(key="beyond", title="Beyond the thesis: which law works where",
+                         content=content, tables={"beyond the thesis": table},
+                         figures=figures, findings=findings, campaigns=campaigns, roa=roa,
+                         robust=robust)
+
+
+def _pyplot():
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _tilt_figure(tilts):
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.5, 3.4))
+    w = 0.8 / len(ACTUATORS)
+    for j, act in enumerate(ACTUATORS):
+        vals = [tilts.get(f"{law}, {act}", math.nan) for law in LAWS]
+        xs = np.arange(len(LAWS)) + (j - (len(ACTUATORS) - 1) / 2) * w
+        h = [0.0 if not math.isfinite(v) else v for v in vals]
+        bars = ax.bar(xs, h, w, label=act)
+        for b, v, lab in zip(bars, vals, LAWS):
+            if f"{lab}, {act}" not in tilts:
+                ax.text(b.get_x() + w / 2, 1, "n/a", ha="center", va="bottom",
+                        fontsize="x-small")
+    ax.set_xticks(np.arange(len(LAWS)), LAWS)
+    ax.set_ylabel("largest recoverable tilt [deg]")
+    ax.set_ylim(0, 110)
+    ax.set_yticks(range(0, 91, 15))
+    ax.legend(fontsize="small", loc="upper center", ncol=len(ACTUATORS))
+    ax.set_title("Region of attraction: initial roll and pitch recovered from")
+    fig.tight_layout()
+    return fig
+
+
+def _success_figure(campaigns, validated):
+    plt = _pyplot()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.0, 3.4))
+    xs = np.arange(len(LAWS))
+    for off, res, lab, col in ((-0.2, campaigns, "thesis gains", "C0"),
+                               (0.2, validated, "robust gains", "C1")):
+        rate = np.array([100 * res[law].success_rate for law in LAWS])
+        ci = np.array([res[law].confidence_interval(0.95) for law in LAWS]) * 100
+        a1.bar(xs + off, rate, 0.4, yerr=[rate - ci[:, 0], ci[:, 1] - rate], capsize=3,
+               label=lab, color=col)
+        cost = [np.asarray(res[law].cost, float) for law in LAWS]
+        box = a2.boxplot([c[np.isfinite(c)] if np.isfinite(c).any() else [np.nan]
+                          for c in cost], positions=xs + off, widths=0.35, patch_artist=True,
+                         manage_ticks=False)
+        for patch in box["boxes"]:
+            patch.set_facecolor(col)
+            patch.set_alpha(0.6)
+    a1.set_xticks(xs, LAWS)
+    a1.set_ylabel("success rate [%] (95 % CI)")
+    a1.set_ylim(0, 125)
+    a1.set_yticks(range(0, 101, 20))
+    a1.legend(fontsize="small", loc="upper center", ncol=2)
+    a2.set_xticks(xs, LAWS)
+    a2.set_yscale("log")
+    a2.set_ylabel("cost (eq 5.1)")
+    a2.set_title("per plant: thesis gains (blue), robust gains (orange)", fontsize="small")
+    fig.suptitle("Mass 550-650 g, inertia +-10 %: success and cost", fontsize="medium")
+    fig.tight_layout()
+    return fig
