@@ -283,7 +283,7 @@ AS_PRINTED = {
 }
 """Each law as chapter 4 prints it: eqs 4.6-4.10 (``U`` is the PID output,
 no hover term), eqs 4.34-4.40 (five steps, eq 4.35's wrench error), eqs
-4.46-4.54 (``sign``, a continuous-time law)."""
+4.46-4.54 (``sign``, a continuous-time law, in SI units)."""
 
 QUADCTL_VARIANTS = {
     "pid": Reading("pid", (("loop_output", "wrench"), ("b3", "1/Izz"), ("gravity", "tilt"),
@@ -314,7 +314,12 @@ REPRODUCTION = {
 """The readings the reproduction's sections use when they are not given
 theirs: what :func:`chosen` picks from the full rankings (the study ranks
 again on every run and uses its own pick; the tests check these for the
-backstepping and sliding-mode laws)."""
+backstepping and sliding-mode laws).  The backstepping is the law as
+printed; the PID and the sliding mode are quadctl's readings: the PID's
+loop output a commanded acceleration with tilt-compensated hover thrust
+and Simulink's derivative filter, the sliding mode eqs 4.46-4.54 with the
+angle law in degrees (``error_units="deg"``: Table 5.15's ``k1`` in
+deg/s^2), clearly closer to Tables 5.11-5.14 than SI units."""
 
 
 FLOORS = {"SettlingTime": 0.05, "RiseTime": 0.05, "Overshoot": 1.0}
