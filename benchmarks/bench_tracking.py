@@ -10,9 +10,14 @@ each of the thesis's laws (``PID.preset("apso")``, ``SlidingMode()``,
 (a) the same closed loop written as a Python right-hand side ``f(t, z)``:
     the reference and its four derivatives in closed form with numpy, the
     law and the plant evaluated through their CasADi Functions
-    (``Controller.law_function``, ``QuadrotorModel.f``) on numpy arrays, as a
-    user of the symbolic laws would drive them, integrated by ``solve_ivp``
-    (RK45, rtol 1e-6, atol 1e-9);
+    (``Controller.law_function``, built once before timing, and
+    ``QuadrotorModel.f``) on numpy arrays, as a user of the symbolic laws
+    would drive them, integrated by ``solve_ivp`` (RK45, rtol 1e-6, atol
+    1e-9).  This is the same loop (the same law, plant and reference; the
+    final positions agree), and not a slowed-down one: a numpy rewrite of
+    the position loop with its exact attitude derivatives would evaluate
+    the same several hundred scalar operations in Python, where (a) calls
+    CasADi's virtual machine once per right-hand side;
 (b) ``qc.simulate`` (compiled RK4 at 1 ms; the build is done once, before
     timing).
 
@@ -29,7 +34,7 @@ keep believing 650 g), with ideal and with rotor-limited actuators
 
 Run::
 
-    python benchmarks/bench_tracking.py [--rounds 5] [--rmse]
+    python benchmarks/bench_tracking.py [--rounds 5] [--rmse] [--laws back]
 """
 
 from __future__ import annotations
@@ -103,9 +108,12 @@ class _OverBudget(Exception):
     pass
 
 
-def ivp_run(ctrl, model, tr, budget):
-    """Final state of (a), or None if it took longer than ``budget`` seconds."""
-    f_law = ctrl.law_function(model)
+def ivp_run(f_law, ctrl, model, tr, budget):
+    """Final state of (a), or None if it took longer than ``budget`` seconds.
+
+    ``f_law`` is ``ctrl.law_function(model)``, built once before timing (as
+    (b)'s compiled loop is).
+    """
     start = time.perf_counter()
     k, p = ctrl.gains.to_vector(), model.params.to_vector()
     d0 = np.zeros(6)
@@ -128,12 +136,14 @@ def ivp_run(ctrl, model, tr, budget):
     return sol.y[:, -1]
 
 
-def speed(rounds, budget):
+def speed(rounds, budget, laws=None):
     tr = figure_eight(2.0, 1.0, 8.0, warmup=2.0, laps=3)
     model = qc.QuadrotorModel()
     sc = tr.scenario(t_final=T_FINAL)
     rows = []
     for name, make in LAWS.items():
+        if laws and not any(w.lower() in name.lower() for w in laws):
+            continue
         ctrl = PositionController(make())
         # the same reference (numpy closed form vs quadctl's AD), a check of (a)
         for t in (0.5, 1.7, 3.0, 11.2):
@@ -144,11 +154,12 @@ def speed(rounds, budget):
             Rq[REF_CHANNELS.index("z"), 0] = 1.0
             assert np.allclose(Rq, reference_numpy(t), atol=1e-9), (t, Rq, reference_numpy(t))
         qc.simulate(model, ctrl, sc)                      # build and compile once
+        f_law = ctrl.law_function(model)                  # (a)'s law, built once
         ta, tb = [], []
         za = rb = None
         for _ in range(rounds):
             t0 = time.perf_counter()
-            za = ivp_run(ctrl, model, tr, budget)
+            za = ivp_run(f_law, ctrl, model, tr, budget)
             ta.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             rb = qc.simulate(model, ctrl, sc)
@@ -209,9 +220,11 @@ def main(argv=None):
     ap.add_argument("--rmse", action="store_true", help="also print the figure-eight RMSE table")
     ap.add_argument("--budget", type=float, default=120.0,
                     help="wall-clock budget [s] of one solve_ivp run")
+    ap.add_argument("--laws", nargs="*", default=None,
+                    help="only the laws whose name contains one of these words (e.g. back)")
     args = ap.parse_args(argv)
     print(f"load average at the start: {loadavg()}")
-    speed(args.rounds, args.budget)
+    speed(args.rounds, args.budget, args.laws)
     if args.rmse:
         rmse_table()
 

@@ -237,6 +237,11 @@ def tracking_table(results, trajectory=None, *, tolerance: float = 0.1, t_from: 
 def feasibility_table(feasibility):
     """A trajectory's feasibility check as a Table, one row per segment.
 
+    Thrust and tilt against their limits, then the rotors: the fastest
+    rotor speed the thrust and the attitude moments need at once against
+    ``omega_max``, and the smallest squared rotor speed (below
+    ``omega_min^2``, e.g. negative, is infeasible).
+
     Parameters
     ----------
     feasibility : Feasibility
@@ -251,13 +256,16 @@ def feasibility_table(feasibility):
     >>> from quadctl.trajectories import figure_eight
     >>> tab = feasibility_table(figure_eight().feasibility())
     >>> tab.shape, tab.header[-1]
-    ((2, 8), 'feasible')
+    ((2, 11), 'feasible')
     """
     rows = [[c.segment.name, c.segment.start, c.segment.end, c.thrust, c.thrust_limit,
-             math.degrees(c.tilt), math.degrees(c.tilt_limit), c.feasible]
+             math.degrees(c.tilt), math.degrees(c.tilt_limit),
+             math.sqrt(max(c.rotor_sq_max, 0.0)), math.sqrt(c.rotor_limits[1]), c.rotor_sq_min,
+             c.feasible]
             for c in feasibility.checks]
     return Table(["segment", "from", "to", "thrust", "thrust limit", "tilt", "tilt limit",
-                  "feasible"], rows, units=["", "s", "s", "N", "N", "deg", "deg", ""],
+                  "rotor speed", "rotor speed limit", "lowest rotor speed^2", "feasible"], rows,
+                 units=["", "s", "s", "N", "N", "deg", "deg", "rad/s", "rad/s", "rad^2/s^2", ""],
                  title=f"Feasibility of {feasibility.trajectory}")
 
 

@@ -27,10 +27,14 @@ have it:
 :meth:`Trajectory.feasibility` checks a trajectory against an airframe
 before it is flown: the force ``F = m (p'' + g e3) + Kt p'`` it needs, the
 rotor speed ``sqrt(|F| / (4 Kf))`` of four equally loaded rotors against
-``omega_max``, and the tilt ``atan(|F_h| / F_z)`` against the position
-loop's tilt limit; :meth:`Trajectory.check` (called by
-:meth:`Trajectory.scenario`) refuses an infeasible one, naming the segment
-and by how much it exceeds the limit.
+``omega_max``, the tilt ``atan(|F_h| / F_z)`` against the position loop's
+tilt limit, and the torques: the moments that turn the airframe along the
+attitude the trajectory needs (from its jerk and snap and the yaw's
+derivatives), which the rotors must give together with the thrust, each
+rotor's ``Omega^2`` (eq 3.27) within ``[omega_min^2, omega_max^2]``.
+:meth:`Trajectory.check` (called by :meth:`Trajectory.scenario`) refuses
+an infeasible one, naming the segment and by how much it exceeds the
+limit.
 
 Examples
 --------

@@ -75,9 +75,13 @@ def test_tracking_table(mission):
 
 
 def test_feasibility_table():
-    tab = tracking.feasibility_table(figure_eight(period=2.0).feasibility())
-    assert tab.shape == (2, 8)
+    f = figure_eight(period=2.0).feasibility()
+    tab = tracking.feasibility_table(f)
+    assert tab.shape == (2, 11)
     assert [row[-1] for row in tab.rows] == [False, False]
+    c = f.checks[1]
+    assert tab.rows[1][7] == pytest.approx(math.sqrt(c.rotor_sq_max))
+    assert tab.rows[1][9] == c.rotor_sq_min
 
 
 def test_plot_and_animation(mission, tmp_path):
