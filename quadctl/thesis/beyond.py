@@ -148,6 +148,15 @@ def _ci(mc):
     return f"{100 * mc.success_rate:.0f} [{100 * lo:.0f}, {100 * hi:.0f}]"
 
 
+def _grid(angles):
+    """``0..85 in steps of 5`` for an even grid, else the list."""
+    a = np.asarray(angles, float)
+    d = np.diff(a)
+    if len(a) > 2 and np.allclose(d, d[0]):
+        return f"{a[0]:g}..{a[-1]:g}° in steps of {d[0]:g}°"
+    return ", ".join(f"{v:g}" for v in a) + "°"
+
+
 def _tilt(a):
     return "none" if not math.isfinite(a) else f"{a:.0f}"
 
@@ -247,7 +256,7 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
                  f"+-10 %), the 15° scenario (15 s), rotor speeds unlimited; a run succeeds when "
                  f"it does not diverge and every channel ends in its 2 % band; 95 % Wilson "
                  f"interval. Largest tilt: every initial roll and pitch up to the angle on "
-                 f"the grid {list(budget.roa_angles)}° recovers (yaw 0, hover at 3 m commanded "
+                 f"the grid ({_grid(budget.roa_angles)}) recovers (yaw 0, hover at 3 m commanded "
                  f"to 4 m, 15 s); unlimited: no upper rotor-speed limit (each rotor at "
                  f"least 0); limited: rotor speeds in [0, {REALISTIC_OMEGA_MAX}] rad/s "
                  f"(thrust-to-weight 2); saturation-aware: saturation='priority' (torques "
