@@ -19,7 +19,12 @@ simulations (pyswarms ``iters=100``; quadctl ``maxiter=99``: initial swarm +
   default ``integrator_check="reject"``; the last columns give the RK4 ratio
   of the returned gains (``TuningResult.integrator``, valid <= 0.9) and their
   fastest rate-loop pole x 1 ms at hover, and one more row shows what
-  ``integrator_check="off"`` returns (seed 0).
+  ``integrator_check="off"`` returns (seed 0).  (c4) is (c) with
+  ``early_stop=False`` (every simulation to the end), run right after (c)
+  with the same seed: the ratio of the two is the early stop's gain, and
+  the gains must be the same bit for bit.  Every quadctl row also gives the
+  CPU time of the call (``time.process_time``: every thread), which the
+  machine's load does not inflate as it does the wall time.
 
 Then a cost check (quadctl's in-loop RK4 cost vs an independent numpy RK4 at
 1 ms and vs solve_ivp at rtol 1e-8) and the optimizer-quality table (APSO vs
@@ -95,15 +100,19 @@ VARIANTS = {"pso": ("pso", {}), "apso": ("apso", {}),
             "apso_thesis": ("apso", {"variant": "thesis"}), "de": ("de", {})}
 
 
+CPU = {}  # id(result) -> CPU time of its tune call (process_time: every thread)
+
+
 def run_qc(method, seed, workers=WORKERS, **kw):
     import warnings
 
     name, opts = VARIANTS[method]
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # gains on bounds: expected here
         res = qc.tune(qc.PID(), SPACE, qc.Scenario.tilt(15), "thesis", name, popsize=POP,
                       maxiter=ITERS - 1, rng=seed, workers=workers, **opts, **kw)
+    CPU[id(res)] = time.process_time() - c
     return time.perf_counter() - t, res
 
 
@@ -142,11 +151,15 @@ def main(argv=None):
 
     # -- timing, interleaved ---------------------------------------------------------
     qc_runs = {m: [] for m in VARIANTS}   # (wall, result) by seed index
+    no_stop = []                          # (c) without early stop, alternating with (c)
     ps = {}
     for r in range(args.qc_repeats):
         for m in ("pso", "apso", "apso_thesis", "de"):
             log(f"qc.tune {m} seed {r}")
             qc_runs[m].append(run_qc(m, r))
+            if m == "apso":
+                log(f"qc.tune apso seed {r}, early_stop=False")
+                no_stop.append(run_qc("apso", r, early_stop=False))
         if r == 0:
             log(f"pyswarms serial, {args.pyswarms_iters} iterations")
             ps["serial"] = run_pyswarms(args.pyswarms_iters, 0)
@@ -180,33 +193,53 @@ def main(argv=None):
         return (f"{res.integrator['rho']:.3f}{'' if res.integrator['valid'] else ' (OUTSIDE)'} "
                 f"| {hl:.2f}{' (RK4-unstable)' if hl > RK4_LIMIT else ''}")
 
-    print("| run | wall time [s] | best cost | ratio to (a) | RK4 ratio (<= 0.9) "
+    def cpu(runs):
+        return statistics.median(CPU[id(res)] for _, res in runs)
+
+    print("| run | wall time [s] | CPU time [s] | best cost | ratio to (a) | RK4 ratio (<= 0.9) "
           "| max h abs(lambda) |")
-    print("|---|---:|---:|---:|---:|---:|")
+    print("|---|---:|---:|---:|---:|---:|---:|")
     print(f"| (a) pyswarms `GlobalBestPSO` + numpy/`solve_ivp` fitness, serial: **EXTRAPOLATED** "
           f"to 100 iterations from {args.pyswarms_iters} measured iterations "
           f"({a_wall:.1f} s; per iteration {', '.join(f'{s:.1f}' for s in a_stamps)} s) "
-          f"| {a_ext:.0f} | {a_best:.5g} (after {args.pyswarms_iters} iterations) | 1 | - | - |")
+          f"| {a_ext:.0f} | - | {a_best:.5g} (after {args.pyswarms_iters} iterations) | 1 | - | - |")
     print(f"| (a') the same with `n_processes=2`: **EXTRAPOLATED** from 1 measured iteration "
-          f"({p_wall:.1f} s) | {p_ext:.0f} | {p_best:.5g} (after 1 iteration) "
+          f"({p_wall:.1f} s) | {p_ext:.0f} | - | {p_best:.5g} (after 1 iteration) "
           f"| {p_ext / a_ext:.3f} | - | - |")
     for k, m, label in (("b", "pso", "quadctl PSO, `qc.tune(method=\"pso\")`"),
                         ("c", "apso", "quadctl APSO, `qc.tune(method=\"apso\")` (adaptive)"),
                         ("c2", "apso_thesis", "quadctl APSO eq 4.5, `variant=\"thesis\"`"),
                         ("d", "de", "quadctl DE, `qc.tune(method=\"de\")`")):
         print(f"| ({k}) {label}, workers={WORKERS} | {med[m]:.2f} ({min(wall[m]):.2f}) "
+              f"| {cpu(qc_runs[m][:args.qc_repeats]):.2f} "
               f"| {cost0[m]:.5g} | {med[m] / a_ext:.5f} ({a_ext / med[m]:.0f}x faster) "
               f"| {rk4_cols(qc_runs[m][0][1])} |")
+    ns_wall = [w for w, _ in no_stop]
+    print(f"| (c4) quadctl APSO as (c), `early_stop=False` (every simulation to the end; "
+          f"alternating with (c)) | {statistics.median(ns_wall):.2f} ({min(ns_wall):.2f}) "
+          f"| {cpu(no_stop):.2f} | {no_stop[0][1].cost:.5g} | "
+          f"{statistics.median(ns_wall) / a_ext:.5f} | {rk4_cols(no_stop[0][1])} |")
     print(f"| (c1) quadctl APSO, workers=1 (diagnostic, seed 0) | {w1_wall:.2f} | "
+          f"{CPU[id(w1_res)]:.2f} | "
           f"{w1_res.cost:.5g} | {w1_wall / a_ext:.5f} ({a_ext / w1_wall:.0f}x faster) "
           f"| {rk4_cols(w1_res)} |")
     print(f"| (c3) quadctl APSO, `integrator_check=\"off\"` (seed 0; the cost rewards "
-          f"integration error) | {off_wall:.2f} | {off_res.cost:.5g} | "
+          f"integration error) | {off_wall:.2f} | {CPU[id(off_res)]:.2f} | {off_res.cost:.5g} | "
           f"{off_wall / a_ext:.5f} | {rk4_cols(off_res)} |")
+    print()
+    same = all(np.array_equal(a.gains.to_vector(), b.gains.to_vector()) and a.cost == b.cost
+               for (_, a), (_, b) in zip(qc_runs["apso"], no_stop))
+    c_on, c_off = cpu(qc_runs["apso"][:args.qc_repeats]), cpu(no_stop)
+    print(f"Early stop (c) vs (c4), same seeds, alternating: CPU {c_off:.2f} -> {c_on:.2f} s "
+          f"({c_off / c_on:.2f}x), wall {statistics.median(ns_wall):.2f} -> {med['apso']:.2f} s "
+          f"({statistics.median(ns_wall) / med['apso']:.2f}x); the same gains and cost bit for "
+          f"bit: {'YES' if same else 'NO'}.  Wall times are those of a shared machine (load "
+          f"average above); CPU time counts every thread of the process.")
     print()
     ok_t, ok_r = med["apso"] <= 3.0, a_ext / med["apso"] >= 25
     print(f"Target (2 cores): (c) <= 3 s wall: {med['apso']:.2f} s -> "
-          f"{'MET' if ok_t else 'NOT MET'}; (c) >= 25x faster than (a): "
+          f"{'MET' if ok_t else 'NOT MET'} (CPU {c_on:.2f} s, i.e. {c_on / 2:.2f} s of wall if "
+          f"both cores were free and the work split evenly); (c) >= 25x faster than (a): "
           f"{a_ext / med['apso']:.0f}x -> {'MET' if ok_r else 'NOT MET'}. "
           f"(One-off compile/warm-up of the cost loop before timing: {t_warm:.2f} s.)")
 

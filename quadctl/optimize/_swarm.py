@@ -191,7 +191,8 @@ def _check_common(func, bounds, popsize, maxiter, c1, c2, rng, callback,
 
 def _run_swarm(method, func, lo, hi, popsize, maxiter, c1, c2, inertia,
                vmax, boundary, gen, callback, workers, vectorized, x0, ftol,
-               patience, disp, progress, per_particle, relocate=None, bounded=False):
+               patience, disp, progress, per_particle, relocate=None, bounded=False,
+               uninformed_pbest=False):
     n, d = popsize, lo.size
     span = hi - lo
     diag = float(np.linalg.norm(span))
@@ -222,7 +223,12 @@ def _run_swarm(method, func, lo, hi, popsize, maxiter, c1, c2, inertia,
             r1 = gen.random((n, d))
             r2 = gen.random((n, d))
             wcol = w[:, None] if np.ndim(w) else w
-            Vn = (wcol * V + c1 * r1 * (pbest - X)
+            P = pbest
+            if uninformed_pbest and not np.isfinite(pbest_f).all():
+                # a personal best with an infinite cost carries no information:
+                # such a particle follows the swarm's best alone
+                P = np.where(np.isfinite(pbest_f)[:, None], pbest, pbest[g])
+            Vn = (wcol * V + c1 * r1 * (P - X)
                   + c2 * r2 * (pbest[g] - X))
             np.clip(Vn, -vmax, vmax, out=Vn)
             Xn = X + Vn
@@ -500,7 +506,14 @@ def apso(func, bounds, *, popsize=30, maxiter=100, c1=None, c2=None,
           particle's cost only whether it beat its personal best, which
           lets a cost that is expensive to evaluate stop early (``func``
           with ``accepts_bound``, see :func:`pso`; :func:`quadctl.tune`
-          stops simulations this way), with the same result bit for bit.  Every weight of that band satisfies
+          stops simulations this way), with the same result bit for bit.
+        * a particle whose personal best cost is ``+inf`` (it has met only
+          diverged or rejected points: :func:`quadctl.tune` rejects gains
+          outside the integrator's valid region, most of a wide initial
+          box) takes the global best as its cognitive attractor too: its
+          "personal best" is just its first position, which carries no
+          information.  Costs that are always finite (the test functions
+          below) are not affected.  Every weight of that band satisfies
           Poli's (2009) second-order stability condition of the velocity
           recursion, ``c1 + c2 < 24 (1 - w^2) / (7 - 5 w)``; with the
           thesis's ``c1 = c2 = 2`` it holds only for ``1/3 < w < 1/2``, so
@@ -641,4 +654,5 @@ vectorized, x0, ftol, patience, disp, progress
                       inertia, vmax, boundary, gen, callback, workers,
                       vectorized, x0, ftol, patience, disp, progress,
                       per_particle=True, relocate=relocate,
-                      bounded=variant == "adaptive")
+                      bounded=variant == "adaptive",
+                      uninformed_pbest=variant == "adaptive")
