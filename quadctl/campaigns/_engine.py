@@ -334,9 +334,14 @@ def run_chunk(job: Job, K, P, X0, S, threads: int = 1) -> dict:
     idx = tuple(model.state_names.index(c) for c in job.channels)
     fields = fields_for(job.metrics)
     B, C = len(K), len(idx)
+    plain = not fields and not job.rotor  # final states only: the closed loop's own roll
     with _LOCK:
         cl = closed_loop(model, job.controller, job.scenario, job.cost, job.backend)
-        f, rows = _mapped(cl, idx, fields, job.rotor, B, max(1, min(threads, B)))
+        if plain:
+            f, rows = cl.mapped("final", B, max(1, min(threads, B))), \
+                [int(v) for v in cl.final_index]
+        else:
+            f, rows = _mapped(cl, idx, fields, job.rotor, B, max(1, min(threads, B)))
     pc = model.params.to_vector()
     ref_state = [REF_CHANNELS.index(c) for c in job.channels]
     R0 = np.asarray(cl.ref_fn(0.0, S[0]))
@@ -349,7 +354,11 @@ def run_chunk(job: Job, K, P, X0, S, threads: int = 1) -> dict:
     Mv = np.hstack([y0, yf, np.tile([job.settling_threshold, lo, hi], (B, 1))])
     A0 = np.tile(_acc0(fields, C, job.rotor), (B, 1))
     PC = np.tile(pc, (B, 1)) if B > 1 else pc[None, :]
-    zr, aN = _call(f, [Z0[:, rows], A0, K, P, PC, S, Mv], [(B, len(rows)), (B, A0.shape[1])])
+    if plain:
+        (zr,), aN = _call(f, [Z0, K, P, PC, S], [(B, len(rows))]), A0
+    else:
+        zr, aN = _call(f, [Z0[:, rows], A0, K, P, PC, S, Mv],
+                       [(B, len(rows)), (B, A0.shape[1])])
     zN = np.full((B, cl.nz), np.nan)
     zN[:, rows] = zr
     return {"zN": zN, "acc": aN, "y0": y0, "yf": yf}
