@@ -143,10 +143,18 @@ def main(argv=None):
     t_start = time.perf_counter()
     print(f"load average at start: {loadavg()}  ({os.cpu_count()} cores)")
     B.check_against_quadctl()
-    # warm the compiled cost loop and its 30-wide thread map (one-off compile)
+    # warm the compiled loops (one-off build and compile): the general cost roll, and
+    # a one-iteration tune for everything a tuning builds once per process (the
+    # specialized roll, the integrator check's Jacobian, the final simulation)
     t = time.perf_counter()
     qc.evaluate_cost(qc.QuadrotorModel(), qc.PID(), qc.Scenario.tilt(15),
                      gains=np.tile(B.APSO_GAINS, (POP, 1)), workers=WORKERS)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # gains on bounds
+        qc.tune(qc.PID(), SPACE, qc.Scenario.tilt(15), "thesis", "pso", popsize=POP,
+                maxiter=1, rng=0, workers=WORKERS, validate=False)
     t_warm = time.perf_counter() - t
 
     # -- timing, interleaved ---------------------------------------------------------
@@ -202,7 +210,8 @@ def main(argv=None):
     print(f"| (a) pyswarms `GlobalBestPSO` + numpy/`solve_ivp` fitness, serial: **EXTRAPOLATED** "
           f"to 100 iterations from {args.pyswarms_iters} measured iterations "
           f"({a_wall:.1f} s; per iteration {', '.join(f'{s:.1f}' for s in a_stamps)} s) "
-          f"| {a_ext:.0f} | - | {a_best:.5g} (after {args.pyswarms_iters} iterations) | 1 | - | - |")
+          f"| {a_ext:.0f} | - | {a_best:.5g} (after {args.pyswarms_iters} iterations) "
+          f"| 1 | - | - |")
     print(f"| (a') the same with `n_processes=2`: **EXTRAPOLATED** from 1 measured iteration "
           f"({p_wall:.1f} s) | {p_ext:.0f} | - | {p_best:.5g} (after 1 iteration) "
           f"| {p_ext / a_ext:.3f} | - | - |")

@@ -550,7 +550,7 @@ def apso(func, bounds, *, popsize=30, maxiter=100, c1=None, c2=None,
         =============  ==========  ==========  =========  =========
         median         sphere      Rosenbrock  Rastrigin  Ackley
         =============  ==========  ==========  =========  =========
-        'adaptive'     8.6e-14     3.99        0.061      3.4e-6
+        'adaptive'     1.0e-12     3.82        0.52       6.9e-6
         best external  2.0e-9      5.45        6.07       4.1e-4
         'thesis'       4.8e-6      5.65        7.46       2.6e-5
         =============  ==========  ==========  =========  =========

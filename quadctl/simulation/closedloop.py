@@ -428,6 +428,12 @@ class _Rolled:
             ``f(z0, k) -> zN`` mapped over ``B``.
         """
         base = self._specialized(P, PC, S)
+        if "f" not in base:  # the whole roll as one compiled fold (built on first use)
+            step, fin_last, Z0, K, zc0 = base["parts"]
+            f = ca.Function(f"qc_special_{base['tag']}_{self.N}", [Z0, K],
+                            [fin_last(step.fold(self.N)(zc0)[:len(self.final_index)], K)],
+                            ["z0", "k"], ["zN"])
+            base["f"] = (_compile.compile_function(f) or f) if self.backend == "c" else f
         maps = base.setdefault("maps", {})
         if (B, workers) not in maps:
             f = base["f"]
@@ -437,7 +443,7 @@ class _Rolled:
 
     def _specialized(self, P, PC, S):
         """The specialized pieces for ``(P, PC, S)`` (built once, cached in memory):
-        ``f(z0, k) -> zN`` (the whole roll) and the parts of the chunked roll."""
+        the carried step and what the rolls around it need."""
         key = (np.asarray(P, float).tobytes(), np.asarray(PC, float).tobytes(),
                np.asarray(S, float).tobytes())
         base = self._special.get(key)
@@ -453,12 +459,8 @@ class _Rolled:
             K = ca.MX.sym("k", k.shape[0])
             zc0 = ca.vertcat(Z0[self.final_index.tolist()], hoist(K))
             tag = hashlib.sha256(b"".join(key)).hexdigest()[:10]
-            f = ca.Function(f"qc_special_{tag}_{self.N}", [Z0, K],
-                            [fin_last(step.fold(self.N)(zc0)[:len(self.final_index)], K)],
-                            ["z0", "k"], ["zN"])
-            if self.backend == "c":
-                f = _compile.compile_function(f) or f
-            base = self._special[key] = {"f": f, "step": step, "fin_last": fin_last,
+            base = self._special[key] = {"parts": (step, fin_last, Z0, K, zc0),
+                                         "step": step, "fin_last": fin_last,
                                          "start": ca.Function(f"qc_start_{tag}", [Z0, K], [zc0]),
                                          "tag": tag}
         return base
@@ -654,7 +656,10 @@ static void *work(void *arg) {
     memset(s, 0, sizeof s);
     for (l = 0; l < NL; ++l) {
         who[l] = grab(j); cnt[l] = 0;
-        if (who[l] >= 0) { for (k = 0; k < NZ; ++k) s[k][l] = j->z0[(long)who[l] * NZ + k]; any = 1; }
+        if (who[l] >= 0) {
+            for (k = 0; k < NZ; ++k) s[k][l] = j->z0[(long)who[l] * NZ + k];
+            any = 1;
+        }
     }
     while (any) {
         STEP(s, t);
