@@ -45,7 +45,7 @@ print(qc.compare(runs, channels="z"))
 
 # %%
 # With quadctl's reading of the PID (negative feedback, tilt-compensated
-# gravity; see the conventions page) the APSO PID recovers from 55 degrees
+# gravity; see the thesis errata page) the APSO PID recovers from 55 degrees
 # as well.  The sliding-mode law asks for more than the rotors can give:
 # the saturation fraction in its ``repr`` tells how often a rotor was
 # clipped.  A diverged run would be drawn up to its divergence and marked.

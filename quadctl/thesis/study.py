@@ -50,8 +50,8 @@ from ..tables import APPROX_ZERO, Table, compare
 from ..tuning import tune
 from .findings import OVERSHOOT_ZERO, recovery_outcome
 from .published import CHANNEL_TABLES, GAIN_TABLES, METRIC_ROWS
-from .readings import (FLOORS, QUADCTL_VARIANTS, REPRODUCTION, SSE_TOL, TIE, chosen,
-                       distance, rank_readings, ranking_table)
+from .readings import (AS_PRINTED, FLOORS, QUADCTL_VARIANTS, REPRODUCTION, SSE_TOL, TIE,
+                       chosen, distance, rank_readings, ranking_table)
 from .scenarios import PULSE, REALISTIC_OMEGA_MAX, ROLL_TORQUE, Z_FORCE, study_scenario
 
 __all__ = [
@@ -882,18 +882,25 @@ def _disturbance_table():
     from .readings import estimate_disturbances
 
     est = estimate_disturbances()
+    used = REPRODUCTION["smc"]
+    est_used = estimate_disturbances(smc=used) if used != AS_PRINTED["smc"] else est
     pub = {t: CHANNEL_TABLES[t][2] for t in ("5.9", "5.11")}
+    roll_stated = f"Table 5.11: roll settles at {pub['5.11']['Sliding mode']['SettlingTime']} s"
     rows = [["altitude force (N), 7 s, section 5.2",
              f"Table 5.9: altitude settles at {pub['5.9']['Backstepping']['SettlingTime']} s",
              f"{est.z_force:.3g} (backstepping re-enters its 2 % band then)", Z_FORCE],
-            ["roll torque (N m), 7 s, section 5.3",
-             f"Table 5.11: roll settles at {pub['5.11']['Sliding mode']['SettlingTime']} s",
-             f"below {est.roll_torque_max:.2g} (sliding-mode roll stays in its band)",
-             ROLL_TORQUE]]
+            ["roll torque (N m), 7 s, section 5.3", roll_stated,
+             f"below {est.roll_torque_max:.2g} (sliding-mode roll as printed stays in its "
+             "band)", ROLL_TORQUE]]
+    if est_used is not est:
+        rows.append(["roll torque (N m), 7 s, section 5.3", roll_stated,
+                     f"below {est_used.roll_torque_max:.2g} (sliding mode as reproduced, "
+                     f"{used.label}, stays in its band)", ROLL_TORQUE])
     return Table(["disturbance", "what the thesis states", "estimate", "used"], rows,
                  title="Disturbance sizes from the thesis's settling times",
-                 caption=f"{PULSE} s rectangular pulses; laws as printed with the thesis's "
-                         "gains (Tables 5.10, 5.15). The altitude pulse of section 5.3 (5 s) "
+                 caption=f"{PULSE} s rectangular pulses; the thesis's gains (Tables 5.10, "
+                         "5.15), the laws as printed and, for the sliding mode, as reproduced "
+                         "too. The altitude pulse of section 5.3 (5 s) "
                          "is the same size as section 5.2's.")
 
 
@@ -1115,10 +1122,12 @@ WHY = {
                      "the 0 V floor that clips the law's negative voltages in the first "
                      "0.36 s; its settling is set by the 7 s pulse, whose size is estimated "
                      "from this very entry"),
-    "smc": ("the thesis gives neither its disturbances nor its sign-function implementation; "
-            "no reading of the switching or the sampling changes the rise/settling much: "
-            "the thesis's roll, pitch and yaw are slower and its altitude faster than eqs "
-            "4.46-4.54 with Table 5.15's gains give on quadctl's model"),
+    "smc": ("the closed loop is exactly the reaching law s' = -k1 sw(s) - k2 s, so each "
+            "entry is fixed by Table 5.15's gains, the initial error and the units: with "
+            "the angle laws in degrees (the reading used) the roll and pitch come close, "
+            "but the yaw then rises about 1.5 times slower than Table 5.13 and the altitude "
+            "(metres, which no reading touches) settles in 6.1 s against 5.6 s; no "
+            "switching or sampling reading moves any entry"),
 }
 """Why each section's numbers differ from the thesis's (the distance summary's last column)."""
 
