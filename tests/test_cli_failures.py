@@ -341,7 +341,8 @@ def test_reproduce_interrupted_writes_a_marked_report_and_exits_130(tmp_path, ca
     top = "\n".join(md[:6])
     assert "**INTERRUPTED**" in top and "5.2 backstepping" in top
     assert "not run: 5.3 sliding mode, 5.4 comparison, beyond the thesis, embedded cost" in top
-    assert "Budget used: no tuning" in top
+    run = "\n".join(md).split("## The run", 1)[1]    # after the one-screen findings
+    assert "Budget used: no tuning" in run.split("\n## ", 1)[0]
     assert (out / "tables" / "pid_table.csv").exists()
     assert not (out / "tables" / "backstepping_table.csv").exists()
     html = (out / "report.html").read_text(encoding="utf-8")
@@ -365,9 +366,10 @@ def test_reproduce_stops_on_a_section_whose_tuning_was_interrupted(tmp_path, mon
     assert [s.key for s in study.sections][:2] == ["pid", "backstepping"]
     assert "smc" not in [s.key for s in study.sections]     # no numbers from a cut tuning
     assert not (tmp_path / "tables" / "smc_table.csv").exists()
-    top = (tmp_path / "report.md").read_text(encoding="utf-8")[:1500]
-    assert "backstepping: 3 of 4 iterations (population 8), 32 simulations;" in top
-    assert "smc: 3 of 4 iterations (population 8), 40 simulations (INTERRUPTED)" in top
+    md = (tmp_path / "report.md").read_text(encoding="utf-8")
+    top = md.split("## The run", 1)[1].split("\n## ", 1)[0]  # the run's details
+    assert "backstepping APSO: 3 of 4 iterations (population 8), 32 simulations;" in top
+    assert "sliding mode APSO: 3 of 4 iterations (population 8), 40 simulations (INTERRUPTED)" in top
 
 
 def test_study_section_raises_when_its_tuning_was_interrupted(monkeypatch):
