@@ -144,6 +144,9 @@ class SlidingMode(DerivedLaw):
     tilt_guard : float
         Lower bound on ``cos(phi) cos(theta)`` in the altitude input gain,
         in ``(0, 1]``.
+    saturation : {None, "priority"}
+        ``"priority"``: command only a wrench the rotors can deliver
+        (attitude priority, see :class:`~quadctl.controllers.derived.DerivedLaw`).
     error_units : {"rad", "deg"}
         Units of the angle channels' law (a reading: the thesis does not
         say).  ``"rad"``: eqs 4.42-4.50 in SI units (as printed).  ``"deg"``:
@@ -181,9 +184,9 @@ class SlidingMode(DerivedLaw):
 
     def __init__(self, model=None, gains=None, *, switching: str = "sign",
                  boundary_layer=0.05, omega_r_iterations: int = 2, tilt_guard: float = 0.2,
-                 error_units: str = "rad"):
+                 saturation=None, error_units: str = "rad"):
         super().__init__(model, gains, omega_r_iterations=omega_r_iterations,
-                         tilt_guard=tilt_guard)
+                         tilt_guard=tilt_guard, saturation=saturation)
         if switching not in SWITCHING:
             raise ValueError(f"switching must be one of {SWITCHING}, got {switching!r}")
         if error_units not in ERROR_UNITS:
