@@ -314,6 +314,18 @@ class _Rolled:
         self._maps = {}
         self.backend = "vm" if backend == "vm" or _compile.compiler() is None else "c"
 
+    @property
+    def cost_parts(self) -> tuple:
+        """The cost roll's step, for code that builds its own roll on it (campaigns).
+
+        ``(z, z_next, z_last, k, p, pc, s)``: the reduced augmented state
+        ``z`` (the states of :attr:`final_index`), one RK4 step ``z_next``
+        with the finiteness rule, the test of the last sample ``z_last``,
+        and the symbols of the gains, plant and controller parameters and
+        scenario numbers (CasADi SX).
+        """
+        return self._cost_parts
+
     def _get(self, which):
         """The rolled Function, compiled to C on first use (cached on disk)."""
         f = self._compiled.get(which)
@@ -769,6 +781,14 @@ def _call(f: ca.Function, args, res_shapes):
     run()
     return res
 
+
+call_function = _call
+"""Internal API for the packages that build rolls on the closed loop (campaigns):
+:func:`_call` under a name of its own."""
+carried_step = _carried_step
+"""Internal API (campaigns): :func:`_carried_step`."""
+finite_rule = _finite
+"""Internal API (campaigns): :func:`_finite`, the finiteness rule."""
 
 _CACHE: dict = {}
 """Rolled closed loops by structure (see :func:`closed_loop`)."""
