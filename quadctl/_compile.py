@@ -188,15 +188,15 @@ def _load(fun: ca.Function, so: Path, why: list | None = None) -> ca.Function | 
     return lib if same else None
 
 
-def _build(fun, src: str, cc: str, so: Path, load=None, flags=()):
+def _build(obj, name: str, src: str, cc: str, so: Path, load, flags=()):
     """Compile ``src`` and load the result: ``(Function, None)`` or ``(None, what went wrong)``.
 
     The library is loaded from the private build folder and only then moved
     into the cache, so another process tidying the cache meanwhile cannot
     take it away.  Raises OSError if the cache folder cannot be written.
+    ``load(obj, path, why)`` loads the library (``obj`` the Function, or the
+    library's name).
     """
-    name = fun.name() if load is None else fun
-    load = load or _load
     tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=so.parent))
     try:
         (tmp / f"{name}.c").write_text(src)
@@ -211,7 +211,7 @@ def _build(fun, src: str, cc: str, so: Path, load=None, flags=()):
         digest = out.with_suffix(".sha256")
         digest.write_text(_digest(out) + "\n")
         why: list = []
-        lib = load(fun, out, why)
+        lib = load(obj, out, why)
         if lib is None:  # e.g. a cache folder on a noexec mount
             return None, f"the library {cc} built does not load ({'; '.join(why)})"
         # atomic moves, digest first: a reader sees no library, or a whole one
@@ -253,14 +253,28 @@ def compile_function(fun: ca.Function) -> ca.Function | None:
     cc = compiler()
     if cc is None:
         return None
-    name = fun.name()
     src = c_source(fun)
-    key = "\0".join([src, ca.__version__, cc, *_FLAGS, _target(cc)])
+    return _cached(fun, fun.name(), src, [src, ca.__version__, cc, *_FLAGS, _target(cc)], cc,
+                   load=_load, flags=(),
+                   fallback="running CasADi's virtual machine instead (slower, same results)",
+                   failed=", using CasADi's virtual machine (slower, same results): ")
+
+
+def _cached(obj, name: str, src: str, key_parts, cc: str, *, load, flags, fallback: str,
+            failed: str):
+    """The cache step shared by :func:`compile_function` and :func:`compile_library`.
+
+    Load the cached library of ``key_parts`` (its digest checked; a damaged or
+    foreign one is removed and rebuilt), else build it once per process; on an
+    unwritable cache or a failed build warn once (``fallback`` / ``failed``
+    say what runs instead) and return ``None``.
+    """
     folder = cache_dir()
+    key = "\0".join(key_parts)
     so = folder / f"{name}_{hashlib.sha256(key.encode()).hexdigest()[:20]}.so"
     with _lock_for(so):
         if so.is_file():
-            lib = _load(fun, so)
+            lib = load(obj, so)
             if lib is not None:
                 return lib
             del lib  # damaged or foreign: rebuilt below
@@ -274,19 +288,16 @@ def compile_function(fun: ca.Function) -> ca.Function | None:
         reason = _writable(folder)
         if reason is None:
             try:
-                lib, failure = _build(fun, src, cc, so)
+                lib, failure = _build(obj, name, src, cc, so, load, flags)
             except OSError as e:
                 reason = e.strerror or str(e)
         if reason is not None:
             _warn_once(("folder", str(folder)),
                        f"quadctl cannot write compiled code into the cache folder {str(folder)!r} "
-                       f"({reason}); running CasADi's virtual machine instead (slower, same "
-                       f"results). Set QUADCTL_CACHE to a writable folder.")
+                       f"({reason}); {fallback}. Set QUADCTL_CACHE to a writable folder.")
             return None
         if failure is not None:
-            _warn_once(("failed", str(so)),
-                       f"C compilation of {name} failed, using CasADi's virtual machine "
-                       f"(slower, same results): {failure}")
+            _warn_once(("failed", str(so)), f"C compilation of {name} failed{failed}{failure}")
         return lib
 
 
@@ -331,36 +342,10 @@ def compile_library(name: str, src: str, flags=()):
     if cc is None:
         return None
     flags = tuple(flags)
-    key = "\0".join([src, cc, *_FLAGS, *flags, _target(cc)])
-    folder = cache_dir()
-    so = folder / f"{name}_{hashlib.sha256(key.encode()).hexdigest()[:20]}.so"
-    with _lock_for(so):
-        if so.is_file():
-            lib = _load_plain(name, so)
-            if lib is not None:
-                return lib
-            for stale in (so, so.with_suffix(".sha256")):
-                try:
-                    stale.unlink()
-                except OSError:
-                    pass
-        if ("failed", str(so)) in _WARNED:
-            return None
-        reason = _writable(folder)
-        if reason is None:
-            try:
-                lib, failure = _build(name, src, cc, so, load=_load_plain, flags=flags)
-            except OSError as e:
-                reason = e.strerror or str(e)
-        if reason is not None:
-            _warn_once(("folder", str(folder)),
-                       f"quadctl cannot write compiled code into the cache folder {str(folder)!r} "
-                       f"({reason}); running CasADi's code instead (slower, same results). Set "
-                       f"QUADCTL_CACHE to a writable folder.")
-            return None
-        if failure is not None:
-            _warn_once(("failed", str(so)), f"C compilation of {name} failed: {failure}")
-        return lib
+    return _cached(name, name, src, [src, cc, *_FLAGS, *flags, _target(cc)], cc,
+                   load=_load_plain, flags=flags,
+                   fallback="running CasADi's code instead (slower, same results)",
+                   failed=": ")
 
 
 def _lane_ops():
