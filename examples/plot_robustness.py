@@ -69,9 +69,11 @@ fig = campaigns["Sliding mode"].envelope(n=30, channels=["roll", "altitude"])
 # ---------------------
 # From which initial roll and pitch does each law recover (yaw 0, hover at
 # 3 m commanded to 4 m, 10 s)?  Ideal actuators, then rotors limited to a
-# thrust-to-weight ratio of 2 (each rotor clipped), and the priority
+# thrust-to-weight ratio of 2 (each rotor clipped), the priority
 # allocation (torques kept, collective thrust moved into range) for the
-# wrench-level laws.
+# wrench-level laws, and the saturation-aware backstepping
+# (``saturation="priority"``: the law itself asks only for a wrench the
+# rotors it believes in can deliver; its model carries the limits).
 hover = qc.QuadrotorParams().hover_speed
 limited = qc.QuadrotorParams(omega_max=round(2 ** 0.5 * hover))
 priority = qc.QuadrotorModel(allocation="priority")
@@ -81,6 +83,9 @@ for label, (model, law) in laws.items():
     grid[f"{label}, ideal"] = (model, law)
     grid[f"{label}, limited"] = (model if model is voltage else clip, law, limited)
 grid["Sliding mode, limited, priority"] = (priority, laws["Sliding mode"][1], limited)
+grid["Backstepping, limited, saturation-aware"] = (
+    qc.QuadrotorModel(limited, actuation="voltage"),
+    qc.Backstepping(level="voltage", saturation="priority"), limited)
 roa = region_of_attraction(grid, roll=np.arange(0, 81, 10), pitch=np.arange(0, 81, 10))
 print(roa.table().to_markdown())
 
