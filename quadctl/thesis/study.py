@@ -1110,9 +1110,12 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str | None =
 # ----------------------------------------------------------------------------
 WHY = {
     "pid": ("the thesis does not say how its loops were implemented; the reading study picks "
-            "the closest of the readings of eqs 4.6-4.10 (table 'pid readings'); what remains "
-            "is mostly the trial-and-error altitude (integral gain 133) and the standard-PSO "
-            "pitch, which no reading brings close"),
+            "the closest of the readings of eqs 4.6-4.10 (table 'pid readings'); about half "
+            "of what remains is two pitch entries of Table 5.2 (trial and error, standard "
+            "PSO), whose overshoots match but whose published rise times are half of ours: "
+            "the same damping at twice the frequency, which no plant or unit reading gives "
+            "while the roll, the same plant (Ixx = Iyy), reproduces Table 5.1; the rest is "
+            "yaw and altitude rise times (ours 1.15-1.47 times slower)"),
     "backstepping": ("eqs 4.34-4.40 as printed reproduce Tables 5.6-5.8 within 2 %; Table "
                      "5.9's altitude shares its A3, A4 with the yaw of Table 5.8, which "
                      "matches, but in eq 4.40 the last step couples z5 to z4 through G^T, "
