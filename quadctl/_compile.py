@@ -226,7 +226,7 @@ def _build(obj, name: str, src: str, cc: str, so: Path, load, flags=()):
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def compile_function(fun: ca.Function) -> ca.Function | None:
+def compile_function(fun: ca.Function, source: str | None = None) -> ca.Function | None:
     """C-compiled equivalent of ``fun`` (cached on disk), or ``None``.
 
     ``None`` means "not compiled": the caller runs ``fun`` itself on CasADi's
@@ -236,6 +236,12 @@ def compile_function(fun: ca.Function) -> ca.Function | None:
     Parameters
     ----------
     fun : casadi.Function
+    source : str, optional
+        C code to compile instead of CasADi's for ``fun`` (:func:`c_source`):
+        it must define ``fun``'s external interface (``<name>``,
+        ``<name>_n_in``, ``<name>_sparsity_in``, ``<name>_work``, ...) and
+        compute the same numbers; the library is checked against ``fun``'s
+        inputs and outputs when it loads.
 
     Returns
     -------
@@ -253,7 +259,7 @@ def compile_function(fun: ca.Function) -> ca.Function | None:
     cc = compiler()
     if cc is None:
         return None
-    src = c_source(fun)
+    src = c_source(fun) if source is None else source
     return _cached(fun, fun.name(), src, [src, ca.__version__, cc, *_FLAGS, _target(cc)], cc,
                    load=_load, flags=(),
                    fallback="running CasADi's virtual machine instead (slower, same results)",

@@ -281,9 +281,10 @@ class _Rolled:
         Z0 = ca.MX.sym("z0", nz + 2)
         K, Pm, PC, S = (ca.MX.sym(n, v.shape[0]) for n, v in
                         (("k", k), ("p", p), ("pc", pc), ("s", s)))
-        # trajectories: chunks of M steps (mapaccum broadcasts the constants over
-        # the M steps of a chunk only, which stays in cache), the chunks rolled by
-        # an outer mapaccum that carries the constants in its state
+        # trajectories on CasADi's VM: chunks of M steps (mapaccum broadcasts the
+        # constants over the M steps of a chunk only, which stays in cache), the
+        # chunks rolled by an outer mapaccum that carries the constants in its
+        # state.  Compiled, the same steps run as one C loop (_traj_source).
         M = max(m for m in range(1, 251) if self.N % m == 0)
         inner = self.step.mapaccum("qc_inner", M)
         nconst = consts.shape[0]
@@ -300,6 +301,14 @@ class _Rolled:
         traj = ca.Function(f"qc_traj_{tag}", [Z0, K, Pm, PC, S],
                            [ca.horzcat(Z0, Zs[:, :self.N - 1], zlast), ca.horzcat(Ys, last)],
                            ["z0", "k", "p", "pc", "s"], ["Z", "Y"])
+        # the same roll as one C loop over the same step, out and last
+        # Functions, writing every sample straight into the outputs (the
+        # CasADi roll above is what CasADi's VM runs, and the signature the
+        # compiled loop is checked against)
+        self._traj_parts = (
+            ca.Function(f"qc_traj_{tag}_step", [z, k, p, pc, s], [z_next, y]),
+            ca.Function(f"qc_traj_{tag}_out", [z, k, p, pc, s], [y]),
+            ca.Function(f"qc_traj_{tag}_last", [z, k, p, pc, s], [z_last]))
         zc0 = ca.vertcat(Z0[self.final_index.tolist()], hoist(K, Pm, PC, S))
         fin_last = ca.Function("qc_flast", [zf, k, p, pc, s], [zf_last])
         final = ca.Function(f"qc_final_{tag}", [Z0, K, Pm, PC, S],
@@ -332,7 +341,8 @@ class _Rolled:
         if f is None:
             f = self._fun[which]
             if self._want in ("auto", "c") and self.backend == "c":
-                cf = _compile.compile_function(f)
+                src = _traj_source(f, *self._traj_parts, self.N) if which == "traj" else None
+                cf = _compile.compile_function(f, source=src)
                 if cf is not None:
                     f = cf
                 elif self._want == "c":
@@ -755,6 +765,145 @@ def _lane_roll(step: ca.Function, tag: str):
     fn.restype = ctypes.c_longlong
     fn._lib = lib  # keep the library loaded with the function
     return fn
+
+
+_TRAJ_LOOP = r"""
+/* the trajectory roll: QC_N steps written straight into Z and Y */
+static int qc_roll(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w) {
+  const casadi_real **a1 = arg + 5;
+  casadi_real **r1 = res + 2, *Z = res[0], *Y = res[1];
+  casadi_real *zt = w, *za = w + QC_NZ, *yt = w + 2 * QC_NZ, *ws = w + 2 * QC_NZ + QC_NY;
+  casadi_real *zc = Z ? Z : za, *zn;
+  casadi_int i, j;
+  for (j = 0; j < QC_NZ; ++j) zc[j] = arg[0] ? arg[0][j] : 0;
+  for (j = 1; j < 5; ++j) a1[j] = arg[j];
+  for (i = 0; i < QC_N; ++i) {
+    /* the state after the last step goes to a scratch column: Z's last
+       column is QC_LAST of it */
+    zn = (i == QC_N - 1 || !Z) ? (zc == zt ? za : zt) : Z + (i + 1) * QC_NZ;
+    a1[0] = zc; r1[0] = zn; r1[1] = Y ? Y + i * QC_NY : yt;
+    if (QC_STEP(a1, r1, iw, ws, 0)) return 1;
+    zc = zn;
+  }
+  a1[0] = zc;
+  r1[0] = Y ? Y + QC_N * QC_NY : yt;
+  if (QC_OUT(a1, r1, iw, ws, 0)) return 1;
+  r1[0] = Z ? Z + QC_N * QC_NZ : (zc == zt ? za : zt);
+  return QC_LAST(a1, r1, iw, ws, 0);
+}
+"""
+
+_TRAJ_IFACE = r"""
+CASADI_SYMBOL_EXPORT int NAME(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+                              casadi_real* w, int mem) {
+  return qc_roll(arg, res, iw, w);
+}
+CASADI_SYMBOL_EXPORT int NAME_checkout(void) { return 0; }
+CASADI_SYMBOL_EXPORT void NAME_release(int mem) { }
+CASADI_SYMBOL_EXPORT void NAME_incref(void) { }
+CASADI_SYMBOL_EXPORT void NAME_decref(void) { }
+CASADI_SYMBOL_EXPORT casadi_int NAME_n_in(void) { return 5; }
+CASADI_SYMBOL_EXPORT casadi_int NAME_n_out(void) { return 2; }
+CASADI_SYMBOL_EXPORT casadi_real NAME_default_in(casadi_int i) { return 0; }
+CASADI_SYMBOL_EXPORT const char* NAME_name_in(casadi_int i) {
+  static const char* names[5] = {NAMES_IN};
+  return i >= 0 && i < 5 ? names[i] : 0;
+}
+CASADI_SYMBOL_EXPORT const char* NAME_name_out(casadi_int i) {
+  static const char* names[2] = {NAMES_OUT};
+  return i >= 0 && i < 2 ? names[i] : 0;
+}
+CASADI_SYMBOL_EXPORT const casadi_int* NAME_sparsity_in(casadi_int i) {
+  static const casadi_int sp[5][3] = {SP_IN};
+  return i >= 0 && i < 5 ? sp[i] : 0;
+}
+CASADI_SYMBOL_EXPORT const casadi_int* NAME_sparsity_out(casadi_int i) {
+  static const casadi_int sp[2][3] = {SP_OUT};
+  return i >= 0 && i < 2 ? sp[i] : 0;
+}
+CASADI_SYMBOL_EXPORT int NAME_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+                                   casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = SZ_ARG;
+  if (sz_res) *sz_res = SZ_RES;
+  if (sz_iw) *sz_iw = SZ_IW;
+  if (sz_w) *sz_w = SZ_W;
+  return 0;
+}
+"""
+
+
+def _traj_source(traj: ca.Function, step: ca.Function, out: ca.Function, last: ca.Function,
+                 N: int) -> str:
+    """C source of ``traj`` (the trajectory roll) as one loop over ``step``.
+
+    ``traj(z0, k, p, pc, s) -> (Z, Y)`` (dense vector inputs) with ``Z[:, 0]
+    = z0``, ``Z[:, i+1], Y[:, i] = step(Z[:, i], k, p, pc, s)`` for ``i < N -
+    1``, then, ``zN`` the state after ``N`` steps, ``Y[:, N] = out(zN)``
+    and ``Z[:, N] = last(zN)``: the numbers of CasADi's ``mapaccum`` roll of
+    the same Functions (their code is CasADi's, compiled the same way),
+    without its per-step copies of the broadcast loop constants and of the
+    samples through each level of its nested rolls.
+    """
+    name = traj.name()
+    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    for f in (step, out, last):
+        gen.add(f)
+    nz, ny = step.nnz_out(0), step.nnz_out(1)
+    sub = (step, out, last)
+    defs = {"QC_N": N, "QC_NZ": nz, "QC_NY": ny, "QC_STEP": step.name(), "QC_OUT": out.name(),
+            "QC_LAST": last.name()}
+    iface = _TRAJ_IFACE
+    for key, val in (
+            ("NAMES_IN", ", ".join(f'"{traj.name_in(i)}"' for i in range(5))),
+            ("NAMES_OUT", ", ".join(f'"{traj.name_out(i)}"' for i in range(2))),
+            ("SP_IN", ", ".join(f"{{{traj.nnz_in(i)}, 1, 1}}" for i in range(5))),
+            ("SP_OUT", f"{{{nz}, {N + 1}, 1}}, {{{ny}, {N + 1}, 1}}"),
+            ("SZ_ARG", 5 + max(f.sz_arg() for f in sub)),
+            ("SZ_RES", 2 + max(f.sz_res() for f in sub)),
+            ("SZ_IW", max(f.sz_iw() for f in sub)),
+            ("SZ_W", 2 * nz + ny + max(f.sz_w() for f in sub)),
+            ("NAME", name)):
+        iface = iface.replace(key, str(val))
+    return (_direct_helpers(gen.dump()) + "".join(f"#define {k} {v}\n" for k, v in defs.items())
+            + _TRAJ_LOOP + iface)
+
+
+def _direct_helpers(src: str) -> str:
+    """CasADi's C with its ``fmax``/``fmin``/``sq`` helpers called directly.
+
+    CasADi's scalar helpers are global functions (called through the PLT in
+    a shared library) and its ``fmax``/``fmin`` call libm's.  With GCC 8 or
+    later on x86-64 those three become static functions that the compiler
+    neither inlines nor analyses (``noipa``), so the code around each call
+    compiles as around a call to an unknown function, as before (an inlined
+    helper would let GCC fuse a product into an FMA across it, which rounds
+    differently), and ``fmax``/``fmin`` compare in place with glibc's
+    results: ``x > y`` (``<``) or ``y`` NaN gives ``x``, otherwise ``y``
+    (the larger or smaller number, the number when the other is NaN, ``y``
+    of two equal ones, so ``fmax(-0., 0.)`` is ``0.`` and ``fmax(0., -0.)``
+    is ``-0.``).  Other compilers keep CasADi's code.
+    """
+    bodies = {"casadi_fmax": "return (x > y || y != y) ? x : y;",
+              "casadi_fmin": "return (x < y || y != y) ? x : y;",
+              "casadi_sq": "return x*x;"}
+    lines = src.split("\n")
+    out, i = [], 0
+    while i < len(lines):
+        ln = lines[i]
+        hit = next((k for k in bodies if ln.startswith(f"casadi_real {k}(")), None)
+        if hit is None:
+            out.append(ln)
+            i += 1
+            continue
+        start = i  # the helper's definition, up to its closing brace
+        while not lines[i].rstrip().endswith("}"):
+            i += 1
+        args = ln[ln.index("("):ln.index(")") + 1]
+        out += ["#if __GNUC__ >= 8 && !defined(__clang__) && defined(__x86_64__)",
+                f"static __attribute__((noipa)) casadi_real {hit}{args} {{ {bodies[hit]} }}",
+                "#else", *lines[start:i + 1], "#endif"]
+        i += 1
+    return "\n".join(out)
 
 
 _BUFFERS = threading.local()
