@@ -608,6 +608,33 @@ def test_apso_adaptive_elitist_learning_moves():
     assert np.mean(n_changed) > 0.8  # a perturbation nearly always moves
 
 
+def test_apso_adaptive_initial_swarm_is_log_uniform_over_decades():
+    """On positive bounds spanning >= 3 decades the initial swarm of the
+    default variant is log-uniform (each decade gets the same share: a
+    Kolmogorov-Smirnov test against U(log lo, log hi)); a coordinate whose
+    bounds contain 0 or span fewer decades stays uniform; 'thesis' and pso
+    stay uniform everywhere."""
+    from scipy import stats
+
+    n = 400
+    bounds = [(1e-3, 1e3), (-1.0, 1.0), (1.0, 500.0)]
+
+    def first_batch(method, **kw):
+        rec = Recorder(quartic_rows, vectorized=True)
+        method(rec, bounds, popsize=n, maxiter=1, rng=3, vectorized=True,
+               **kw)
+        return np.array(rec.points[:n])
+
+    X = first_batch(apso)
+    assert np.all((X >= [b[0] for b in bounds]) & (X <= [b[1] for b in bounds]))
+    assert stats.kstest(np.log10(X[:, 0]), stats.uniform(-3, 6).cdf).pvalue > 0.01
+    assert stats.kstest(X[:, 1], stats.uniform(-1, 2).cdf).pvalue > 0.01
+    assert stats.kstest(X[:, 2], stats.uniform(1, 499).cdf).pvalue > 0.01
+    for method, kw in ((apso, {"variant": "thesis"}), (pso, {})):
+        Xu = first_batch(method, **kw)
+        assert stats.kstest(Xu[:, 0], stats.uniform(1e-3, 1e3 - 1e-3).cdf).pvalue > 0.01
+
+
 def test_apso_adaptive_sphere_5d_below_1e_8():
     res = apso(sphere, [(-5.12, 5.12)] * 5, popsize=30, maxiter=150, rng=0,
                vectorized=True)

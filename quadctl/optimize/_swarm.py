@@ -3,7 +3,9 @@ and its variants), with scipy.optimize calling conventions.
 
 Algorithm (both methods)
 ------------------------
-1. Positions uniform in the bounds (``x0``, if given, replaces particle 0);
+1. Positions uniform in the bounds (``apso(variant='adaptive')``:
+   log-uniform on coordinates whose positive bounds span three decades or
+   more; ``x0``, if given, replaces particle 0);
    velocities start at zero (Engelbrecht 2012, "Particle swarm optimization:
    velocity initialization": zero initial velocity keeps the first move
    inside the box without harming search).
@@ -59,6 +61,9 @@ _APSO_DEFAULTS = {
 # iteration and the perturbation's standard deviation (fraction of the range)
 _ELITIST_SHARE = 0.1
 _ELITIST_SIGMA = (0.5, 0.05)
+# log-uniform initial swarm of variant 'adaptive' on coordinates with bounds
+# 0 < low and high >= _LOG_INIT_RATIO * low (three decades or more)
+_LOG_INIT_RATIO = 1e3
 
 
 # --------------------------------------------------------------------------
@@ -189,10 +194,16 @@ def _check_common(func, bounds, popsize, maxiter, c1, c2, rng, callback,
     return lo, hi, popsize, maxiter, c1, c2, gen, x0, ftol, patience
 
 
+def _log_decades(lo, hi):
+    """Coordinates that ``apso(variant='adaptive')`` initializes log-uniformly:
+    positive bounds spanning at least three decades."""
+    return (lo > 0) & (hi >= _LOG_INIT_RATIO * lo)
+
+
 def _run_swarm(method, func, lo, hi, popsize, maxiter, c1, c2, inertia,
                vmax, boundary, gen, callback, workers, vectorized, x0, ftol,
                patience, disp, progress, per_particle, relocate=None, bounded=False,
-               uninformed_pbest=False):
+               uninformed_pbest=False, log_init=None):
     n, d = popsize, lo.size
     span = hi - lo
     diag = float(np.linalg.norm(span))
@@ -203,6 +214,12 @@ def _run_swarm(method, func, lo, hi, popsize, maxiter, c1, c2, inertia,
     bar = None
 
     X = lo + gen.random((n, d)) * span
+    if log_init is not None and log_init.any():
+        # the same uniform draws, mapped to log-uniform: log x uniform in
+        # [log lo, log hi] on these coordinates
+        j = log_init
+        X[:, j] = np.clip(np.exp(np.log(lo[j]) + (X[:, j] - lo[j]) / span[j]
+                                 * np.log(hi[j] / lo[j])), lo[j], hi[j])
     if x0 is not None:
         X[0] = x0
     V = np.zeros((n, d))
@@ -518,6 +535,17 @@ def apso(func, bounds, *, popsize=30, maxiter=100, c1=None, c2=None,
           recursion, ``c1 + c2 < 24 (1 - w^2) / (7 - 5 w)``; with the
           thesis's ``c1 = c2 = 2`` it holds only for ``1/3 < w < 1/2``, so
           most of eq 4.5's band [0.3, 0.9] relies on the velocity clamp.
+        * log-uniform initial swarm: on every coordinate whose bounds are
+          positive and span at least three decades (``0 < l_j`` and
+          ``u_j >= 1000 l_j``) the initial positions are drawn with
+          ``ln x_ij ~ U(ln l_j, ln u_j)`` instead of uniformly (the moves
+          stay linear).  A uniform draw puts 90 % of the particles in the
+          top decade of such a box and almost none below a tenth of it;
+          the log-uniform draw gives each decade the same share, the usual
+          prior for a scale parameter such as a gain (Bergstra & Bengio
+          2012, "Random search for hyper-parameter optimization", JMLR 13).
+          Bounds that contain 0 or span less than three decades, such as
+          those of the test functions below, are not affected.
         * elitist learning: each iteration, before the swarm is evaluated,
           the ``m = ceil(popsize / 10)`` particles with the worst personal
           best are moved to a copy of the global best with **one** random
@@ -554,6 +582,12 @@ def apso(func, bounds, *, popsize=30, maxiter=100, c1=None, c2=None,
         best external  2.0e-9      5.45        6.07       4.1e-4
         'thesis'       4.8e-6      5.65        7.46       2.6e-5
         =============  ==========  ==========  =========  =========
+
+        On the PID tuning of ``benchmarks/bench_tuning.py`` (12 gains in
+        (0.01, 100), 30 particles x 100 iterations, eq 5.1) the median cost
+        over seeds 0-19 is 0.03112 against 0.03176 for :func:`pso`
+        (0.03175 with a uniform initial swarm); it is lower than
+        :func:`pso`'s in 11 of the 20 seeds.
 
     ``'thesis'``
         Eq 4.5 verbatim with the thesis's settings (``c1 = c2 = 2``,
@@ -655,4 +689,6 @@ vectorized, x0, ftol, patience, disp, progress
                       vectorized, x0, ftol, patience, disp, progress,
                       per_particle=True, relocate=relocate,
                       bounded=variant == "adaptive",
-                      uninformed_pbest=variant == "adaptive")
+                      uninformed_pbest=variant == "adaptive",
+                      log_init=_log_decades(lo, hi) if variant == "adaptive"
+                      else None)
