@@ -3,17 +3,19 @@
 The closed loop (plant + control law + controller states + a running cost)
 is one CasADi expression, built by one builder
 (:class:`~quadctl.simulation.closedloop.ClosedLoop`).  One fixed-step RK4
-step of it is an SX Function; ``mapaccum`` rolls it over the horizon
-(trajectories) and ``fold`` keeps only the final state (costs, for tuning).
-The rolled Function is generated as C, compiled with the system C compiler
-and cached on disk (see ``quadctl._compile``); where no compiler exists
-CasADi's VM runs the same Function.  Batches (many gain vectors, parameter
+step of it is an SX Function, rolled over the horizon: for trajectories,
+compiled, one C loop around CasADi's generated code of the step writes
+every sample straight into the outputs (on CasADi's VM, ``mapaccum`` rolls
+the same step); ``fold`` keeps only the final state (costs, for tuning).
+The rolled Function is compiled with the system C compiler and cached on
+disk (see ``quadctl._compile``); where no compiler exists CasADi's VM runs
+the same step with the same results.  Batches (many gain vectors, parameter
 sets or initial states) go through ``Function.map`` with threads, one call
 for the whole batch.
 
 Gains ``k``, plant parameters ``p``, controller parameters ``pc`` and the
-scenario's numbers ``s`` are constant inputs of the rolled Function (mapaccum
-broadcasts a single column to every step), so one compiled loop serves any
+scenario's numbers ``s`` are constant inputs of the rolled Function (passed
+once, read by every step), so one compiled loop serves any
 gains, masses, setpoints and disturbance sizes.
 
 Divergence (the finiteness rule, the same on every path: :func:`simulate`,
