@@ -51,6 +51,18 @@ APPROX_ZERO = "≈ 0"
 _EMPTY = ("", "—", "-")
 
 
+def _per_column(value, header, name: str, kinds: str):
+    """``value`` as a tuple with one entry per column of ``header``, or a named error."""
+    try:
+        seq = tuple(value)
+    except TypeError:
+        raise TypeError(f"{name} must be {kinds}, got {value!r}") from None
+    if len(seq) != len(header):
+        raise ValueError(f"{name} has {len(seq)} entries but the header has "
+                         f"{len(header)} columns")
+    return seq
+
+
 def _check_approx_zero(value, header):
     """``approx_zero`` as None, a float, a tuple (one per column) or a dict (row label -> float)."""
     def tol(v, name):
@@ -67,14 +79,8 @@ def _check_approx_zero(value, header):
         return {str(k): tol(v, f"approx_zero[{k!r}]") for k, v in value.items()}
     if isinstance(value, str):
         raise TypeError(f"approx_zero must be a number, a sequence or a mapping, got {value!r}")
-    try:
-        seq = tuple(value)
-    except TypeError:
-        raise TypeError(f"approx_zero must be a number, a sequence (one per column) or a "
-                        f"mapping (row label -> number), got {value!r}") from None
-    if len(seq) != len(header):
-        raise ValueError(f"approx_zero has {len(seq)} entries but the header has "
-                         f"{len(header)} columns")
+    seq = _per_column(value, header, "approx_zero",
+                      "a number, a sequence (one per column) or a mapping (row label -> number)")
     return tuple(tol(v, f"approx_zero[{j}]") for j, v in enumerate(seq))
 
 
@@ -205,13 +211,8 @@ class Table:
                 raise ValueError(f"rows[{k}] has {len(r)} cells but the header has {len(header)} columns")
         fmt = self.fmt
         if fmt is not None and not isinstance(fmt, str) and not callable(fmt):
-            try:
-                fmt = tuple(fmt)
-            except TypeError:
-                raise TypeError(f"fmt must be None, a format spec string, a callable or a "
-                                f"sequence of those, got {self.fmt!r}") from None
-            if len(fmt) != len(header):
-                raise ValueError(f"fmt has {len(fmt)} entries but the header has {len(header)} columns")
+            fmt = _per_column(fmt, header, "fmt", "None, a format spec string, a callable "
+                              "or a sequence of those")
             for j, f in enumerate(fmt):
                 _check_fmt(f, f"fmt[{j}]")
         units = () if self.units is None else self.units
