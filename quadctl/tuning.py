@@ -58,6 +58,7 @@ from .model import STATE_NAMES, QuadrotorModel
 from .optimize._common import STATUS_INTERRUPTED as _STATUS_INTERRUPTED
 from .scenarios import Scenario
 from .simulation import evaluate_cost, simulate
+from .simulation.closedloop import call_function
 from .tables import Table
 
 __all__ = ["tune", "TuningResult", "GainSpace", "rk4_ratio", "RK4_SAFETY"]
@@ -222,7 +223,7 @@ def _jacobian(cl, B: int):
         z = ca.SX.sym("z", F.size1_in(0))
         ins = [z] + [ca.SX.sym(F.name_in(i), F.size1_in(i)) for i in range(1, F.n_in())]
         f = F(*ins)
-        J = ca.Function("qc_tune_jac", ins, [f, ca.jacobian(f, z)])
+        J = ca.Function("qc_tune_jac", ins, [f, ca.densify(ca.jacobian(f, z))])
         entry = _JACOBIANS[id(F)] = (F, J, {})
     maps = entry[2]
     if B not in maps:
@@ -304,13 +305,15 @@ class _RK4Check:
         B = G.shape[0]
         Z = np.tile(self.z, (B, 1))
         J = _jacobian(self.cl, B)
-        R, P, PC, D = (np.tile(v, (B, 1)).T for v in self.vectors)
-        K = G.T
+        R, P, PC, D = (np.tile(v, (B, 1)) for v in self.vectors)
         with np.errstate(all="ignore"):
             for it in range(8):
-                Fv, A = J(Z.T, R, K, P, PC, D)
-                Fv = np.array(Fv, dtype=float).T                                    # (B, nz)
-                A = np.array(A, dtype=float).reshape(nz, B, nz).transpose(1, 0, 2)  # (B, nz, nz)
+                # numpy buffers straight into the Function (column-major: a (B, n)
+                # array is CasADi's (n, B)); not CasADi's argument conversion, whose
+                # overload search swallows a Ctrl-C landing inside it and then
+                # evaluates symbolically
+                Fv, A = call_function(J, (Z, R, G, P, PC, D), ((B, nz), (B * nz, nz)))
+                A = A.reshape(B, nz, nz).transpose(0, 2, 1)                         # (B, nz, nz)
                 ok = np.isfinite(Fv).all(axis=1) & np.isfinite(A).all(axis=(1, 2))
                 if not free.size or it == 7 or not ok.any() or \
                         np.abs(Fv[ok]).max(initial=0.0) < 1e-10:
