@@ -40,7 +40,7 @@ from ..model import QuadrotorModel
 from ..params import QuadrotorParams
 from ..scenarios import Scenario
 from ..simulation import closed_loop
-from ..simulation.closedloop import _call, _carried_step, _finite
+from ..simulation.closedloop import call_function, carried_step, finite_rule
 
 __all__ = ["Job", "ACC_FIELDS", "METRICS", "fields_for", "run_chunk", "finish"]
 
@@ -156,10 +156,10 @@ def _metric_fold(cl, idx: tuple, fields: tuple, rotor: bool):
         # (its command, references, disturbance) makes it a bad sample
         alive = z[nz - 2]
         z_last = ca.vertcat(z[:nz - 2], ca.if_else(ca.logic_and(
-            alive > 0.5, ca.logic_not(_finite(y))), -1.0, alive),
+            alive > 0.5, ca.logic_not(finite_rule(y))), -1.0, alive),
             z[nz - 1])
     else:
-        parts = cl._cost_parts
+        parts = cl.cost_parts
         z, z_next = parts[0], parts[1]
         z_last = parts[2] if len(parts) == 7 else None  # the loop's test of the last sample
         k, p, pc, s = parts[-4:]
@@ -178,7 +178,7 @@ def _metric_fold(cl, idx: tuple, fields: tuple, rotor: bool):
     consts = ca.vertcat(k, p, pc, s, mv)
     # carry the constants in the fold's state (hoisting what depends on them
     # only), so no input is broadcast to every step
-    stepc, cexpr, _ = _carried_step(ca.vertcat(z, acc), ca.vertcat(z_next, acc_next),
+    stepc, cexpr, _ = carried_step(ca.vertcat(z, acc), ca.vertcat(z_next, acc_next),
                                     consts, "qc_mc_step")
     hoist = ca.Function("qc_mc_hoist", [k, p, pc, s, mv], [cexpr])
     tail = ca.Function("qc_mc_tail", [z, acc, k, p, pc, s, mv],
@@ -355,9 +355,9 @@ def run_chunk(job: Job, K, P, X0, S, threads: int = 1) -> dict:
     A0 = np.tile(_acc0(fields, C, job.rotor), (B, 1))
     PC = np.tile(pc, (B, 1)) if B > 1 else pc[None, :]
     if plain:
-        (zr,), aN = _call(f, [Z0, K, P, PC, S], [(B, len(rows))]), A0
+        (zr,), aN = call_function(f, [Z0, K, P, PC, S], [(B, len(rows))]), A0
     else:
-        zr, aN = _call(f, [Z0[:, rows], A0, K, P, PC, S, Mv],
+        zr, aN = call_function(f, [Z0[:, rows], A0, K, P, PC, S, Mv],
                        [(B, len(rows)), (B, A0.shape[1])])
     zN = np.full((B, cl.nz), np.nan)
     zN[:, rows] = zr
