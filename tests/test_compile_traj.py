@@ -14,7 +14,7 @@ import pytest
 import quadctl as qc
 from quadctl import _compile
 from quadctl.controllers.position import PositionController
-from quadctl.simulation.closedloop import _direct_helpers, closed_loop
+from quadctl.simulation.closedloop import _direct_helpers, _reciprocals, closed_loop
 from quadctl.simulation.runs import _prepare
 from quadctl.trajectories import figure_eight
 
@@ -94,3 +94,84 @@ def test_direct_fmax_fmin_give_what_libm_gives():
             assert np.array_equal(got, vm, equal_nan=True), (a, b, got, vm)
             if (a == a) != (b == b):  # one NaN: the number
                 assert got[0] == got[1] == (a if a == a else b)
+
+
+# -- the split step: time-only values computed ahead, divisions by them as products -------
+
+def _op_count(f, op):
+    return sum(f.instruction_id(i) == op for i in range(f.n_instructions()))
+
+
+def test_reciprocals_turn_only_divisions_by_time_only_values_into_products():
+    """``a / b`` with ``b`` free of the state becomes ``a * (1 / b)``; nothing else changes."""
+    z = ca.SX.sym("z", 3)                      # two states and the sample index
+    p = ca.SX.sym("p", 2)
+    x, v, idx = z[0], z[1], z[2]
+    outs = ca.vertcat(x / p[0], v / (p[1] * idx), p[0] / x, (x / p[0]) / v, p[0] / p[1],
+                      ca.sin(x) / p[0])
+    f = ca.Function("f", [z, p], [outs])
+    rebuilt, r, inv = _reciprocals(f, [z, p], (0, 2))
+    # one symbol per distinct time-only denominator: p0 and p1 idx
+    assert len(r) == 2
+    g = ca.Function("g", [z, p, ca.vertcat(*r)], [rebuilt[0]])
+    # state / state, time-only / state and time-only / time-only stay divisions
+    assert _op_count(g, ca.OP_DIV) == 3 and _op_count(f, ca.OP_DIV) == 7  # x / p0 twice
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        zv = np.r_[rng.uniform(-2, 2, 2), rng.integers(1, 1000)]
+        pv = rng.uniform(0.1, 3, 2)
+        rv = [float(e) for e in ca.Function("rv", [z, p], inv)(zv, pv)]
+        want = np.asarray(f(zv, pv)).ravel()
+        got = np.asarray(g(zv, pv, rv)).ravel()
+        # a * (1 / b) is a / b to about one unit in the last place
+        np.testing.assert_allclose(got, want, rtol=4.5e-16, atol=0)
+
+
+@pytest.mark.parametrize("name, ctrl, sc", _cases(), ids=lambda v: v if isinstance(v, str) else "")
+def test_the_split_step_computes_the_step(name, ctrl, sc):
+    """body(z, pre(idx, ...)) against the step it was split from, on CasADi's VM, at
+    random states and sample indices: equal to rounding, and the body has no
+    division by a time-only value left."""
+    from quadctl.simulation.closedloop import _split_step
+
+    model = qc.QuadrotorModel()
+    cl = closed_loop(model, ctrl, sc)
+    pre, lanes, body = _split_step(*cl._traj_sym)
+    assert "static void" in lanes and pre.nnz_out(0) == body.nnz_in(1)
+    step = cl._traj_parts[0]
+    _, _, Z0, K, P, PC, S, *_ = _prepare(model, ctrl, sc, None, None, None, None, "vm")
+    r = qc.simulate(model, ctrl, sc, backend="vm")
+    rng = np.random.default_rng(0)
+    for i in rng.integers(0, len(r.t) - 1, 12):
+        z = np.r_[r.x[i], r.xc[i], 0.0, 1.0, float(i)] * (1 + 1e-3 * rng.standard_normal(
+            cl.nz) * (np.arange(cl.nz) < cl.nz - 3))
+        w = np.asarray(pre(np.r_[float(i), K[0], P[0], PC, S])).ravel()
+        zb, yb = (np.asarray(v).ravel() for v in body(z, w, K[0], P[0], PC, S))
+        zs, ys = (np.asarray(v).ravel() for v in step(z, K[0], P[0], PC, S))
+        np.testing.assert_allclose(zb, zs, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(yb, ys, rtol=1e-13, atol=1e-13)
+
+
+@needs_cc
+def test_a_run_frozen_at_a_rejected_step_matches_the_vm_in_every_column():
+    """After divergence the compiled loop repeats the frozen sample as the VM does
+    (its time-only values are those of its own sample, not of the loop counter)."""
+    model = qc.QuadrotorModel()
+    tr = figure_eight(2.0, 1.0, 8.0, warmup=2.0, laps=1)
+    # a state bound stops the run mid-flight (the first sample with |x| > 2 cm)
+    sc = tr.scenario(t_final=1.5).replace(bounds={"x": 0.02})
+    ctrl = PositionController(qc.Backstepping(level="wrench"))
+    gains = None
+    r = qc.simulate(model, ctrl, sc)
+    assert r.diverged and 0.5 < r.t_diverged < 1.4, r.t_diverged
+    cl = closed_loop(model, ctrl, sc)
+    _, _, Z0, K, P, PC, S, *_ = _prepare(model, ctrl, sc, gains, None, None, None, "auto")
+    Zc, Yc = (np.asarray(v) for v in cl.traj(Z0[0], K[0], P[0], PC, S))
+    Zv, Yv = (np.asarray(v) for v in cl._fun["traj"](Z0[0], K[0], P[0], PC, S))
+    n = len(r.t)
+    np.testing.assert_allclose(Zc[:, :n], Zv[:, :n], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(Yc[:, :n], Yv[:, :n], rtol=1e-9, atol=1e-9)
+    # frozen from sample n on: the same state and outputs in every later column
+    assert np.array_equal(Zc[:-1, n:], np.repeat(Zc[:-1, n:n + 1], Zc.shape[1] - n, axis=1))
+    np.testing.assert_allclose(Zc[:, n:], Zv[:, n:], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(Yc[:, n:], Yv[:, n:], rtol=1e-9, atol=1e-9)

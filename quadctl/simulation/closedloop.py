@@ -309,6 +309,9 @@ class _Rolled:
             ca.Function(f"qc_traj_{tag}_step", [z, k, p, pc, s], [z_next, y]),
             ca.Function(f"qc_traj_{tag}_out", [z, k, p, pc, s], [y]),
             ca.Function(f"qc_traj_{tag}_last", [z, k, p, pc, s], [z_last]))
+        # the step's expressions, for the compiled loop that computes its
+        # time-only part ahead (_split_step)
+        self._traj_sym = (z, z_next, y, (k, p, pc, s), f"qc_traj_{tag}")
         zc0 = ca.vertcat(Z0[self.final_index.tolist()], hoist(K, Pm, PC, S))
         fin_last = ca.Function("qc_flast", [zf, k, p, pc, s], [zf_last])
         final = ca.Function(f"qc_final_{tag}", [Z0, K, Pm, PC, S],
@@ -341,7 +344,9 @@ class _Rolled:
         if f is None:
             f = self._fun[which]
             if self._want in ("auto", "c") and self.backend == "c":
-                src = _traj_source(f, *self._traj_parts, self.N) if which == "traj" else None
+                src = (_traj_source(f, *self._traj_parts, self.N,
+                                    split=_split_step(*self._traj_sym))
+                       if which == "traj" else None)
                 cf = _compile.compile_function(f, source=src)
                 if cf is not None:
                     f = cf
@@ -793,6 +798,57 @@ static int qc_roll(const casadi_real** arg, casadi_real** res, casadi_int* iw, c
 }
 """
 
+_TRAJ_LOOP_SPLIT = r"""
+/* the trajectory roll, each step's time-only values computed ahead (QC_PRE,
+   NL samples at a time) for chunks of QC_CH samples */
+static int qc_roll(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w) {
+  const casadi_real **a1 = arg + 5;
+  casadi_real **r1 = res + 2, *Z = res[0], *Y = res[1];
+  casadi_real *zt = w, *za = w + QC_NZ, *yt = w + 2 * QC_NZ, *wt = w + 2 * QC_NZ + QC_NY;
+  casadi_real *w1 = wt + QC_CH * QC_NW, *ws = w1 + QC_NW;
+  casadi_real *zc = Z ? Z : za, *zn;
+  const casadi_real *wi;
+  const casadi_int nc[4] = {QC_NK, QC_NP, QC_NPC, QC_NS};
+  casadi_int i, j, e, l, c, o, lo = 0, hi = 0;
+  vd xin[QC_NPIN], yw[QC_NW];
+  for (j = 0; j < QC_NZ; ++j) zc[j] = arg[0] ? arg[0][j] : 0;
+  for (o = 1, j = 0; j < 4; o += nc[j], ++j)      /* the loop constants, in every lane */
+    for (e = 0; e < nc[j]; ++e)
+      for (l = 0; l < NL; ++l) xin[o + e][l] = arg[j + 1] ? arg[j + 1][e] : 0;
+  for (i = 0; i < QC_N; ++i) {
+    casadi_real id = zc[QC_NZ - 1];
+    if (id == (casadi_real)i) {
+      if (i >= hi) {
+        for (lo = i, hi = i + QC_CH, c = 0; c < QC_CH; c += NL) {
+          for (l = 0; l < NL; ++l) xin[0][l] = (casadi_real)(i + c + l);
+          QC_PRE(xin, yw);
+          for (l = 0; l < NL; ++l)
+            for (j = 0; j < QC_NW; ++j) wt[(c + l) * QC_NW + j] = yw[j][l];
+        }
+      }
+      wi = wt + (i - lo) * QC_NW;
+    } else {  /* a frozen run (its index stopped at a rejected step) */
+      for (l = 0; l < NL; ++l) xin[0][l] = id;
+      QC_PRE(xin, yw);
+      for (j = 0; j < QC_NW; ++j) w1[j] = yw[j][0];
+      wi = w1;
+    }
+    zn = (i == QC_N - 1 || !Z) ? (zc == zt ? za : zt) : Z + (i + 1) * QC_NZ;
+    a1[0] = zc; a1[1] = wi;
+    for (j = 1; j < 5; ++j) a1[j + 1] = arg[j];
+    r1[0] = zn; r1[1] = Y ? Y + i * QC_NY : yt;
+    if (QC_STEP(a1, r1, iw, ws, 0)) return 1;
+    zc = zn;
+  }
+  a1[0] = zc;
+  for (j = 1; j < 5; ++j) a1[j] = arg[j];
+  r1[0] = Y ? Y + QC_N * QC_NY : yt;
+  if (QC_OUT(a1, r1, iw, ws, 0)) return 1;
+  r1[0] = Z ? Z + QC_N * QC_NZ : (zc == zt ? za : zt);
+  return QC_LAST(a1, r1, iw, ws, 0);
+}
+"""
+
 _TRAJ_IFACE = r"""
 CASADI_SYMBOL_EXPORT int NAME(const casadi_real** arg, casadi_real** res, casadi_int* iw,
                               casadi_real* w, int mem) {
@@ -832,8 +888,86 @@ CASADI_SYMBOL_EXPORT int NAME_work(casadi_int *sz_arg, casadi_int* sz_res, casad
 """
 
 
+_TRAJ_CHUNK = 4096
+"""Doubles of time-only values the split trajectory loop computes ahead (32 KiB)."""
+
+
+def _reciprocals(f: ca.Function, args, first):
+    """The outputs of the SX Function ``f`` at ``args``, divisions by time-only values as products.
+
+    ``a / b`` with ``b`` time-only and ``a`` not becomes ``a * r``, ``r`` a
+    new symbol standing for ``1 / b`` (one per ``b``); every other
+    operation is rebuilt as it is.  An input entry is state-dependent if it
+    is entry ``i < first[1]`` of input ``first[0]`` (the state, its sample
+    index excepted).  ``a * (1 / b)`` and ``a / b`` differ by at most about
+    one unit in the last place.
+
+    Returns ``(outputs, r, 1 / b)``: the rebuilt outputs and the new symbols
+    with the reciprocals they stand for (time-only expressions).
+    """
+    OP_INPUT, OP_OUTPUT, OP_CONST, OP_DIV = ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_DIV
+    outs = [ca.SX.zeros(f.sparsity_out(i)) for i in range(f.n_out())]
+    w: dict = {}  # work index -> (expression, time-only?)
+    recip: dict = {}  # element hash of b -> (r, 1 / b)
+    for i in range(f.n_instructions()):
+        op, a, o = f.instruction_id(i), f.instruction_input(i), f.instruction_output(i)
+        if op == OP_INPUT:
+            w[o[0]] = (args[a[0]][a[1]], not (a[0] == first[0] and a[1] < first[1]))
+        elif op == OP_OUTPUT:
+            outs[o[0]][o[1]] = w[a[0]][0]
+        elif op == OP_CONST:
+            w[o[0]] = (ca.SX(f.instruction_constant(i)), True)
+        elif len(a) == 1:
+            x = w[a[0]]
+            w[o[0]] = (ca.SX.unary(op, x[0]), x[1])
+        else:
+            x, y = w[a[0]], w[a[1]]
+            if op == OP_DIV and y[1] and not x[1]:
+                key = y[0].element_hash()
+                if key not in recip:
+                    recip[key] = (ca.SX.sym(f"qc_r{len(recip)}"), 1 / y[0])
+                w[o[0]] = (x[0] * recip[key][0], False)
+            else:
+                w[o[0]] = (ca.SX.binary(op, x[0], y[0]), x[1] and y[1])
+    r = [v[0] for v in recip.values()]
+    return outs, r, [v[1] for v in recip.values()]
+
+
+def _split_step(z, z_next, y, consts, name):
+    """The trajectory step split into its time-only part and the rest, or ``None``.
+
+    The subexpressions of ``(z_next, y)`` that depend on the sample index
+    (the last entry of ``z``) and the loop constants only (the references
+    and their derivatives, the disturbances, the sample times, ``1/Ixx``...)
+    are extracted (``extract_parametric``).  Returns ``(pre, lanes, body)``:
+    ``pre([idx; k; p; pc; s]) -> w`` (an SX Function), its C code on
+    :data:`_LANES` samples at once (:func:`quadctl._compile.lane_source`:
+    ``static void <name>_pre(const vd*, vd*)``), and ``body(z, w, k, p, pc,
+    s) -> (z_next, y)``.  ``None`` if nothing is time-only or the lane code
+    cannot be written (an operation it does not translate).
+    """
+    nz = z.shape[0]
+    k, p, pc, s = consts
+    par = ca.vertcat(z[nz - 1], k, p, pc, s)
+    step = ca.Function("qc_split", [z, k, p, pc, s], [ca.vertcat(z_next, y)])
+    outs, rsym, rexpr = _reciprocals(step, [z, k, p, pc, s], (0, nz - 1))
+    body, wsym, wexpr = ca.extract_parametric(ca.cse(outs[0]), par)
+    wsym, wexpr = ca.vertcat(*wsym, *rsym), ca.vertcat(*wexpr, *rexpr)
+    if not wsym.shape[0]:
+        return None
+    pin = ca.SX.sym("pin", par.shape[0])
+    pre = ca.Function(f"{name}_pre", [pin], [ca.substitute(wexpr, par, pin)])
+    try:
+        lanes = _compile.lane_source(pre, f"{name}_pre", _LANES)
+    except NotImplementedError:
+        return None
+    n = z_next.shape[0]
+    body_f = ca.Function(f"{name}_body", [z, wsym, k, p, pc, s], [body[:n], body[n:]])
+    return pre, lanes, body_f
+
+
 def _traj_source(traj: ca.Function, step: ca.Function, out: ca.Function, last: ca.Function,
-                 N: int) -> str:
+                 N: int, split=None) -> str:
     """C source of ``traj`` (the trajectory roll) as one loop over ``step``.
 
     ``traj(z0, k, p, pc, s) -> (Z, Y)`` (dense vector inputs) with ``Z[:, 0]
@@ -843,15 +977,35 @@ def _traj_source(traj: ca.Function, step: ca.Function, out: ca.Function, last: c
     the same Functions (their code is CasADi's, compiled the same way),
     without its per-step copies of the broadcast loop constants and of the
     samples through each level of its nested rolls.
+
+    With ``split`` (:func:`_split_step`) each step is ``body(z, pre(idx,
+    ...), ...)``, the time-only values ``pre`` computed ahead for a chunk
+    of samples, :data:`_LANES` samples at a time in SIMD lanes (a run whose
+    index stopped advancing, frozen at a rejected step, gets those of its
+    own sample).  The same operations as ``step``, so the numbers agree
+    with it to rounding (a product and a sum fused into one FMA on one
+    side of the split and not on the other).
     """
     name = traj.name()
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-    for f in (step, out, last):
-        gen.add(f)
     nz, ny = step.nnz_out(0), step.nnz_out(1)
-    sub = (step, out, last)
-    defs = {"QC_N": N, "QC_NZ": nz, "QC_NY": ny, "QC_STEP": step.name(), "QC_OUT": out.name(),
+    run = step if split is None else split[2]
+    sub = (run, out, last)
+    for f in sub:
+        gen.add(f)
+    defs = {"QC_N": N, "QC_NZ": nz, "QC_NY": ny, "QC_STEP": run.name(), "QC_OUT": out.name(),
             "QC_LAST": last.name()}
+    extra = 0
+    loop = _TRAJ_LOOP
+    if split is not None:
+        pre = split[0]
+        nw, npin = pre.nnz_out(0), pre.nnz_in(0)
+        chunk = max(_LANES, _LANES * min(_TRAJ_CHUNK // (_LANES * nw), -(-N // _LANES)))
+        defs.update({"QC_NW": nw, "QC_NPIN": npin, "QC_CH": chunk, "QC_PRE": pre.name(),
+                     "QC_NK": traj.nnz_in(1), "QC_NP": traj.nnz_in(2),
+                     "QC_NPC": traj.nnz_in(3), "QC_NS": traj.nnz_in(4)})
+        extra = chunk * nw + nw
+        loop = _TRAJ_LOOP_SPLIT
     iface = _TRAJ_IFACE
     for key, val in (
             ("NAMES_IN", ", ".join(f'"{traj.name_in(i)}"' for i in range(5))),
@@ -861,31 +1015,32 @@ def _traj_source(traj: ca.Function, step: ca.Function, out: ca.Function, last: c
             ("SZ_ARG", 5 + max(f.sz_arg() for f in sub)),
             ("SZ_RES", 2 + max(f.sz_res() for f in sub)),
             ("SZ_IW", max(f.sz_iw() for f in sub)),
-            ("SZ_W", 2 * nz + ny + max(f.sz_w() for f in sub)),
+            ("SZ_W", 2 * nz + ny + extra + max(f.sz_w() for f in sub)),
             ("NAME", name)):
         iface = iface.replace(key, str(val))
-    return (_direct_helpers(gen.dump()) + "".join(f"#define {k} {v}\n" for k, v in defs.items())
-            + _TRAJ_LOOP + iface)
+    lanes = "" if split is None else split[1]
+    return (_direct_helpers(gen.dump()) + lanes
+            + "".join(f"#define {k} {v}\n" for k, v in defs.items()) + loop + iface)
 
 
 def _direct_helpers(src: str) -> str:
-    """CasADi's C with its ``fmax``/``fmin``/``sq`` helpers called directly.
+    """CasADi's C with its scalar helpers ``fmax``, ``fmin``, ``sq`` and ``fabs`` inlined.
 
     CasADi's scalar helpers are global functions (called through the PLT in
-    a shared library) and its ``fmax``/``fmin`` call libm's.  With GCC 8 or
-    later on x86-64 those three become static functions that the compiler
-    neither inlines nor analyses (``noipa``), so the code around each call
-    compiles as around a call to an unknown function, as before (an inlined
-    helper would let GCC fuse a product into an FMA across it, which rounds
-    differently), and ``fmax``/``fmin`` compare in place with glibc's
-    results: ``x > y`` (``<``) or ``y`` NaN gives ``x``, otherwise ``y``
-    (the larger or smaller number, the number when the other is NaN, ``y``
+    a shared library, and not inlined), and its ``fmax``/``fmin`` call
+    libm's.  Here they are ``static inline`` functions the compiler inlines
+    like an operator: ``fmax``/``fmin`` compare in place with glibc's
+    results (``x > y`` (``<``) or ``y`` NaN gives ``x``, otherwise ``y``:
+    the larger or smaller number, the number when the other is NaN, ``y``
     of two equal ones, so ``fmax(-0., 0.)`` is ``0.`` and ``fmax(0., -0.)``
-    is ``-0.``).  Other compilers keep CasADi's code.
+    is ``-0.``), ``sq(x)`` is ``x*x`` and ``fabs`` is C's.  Inlined, a
+    product next to a sum can fuse into one FMA, so the numbers agree with
+    CasADi's own C to rounding.
     """
     bodies = {"casadi_fmax": "return (x > y || y != y) ? x : y;",
               "casadi_fmin": "return (x < y || y != y) ? x : y;",
-              "casadi_sq": "return x*x;"}
+              "casadi_sq": "return x*x;",
+              "casadi_fabs": "return fabs(x);"}
     lines = src.split("\n")
     out, i = [], 0
     while i < len(lines):
@@ -895,13 +1050,10 @@ def _direct_helpers(src: str) -> str:
             out.append(ln)
             i += 1
             continue
-        start = i  # the helper's definition, up to its closing brace
-        while not lines[i].rstrip().endswith("}"):
-            i += 1
+        while not lines[i].rstrip() == "}" and not lines[i].rstrip().endswith(";}"):
+            i += 1              # the helper's definition, up to its closing brace
         args = ln[ln.index("("):ln.index(")") + 1]
-        out += ["#if __GNUC__ >= 8 && !defined(__clang__) && defined(__x86_64__)",
-                f"static __attribute__((noipa)) casadi_real {hit}{args} {{ {bodies[hit]} }}",
-                "#else", *lines[start:i + 1], "#endif"]
+        out.append(f"static inline casadi_real {hit}{args} {{ {bodies[hit]} }}")
         i += 1
     return "\n".join(out)
 
