@@ -26,6 +26,11 @@ Both rows are measured in the same process, interleaved, ``--rounds`` times
 final positions of (a) and (b) are printed as a check that both integrate
 the same loop.
 
+The accuracy table (laws whose (a) takes under 5 s; ``--no-accuracy``
+skips it): the largest position error over the flight, every 0.1 s, of
+(a), of (a*) ``solve_ivp`` DOP853 at rtol 1e-12 (atol 1e-14) and of (b),
+against quadctl's RK4 at dt = 0.25 ms, with the time of each run.
+
 ``--rmse`` also prints the figure-eight RMSE per axis of each law, with and
 without the thesis's disturbance pulses (altitude force at 5 s, roll torque
 at 7 s, :mod:`quadctl.thesis.scenarios`), at 650 and 550 g (the controllers
@@ -108,11 +113,12 @@ class _OverBudget(Exception):
     pass
 
 
-def ivp_run(f_law, ctrl, model, tr, budget):
+def ivp_run(f_law, ctrl, model, tr, budget, method="RK45", rtol=1e-6, atol=1e-9, t_eval=None):
     """Final state of (a), or None if it took longer than ``budget`` seconds.
 
     ``f_law`` is ``ctrl.law_function(model)``, built once before timing (as
-    (b)'s compiled loop is).
+    (b)'s compiled loop is).  With ``t_eval``, the states at those times
+    (columns) instead.
     """
     start = time.perf_counter()
     k, p = ctrl.gains.to_vector(), model.params.to_vector()
@@ -130,17 +136,50 @@ def ivp_run(f_law, ctrl, model, tr, budget):
 
     z0 = np.concatenate([x0, np.zeros(ctrl.n_states)])
     try:
-        sol = solve_ivp(rhs, (0.0, T_FINAL), z0, method="RK45", rtol=1e-6, atol=1e-9)
+        sol = solve_ivp(rhs, (0.0, T_FINAL), z0, method=method, rtol=rtol, atol=atol,
+                        t_eval=t_eval)
     except _OverBudget:
         return None
-    return sol.y[:, -1]
+    return sol.y if t_eval is not None else sol.y[:, -1]
 
 
-def speed(rounds, budget, laws=None):
+GRID = np.linspace(0.0, T_FINAL, 201)
+"""Where the accuracy table compares positions: every 0.1 s."""
+
+
+def _positions(r, every):
+    return np.vstack([r["x"][::every], r["y"][::every], r["z"][::every]])
+
+
+def accuracy(name, f_law, ctrl, model, tr, tb, budget):
+    """Rows of the accuracy table for one law: (run, time [s], max position error [m]).
+
+    The reference is quadctl's RK4 at dt = 0.25 ms (its error 256 times
+    smaller than at 1 ms: RK4's global error goes with dt^4), its positions
+    every 0.1 s; (a) and (a*) are interpolated there by ``t_eval``.
+    """
+    ref = _positions(qc.simulate(model, ctrl, tr.scenario(t_final=T_FINAL, dt=2.5e-4)), 400)
+    rows = []
+    for label, method, rtol, atol in (("(a) solve_ivp RK45, rtol 1e-6", "RK45", 1e-6, 1e-9),
+                                      ("(a*) solve_ivp DOP853, rtol 1e-12", "DOP853", 1e-12,
+                                       1e-14)):
+        t0 = time.perf_counter()
+        y = ivp_run(f_law, ctrl, model, tr, budget, method, rtol, atol, t_eval=GRID)
+        dt = time.perf_counter() - t0
+        err = math.nan if y is None else float(np.abs(y[[8, 10, 6]] - ref).max())
+        rows.append((label, dt, err, y is None))
+        print(f"  {name}: {label} {dt:.3f} s, error {err:.1e} m", file=sys.stderr)
+    rb = qc.simulate(model, ctrl, tr.scenario(t_final=T_FINAL))
+    rows.append(("(b) quadctl RK4, dt 1 ms", tb, float(np.abs(_positions(rb, 100) - ref).max()),
+                 False))
+    return rows
+
+
+def speed(rounds, budget, laws=None, check_accuracy=True):
     tr = figure_eight(2.0, 1.0, 8.0, warmup=2.0, laps=3)
     model = qc.QuadrotorModel()
     sc = tr.scenario(t_final=T_FINAL)
-    rows = []
+    rows, acc = [], []
     for name, make in LAWS.items():
         if laws and not any(w.lower() in name.lower() for w in laws):
             continue
@@ -171,6 +210,8 @@ def speed(rounds, budget, laws=None):
         dp = np.abs(za[[8, 10, 6]] - pb).max() if za is not None else math.nan
         ma, mb = statistics.median(ta), statistics.median(tb)
         rows.append((name, ma, min(ta), mb, min(tb), ma / mb, dp, za is None))
+        if check_accuracy and za is not None and ma < 5.0:
+            acc.append((name, accuracy(name, f_law, ctrl, model, tr, mb, budget)))
     print(f"\nload average at the end: {loadavg()}\n")
     print("| law | (a) solve_ivp median [s] | (a) min [s] | (b) quadctl median [ms] | "
           "(b) min [ms] | speed-up (median) | goal >= 20x | final position (a)-(b) [m] |")
@@ -183,6 +224,20 @@ def speed(rounds, budget, laws=None):
     print(f"\n'>': (a) was stopped after the budget of {budget:g} s (chattering sign "
           "switching makes RK45 take tiny steps), so its time and the speed-up are lower "
           "bounds.")
+    if acc:
+        print("\nAccuracy: the largest position error over the flight (every 0.1 s) against "
+              "quadctl's RK4 at dt = 0.25 ms, for the laws whose (a) takes under 5 s. (a*) is "
+              "solve_ivp at a tolerance that brings it near (b)'s accuracy; (b)'s time is its "
+              "median above.\n")
+        print("| law | run | time [s] | max position error [m] | time / time of (b) |")
+        print("|---|---|---|---|---|")
+        for name, arows in acc:
+            tb = arows[-1][1]
+            for label, t, err, over in arows:
+                gt = ">" if over else ""
+                ratio = "-" if label.startswith("(b)") else f"{gt}{t / tb:.0f}x"
+                print(f"| {name} | {label} | {gt}{t:.3f} | "
+                      f"{'n/a (stopped)' if over else f'{err:.1e}'} | {ratio} |")
 
 
 def rmse_table():
@@ -220,11 +275,13 @@ def main(argv=None):
     ap.add_argument("--rmse", action="store_true", help="also print the figure-eight RMSE table")
     ap.add_argument("--budget", type=float, default=120.0,
                     help="wall-clock budget [s] of one solve_ivp run")
+    ap.add_argument("--no-accuracy", action="store_true",
+                    help="skip the accuracy table (one RK45 and one DOP853 run per smooth law)")
     ap.add_argument("--laws", nargs="*", default=None,
                     help="only the laws whose name contains one of these words (e.g. back)")
     args = ap.parse_args(argv)
     print(f"load average at the start: {loadavg()}")
-    speed(args.rounds, args.budget, args.laws)
+    speed(args.rounds, args.budget, args.laws, not args.no_accuracy)
     if args.rmse:
         rmse_table()
 
