@@ -175,3 +175,24 @@ def test_a_run_frozen_at_a_rejected_step_matches_the_vm_in_every_column():
     assert np.array_equal(Zc[:-1, n:], np.repeat(Zc[:-1, n:n + 1], Zc.shape[1] - n, axis=1))
     np.testing.assert_allclose(Zc[:, n:], Zv[:, n:], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(Yc[:, n:], Yv[:, n:], rtol=1e-9, atol=1e-9)
+
+
+@needs_cc
+def test_without_a_split_the_loop_runs_the_whole_step(monkeypatch):
+    """A step that cannot be split (an operation the lane code does not write) runs
+    as it is, in the plain loop, with the same numbers to rounding."""
+    from quadctl.simulation import closedloop
+
+    model = qc.QuadrotorModel()
+    ctrl, sc = _cases()[1][1:]
+    split = qc.simulate(model, ctrl, sc)
+    monkeypatch.setattr(closedloop, "_split_step", lambda *args: None)
+    closedloop.clear_cache()
+    try:
+        cl = closed_loop(model, ctrl, sc)
+        assert cl.backend == "c"
+        plain = qc.simulate(model, ctrl, sc)
+    finally:
+        closedloop.clear_cache()
+    np.testing.assert_allclose(plain.x, split.x, rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(plain.u, split.u, rtol=1e-12, atol=1e-12)

@@ -920,6 +920,8 @@ def _reciprocals(f: ca.Function, args, first):
         elif len(a) == 1:
             x = w[a[0]]
             w[o[0]] = (ca.SX.unary(op, x[0]), x[1])
+        elif len(a) != 2 or len(o) != 1:
+            raise NotImplementedError(f"_reciprocals: operation {op} of {f.name()}")
         else:
             x, y = w[a[0]], w[a[1]]
             if op == OP_DIV and y[1] and not x[1]:
@@ -943,14 +945,18 @@ def _split_step(z, z_next, y, consts, name):
     ``pre([idx; k; p; pc; s]) -> w`` (an SX Function), its C code on
     :data:`_LANES` samples at once (:func:`quadctl._compile.lane_source`:
     ``static void <name>_pre(const vd*, vd*)``), and ``body(z, w, k, p, pc,
-    s) -> (z_next, y)``.  ``None`` if nothing is time-only or the lane code
-    cannot be written (an operation it does not translate).
+    s) -> (z_next, y)``.  ``None`` if nothing is time-only or an operation
+    cannot be rebuilt or written as lane code (then the loop runs ``step``
+    as it is).
     """
     nz = z.shape[0]
     k, p, pc, s = consts
     par = ca.vertcat(z[nz - 1], k, p, pc, s)
     step = ca.Function("qc_split", [z, k, p, pc, s], [ca.vertcat(z_next, y)])
-    outs, rsym, rexpr = _reciprocals(step, [z, k, p, pc, s], (0, nz - 1))
+    try:
+        outs, rsym, rexpr = _reciprocals(step, [z, k, p, pc, s], (0, nz - 1))
+    except NotImplementedError:
+        return None
     body, wsym, wexpr = ca.extract_parametric(ca.cse(outs[0]), par)
     wsym, wexpr = ca.vertcat(*wsym, *rsym), ca.vertcat(*wexpr, *rexpr)
     if not wsym.shape[0]:
