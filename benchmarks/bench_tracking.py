@@ -151,8 +151,10 @@ def _positions(r, every):
     return np.vstack([r["x"][::every], r["y"][::every], r["z"][::every]])
 
 
-def accuracy(name, f_law, ctrl, model, tr, tb, budget):
+def accuracy(name, f_law, ctrl, model, tr, tb, rb, budget):
     """Rows of the accuracy table for one law: (run, time [s], max position error [m]).
+
+    ``tb`` and ``rb`` are (b)'s median time and its result from the speed rounds.
 
     The reference is quadctl's RK4 at dt = 0.25 ms (its error 256 times
     smaller than at 1 ms: RK4's global error goes with dt^4), its positions
@@ -169,7 +171,6 @@ def accuracy(name, f_law, ctrl, model, tr, tb, budget):
         err = math.nan if y is None else float(np.abs(y[[8, 10, 6]] - ref).max())
         rows.append((label, dt, err, y is None))
         print(f"  {name}: {label} {dt:.3f} s, error {err:.1e} m", file=sys.stderr)
-    rb = qc.simulate(model, ctrl, tr.scenario(t_final=T_FINAL))
     rows.append(("(b) quadctl RK4, dt 1 ms", tb, float(np.abs(_positions(rb, 100) - ref).max()),
                  False))
     return rows
@@ -211,7 +212,7 @@ def speed(rounds, budget, laws=None, check_accuracy=True):
         ma, mb = statistics.median(ta), statistics.median(tb)
         rows.append((name, ma, min(ta), mb, min(tb), ma / mb, dp, za is None))
         if check_accuracy and za is not None and ma < 5.0:
-            acc.append((name, accuracy(name, f_law, ctrl, model, tr, mb, budget)))
+            acc.append((name, accuracy(name, f_law, ctrl, model, tr, mb, rb, budget)))
     print(f"\nload average at the end: {loadavg()}\n")
     print("| law | (a) solve_ivp median [s] | (a) min [s] | (b) quadctl median [ms] | "
           "(b) min [ms] | speed-up (median) | goal >= 20x | final position (a)-(b) [m] |")

@@ -196,3 +196,5 @@ def test_without_a_split_the_loop_runs_the_whole_step(monkeypatch):
         closedloop.clear_cache()
     np.testing.assert_allclose(plain.x, split.x, rtol=1e-12, atol=1e-13)
     np.testing.assert_allclose(plain.u, split.u, rtol=1e-12, atol=1e-12)
+    vm = qc.simulate(model, ctrl, sc, backend="vm")        # and both against CasADi's VM
+    np.testing.assert_allclose(plain.x, vm.x, rtol=1e-9, atol=1e-11)

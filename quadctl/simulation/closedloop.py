@@ -810,6 +810,7 @@ static int qc_roll(const casadi_real** arg, casadi_real** res, casadi_int* iw, c
   const casadi_real *wi;
   const casadi_int nc[4] = {QC_NK, QC_NP, QC_NPC, QC_NS};
   casadi_int i, j, e, l, c, o, lo = 0, hi = 0;
+  casadi_real wid = -1;  /* the sample whose values w1 holds */
   vd xin[QC_NPIN], yw[QC_NW];
   for (j = 0; j < QC_NZ; ++j) zc[j] = arg[0] ? arg[0][j] : 0;
   for (o = 1, j = 0; j < 4; o += nc[j], ++j)      /* the loop constants, in every lane */
@@ -827,10 +828,13 @@ static int qc_roll(const casadi_real** arg, casadi_real** res, casadi_int* iw, c
         }
       }
       wi = wt + (i - lo) * QC_NW;
-    } else {  /* a frozen run (its index stopped at a rejected step) */
-      for (l = 0; l < NL; ++l) xin[0][l] = id;
-      QC_PRE(xin, yw);
-      for (j = 0; j < QC_NW; ++j) w1[j] = yw[j][0];
+    } else {  /* a frozen run (its index stopped at a rejected step): once */
+      if (id != wid) {
+        for (l = 0; l < NL; ++l) xin[0][l] = id;
+        QC_PRE(xin, yw);
+        for (j = 0; j < QC_NW; ++j) w1[j] = yw[j][0];
+        wid = id;
+      }
       wi = w1;
     }
     zn = (i == QC_N - 1 || !Z) ? (zc == zt ? za : zt) : Z + (i + 1) * QC_NZ;
