@@ -47,11 +47,15 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["compiler", "compile_function", "compile_library", "cache_dir", "c_source",
-           "lane_source"]
+__all__ = ["compiler", "compile_function", "compile_library", "build_library", "Build",
+           "cache_dir", "c_source", "emit_c", "c_prelude", "lane_source"]
 
-_FLAGS = ("-O3", "-march=native", "-fPIC", "-shared")
-_GUARD = threading.Lock()  # guards the two tables below
+_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared")
+"""Compiler flags of every library.  ``-ffp-contract=off``: no product and sum
+fused into one FMA, so compiled code computes what CasADi's VM computes, bit
+for bit; ``-fno-math-errno``: ``sqrt`` as one instruction (the same IEEE
+result)."""
+_GUARD = threading.RLock()  # guards the tables below
 _LOCKS: dict[str, threading.Lock] = {}  # library path -> its build lock
 _WARNED: set = set()  # what has been warned about in this process
 
@@ -75,9 +79,14 @@ def compiler() -> str | None:
     """The C compiler used for code generation, or ``None``."""
     if os.environ.get("QUADCTL_NO_COMPILE"):
         return None
-    for cc in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if cc and shutil.which(cc):
-            return shutil.which(cc)
+    return _which(os.environ.get("CC"), os.environ.get("PATH"))
+
+
+@lru_cache(maxsize=8)
+def _which(cc_env, path):
+    for cc in (cc_env, "cc", "gcc", "clang"):
+        if cc and shutil.which(cc, path=path):
+            return shutil.which(cc, path=path)
     return None
 
 
@@ -260,10 +269,24 @@ def compile_function(fun: ca.Function, source: str | None = None) -> ca.Function
     if cc is None:
         return None
     src = c_source(fun) if source is None else source
-    return _cached(fun, fun.name(), src, [src, ca.__version__, cc, *_FLAGS, _target(cc)], cc,
-                   load=_load, flags=(),
-                   fallback="running CasADi's virtual machine instead (slower, same results)",
-                   failed=", using CasADi's virtual machine (slower, same results): ")
+    lib, message = _cached(fun, fun.name(), src, [src, ca.__version__, cc, *_FLAGS, _target(cc)],
+                           cc, load=_load, flags=(),
+                           fallback="running CasADi's virtual machine instead (slower, same "
+                                    "results)",
+                           failed=", using CasADi's virtual machine (slower, same results): ")
+    _warn_message(message)
+    return lib
+
+
+def _warn_message(message) -> None:
+    """Warn ``message = (key, text)`` once per key (``None``: nothing to say)."""
+    if message is not None:
+        _warn_once(*message)
+
+
+def _library_path(name: str, key_parts) -> Path:
+    key = "\0".join(key_parts)
+    return cache_dir() / f"{name}_{hashlib.sha256(key.encode()).hexdigest()[:20]}.so"
 
 
 def _cached(obj, name: str, src: str, key_parts, cc: str, *, load, flags, fallback: str,
@@ -271,44 +294,52 @@ def _cached(obj, name: str, src: str, key_parts, cc: str, *, load, flags, fallba
     """The cache step shared by :func:`compile_function` and :func:`compile_library`.
 
     Load the cached library of ``key_parts`` (its digest checked; a damaged or
-    foreign one is removed and rebuilt), else build it once per process; on an
-    unwritable cache or a failed build warn once (``fallback`` / ``failed``
-    say what runs instead) and return ``None``.
+    foreign one is removed and rebuilt), else build it once per process.
+    Returns ``(library or None, message)``: ``message`` is ``None`` or
+    ``(key, text)``, the warning to give once (an unwritable cache or a
+    failed build; ``fallback`` / ``failed`` say what runs instead), which the
+    caller gives in its own thread.
     """
     folder = cache_dir()
-    key = "\0".join(key_parts)
-    so = folder / f"{name}_{hashlib.sha256(key.encode()).hexdigest()[:20]}.so"
+    so = _library_path(name, key_parts)
     with _lock_for(so):
         if so.is_file():
             lib = load(obj, so)
             if lib is not None:
-                return lib
+                return lib, None
             del lib  # damaged or foreign: rebuilt below
             for stale in (so, so.with_suffix(".sha256")):
                 try:
                     stale.unlink()
                 except OSError:
                     pass
-        if ("failed", str(so)) in _WARNED:  # tried in this process already
-            return None
+        if str(so) in _FAILED:  # tried in this process already
+            return None, None
         reason = _writable(folder)
+        lib = failure = None
         if reason is None:
             try:
                 lib, failure = _build(obj, name, src, cc, so, load, flags)
             except OSError as e:
                 reason = e.strerror or str(e)
         if reason is not None:
-            _warn_once(("folder", str(folder)),
-                       f"quadctl cannot write compiled code into the cache folder {str(folder)!r} "
-                       f"({reason}); {fallback}. Set QUADCTL_CACHE to a writable folder.")
-            return None
+            return None, (("folder", str(folder)),
+                          f"quadctl cannot write compiled code into the cache folder "
+                          f"{str(folder)!r} ({reason}); {fallback}. Set QUADCTL_CACHE to a "
+                          f"writable folder.")
         if failure is not None:
-            _warn_once(("failed", str(so)), f"C compilation of {name} failed{failed}{failure}")
-        return lib
+            with _GUARD:
+                _FAILED.add(str(so))
+            return None, (("failed", str(so)), f"C compilation of {name} failed{failed}{failure}")
+        return lib, None
+
+
+_FAILED: set = set()
+"""Libraries whose build failed in this process (not tried again)."""
 
 
 # ----------------------------------------------------------------------------
-# plain libraries (ctypes) and SIMD-lane code of SX Functions
+# plain libraries (ctypes), built in the foreground or in the background
 # ----------------------------------------------------------------------------
 def _load_plain(name, so: Path, why: list | None = None):
     import ctypes
@@ -322,6 +353,16 @@ def _load_plain(name, so: Path, why: list | None = None):
     except OSError as e:
         why.append(str(e))
         return None
+
+
+def _plain_args(name: str, src: str, flags):
+    cc = compiler()
+    if cc is None:
+        return None
+    flags = tuple(flags)
+    return dict(obj=name, name=name, src=src, key_parts=[src, cc, *_FLAGS, *flags, _target(cc)],
+                cc=cc, load=_load_plain, flags=flags,
+                fallback="running CasADi's VM instead (slower, same results)", failed=": ")
 
 
 def compile_library(name: str, src: str, flags=()):
@@ -344,97 +385,275 @@ def compile_library(name: str, src: str, flags=()):
     -------
     ctypes.CDLL or None
     """
-    cc = compiler()
-    if cc is None:
-        return None
-    flags = tuple(flags)
-    return _cached(name, name, src, [src, cc, *_FLAGS, *flags, _target(cc)], cc,
-                   load=_load_plain, flags=flags,
-                   fallback="running CasADi's code instead (slower, same results)",
-                   failed=": ")
+    return build_library(name, src, flags).result()
 
 
-def _lane_ops():
-    """CasADi operation -> C code on lane vectors ``vd`` (GCC vector extensions)."""
-    b = {"OP_ADD": "{0} + {1}", "OP_SUB": "{0} - {1}", "OP_MUL": "{0} * {1}",
-         "OP_DIV": "{0} / {1}", "OP_NEG": "-{0}", "OP_TWICE": "{0} + {0}",
-         "OP_SQ": "{0} * {0}", "OP_INV": "ONE / {0}", "OP_FABS": "(vd)((vl){0} & ABSM)",
-         "OP_SQRT": "vsqrt({0})", "OP_COS": "vmap1(cos, {0})", "OP_SIN": "vmap1(sin, {0})",
-         "OP_TAN": "vmap1(tan, {0})", "OP_EXP": "vmap1(exp, {0})", "OP_LOG": "vmap1(log, {0})",
-         "OP_ATAN": "vmap1(atan, {0})", "OP_TANH": "vmap1(tanh, {0})",
-         "OP_ATAN2": "vmap2(atan2, {0}, {1})", "OP_POW": "vmap2(pow, {0}, {1})",
-         "OP_CONSTPOW": "vmap2(pow, {0}, {1})", "OP_FMAX": "vfmax({0}, {1})",
-         "OP_FMIN": "vfmin({0}, {1})", "OP_LT": "vbool({0} < {1})", "OP_LE": "vbool({0} <= {1})",
-         "OP_EQ": "vbool({0} == {1})", "OP_NE": "vbool({0} != {1})",
-         "OP_NOT": "vbool({0} == ZERO)", "OP_AND": "vbool(({0} != ZERO) & ({1} != ZERO))",
-         "OP_OR": "vbool(({0} != ZERO) | ({1} != ZERO))",
-         "OP_IF_ELSE_ZERO": "(vd)((vl){1} & ({0} != ZERO))",
-         "OP_SIGN": "vsign({0})"}
-    return {getattr(ca, k): v for k, v in b.items() if hasattr(ca, k)}
+class Build:
+    """A library on its way: loaded from the cache, or compiled in a background thread.
 
+    Returned by :func:`build_library`.  The compiler runs in a subprocess
+    and the thread only waits for it, so the caller goes on computing
+    meanwhile (on CasADi's VM, say) and takes the library when
+    :meth:`done`.  The thread is not a daemon: a process that ends while a
+    build runs waits for it, so the library lands in the cache for the next
+    process.
 
-LANE_PRELUDE = r"""
-#include <math.h>
-typedef double vd __attribute__((vector_size(8 * NL)));
-typedef long long vl __attribute__((vector_size(8 * NL)));
-#define ZERO ((vd){0})
-static const vd ONE = {VONES};
-static const vl ABSM = {VABSM};
-static inline vd vbool(vl m) { return (vd)(m & (vl)ONE); }
-static inline vd vsel(vl m, vd a, vd b) { return (vd)(((vl)a & m) | ((vl)b & ~m)); }
-static inline vd vfmax(vd x, vd y) { return vsel((x > y) | (y != y), x, y); }
-static inline vd vfmin(vd x, vd y) { return vsel((x < y) | (y != y), x, y); }
-static inline vd vsqrt(vd x) { vd r; for (int l = 0; l < NL; ++l) r[l] = sqrt(x[l]); return r; }
-static inline vd vsign(vd x) { return vbool(x > ZERO) - vbool(x < ZERO) + (vd)((vl)x & (x != x)); }
-#define vmap1(f, x) ({ vd r_, x_ = (x); for (int l = 0; l < NL; ++l) r_[l] = f(x_[l]); r_; })
-#define vmap2(f, x, y) ({ vd r_, x_ = (x), y_ = (y); \
-    for (int l = 0; l < NL; ++l) r_[l] = f(x_[l], y_[l]); r_; })
-"""
-
-
-def lane_source(fun: ca.Function, name: str, lanes: int = 4) -> str:
-    """C code evaluating the SX Function ``fun`` on ``lanes`` inputs at once.
-
-    ``static void <name>(const vd* x, vd* y)`` for a Function of one dense
-    input and one dense output, each entry a vector of ``lanes`` doubles
-    (GCC vector extensions; lane ``l`` computes ``fun`` of input ``l``,
-    elementwise, so every lane gets the numbers of a scalar evaluation of
-    the same operations).  Preceded by :data:`LANE_PRELUDE` (the types and
-    helpers).  Raises ``NotImplementedError`` for an operation it does not
-    translate.
+    Examples
+    --------
+    >>> b = build_library("qc_doc_answer", "int qc_answer(void) { return 42; }")
+    >>> lib = b.result()            # waits; None without a C compiler
+    >>> lib is None or lib.qc_answer() == 42
+    True
     """
-    if not (fun.is_a("SXFunction") and fun.n_in() == 1 and fun.n_out() == 1
-            and fun.sparsity_in(0).is_dense() and fun.sparsity_out(0).is_dense()):
-        raise NotImplementedError("lane_source needs an SX Function of one dense input "
-                                  "and one dense output")
-    ops = _lane_ops()
+
+    def __init__(self, name: str, args: dict | None):
+        self.name = name
+        self._lib = None
+        self._message = None
+        self._thread = None
+        if args is None:  # no compiler
+            self._event = threading.Event()
+            self._event.set()
+            return
+        so = _library_path(args["name"], args["key_parts"])
+        if so.is_file():  # a cache hit: load it here and now
+            self._event = threading.Event()
+            self._run(args)
+            return
+        self._event = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(args,), name=f"quadctl-cc-{name}")
+        self._thread.start()
+
+    def _run(self, args):
+        try:
+            self._lib, self._message = _cached(**args)
+        except Exception as e:  # pragma: no cover - a bug in the build step; never fatal
+            self._message = (("failed", self.name), f"C compilation of {self.name} failed: {e}")
+        finally:
+            self._event.set()
+
+    def done(self) -> bool:
+        """Whether the build has finished (successfully or not)."""
+        return self._event.is_set()
+
+    def result(self, timeout: float | None = None):
+        """The loaded library (``ctypes.CDLL``), or ``None`` if it could not be built.
+
+        Waits for the build (at most ``timeout`` seconds: then ``None`` if it
+        is still running); warns once if the build failed.
+        """
+        if not self._event.wait(timeout):
+            return None
+        _warn_message(self._message)
+        self._message = None
+        return self._lib
+
+
+_BUILDS: dict = {}
+"""Library path -> its :class:`Build` in this process."""
+
+
+def build_library(name: str, src: str, flags=()) -> Build:
+    """Compile ``src`` to a ctypes library in the background (cached on disk).
+
+    As :func:`compile_library`, without waiting: a cached library is loaded
+    at once; otherwise the compiler starts in a background thread.  One
+    build per library and process (the same :class:`Build` is returned
+    again).
+
+    Parameters
+    ----------
+    name : str
+        Library name (a C identifier).
+    src : str
+        The whole C file.
+    flags : sequence of str
+        Extra compiler flags.
+
+    Returns
+    -------
+    Build
+    """
+    args = _plain_args(name, src, flags)
+    if args is None:
+        return Build(name, None)
+    so = str(_library_path(args["name"], args["key_parts"]))
+    with _GUARD:
+        b = _BUILDS.get(so)
+        if b is not None and b.done() and b._lib is None and so not in _FAILED:
+            b = None  # e.g. the cache folder was unwritable then: try again
+        if b is None:
+            b = _BUILDS[so] = Build(name, args)
+    return b
+
+
+# ----------------------------------------------------------------------------
+# C code of SX Functions: one scalar or several lanes at a time
+# ----------------------------------------------------------------------------
+_C_UNARY = {"OP_EXP": "exp", "OP_LOG": "log", "OP_SQRT": "sqrt", "OP_SIN": "sin",
+            "OP_COS": "cos", "OP_TAN": "tan", "OP_ASIN": "asin", "OP_ACOS": "acos",
+            "OP_ATAN": "atan", "OP_FLOOR": "floor", "OP_CEIL": "ceil", "OP_FABS": "fabs",
+            "OP_ERF": "erf", "OP_SINH": "sinh", "OP_COSH": "cosh", "OP_TANH": "tanh",
+            "OP_ASINH": "asinh", "OP_ACOSH": "acosh", "OP_ATANH": "atanh", "OP_LOG1P": "log1p",
+            "OP_EXPM1": "expm1"}
+"""CasADi's unary operations that are one libm function (the same function CasADi's VM calls)."""
+_C_BINARY = {"OP_POW": "pow", "OP_CONSTPOW": "pow", "OP_FMOD": "fmod",
+             "OP_COPYSIGN": "copysign", "OP_ATAN2": "atan2", "OP_HYPOT": "hypot",
+             "OP_REMAINDER": "remainder"}
+"""CasADi's binary operations that are one libm function."""
+_C_SCALAR = {"OP_ADD": "{0} + {1}", "OP_SUB": "{0} - {1}", "OP_MUL": "{0} * {1}",
+             "OP_DIV": "{0} / {1}", "OP_NEG": "-{0}", "OP_TWICE": "{0} + {0}",
+             "OP_SQ": "{0} * {0}", "OP_INV": "1.0 / {0}", "OP_LT": "({0} < {1})",
+             "OP_LE": "({0} <= {1})", "OP_EQ": "({0} == {1})", "OP_NE": "({0} != {1})",
+             "OP_NOT": "(!{0})", "OP_AND": "({0} && {1})", "OP_OR": "({0} || {1})",
+             "OP_IF_ELSE_ZERO": "({0} ? {1} : 0.0)", "OP_FMAX": "qc_fmax({0}, {1})",
+             "OP_FMIN": "qc_fmin({0}, {1})", "OP_SIGN": "qc_sign({0})"}
+"""The other operations on ``double`` (``2 x`` is ``x + x`` exactly, ``x^2`` is ``x x``)."""
+_C_LANES = {"OP_ADD": "{0} + {1}", "OP_SUB": "{0} - {1}", "OP_MUL": "{0} * {1}",
+            "OP_DIV": "{0} / {1}", "OP_NEG": "-{0}", "OP_TWICE": "{0} + {0}",
+            "OP_SQ": "{0} * {0}", "OP_INV": "QC_ONE / {0}", "OP_FABS": "(vd)((vl){0} & QC_ABSM)",
+            "OP_LT": "vbool({0} < {1})", "OP_LE": "vbool({0} <= {1})",
+            "OP_EQ": "vbool({0} == {1})", "OP_NE": "vbool({0} != {1})",
+            "OP_NOT": "vbool({0} == QC_ZERO)",
+            "OP_AND": "vbool(({0} != QC_ZERO) & ({1} != QC_ZERO))",
+            "OP_OR": "vbool(({0} != QC_ZERO) | ({1} != QC_ZERO))",
+            "OP_IF_ELSE_ZERO": "(vd)((vl){1} & ({0} != QC_ZERO))", "OP_FMAX": "vfmax({0}, {1})",
+            "OP_FMIN": "vfmin({0}, {1})", "OP_SIGN": "vsign({0})"}
+"""The other operations on lane vectors ``vd`` (GCC vector extensions)."""
+
+def _header(name: str) -> str:
+    from importlib import resources
+
+    return (resources.files(__package__) / "c" / name).read_text()
+
+
+def c_prelude(lanes: int = 1) -> str:
+    """The C definitions that :func:`emit_c`'s code needs (once per file).
+
+    ``lanes=1``: ``<math.h>`` and CasADi's ``fmax``, ``fmin`` and ``sign``
+    on ``double`` (``quadctl/c/scalar.h``); ``lanes > 1``: ``NL`` (the
+    count), the lane vector type ``vd`` of ``lanes`` doubles (``vl`` of as
+    many integers) and the same operations on it (``quadctl/c/lanes.h``, GCC
+    vector extensions).
+    """
+    if lanes == 1:
+        return _header("scalar.h")
+    return f"#define NL {int(lanes)}\n" + _header("lanes.h")
+
+
+@lru_cache(maxsize=2)
+def _ops(lanes: int) -> dict:
+    """CasADi operation code -> C format string."""
+    table = dict(_C_SCALAR if lanes == 1 else _C_LANES)
+    for k, f in _C_UNARY.items():
+        table[k] = f"{f}({{0}})" if lanes == 1 else f"vmap1({f}, {{0}})"
+    for k, f in _C_BINARY.items():
+        table[k] = f"{f}({{0}}, {{1}})" if lanes == 1 else f"vmap2({f}, {{0}}, {{1}})"
+    if lanes > 1:
+        table["OP_SQRT"] = "vmap1(sqrt, {0})"
+    return {getattr(ca, k): v for k, v in table.items() if hasattr(ca, k)}
+
+
+def emit_c(fun: ca.Function, name: str, lanes: int = 1) -> str:
+    """C code of the SX Function ``fun``, computing what CasADi's VM computes.
+
+    ``static void <name>(const T *const *in, T *const *out)`` with ``T``
+    ``double`` (``lanes=1``) or the lane vector ``vd`` of ``lanes`` doubles:
+    ``in[i]`` points at the entries of input ``i``, ``out[j]`` at those of
+    output ``j`` (every input and output dense).  Lane ``l`` of a lane
+    vector computes ``fun`` of lane ``l`` of the inputs.  One C statement
+    per CasADi instruction, the same operations in the same order and libm
+    for the same functions, so compiled with ``-ffp-contract=off`` (as every
+    library here is) it gives CasADi's own numbers, bit for bit.  Needs
+    :func:`c_prelude` earlier in the file.
+
+    Parameters
+    ----------
+    fun : casadi.Function
+        An SX Function with dense inputs and outputs.
+    name : str
+        The C function's name.
+    lanes : int
+        1, or the number of lanes (2, 4 or 8).
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    NotImplementedError
+        For an operation with no C translation (a call of another Function,
+        a free parameter): then compute with CasADi's VM.
+
+    Examples
+    --------
+    >>> x = ca.SX.sym("x", 2)
+    >>> src = emit_c(ca.Function("f", [x], [x[0] * ca.sin(x[1])]), "qc_f")
+    >>> "static void qc_f(" in src and "sin(" in src
+    True
+    """
+    if not isinstance(fun, ca.Function) or not fun.is_a("SXFunction"):
+        raise NotImplementedError("emit_c needs an SX Function")
+    if lanes not in (1, 2, 4, 8):
+        raise ValueError(f"lanes must be 1, 2, 4 or 8, got {lanes!r}")
+    for i in range(fun.n_in()):
+        if not fun.sparsity_in(i).is_dense():
+            raise NotImplementedError(f"emit_c: input {i} of {fun.name()} is sparse")
+    for i in range(fun.n_out()):
+        if not fun.sparsity_out(i).is_dense():
+            raise NotImplementedError(f"emit_c: output {i} of {fun.name()} is sparse")
+    ops = _ops(lanes)
+    T = "double" if lanes == 1 else "vd"
     OP_CONST, OP_INPUT, OP_OUTPUT = ca.OP_CONST, ca.OP_INPUT, ca.OP_OUTPUT
     OP_ASSIGN = getattr(ca, "OP_ASSIGN", None)
-    nw = fun.sz_w()
+    zero = "" if lanes == 1 else " + QC_ZERO"
     body = []
+    used_in, used_out = set(), set()
     for k in range(fun.n_instructions()):
         op = fun.instruction_id(k)
         out = fun.instruction_output(k)
         inp = fun.instruction_input(k)
         if op == OP_CONST:
             c = fun.instruction_constant(k)
-            lit = ("NAN" if c != c else ("INFINITY" if c > 0 else "-INFINITY")) \
-                if not math.isfinite(c) else repr(float(c))
-            body.append(f"  a{out[0]} = ({lit}) + ZERO;")
+            lit = repr(float(c)) if math.isfinite(c) else (
+                "NAN" if c != c else ("INFINITY" if c > 0 else "-INFINITY"))
+            body.append(f"  a{out[0]} = ({lit}){zero};")
         elif op == OP_INPUT:
-            body.append(f"  a{out[0]} = x[{inp[1]}];")
+            used_in.add(inp[0])
+            body.append(f"  a{out[0]} = i{inp[0]}[{inp[1]}];")
         elif op == OP_OUTPUT:
-            body.append(f"  y[{out[1]}] = a{inp[0]};")
+            used_out.add(out[0])
+            body.append(f"  o{out[0]}[{out[1]}] = a{inp[0]};")
         elif op == OP_ASSIGN:
             body.append(f"  a{out[0]} = a{inp[0]};")
         elif op in ops:
             body.append(f"  a{out[0]} = " + ops[op].format(*(f"a{i}" for i in inp)) + ";")
         else:
-            raise NotImplementedError(f"lane_source: operation {op} of {fun.name()}")
-    decl = "  vd " + ", ".join(f"a{i}" for i in range(nw)) + ";" if nw else ""
-    pre = (LANE_PRELUDE.replace("NL", str(lanes))
-           .replace("VONES", ", ".join(["1.0"] * lanes))
-           .replace("VABSM", ", ".join(["0x7fffffffffffffffLL"] * lanes)))
-    return (f"#define NL {lanes}\n" + pre +
-            f"static void {name}(const vd* restrict x, vd* restrict y) {{\n{decl}\n"
-            + "\n".join(body) + "\n}\n")
+            raise NotImplementedError(f"emit_c: operation {op} of {fun.name()} has no C "
+                                      f"translation")
+    nw = fun.sz_w()
+    head = [f"static void {name}(const {T} *const *in, {T} *const *out) {{"]
+    head += [f"  const {T} *restrict i{i} = in[{i}];" for i in sorted(used_in)]
+    head += [f"  {T} *restrict o{i} = out[{i}];" for i in sorted(used_out)]
+    if nw:
+        head.append(f"  {T} " + ", ".join(f"a{i}" for i in range(nw)) + ";")
+    return "\n".join(head + body) + "\n}\n"
+
+
+def lane_source(fun: ca.Function, name: str, lanes: int = 4) -> str:
+    """C code evaluating the SX Function ``fun`` on ``lanes`` inputs at once.
+
+    :func:`c_prelude` ``(lanes)`` followed by :func:`emit_c` ``(fun, name,
+    lanes)``, for a Function of one dense input and one dense output,
+    wrapped as ``static void <name>(const vd* x, vd* y)``.
+
+    Raises ``NotImplementedError`` for an operation it does not translate.
+    """
+    if not (fun.is_a("SXFunction") and fun.n_in() == 1 and fun.n_out() == 1):
+        raise NotImplementedError("lane_source needs an SX Function of one dense input "
+                                  "and one dense output")
+    inner = emit_c(fun, f"{name}_io", lanes)
+    return (c_prelude(lanes) + inner
+            + f"static void {name}(const vd* restrict x, vd* restrict y) {{\n"
+            f"  const vd *in[1] = {{x}}; vd *out[1] = {{y}};\n  {name}_io(in, out);\n}}\n")
