@@ -15,8 +15,11 @@ __all__ = ["LAYERS", "layer_of"]
 
 LAYERS: tuple[tuple[str, tuple[str, ...], str], ...] = (
     ("utilities", ("quadctl._compile", "quadctl._progress", "quadctl._validate",
-                   "quadctl._architecture", "quadctl._files"),
-     "compiled-code cache, progress reporting, argument and output-folder checks"),
+                   "quadctl._architecture", "quadctl._files", "quadctl._iosys"),
+     "compiled-code cache, progress reporting, argument and output-folder checks, "
+     "the python-control adapter"),
+    ("stages", ("quadctl.layout", "quadctl.stages"),
+     "named layouts of flat vectors; the stage contract the closed loop composes"),
     ("params", ("quadctl.params",), "QuadrotorParams: Table 3.1, units, validation"),
     ("channels", ("quadctl.channels",), "the one table of channels and their aliases"),
     ("latex", ("quadctl.latex",), "CasADi expression -> LaTeX printer"),
