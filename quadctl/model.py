@@ -954,6 +954,46 @@ class QuadrotorModel:
         """
         return as_iosystem(self, params=params, **kw)
 
+    def options(self) -> dict:
+        """The constructor's arguments other than ``params``.
+
+        ``QuadrotorModel(model.params, **model.options())`` builds a model
+        with the same expressions and parameters.
+
+        Returns
+        -------
+        dict
+            ``actuation``, ``fidelity``, ``ideal_actuators``, ``allocation``.
+
+        Examples
+        --------
+        >>> QuadrotorModel(actuation="voltage").options()["actuation"]
+        'voltage'
+        """
+        return {"actuation": self.actuation, "fidelity": self.fidelity,
+                "ideal_actuators": self.ideal_actuators, "allocation": self.allocation}
+
+    def structure_key(self) -> tuple:
+        """What changes the model's expressions (its :meth:`options`; not its parameters).
+
+        Compiled closed loops are cached by it (with the controller's and
+        the scenario's keys): two models with equal keys build the same
+        expressions for any parameters.
+
+        Returns
+        -------
+        tuple
+            Hashable.
+
+        Examples
+        --------
+        >>> QuadrotorModel().structure_key() == QuadrotorModel(QuadrotorParams(mass=0.5)).structure_key()
+        True
+        >>> QuadrotorModel().structure_key() == QuadrotorModel(fidelity="exact").structure_key()
+        False
+        """
+        return ("QuadrotorModel", self.nx) + tuple(sorted(self.options().items()))
+
     def __repr__(self):
         ideal = ", ideal_actuators=True" if self.ideal_actuators else ""
         ideal += ", allocation='priority'" if self.allocation == "priority" else ""
@@ -1042,27 +1082,15 @@ def as_iosystem(model, params=None, *, disturbances: bool = False, outputs=None,
     for o in out:
         if o not in names:
             raise ValueError(f"outputs: unknown state {o!r}; states are {names}")
-    idx = np.array([names.index(o) for o in out], dtype=int)
-    defaults = dict(zip(PARAM_NAMES, (float(v) for v in pvec)))
-    f = model.f
+    idx = [names.index(o) for o in out]
+    from ._iosys import nlsys
+
     nu, nd = model.nu, model.nd
-    zeros_d = np.zeros(nd)
-
-    def _pv(prm):
-        if not prm:
-            return pvec
-        return np.array([float(prm.get(n, defaults[n])) for n in PARAM_NAMES])
-
-    def updfcn(t, x, u, prm):
-        u = np.asarray(u, dtype=float).ravel()
-        d = u[nu:nu + nd] if disturbances else zeros_d
-        return np.asarray(f(np.asarray(x, dtype=float).ravel(), u[:nu], _pv(prm), d)).ravel()
-
-    def outfcn(t, x, u, prm):
-        return np.asarray(x, dtype=float).ravel()[idx]
-
+    x = ca.SX.sym("x", model.nx)
+    u = ca.SX.sym("u", nu + (nd if disturbances else 0))
+    p = ca.SX.sym("p", model.np)
+    d = u[nu:] if disturbances else ca.DM.zeros(nd)
+    g = ca.Function("qc_model_io", [x, u, p], [model.f(x, u[:nu], p, d), x[idx]])
     inputs = list(model.input_names) + (list(model.disturbance_names) if disturbances else [])
-    import control
-
-    return control.nlsys(updfcn, outfcn, states=names, inputs=inputs, outputs=out,
-                         params=defaults, name=name or "quadrotor", **kw)
+    return nlsys(g, states=names, inputs=inputs, outputs=out, params=[(PARAM_NAMES, pvec)],
+                 name=name or "quadrotor", **kw)

@@ -577,8 +577,6 @@ class Controller(abc.ABC):
         >>> sys.input_labels[12], sys.input_labels[18]
         ('ref_phi', 'ref_phi_d1')
         """
-        import control
-
         from ..model import QuadrotorModel
 
         if not isinstance(model, QuadrotorModel):
@@ -602,32 +600,17 @@ class Controller(abc.ABC):
         law = self.law(model, x, xc, RefView(R), k, pc)
         u = model.adapt_command(ca.vec(law.u), self.output, pc)
         xcd = ca.vec(law.xc_dot) if nc else ca.SX(0, 1)
-        fun = ca.Function("controller", [x, xc, ca.vec(R), k, pc], [u, xcd],
-                          ["x", "xc", "R", "k", "pc"], ["u", "xc_dot"])
-        gain_names = self.gains_type.names()
-        defaults = self.gains.to_dict()
-        k0 = self.gains.to_vector()
+        from .._iosys import nlsys
 
-        def _k(prm):
-            if not prm:
-                return k0
-            return np.array([float(prm.get(n, defaults[n])) for n in gain_names])
-
-        def _eval(xcv, inp, prm):
-            inp = np.asarray(inp, dtype=float).ravel()
-            return fun(inp[:nx], np.asarray(xcv, dtype=float).ravel(), inp[nx:], _k(prm), pc_val)
-
-        def updfcn(t, xcv, inp, prm):
-            return np.asarray(_eval(xcv, inp, prm)[1], dtype=float).ravel()
-
-        def outfcn(t, xcv, inp, prm):
-            return np.asarray(_eval(xcv, inp, prm)[0], dtype=float).ravel()
-
+        inp = ca.SX.sym("inp", nx + R.numel())
+        xu = ca.substitute(ca.vertcat(u, xcd), ca.vertcat(x, ca.vec(R), pc),
+                           ca.vertcat(inp, ca.DM(pc_val)))
+        g = ca.Function("qc_controller_io", [xc, inp, k], [xu[4:], xu[:4]])
         inputs = list(model.state_names) + reference_input_names()
-        kw = {"states": list(self.state_names)} if nc else {}
-        return control.nlsys(updfcn if nc else None, outfcn, inputs=inputs,
-                             outputs=list(model.input_names), params=defaults,
-                             name=name or type(self).__name__.lower(), **kw)
+        return nlsys(g, states=list(self.state_names), inputs=inputs,
+                     outputs=list(model.input_names),
+                     params=[(self.gains_type.names(), self.gains.to_vector())],
+                     name=name or type(self).__name__.lower())
 
     def initial_state(self, x0, ref0) -> np.ndarray:
         """Initial controller state (zeros by default).
@@ -806,8 +789,7 @@ def _value_key(obj, owner=None):
     from ..model import QuadrotorModel
 
     if isinstance(obj, QuadrotorModel):
-        return ("QuadrotorModel", obj.actuation, obj.fidelity, obj.ideal_actuators,
-                obj.allocation, obj.nx, _value_key(obj.params, owner))
+        return (obj.structure_key(), _value_key(obj.params, owner))
     if obj is owner:
         return ("self",)
     if isinstance(obj, Controller):      # a law inside a law: its structure and its gains

@@ -1139,8 +1139,7 @@ class DerivedLaw(Controller):
         tuple
         """
         m = self.model
-        design = None if m is None else (m.actuation, m.fidelity, m.ideal_actuators, m.nx,
-                                         m.allocation)
+        design = None if m is None else m.structure_key()
         return super().structure_key() + (self.omega_r_iterations, self.tilt_guard, design,
                                           self.saturation)
 
