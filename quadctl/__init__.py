@@ -4,6 +4,11 @@
 model, control laws, compiled simulation, metrics, tuning and analysis.
 """
 
+import importlib
+
+# the core (model, laws, scenarios, simulation: numpy and CasADi) is imported
+# with the package; the rest (optimizers, python-control analysis, campaigns,
+# plots, emitted code) on first use, so ``import quadctl`` stays fast
 from .params import QuadrotorParams, PARAM_NAMES
 from .model import QuadrotorModel, STATE_NAMES, DISTURBANCE_NAMES, mixer_matrix
 from .controllers import (Controller, ControlLaw, Gains, DerivedLaw, gain, channel_gains,
@@ -19,18 +24,38 @@ from .stepresponse import stepinfo, StepInfo
 from .tables import Table, compare
 from .simulation import (simulate, simulate_batch, evaluate_cost, SimulationResult, CostResult,
                          closed_loop, ClosedLoop)
-from .optimize import pso, apso, differential_evolution, OptimizeResult, plot_convergence
-from .tuning import tune, TuningResult, GainSpace
-from .plot import plot_response
-from .tracking import tracking_metrics, tracking_table, plot_trajectory_3d, animate
-from .linearization import linearize, channel_tf, as_iosystem
-from .loop import loop_report, LoopReport
-from .pidtuning import pidtune, PIDTuneResult
-from .embedded import embedded_cost, embedded_table, EmbeddedCost
-from .latex import to_latex
-from .ccode import codegen, GeneratedCode
-from .campaigns import (montecarlo, region_of_attraction, robust_tune, MonteCarloResult,
-                        RegionOfAttraction, RobustTuning)
+
+_LAZY = {
+    **dict.fromkeys(("pso", "apso", "differential_evolution", "OptimizeResult",
+                     "plot_convergence"), "optimize"),
+    **dict.fromkeys(("tune", "TuningResult", "GainSpace"), "tuning"),
+    "plot_response": "plot",
+    **dict.fromkeys(("tracking_metrics", "tracking_table", "plot_trajectory_3d", "animate"),
+                    "tracking"),
+    **dict.fromkeys(("linearize", "channel_tf", "as_iosystem"), "linearization"),
+    **dict.fromkeys(("loop_report", "LoopReport"), "loop"),
+    **dict.fromkeys(("pidtune", "PIDTuneResult"), "pidtuning"),
+    **dict.fromkeys(("embedded_cost", "embedded_table", "EmbeddedCost"), "embedded"),
+    "to_latex": "latex",
+    **dict.fromkeys(("codegen", "GeneratedCode"), "ccode"),
+    **dict.fromkeys(("montecarlo", "region_of_attraction", "robust_tune", "MonteCarloResult",
+                     "RegionOfAttraction", "RobustTuning"), "campaigns"),
+}
+"""Public names imported on first use -> their module (PEP 562)."""
+
+
+def __getattr__(name):
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'quadctl' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __version__ = "0.2.0.dev0"
 

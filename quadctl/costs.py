@@ -28,12 +28,13 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy.integrate import trapezoid
 
 from . import _validate as _v
 from . import channels as _channels
 
 __all__ = ["Cost", "COST_KINDS", "get_cost"]
+
+_trapezoid = getattr(np, "trapezoid", None) or np.trapz  # numpy >= 2.0, else its older name
 
 COST_KINDS = ("ise", "iae", "itae", "itse")
 _CHANNELS: tuple[str, ...] = _channels.state_names(_channels.ATTITUDE_ALTITUDE)
@@ -212,7 +213,7 @@ class Cost:
             L = L + self.effort * np.sum(dU**2, axis=1)
         if not np.all(np.isfinite(L)):
             return math.inf  # a non-finite sample is divergence, never a NaN cost
-        J = float(trapezoid(L, t))
+        J = float(_trapezoid(L, t))
         return J if math.isfinite(J) else math.inf
 
 

@@ -671,10 +671,10 @@ class Scenario:
         tuple
             The reference class per channel (in the order of
             :data:`quadctl.channels.CHANNELS`), the disturbances' channels,
-            the bounded states and ``sample_and_hold``.  Together with ``dt`` and
-            :attr:`n_steps` it is part of :func:`quadctl.closed_loop`'s
-            cache key; setpoints, disturbance sizes and times, bound values
-            and ``x0`` are not.
+            the bounded states and ``sample_and_hold``: it is part of
+            :func:`quadctl.closed_loop`'s cache key; setpoints, disturbance
+            sizes and times, bound values, ``x0``, ``dt`` and the horizon are
+            not (they are numbers of the compiled loop).
 
         Examples
         --------

@@ -58,7 +58,7 @@ from .model import STATE_NAMES, QuadrotorModel
 from .optimize._common import STATUS_INTERRUPTED as _STATUS_INTERRUPTED
 from .scenarios import Scenario
 from .simulation import evaluate_cost, simulate
-from .simulation.closedloop import call_function
+from .simulation.rolls import call as call_function
 from .tables import Table
 
 __all__ = ["tune", "TuningResult", "GainSpace", "rk4_ratio", "RK4_SAFETY"]

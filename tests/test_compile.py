@@ -201,10 +201,12 @@ def test_simulate_through_an_unwritable_cache_warns_once_and_matches_the_vm(tmp_
     blocker.write_text("")
     monkeypatch.setenv("QUADCTL_CACHE", str(blocker / "cache"))
     model = qc.QuadrotorModel()
-    sc = qc.Scenario.tilt(15, t_final=0.137)  # a horizon no other test builds
+    sc = qc.Scenario.tilt(15, t_final=0.137)
+    qc.simulation.clear_cache()  # a loop loaded in this process would need no cache
     with warnings.catch_warnings(record=True) as record:
         warnings.simplefilter("always")
-        runs = [qc.simulate(model, qc.PID(), sc) for _ in range(2)]
+        runs = [qc.simulate(model, qc.PID(), sc) for _ in range(3)]
+    qc.simulation.clear_cache()
     assert len(runs[0].t) == len(runs[1].t)
     assert len([w for w in runtime_warnings(record) if "cache folder" in str(w.message)]) == 1
     vm = qc.simulate(model, qc.PID(), sc, backend="vm")
@@ -212,49 +214,81 @@ def test_simulate_through_an_unwritable_cache_warns_once_and_matches_the_vm(tmp_
         np.testing.assert_array_equal(r.x, vm.x)
 
 
-# -- SIMD lanes ------------------------------------------------------------------------
-_LANE_TEST_DRIVER = r"""
-void run(const double *x, double *y, int n) {  /* n runs, row-major, NL at a time */
+# -- C code of SX Functions: scalar and SIMD lanes --------------------------------------
+_EMIT_TEST_DRIVER = r"""
+void run(const double *x, double *y, int n) {  /* n rows, row-major, NL at a time */
     for (int b = 0; b < n; b += NL) {
-        vd xv[NIN], yv[NOUT];
+        T xv[NIN], yv[NOUT];
+        const T *in[1] = {xv};
+        T *out[1] = {yv};
         for (int j = 0; j < NIN; ++j)
-            for (int l = 0; l < NL; ++l) xv[j][l] = x[(long)(b + (b + l < n ? l : 0)) * NIN + j];
-        qc_f(xv, yv);
+            for (int l = 0; l < NL; ++l) LANE(xv[j], l) = x[(long)(b + (b + l < n ? l : 0)) * NIN + j];
+        qc_f(in, out);
         for (int k = 0; k < NOUT; ++k)
-            for (int l = 0; l < NL && b + l < n; ++l) y[(long)(b + l) * NOUT + k] = yv[k][l];
+            for (int l = 0; l < NL && b + l < n; ++l) y[(long)(b + l) * NOUT + k] = LANE(yv[k], l);
     }
 }
 """
 
 
 @pytest.mark.skipif(_compile.compiler() is None, reason="no C compiler")
-def test_lane_source_computes_what_casadi_computes(tmp_path, monkeypatch):
-    """Every lane of the lane code gives CasADi's own numbers for every operation the
-    closed loop uses, NaN, inf and signed zeros included (fmax/fmin skip NaN as C's
-    fmax does; if_else of a NaN branch is 0 where not taken)."""
+@pytest.mark.parametrize("lanes", [1, 4])
+def test_emitted_c_computes_what_casadi_computes(tmp_path, monkeypatch, lanes):
+    """Every lane of the emitted code gives CasADi's VM's numbers bit for bit for every
+    operation it translates, NaN, inf and signed zeros included (fmax/fmin skip NaN;
+    if_else of a NaN branch is 0 where not taken; sign keeps a zero's sign)."""
     import ctypes
 
     monkeypatch.setenv("QUADCTL_CACHE", str(tmp_path))
     x = ca.SX.sym("x", 3)
     a, b, c = x[0], x[1], x[2]
-    outs = [a + b, a - b, a * b, a / b, -a, 2 * a, a ** 2, 1 / a, ca.fabs(a), ca.sqrt(ca.fabs(a)),
-            ca.cos(a), ca.sin(b), ca.fmax(a, b), ca.fmin(a, b), a < b, a <= b, a == b,
-            ca.logic_not(a), ca.logic_and(a, b), ca.logic_or(a, c), ca.if_else(c > 0, a, b),
-            ca.sign(a), ca.exp(ca.fmin(a, 50)), ca.tanh(b)]
-    f = ca.Function("qc_lane_test", [x], [ca.vertcat(*outs)])
-    src = (_compile.lane_source(f, "qc_f", 4) + f"#define NIN 3\n#define NOUT {len(outs)}\n"
-           + _LANE_TEST_DRIVER)
-    lib = _compile.compile_library("qc_lane_test", src, ("-fno-math-errno",))
+    outs = [a + b, a - b, a * b, a / b, -a, 2 * a, a ** 2, 1 / a, ca.fabs(a), ca.sqrt(a),
+            ca.cos(a), ca.sin(b), ca.tan(a), ca.fmax(a, b), ca.fmin(a, b), a < b, a <= b,
+            a == b, a != b, ca.logic_not(a), ca.logic_and(a, b), ca.logic_or(a, c),
+            ca.if_else(c > 0, a, b), ca.sign(a), ca.exp(ca.fmin(a, 50)), ca.log(a), ca.tanh(b),
+            ca.atan2(a, b), a ** b, a ** 3, ca.asin(a), ca.acos(b), ca.atan(a), ca.floor(a),
+            ca.ceil(b), ca.fmod(a, b), ca.copysign(a, b), ca.erf(a), ca.sinh(a), ca.cosh(b),
+            ca.asinh(a), ca.acosh(b), ca.atanh(a), ca.log1p(a), ca.expm1(b), ca.hypot(a, b),
+            ca.remainder(a, b), ca.constpow(a, 0.5) if hasattr(ca, "constpow") else a]
+    f = ca.Function("qc_emit_test", [x], [ca.vertcat(*outs)])
+    T, LANE = ("double", "(v)") if lanes == 1 else ("vd", "(v)[l]")
+    src = (_compile.c_prelude(lanes) + ("#define NL 1\n" if lanes == 1 else "")
+           + _compile.emit_c(f, "qc_f", lanes)
+           + f"#define NIN 3\n#define NOUT {len(outs)}\n#define T {T}\n"
+           + f"#define LANE(v, l) {LANE}\n" + _EMIT_TEST_DRIVER)
+    lib = _compile.compile_library(f"qc_emit_test_{lanes}", src)
     assert lib is not None
-    vals = [0.0, -0.0, 1.5, -2.25, 3.0, np.inf, -np.inf, np.nan, 1e-300, 7.0]
+    vals = [0.0, -0.0, 0.5, -0.75, 1.5, -2.25, 3.0, np.inf, -np.inf, np.nan, 1e-300, 7.0]
     rng = np.random.default_rng(0)
-    X = np.array([[p, q, r] for p in vals for q in vals[:6] for r in (1.0, -1.0)] +
+    X = np.array([[p, q, r] for p in vals for q in vals[:8] for r in (1.0, -1.0)] +
                  rng.normal(size=(37, 3)).tolist())
     Y = np.zeros((len(X), len(outs)))
     P = ctypes.POINTER(ctypes.c_double)
     lib.run(X.ctypes.data_as(P), Y.ctypes.data_as(P), ctypes.c_int(len(X)))
     with np.errstate(all="ignore"):
         want = np.array([np.array(f(row)).ravel() for row in X])
-    same = (Y == want) | (np.isnan(Y) & np.isnan(want))
+    same = ((Y == want) & (np.signbit(Y) == np.signbit(want))) | (np.isnan(Y) & np.isnan(want))
     bad = np.argwhere(~same)
     assert not bad.size, [(X[i].tolist(), j, Y[i, j], want[i, j]) for i, j in bad[:5]]
+
+
+def test_emit_c_refuses_what_it_cannot_translate():
+    x = ca.SX.sym("x", 2)
+    with pytest.raises(NotImplementedError, match="SX Function"):
+        y = ca.MX.sym("y")
+        _compile.emit_c(ca.Function("m", [y], [y * 2]), "m")
+    sp = ca.Function("sp", [x], [ca.SX(ca.Sparsity.diag(2))])
+    with pytest.raises(NotImplementedError, match="sparse"):
+        _compile.emit_c(sp, "sp")
+    with pytest.raises(ValueError, match="lanes must be"):
+        _compile.emit_c(ca.Function("f", [x], [x]), "f", lanes=3)
+
+
+@pytest.mark.skipif(_compile.compiler() is None, reason="no C compiler")
+def test_a_background_build_is_taken_once_done(tmp_path, monkeypatch):
+    monkeypatch.setenv("QUADCTL_CACHE", str(tmp_path))
+    src = "int qc_bg(void) { return 7; }\n"
+    b = _compile.build_library("qc_bg_test", src)
+    assert _compile.build_library("qc_bg_test", src) is b      # one build per library
+    assert b.result().qc_bg() == 7 and b.done()
+    assert list(tmp_path.glob("qc_bg_test_*.so"))              # in the cache for the next one

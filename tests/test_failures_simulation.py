@@ -368,18 +368,21 @@ def test_numpy_scalars_are_accepted_where_python_numbers_are():
 
 # -- the compiled-code path ----------------------------------------------------------
 def test_backend_c_without_a_compiled_library_says_why(monkeypatch):
-    """compile_function returning None (a compiler exists but the build, the
+    """A build that gives no library (a compiler exists but the build, the
     cache or the load failed, with a warning) is not 'no C compiler'."""
     if _compile.compiler() is None:
         pytest.skip("no C compiler: backend='c' is refused for that reason")
     qc.simulation.clear_cache()
-    monkeypatch.setattr(_compile, "compile_function", lambda f, *a, **k: None)
+    monkeypatch.setattr(_compile, "build_library",
+                        lambda name, src, flags=(): _compile.Build(name, None))
     sc = qc.Scenario.tilt(15, t_final=0.123)
     with pytest.raises(RuntimeError, match=r"could not be compiled \(see the warning above\)"):
         qc.simulate(qc.QuadrotorModel(), qc.PID(), sc, backend="c")
-    # 'auto' falls back to the VM and still runs
+    # 'auto' falls back to the VM and still runs, and says so
     r = qc.simulate(qc.QuadrotorModel(), qc.PID(), sc)
-    assert closed_loop(qc.QuadrotorModel(), qc.PID(), sc).backend == "vm" and not r.diverged
+    assert r.backend == "vm" and not r.diverged
+    c = qc.evaluate_cost(qc.QuadrotorModel(), qc.PID(), sc, gains=[qc.PIDGains()] * 3)
+    assert c.backend == "vm" and c.cost[0] == pytest.approx(r.cost, rel=1e-12)
     qc.simulation.clear_cache()
 
 

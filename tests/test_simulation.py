@@ -97,8 +97,11 @@ def test_compiled_equals_vm():
     rv = qc.simulate(model, qc.PID(), sc, backend="vm")
     assert closed_loop(model, qc.PID(), sc, backend="c").backend == "c"
     assert closed_loop(model, qc.PID(), sc, backend="vm").backend == "vm"
-    # the C build may contract multiply-adds (FMA): agreement to round-off, not bits
-    np.testing.assert_allclose(rc.x, rv.x, atol=1e-9)
+    assert (rc.backend, rv.backend) == ("c", "vm")
+    # the same IEEE operations in the same order (no FMA contraction): bit for bit
+    np.testing.assert_array_equal(rc.x, rv.x)
+    np.testing.assert_array_equal(rc.u, rv.u)
+    assert rc.cost == rv.cost
 
 
 def test_falls_back_to_vm_without_compiler(monkeypatch):
@@ -178,12 +181,17 @@ def test_disturbance_and_reference_signals():
 
 def test_parameter_change_needs_no_rebuild():
     sc = qc.Scenario.tilt(15, t_final=1.0)
-    traj = closed_loop(qc.QuadrotorModel(), qc.PID(), sc).traj
-    # other gains, masses, setpoints: the same compiled Function
+    roll = closed_loop(qc.QuadrotorModel(), qc.PID(), sc).traj_roll
+    # other gains, masses, setpoints, horizons and steps: the same roll (one compiled loop)
     assert closed_loop(qc.QuadrotorModel(P.replace(mass=0.55)), qc.PID.preset("pso"),
-                       qc.Scenario.tilt(55, t_final=1.0)).traj is traj
-    # another structure (horizon, actuation): another one
-    assert closed_loop(qc.QuadrotorModel(), qc.PID(), sc.replace(t_final=0.5)).traj is not traj
+                       qc.Scenario.tilt(55, t_final=1.0)).traj_roll is roll
+    assert closed_loop(qc.QuadrotorModel(), qc.PID(),
+                       sc.replace(t_final=0.5, dt=2e-3)).traj_roll is roll
+    # another structure (actuation, hold): another one
+    assert closed_loop(qc.QuadrotorModel(actuation="rotor_speed"), qc.PID(), sc).traj_roll \
+        is not roll
+    assert closed_loop(qc.QuadrotorModel(), qc.PID(),
+                       sc.replace(sample_and_hold=True)).traj_roll is not roll
 
 
 def test_result_access():
@@ -351,7 +359,7 @@ def test_equilibrium_holds_the_references_and_refuses_a_tilt():
     with pytest.raises(ValueError, match="r_op"):
         cl.linearize({"ref_nope": 1.0})
     with pytest.raises(AttributeError, match="no scenario"):
-        cl.traj
+        cl.traj_roll
 
 
 # -----------------------------------------------------------------------------

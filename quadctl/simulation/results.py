@@ -132,6 +132,10 @@ class SimulationResult:
         believed: the ``design`` argument of :func:`~quadctl.simulate`, else
         the model's); ``None`` if not recorded.  :attr:`mismatch` lists where
         they differ from :attr:`params`.
+    backend : str
+        What computed the run: ``"c"`` (the compiled loop) or ``"vm"``
+        (CasADi's virtual machine, e.g. while the compiled loop of a new
+        structure was still building); the two give the same numbers.
 
     Examples
     --------
@@ -173,6 +177,7 @@ class SimulationResult:
     cost_name: str = ""
     channels: tuple = _state_names()
     design_params: QuadrotorParams | None = None
+    backend: str = ""
 
     @property
     def mismatch(self) -> dict:
@@ -250,7 +255,7 @@ class SimulationResult:
                             f"for arrays")
         n = name
         if n not in self._columns:
-            n = f"ref_{_state_of(n[4:])}" if n.startswith("ref_") else _state_of(n)
+            n = f"ref_{_state_of(n[len('ref_'):])}" if n.startswith("ref_") else _state_of(n)
         try:
             attr, col = self._columns[n]
         except KeyError:
@@ -432,6 +437,8 @@ class CostResult:
         Shape ``(B, nx)``.  States that neither the cost, the control law
         nor a divergence check depends on (``x, y`` and their rates for the
         attitude/altitude laws) are not integrated on this path: NaN.
+    backend : str
+        ``"c"`` (the compiled loop) or ``"vm"`` (CasADi's virtual machine).
 
     Examples
     --------
@@ -446,6 +453,7 @@ class CostResult:
     diverged: np.ndarray
     t_diverged: np.ndarray
     final_state: np.ndarray
+    backend: str = ""
 
     @property
     def reasons(self) -> list:

@@ -1,8 +1,8 @@
 """The run functions: :func:`simulate`, :func:`simulate_batch` and :func:`evaluate_cost`.
 
 Each prepares the numbers of a run (gains, plant parameters, initial
-states, the scenario vector), calls the cached :class:`ClosedLoop`'s rolled
-Function once for the whole batch, and unpacks the result.
+states, the scenario vector), calls the cached :class:`ClosedLoop`'s roll
+once for the whole batch, and unpacks the result by the loop's layouts.
 """
 
 from __future__ import annotations
@@ -20,15 +20,10 @@ from ..model import _INPUT_NAMES, QuadrotorModel
 from ..params import QuadrotorParams
 from ._args import (_check_params_for, as_scenario, check_model_controller, gain_matrix,
                     initial_states, param_list)
-from .closedloop import _call, closed_loop
+from .closedloop import closed_loop
 from .results import CostResult, SimulationResult
 
 __all__ = ["simulate", "simulate_batch", "evaluate_cost"]
-
-
-def _ref0(cl, S):
-    R = np.asarray(cl.ref_fn(0.0, S))
-    return {c: tuple(R[i]) for i, c in enumerate(REF_CHANNELS)}
 
 
 def _design(model, design):
@@ -64,23 +59,13 @@ def _prepare(model, controller, scenario, gains, params, x0, cost, backend, work
     labels = _labels(labels, B)
     cl = closed_loop(model, controller, scenario, cost, backend)
     S = cl.scenario_vector(scenario, cl.cost if cost_obj is None else cost_obj)
-    ref0 = _ref0(cl, S)
-    Z0 = np.stack([np.concatenate([x, controller.initial_state(x, ref0), [0.0, 1.0, 0.0]])
-                   for x in xs])
-    # sample 0 under the loop's rule: a bad one (e.g. x0 beyond the scenario's
-    # bounds) ends the run before its first step, diverged at t = 0
-    Z0[~cl._first_samples_ok(Z0, S), cl.nx + cl.nc + 1] = -1.0
+    Z0 = cl.initial_states(np.stack(xs), S)
     P = np.stack([p.to_vector() for p in plist])
     PC = design.to_vector()
-    # every batched input has B rows (CasADi's map needs all or one)
+    # every batched input has B rows
     Z0, K, P = (np.ascontiguousarray(np.broadcast_to(a, (B, a.shape[1])) if len(a) == 1 and B > 1
                                      else a) for a in (Z0, K, P))
     return cl, B, Z0, K, P, PC, S, plist, w, labels, design
-
-
-def _tile(B, *vectors):
-    """Shared inputs repeated for each of the B mapped evaluations."""
-    return [np.tile(v, (B, 1)) if B > 1 else v for v in vectors]
 
 
 def _workers(workers, B):
@@ -120,31 +105,34 @@ def _good_samples(alive, steps):
     return np.where(np.asarray(alive) < -0.5, steps, steps + 1)
 
 
-def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model, design):
-    """Z: (N + 1, nz) augmented states and Y: (N + 1, ny) outputs at each sample."""
-    nx, nc = cl.nx, cl.nc
-    n = int(_good_samples(Z[-1, nx + nc + 1], Z[-1, nx + nc + 2]))
+def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model, design, engine):
+    """Z: (N + 1, nz) rolled states and Y: (N + 1, ny) outputs at each sample."""
+    zl, yl = cl.state_layout, cl.output_layout
+    N = len(Z) - 1
+    n = int(_good_samples(Z[-1, zl.index("alive")], Z[-1, zl.index("step")]))
     # a non-finite output (wrench, rotor speeds: derived from the tested
     # command and state, so a safety net) ends the good samples as well
     if not np.isfinite(Y[:n].sum()):  # one pass; rows only when something is wrong
         bad = ~np.isfinite(Y[:n]).all(axis=1)
         if bad.any():
             n = int(np.argmax(bad))
-    diverged = n <= cl.N
+    diverged = n <= N
     S = Z[:n]  # (n, nz): the columns below are views
     Yv = Y[:n]  # outputs at the good samples (a frozen run repeats its last one)
-    t = np.arange(n) * cl.dt
-    q = float(S[-1, nx + nc]) if n else math.nan
+    dt = scenario.dt
+    t = np.arange(n) * dt
+    q = float(S[-1, zl.index("q")]) if n else math.nan
+    xc = zl.take(S, "xc") if "xc" in zl else np.zeros((n, 0))
     return SimulationResult(
-        t=t, x=S[:, :nx], xc=S[:, nx:nx + nc], u=Yv[:, 0:4], wrench=Yv[:, 4:8],
-        omega=Yv[:, 8:12], saturated=Yv[:, 12:16] > 0.5, references=Yv[:, 16:22],
-        disturbance=Yv[:, 22:28],
+        t=t, x=zl.take(S, "x"), xc=xc, u=yl.take(Yv, "u"), wrench=yl.take(Yv, "wrench"),
+        omega=yl.take(Yv, "omega"), saturated=yl.take(Yv, "saturated") > 0.5,
+        references=yl.take(Yv, "references"), disturbance=yl.take(Yv, "disturbance"),
         cost=math.inf if diverged or not math.isfinite(q) else q,
-        diverged=diverged, t_diverged=n * cl.dt if diverged else None,
+        diverged=diverged, t_diverged=n * dt if diverged else None,
         state_names=model.state_names, controller_state_names=tuple(controller.state_names),
         input_names=_INPUT_NAMES[controller.output], params=params, label=label,
         scenario=scenario.name, controller=type(controller).__name__, cost_name=cost_name,
-        design_params=design)
+        design_params=design, backend=engine)
 
 
 def simulate(model: QuadrotorModel, controller: Controller, scenario=None, t_final=None,
@@ -224,9 +212,9 @@ def simulate(model: QuadrotorModel, controller: Controller, scenario=None, t_fin
         raise TypeError(f"label must be a str, got {type(label).__name__} {label!r}")
     cl, B, Z0, K, P, PC, S, plist, _, _, design = _prepare(
         model, controller, scenario, gains, params, None, cost, backend, design=design)
-    N = cl.N
-    Z, Y = _call(cl.traj, [Z0[0], K[0], P[0], PC, S], [(N + 1, cl.nz), (N + 1, cl.ny)])
-    return _unpack(cl, Z, Y, scenario, controller, plist[0], label, cl.cost.name, model, design)
+    Z, Y, engine = cl.traj_roll.run(Z0[:1], [K[:1], P[:1], PC, S], scenario.n_steps)
+    return _unpack(cl, Z[0], Y[0], scenario, controller, plist[0], label, cl.cost.name, model,
+                   design, engine)
 
 
 def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None, *, gains=None,
@@ -274,16 +262,12 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
     scenario = as_scenario(scenario, None, None)
     cl, B, Z0, K, P, PC, S, plist, w, labels, design = _prepare(
         model, controller, scenario, gains, params, x0, cost, backend, workers, labels, design)
-    f = cl.mapped("traj", B, w)
-    N = cl.N
-    Z, Y = _call(f, [Z0, K, P, *_tile(B, PC, S)], [(B * (N + 1), cl.nz), (B * (N + 1), cl.ny)])
+    Z, Y, engine = cl.traj_roll.run(Z0, [K, P, PC, S], scenario.n_steps, w)
     out = []
     for b in range(B):
         lab = labels[b] if labels is not None else f"run {b}"
-        rows = slice(b * (N + 1), (b + 1) * (N + 1))
-        out.append(_unpack(cl, Z[rows], Y[rows],
-                           scenario, controller, plist[b % len(plist)], lab, cl.cost.name, model,
-                           design))
+        out.append(_unpack(cl, Z[b], Y[b], scenario, controller, plist[b % len(plist)], lab,
+                           cl.cost.name, model, design, engine))
     return out
 
 
@@ -301,12 +285,12 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
     specialize : bool
         Build the plant, controller and scenario numbers into the compiled
         code (only the gains and initial states stay inputs): faster per
-        step, at the price of one compilation per distinct set of numbers.
-        With a C compiler, the runs are rolled four at a time in SIMD lanes
-        (:meth:`ClosedLoop.specialized_until`).  Used by
+        step, at the price of one compilation per distinct set of numbers
+        (:meth:`ClosedLoop.specialized_roll`).  Used by
         :func:`quadctl.tune`; ignored when the runs' parameters differ.
+        Either way, compiled runs are rolled four at a time in SIMD lanes.
     stop_above : array_like, shape (B,), optional
-        Permission to stop early (with ``specialize=True``): run ``i`` may
+        Permission to stop early: run ``i`` may
         stop once its running cost is above ``stop_above[i]``, and its cost
         is then reported as the running cost at the stop, a lower bound of
         the full run's cost that is already above ``stop_above[i]`` (every
@@ -315,9 +299,10 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
         computed exactly as without it, bit for bit.  For searches that
         only ask "is this run better than ``stop_above[i]``?", such as a
         particle swarm's personal-best rule.  ``inf`` (or NaN) never stops
-        a run.  The check happens every :meth:`ClosedLoop.chunk_steps`
-        steps; a stopped run is not diverged, its ``final_state`` is the
-        state at the stop.
+        a run.  The check happens after every step in the compiled loop and
+        every :data:`~quadctl.simulation.rolls.CHUNK` steps on CasADi's VM;
+        a stopped run is not diverged, its ``final_state`` is the state at
+        the stop.
 
     Returns
     -------
@@ -344,24 +329,24 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
                              f"shape {stop_above.shape}")
         if not np.isfinite(stop_above).any():
             stop_above = None
-    stopped = np.zeros(B, dtype=bool)
     same_p = len(P) == 1 or np.all(P == P[0])
-    if specialize and same_p and (cl.lane_roll(P[0], PC, S) or (stop_above is not None
-                                                                 and cl.chunk_steps())):
-        bound = np.full(B, np.inf) if stop_above is None else stop_above
-        ZR, stopped, _ = cl.specialized_until(P[0], PC, S, Z0, K, bound, w)
-    elif specialize and same_p:
-        f = cl.specialized_final(P[0], PC, S, B, w)
-        (ZR,) = _call(f, [Z0, K], [(B, len(cl.final_index))])
+    N = scenario.n_steps
+    if specialize and same_p:
+        roll = cl.specialized_roll(P[0], PC, S)
+        consts = [K]
     else:
-        f = cl.mapped("final", B, w)
-        (ZR,) = _call(f, [Z0, K, P, *_tile(B, PC, S)], [(B, len(cl.final_index))])
-    ZN = np.full((cl.nz, B), np.nan)
-    ZN[cl.final_index] = ZR.T
-    nx, nc = cl.nx, cl.nc
-    n = _good_samples(ZN[nx + nc + 1], ZN[nx + nc + 2])
-    div = (n <= cl.N) & ~stopped
-    q = ZN[nx + nc]
+        roll = cl.cost_roll
+        consts = [K, P, PC, S]
+    pos = cl.cost_positions()
+    ZR, status, _, engine = roll.run(Z0[:, pos], consts, N, w, stop_above=stop_above)
+    stopped = status == 1
+    lay = cl.cost_layout
+    n = _good_samples(ZR[:, lay.index("alive")], ZR[:, lay.index("step")])
+    div = (n <= N) & ~stopped
+    q = ZR[:, lay.index("q")]
     c = np.where(div | ~np.isfinite(q), np.inf, q)
-    return CostResult(cost=c, diverged=div, t_diverged=np.where(div, n * cl.dt, np.nan),
-                      final_state=ZN[:nx].T.copy())
+    final = np.full((B, cl.nx), np.nan)
+    kept = lay.entries("x")
+    final[:, [model.state_names.index(e) for e in kept]] = lay.take(ZR, "x")
+    return CostResult(cost=c, diverged=div, t_diverged=np.where(div, n * scenario.dt, np.nan),
+                      final_state=final, backend=engine)

@@ -1,0 +1,176 @@
+"""The closed loop's built-in stages (the :mod:`quadctl.stages` contract).
+
+=====================  =====================  ===============================  =========
+stage                  reads                  writes                           states
+=====================  =====================  ===============================  =========
+:class:`Signals`       --                     ``R`` references, ``d``          --
+                                              disturbance
+:class:`Integration`   --                     ``dt`` the step, ``bounds`` of   --
+                                              the states
+:class:`Law`           ``x``, ``R``           ``u`` the command                ``xc``
+:class:`Plant`         ``u``, ``d``           ``U`` wrench, ``omega``,         ``x``
+                                              ``sat``
+:class:`Running`       ``x``, ``R``, ``U``    --                               ``q``
+=====================  =====================  ===============================  =========
+
+The law is sampled when the scenario holds its command
+(``Scenario.sample_and_hold``): its command is computed at the sample and
+held over the RK4 step, while its own states integrate continuously.  The
+numbers: ``k`` holds the gains (block ``gains``), ``p`` the plant's
+parameters (block ``plant``) and ``pc`` the controller's (``design``), ``s`` the
+scenario's references (``ref_phi`` ...), disturbances (``dist0`` ...), the
+step (``dt``), the state bounds (``bounds``) and the cost's weights
+(``weights``), in that order.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from ..channels import channels as _channels
+from ..controllers.base import REF_CHANNELS, Controller, RefView
+from ..costs import Cost
+from ..model import DISTURBANCE_NAMES, QuadrotorModel
+from ..params import PARAM_NAMES
+from ..scenarios import Scenario
+from ..stages import Stage, StageOutput
+
+__all__ = ["Signals", "Integration", "Law", "Plant", "Running", "ORDERS"]
+
+_WEIGHTS = ("w_phi", "w_theta", "w_psi", "w_z", "effort")
+"""The entries of a cost's :meth:`~quadctl.costs.Cost.weight_vector`."""
+
+ORDERS = RefView.ORDERS
+"""Orders of the references handed to the laws (the value and four derivatives)."""
+
+
+class Signals(Stage):
+    """The scenario's references (with their time derivatives, by AD in ``t``) and
+    its disturbance, as functions of time and of the scenario's numbers."""
+
+    name = "scenario"
+    writes = ("R", "d")
+
+    def __init__(self, scenario: Scenario):
+        self.refs = tuple(scenario.references[c] for c in REF_CHANNELS)
+        self.dists = tuple(scenario.disturbances)
+
+    def numbers(self):
+        out = [("s", f"ref_{c}", r.n_params) for c, r in zip(REF_CHANNELS, self.refs)]
+        out += [("s", f"dist{i}", 3) for i in range(len(self.dists))]
+        return tuple(out)
+
+    def build(self, t, x, signals, numbers):
+        rows = []
+        for c, r in zip(REF_CHANNELS, self.refs):
+            e = r.expression(t, numbers[f"ref_{c}"])
+            ders = [e]
+            for _ in range(ORDERS - 1):
+                ders.append(ca.jacobian(ders[-1], t))
+            rows.append(ca.horzcat(*ders))
+        d = ca.SX.zeros(len(DISTURBANCE_NAMES))
+        for i, dist in enumerate(self.dists):
+            j = DISTURBANCE_NAMES.index(dist.channel)
+            d[j] = d[j] + dist.expression(t, numbers[f"dist{i}"])
+        return StageOutput(signals={"R": ca.vertcat(*rows), "d": d})
+
+
+class Integration(Stage):
+    """The integrator's numbers: the step ``dt`` [s] and the absolute-value bound
+    of each plant state (the scenario's ``bounds``; the finiteness rule ends a
+    run outside them).  Numbers, not structure: one compiled loop serves
+    every step size."""
+
+    name = "integration"
+    writes = ("dt", "bounds")
+
+    def __init__(self, model: QuadrotorModel):
+        self._states = tuple(model.state_names)
+
+    def numbers(self):
+        return (("s", "dt", 1), ("s", "bounds", self._states))
+
+    def build(self, t, x, signals, numbers):
+        return StageOutput(signals={"dt": numbers["dt"], "bounds": numbers["bounds"]})
+
+
+class Law(Stage):
+    """A :class:`~quadctl.controllers.base.Controller`: ``u = h(x, xc, R, k, pc)``,
+    ``xc' = f_c(x, xc, R, k, pc)``."""
+
+    name = "law"
+    state_signal = "xc"
+    reads = ("x", "R")
+    writes = ("u",)
+
+    def __init__(self, controller: Controller, model: QuadrotorModel, sampled: bool = False):
+        self.controller, self.model = controller, model
+        self.state_names = tuple(controller.state_names)
+        self.sampled = bool(sampled)
+        self._gains = tuple(controller.gains_type.names())
+
+    def numbers(self):
+        return (("k", "gains", self._gains), ("pc", "design", PARAM_NAMES))
+
+    def build(self, t, x, signals, numbers):
+        ctrl = self.controller
+        law = ctrl.law(self.model, signals["x"], x, RefView(signals["R"]), numbers["gains"],
+                       numbers["design"])
+        u = ca.vec(law.u)
+        if u.shape[0] != 4:
+            raise ValueError(f"{type(ctrl).__name__}.law returned u of shape {u.shape}")
+        nc = len(self.state_names)
+        xcd = ca.vec(law.xc_dot) if nc else ca.SX(0, 1)
+        if xcd.shape[0] != nc:
+            raise ValueError(f"{type(ctrl).__name__}.law returned xc_dot with "
+                             f"{xcd.shape[0]} entries for {nc} states")
+        return StageOutput(derivative=xcd, signals={"u": u})
+
+
+class Plant(Stage):
+    """The :class:`~quadctl.model.QuadrotorModel`: the command converted to the
+    model's input (with what the controller believes, ``pc``), the actuators
+    (limits, saturation) and the dynamics ``x' = f(x, U, omega, p, d)``."""
+
+    name = "plant"
+    state_signal = "x"
+    reads = ("u", "d")
+    writes = ("U", "omega", "sat")
+
+    def __init__(self, model: QuadrotorModel, output: str):
+        self.model, self.output = model, output
+        self.state_names = tuple(model.state_names)
+
+    def numbers(self):
+        return (("p", "plant", PARAM_NAMES), ("pc", "design", PARAM_NAMES))
+
+    def build(self, t, x, signals, numbers):
+        m, p = self.model, numbers["plant"]
+        u = m.adapt_command(signals["u"], self.output, numbers["design"])
+        U, omega, sat = m.actuate(x, u, p)
+        xdot = m.dynamics(x, U, omega, p, signals["d"], u=m.apply_input_limits(u, p))
+        return StageOutput(derivative=xdot, signals={"U": U, "omega": omega, "sat": sat})
+
+
+class Running(Stage):
+    """The running cost ``q' = L(t, e, U - U_hover, w)`` of a
+    :class:`~quadctl.costs.Cost` (``e`` the reference values less the states
+    of the channels, ``w`` the cost's weights)."""
+
+    name = "cost"
+    state_names = ("cost",)
+    state_signal = "q"
+    reads = ("x", "R", "U")
+
+    def __init__(self, cost: Cost, model: QuadrotorModel):
+        self.cost, self.model = cost, model
+
+    def numbers(self):
+        return (("p", "plant", PARAM_NAMES), ("s", "weights", _WEIGHTS))
+
+    def build(self, t, x, signals, numbers):
+        xs, R, U = signals["x"], signals["R"], signals["U"]
+        P = self.model.param_dict(numbers["plant"])
+        e = ca.vertcat(*[R[REF_CHANNELS.index(c.state), 0] - xs[c.index] for c in _channels()])
+        dU = U - ca.vertcat(P["mass"] * P["g"], 0, 0, 0)
+        return StageOutput(derivative=self.cost.integrand(t, e, dU, numbers["weights"]))
