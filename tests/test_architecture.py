@@ -240,3 +240,142 @@ def test_public_modules_define_all():
         if not hasattr(mod, "__all__"):
             missing.append(name)
     assert not missing, f"modules without __all__: {missing}"
+
+
+# -----------------------------------------------------------------------------
+# the closed loop's vectors are read by the names of their layouts
+# -----------------------------------------------------------------------------
+_SIZES = {"nx", "nc", "nz", "ny", "ns", "nf", "nk"}
+"""Names of vector sizes: arithmetic on them in an index is an offset into a vector."""
+_VECTOR_READERS = ("quadctl.simulation.runs", "quadctl.simulation.results",
+                   "quadctl.simulation.closedloop", "quadctl.simulation.rolls",
+                   "quadctl.campaigns._engine", "quadctl.campaigns.monte_carlo",
+                   "quadctl.campaigns.robust")
+"""Modules that read the rolled state, the outputs, the scenario numbers or a
+campaign's accumulators (the layouts live in quadctl.layout, and the steps
+that lay the vectors out in quadctl.simulation.step and quadctl.stages)."""
+
+
+def _numeric_offsets(path: Path, literals: bool) -> list:
+    """Subscripts indexing by arithmetic on a vector size (``Z[:, nx + nc]``), and,
+    with ``literals``, by an integer literal other than 0, 1 and -1 (``Y[:, 22:28]``)."""
+    def arithmetic(node):  # the node's constants and names, through +, -, *, // only
+        if isinstance(node, ast.BinOp):
+            a, b = arithmetic(node.left), arithmetic(node.right)
+            return a[0] + b[0], a[1] | b[1]
+        if isinstance(node, ast.UnaryOp):
+            return arithmetic(node.operand)
+        if isinstance(node, ast.Constant) and type(node.value) is int:
+            return [node.value], set()
+        if isinstance(node, ast.Name):
+            return [], {node.id}
+        if isinstance(node, ast.Attribute):
+            return [], {node.attr}
+        return [], set()
+
+    tree = ast.parse(path.read_text(), filename=str(path))
+    hits = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Subscript):
+            continue
+        parts = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
+        bad = False
+        for p in parts:
+            for it in ([p.lower, p.upper, p.step] if isinstance(p, ast.Slice) else [p]):
+                if it is None:
+                    continue
+                consts, names = arithmetic(it)
+                if (isinstance(it, ast.BinOp) and names & _SIZES) or \
+                        (literals and any(abs(c) > 1 for c in consts)):
+                    bad = True
+        if bad:
+            hits.append(f"line {node.lineno}: {ast.unparse(node)}")
+    return hits
+
+
+@pytest.mark.parametrize("module", _VECTOR_READERS)
+def test_closed_loop_vectors_are_read_by_name_not_by_offset(module):
+    hits = _numeric_offsets(MODULES[module], literals=True)
+    assert not hits, (f"{module} indexes a vector by a numeric offset; read it through its "
+                      f"Layout (cl.state_layout, cl.output_layout, cl.scenario_layout...):\n"
+                      + "\n".join(hits))
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES
+                                          if m not in ("quadctl.layout", "quadctl.stages",
+                                                       "quadctl.simulation.step")))
+def test_no_module_computes_offsets_from_vector_sizes(module):
+    hits = _numeric_offsets(MODULES[module], literals=False)
+    assert not hits, f"{module}: offsets computed from vector sizes:\n" + "\n".join(hits)
+
+
+def test_the_offset_check_finds_the_offsets_it_forbids(tmp_path):
+    src = tmp_path / "m.py"
+    src.write_text("a = Yv[:, 22:28]\nb = Z[-1, nx + nc + 1]\nc = zN[:, cl.nx + cl.nc]\n"
+                   "d = Z[:, lay['x']]\ne = R[:, 0]\nf = y[-1]\n")
+    hits = _numeric_offsets(src, literals=True)
+    assert [h.split(":")[0] for h in hits] == ["line 1", "line 2", "line 3"]
+
+
+# -----------------------------------------------------------------------------
+# the model's structure key holds every option of the model
+# -----------------------------------------------------------------------------
+def _model_option_values():
+    """For each constructor option of QuadrotorModel, two values that are both valid
+    with the defaults of the others (found by trying each option's documented values)."""
+    import inspect
+
+    from quadctl.model import ACTUATIONS, FIDELITIES, QuadrotorModel
+
+    candidates = {"actuation": ACTUATIONS, "fidelity": FIDELITIES,
+                  "ideal_actuators": (False, True), "allocation": ("clip", "priority")}
+    sig = inspect.signature(QuadrotorModel.__init__)
+    options = [n for n in sig.parameters if n not in ("self", "params")]
+    return options, candidates
+
+
+def test_every_model_option_is_in_its_structure_key():
+    """A model option missing from structure_key() would let two different models
+    share (and silently reuse) one compiled closed loop."""
+    from quadctl.model import QuadrotorModel
+
+    options, candidates = _model_option_values()
+    missing = [o for o in options if o not in candidates]
+    assert not missing, (f"QuadrotorModel options {missing} have no test values here: add "
+                         f"them to _model_option_values (and to structure_key)")
+    base = QuadrotorModel()
+    assert set(base.options()) == set(options), (
+        f"QuadrotorModel.options() {sorted(base.options())} is not the constructor's "
+        f"options {sorted(options)}")
+    for o in options:
+        for v in candidates[o]:
+            if v == getattr(base, o):
+                continue
+            try:
+                m = QuadrotorModel(**{o: v})
+            except ValueError:  # needs another option too: pair it with one that fits
+                m = next(QuadrotorModel(**{o: v, p: w}) for p in options if p != o
+                         for w in candidates[p] if _valid(o, v, p, w))
+            assert m.structure_key() != base.structure_key(), (o, v)
+            assert QuadrotorModel(m.params, **m.options()).structure_key() == m.structure_key()
+
+
+def _valid(o, v, p, w):
+    from quadctl.model import QuadrotorModel
+
+    try:
+        QuadrotorModel(**{o: v, p: w})
+    except ValueError:
+        return False
+    return True
+
+
+def test_the_closed_loop_cache_keys_on_the_model_structure():
+    """Two models that differ in an option get two closed loops; equal ones share one."""
+    from quadctl.model import QuadrotorModel
+
+    sc = quadctl.Scenario.tilt(15, t_final=0.1)
+    a = quadctl.closed_loop(QuadrotorModel(), quadctl.PID(), sc)
+    b = quadctl.closed_loop(QuadrotorModel(quadctl.QuadrotorParams(mass=0.6)), quadctl.PID(), sc)
+    c = quadctl.closed_loop(QuadrotorModel(fidelity="exact"), quadctl.PID(), sc)
+    assert a.structure is b.structure and a.structure is not c.structure

@@ -24,7 +24,6 @@ any process, thread or grouping.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import threading
 from dataclasses import dataclass
@@ -32,21 +31,22 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .. import _compile
 from ..channels import channel as _channel
 from ..controllers.base import REF_CHANNELS, Controller
-from ..costs import get_cost
+from ..layout import Layout
 from ..model import QuadrotorModel
 from ..params import QuadrotorParams
 from ..scenarios import Scenario
 from ..simulation import closed_loop
-from ..simulation.closedloop import call_function, carried_step, finite_rule
+from ..simulation.rolls import FoldRoll
 
 __all__ = ["Job", "ACC_FIELDS", "METRICS", "fields_for", "run_chunk", "finish"]
 
 #: Per-channel accumulators, in their order in the loop's state.
 ACC_FIELDS = ("ymax", "ymin", "peak", "kpk", "kout", "ykout", "ykout1", "reached", "khi",
               "ynhi0", "ynhi1", "klo", "ynlo", "ynlo1", "prevyn", "smin", "smax")
+_ROTOR_FIELDS = ("peak_omega", "saturated", "samples")
+"""The rotor statistics: the peak rotor speed, the saturated samples and the samples counted."""
 _BIG = 1e300
 
 #: The characteristics :func:`finish` returns per channel (stepinfo's names).
@@ -61,8 +61,8 @@ class Job:
     Attributes
     ----------
     model_args : tuple
-        ``(params vector, actuation, fidelity, ideal_actuators, allocation)``
-        of the :class:`~quadctl.model.QuadrotorModel`.
+        ``(params vector, options)`` of the :class:`~quadctl.model.QuadrotorModel`
+        (:meth:`~quadctl.model.QuadrotorModel.options` as sorted items).
     controller : Controller
     scenario : Scenario
     cost : str or Cost
@@ -93,8 +93,7 @@ class Job:
              metrics=METRICS, rotor=True, settling_threshold=0.02, rise_limits=(0.1, 0.9),
              backend="auto") -> "Job":
         """A job for a model (stored as its constructor arguments)."""
-        args = (tuple(model.params.to_vector().tolist()), model.actuation, model.fidelity,
-                model.ideal_actuators, model.allocation)
+        args = (tuple(model.params.to_vector().tolist()), tuple(sorted(model.options().items())))
         return cls(args, controller, scenario, cost, tuple(channels), tuple(metrics),
                    bool(rotor), float(settling_threshold),
                    tuple(float(v) for v in rise_limits), backend)
@@ -114,116 +113,82 @@ def _model(args) -> QuadrotorModel:
     with _LOCK:
         m = _MODELS.get(args)
         if m is None:
-            pv, actuation, fidelity, ideal, allocation = args
+            pv, options = args
             m = _MODELS[args] = QuadrotorModel(QuadrotorParams.from_vector(np.array(pv)),
-                                                actuation=actuation, fidelity=fidelity,
-                                                ideal_actuators=ideal, allocation=allocation)
+                                                **dict(options))
         return m
 
 
-_FUNS: dict = {}
+_ROLLS: dict = {}
 
 
-def _metric_fold(cl, idx: tuple, fields: tuple, rotor: bool):
-    """``f(z0, acc0, k, p, pc, s, m) -> (zN, accN)``: the rolled step with metrics.
+def acc_layout(channels: tuple, fields: tuple, rotor: bool) -> Layout:
+    """The accumulators of a campaign roll: a block per channel (its ``fields``),
+    then ``rotor`` (:data:`_ROTOR_FIELDS`) if asked for."""
+    blocks = [(ch, tuple(f"{ch}.{f}" for f in fields)) for ch in channels]
+    return Layout.of(blocks + ([("rotor", _ROTOR_FIELDS)] if rotor else []), name="acc")
 
-    ``idx``: the channels' state indices; ``fields``: the accumulators kept
-    per channel; ``rotor``: also the peak rotor speed and the count of
-    saturated samples (these need the closed loop's full step with its
-    outputs; without them the loop integrates only the states the cost, the
-    law and the divergence checks see, as :func:`~quadctl.evaluate_cost`).
-    ``m = [y0 (C), yf (C), st, lo, hi]``.  Compiled to C where possible
-    (cached on disk like the closed loop's own rolls).
+
+def metric_layout(channels: tuple) -> Layout:
+    """The numbers ``m`` of a campaign roll: each channel's initial and final value,
+    the settling band and the rise limits (fractions of the change)."""
+    C = len(channels)
+    return Layout.of([("y0", C), ("yf", C), ("settling", 1), ("rise_lo", 1), ("rise_hi", 1)],
+                     name="m")
+
+
+def _metric_roll(cl, idx: tuple, fields: tuple, rotor: bool) -> tuple:
+    """The closed loop's step with metrics accumulated, as a :class:`FoldRoll`.
+
+    ``idx``: the channels' state names; ``fields``: the accumulators kept
+    per channel; ``rotor``: also the rotor statistics (these need the
+    closed loop's full step with its outputs; without them the loop
+    integrates only the states the cost, the law and the divergence checks
+    see, as :func:`~quadctl.evaluate_cost`).  The roll's state is
+    ``[z, acc]`` (``z`` laid out as the step's :attr:`~quadctl.simulation.step.Step.state`)
+    and its numbers ``(k, p, pc, s, m)`` with ``m = [y0 (C), yf (C), st, lo, hi]``.
+    An accumulator is updated at each sample of a run still alive, and at its
+    last sample.
+
+    Returns ``(roll, step layout, number of accumulators)``.
     """
-    key = (id(cl.step), idx, fields, rotor, cl.N)
-    hit = _FUNS.get(key)
-    if hit is not None and hit[0] is cl.step:
-        return hit[1], hit[2]
-    C = len(idx)
-    if rotor:
-        step = cl.step
-        nz = cl.nz
-        sizes = [step.size1_in(i) for i in range(1, 5)]
-        z = ca.SX.sym("z", nz)
-        k, p, pc, s = (ca.SX.sym(n, m) for n, m in zip(("k", "p", "pc", "s"), sizes))
-        z_next, y = step(z, k, p, pc, s)
-        rows = list(range(nz))
-
-        def outputs(zz):
-            return step(zz, k, p, pc, s)[1]
-
-        # the last sample is followed by no step: a non-finite output there
-        # (its command, references, disturbance) makes it a bad sample
-        alive = z[nz - 2]
-        z_last = ca.vertcat(z[:nz - 2], ca.if_else(ca.logic_and(
-            alive > 0.5, ca.logic_not(finite_rule(y))), -1.0, alive),
-            z[nz - 1])
-    else:
-        parts = cl.cost_parts
-        z, z_next = parts[0], parts[1]
-        z_last = parts[2] if len(parts) == 7 else None  # the loop's test of the last sample
-        k, p, pc, s = parts[-4:]
-        sizes = [k.shape[0], p.shape[0], pc.shape[0], s.shape[0]]
-        rows = [int(v) for v in cl.final_index]
-        nz = len(rows)
-        y = None
-
-        def outputs(zz):
-            return None
-    pos = tuple(rows.index(j) for j in idx)
-    mv = ca.SX.sym("m", 2 * C + 3)
-    na = len(fields) * C + (2 if rotor else 0)
+    st = cl.structure.traj_step if rotor else cl.structure.cost_step
+    key = (id(st), idx, fields, rotor)
+    hit = _ROLLS.get(key)
+    if hit is not None and hit[0] is st:
+        return hit[1:]
+    lay = st.state
+    pos = tuple(lay.entry(n) for n in idx)
+    ml, al = metric_layout(idx), acc_layout(idx, fields, rotor)
+    mv = ca.SX.sym("m", ml.size)
+    na = al.size
     acc = ca.SX.sym("acc", na)
-    acc_next = _update(acc, z, y, mv, pos, fields, nz)
-    consts = ca.vertcat(k, p, pc, s, mv)
-    # carry the constants in the fold's state (hoisting what depends on them
-    # only), so no input is broadcast to every step
-    stepc, cexpr, _ = carried_step(ca.vertcat(z, acc), ca.vertcat(z_next, acc_next),
-                                    consts, "qc_mc_step")
-    hoist = ca.Function("qc_mc_hoist", [k, p, pc, s, mv], [cexpr])
-    tail = ca.Function("qc_mc_tail", [z, acc, k, p, pc, s, mv],
-                       [_update(acc, z, outputs(z), mv, pos, fields, nz)])
-    Z0 = ca.MX.sym("z0", nz)
-    A0 = ca.MX.sym("acc0", na)
-    K, Pm, PC, S, Mv = (ca.MX.sym(n, m) for n, m in
-                        zip(("k", "p", "pc", "s", "m"), [*sizes, mv.shape[0]]))
-    out = stepc.fold(cl.N)(ca.vertcat(Z0, A0, hoist(K, Pm, PC, S, Mv)))
-    zN, aN = out[:nz], out[nz:nz + na]
-    if z_last is not None:
-        zN = ca.Function("qc_mc_last", [z, k, p, pc, s], [z_last])(zN, K, Pm, PC, S)
-    aN = tail(zN, aN, K, Pm, PC, S, Mv)
-    tag = hashlib.sha256(repr((cl.N, cl.dt, idx, fields, rotor)).encode()).hexdigest()[:10]
-    f = ca.Function(f"qc_mc_{tag}", [Z0, A0, K, Pm, PC, S, Mv], [zN, aN],
-                    ["z0", "acc0", "k", "p", "pc", "s", "m"], ["zN", "accN"])
-    if cl.backend == "c":
-        f = _compile.compile_function(f) or f
-    _FUNS[key] = (cl.step, f, rows, {})
-    return f, rows
+    alive = st.z[lay.index("alive")] > 0.5
+    upd = _update(acc, st.z, st.y if rotor else None, mv, pos, fields, lay,
+                  st.outputs if rotor else None, idx)
+    acc_next = ca.if_else(alive, upd, acc)
+    z = ca.vertcat(st.z, acc)
+    roll = FoldRoll("qc_mc", z, (*st.numbers, mv), ca.vertcat(st.z_next, acc_next),
+                    ca.vertcat(st.z_last, acc_next), alive=lay.index("alive"),
+                    backend=cl.structure.backend)
+    _ROLLS[key] = (st, roll, lay, na)
+    return roll, lay, na
 
 
-def _mapped(cl, idx, fields, rotor, B: int, threads: int):
-    f, rows = _metric_fold(cl, idx, fields, rotor)
-    maps = _FUNS[(id(cl.step), idx, fields, rotor, cl.N)][3]
-    if (B, threads) not in maps:
-        maps[(B, threads)] = f if B == 1 else (
-            f.map(B, "thread", threads) if threads > 1 else f.map(B, "serial"))
-    return maps[(B, threads)], rows
-
-
-def _update(acc, z, y, mv, pos, fields, nz):
+def _update(acc, z, y, mv, pos, fields, lay, ylay, channels):
     """The accumulators after one more sample (the state ``z``, outputs ``y``)."""
-    C = len(pos)
-    nf = len(fields)
     F = {n: i for i, n in enumerate(fields)}
-    i = z[nz - 1]  # the sample's index (accepted steps so far)
-    st, lo, hi = mv[2 * C], mv[2 * C + 1], mv[2 * C + 2]
+    al, ml = acc_layout(channels, fields, y is not None), metric_layout(channels)
+    i = z[lay.index("step")]  # the sample's index (accepted steps so far)
+    st, lo, hi = (mv[ml.index(b)] for b in ("settling", "rise_lo", "rise_hi"))
+    Y0, YF = mv[ml["y0"]], mv[ml["yf"]]
     out = []
-    for c, j in enumerate(pos):
-        a = acc[nf * c:nf * (c + 1)]
+    for c, (ch, j) in enumerate(zip(channels, pos)):
+        a = acc[al[ch]]
 
         def A(name):
             return a[F[name]]
-        yv, y0, yf = z[j], mv[c], mv[C + c]
+        yv, y0, yf = z[j], Y0[c], YF[c]
         change = yf - y0
         new = {}
         if "reached" in F:
@@ -260,10 +225,12 @@ def _update(acc, z, y, mv, pos, fields, nz):
             new["smax"] = ca.if_else(now, ca.fmax(A("smax"), yv), A("smax"))
         out.extend(new[n] for n in fields)
     if y is not None:
-        g = acc[nf * C:]
-        omega, sat = y[8:12], y[12:16]
-        out.append(ca.fmax(g[0], ca.mmax(omega)))
-        out.append(g[1] + ca.if_else(ca.mmax(sat) > 0.5, 1.0, 0.0))
+        g = {f: acc[al.entry(f)] for f in _ROTOR_FIELDS}
+        omega, sat = y[ylay["omega"]], y[ylay["saturated"]]
+        new = {"peak_omega": ca.fmax(g["peak_omega"], ca.mmax(omega)),
+               "saturated": g["saturated"] + ca.if_else(ca.mmax(sat) > 0.5, 1.0, 0.0),
+               "samples": g["samples"] + 1.0}
+        out.extend(new[f] for f in _ROTOR_FIELDS)
     return ca.vertcat(*out) if out else ca.SX(0, 1)
 
 
@@ -286,11 +253,14 @@ def fields_for(metrics) -> tuple:
     return tuple(f for f in ACC_FIELDS if f in need)
 
 
-def _acc0(fields, C: int, rotor: bool) -> np.ndarray:
+def _acc0(fields, channels, rotor: bool) -> np.ndarray:
     init = {"ymax": -_BIG, "smax": -_BIG, "ymin": _BIG, "smin": _BIG, "peak": -1.0,
             "kout": -1.0, "khi": -1.0, "klo": -1.0}
-    a = np.array([init.get(f, 0.0) for f in fields])
-    return np.concatenate([np.tile(a, C), [0.0, 0.0] if rotor else []])
+    al = acc_layout(channels, fields, rotor)
+    a = np.zeros(al.size)
+    for ch in channels:
+        a[al[ch]] = [init.get(f, 0.0) for f in fields]
+    return a
 
 
 def _reference_final(cl, S) -> np.ndarray:
@@ -331,37 +301,36 @@ def run_chunk(job: Job, K, P, X0, S, threads: int = 1) -> dict:
         ``(B, C)`` initial and final values.
     """
     model = job.model()
-    idx = tuple(model.state_names.index(c) for c in job.channels)
+    idx = tuple(job.channels)
     fields = fields_for(job.metrics)
     B, C = len(K), len(idx)
-    plain = not fields and not job.rotor  # final states only: the closed loop's own roll
+    plain = not fields and not job.rotor  # final states only: the closed loop's cost roll
+    N = job.scenario.n_steps
     with _LOCK:
         cl = closed_loop(model, job.controller, job.scenario, job.cost, job.backend)
         if plain:
-            f, rows = cl.mapped("final", B, max(1, min(threads, B))), \
-                [int(v) for v in cl.final_index]
+            roll, lay, na = cl.cost_roll, cl.cost_layout, 0
         else:
-            f, rows = _mapped(cl, idx, fields, job.rotor, B, max(1, min(threads, B)))
-    pc = model.params.to_vector()
+            roll, lay, na = _metric_roll(cl, idx, fields, job.rotor)
+    full = cl.state_layout
+    pos = [full[b].start + full.entries(b).index(n) for b, names in lay.blocks for n in names]
     ref_state = [REF_CHANNELS.index(c) for c in job.channels]
-    R0 = np.asarray(cl.ref_fn(0.0, S[0]))
-    ref0 = {c: tuple(R0[i]) for i, c in enumerate(REF_CHANNELS)}
-    Z0 = np.stack([np.concatenate([x, job.controller.initial_state(x, ref0), [0.0, 1.0, 0.0]])
-                   for x in X0])
-    y0 = X0[:, list(idx)]
+    Z0 = cl.initial_states(X0, S[0])
+    y0 = X0[:, [model.state_names.index(c) for c in idx]]
     yf = _reference_final(cl, S)[:, ref_state]
-    lo, hi = job.rise_limits
-    Mv = np.hstack([y0, yf, np.tile([job.settling_threshold, lo, hi], (B, 1))])
-    A0 = np.tile(_acc0(fields, C, job.rotor), (B, 1))
-    PC = np.tile(pc, (B, 1)) if B > 1 else pc[None, :]
-    if plain:
-        (zr,), aN = call_function(f, [Z0, K, P, PC, S], [(B, len(rows))]), A0
-    else:
-        zr, aN = call_function(f, [Z0[:, rows], A0, K, P, PC, S, Mv],
-                       [(B, len(rows)), (B, A0.shape[1])])
-    zN = np.full((B, cl.nz), np.nan)
-    zN[:, rows] = zr
-    return {"zN": zN, "acc": aN, "y0": y0, "yf": yf}
+    ml = metric_layout(idx)
+    Mv = np.empty((B, ml.size))
+    Mv[:, ml["y0"]], Mv[:, ml["yf"]] = y0, yf
+    Mv[:, ml.index("settling")] = job.settling_threshold
+    Mv[:, ml.index("rise_lo")], Mv[:, ml.index("rise_hi")] = job.rise_limits
+    A0 = np.tile(_acc0(fields, idx, job.rotor), (B, 1))
+    PC = model.params.to_vector()[None, :]
+    consts = [K, P, PC, S] if plain else [K, P, PC, S, Mv]
+    out, _, _, engine = roll.run(np.hstack([Z0[:, pos], A0]), consts, N, threads)
+    zN = np.full((B, full.size), np.nan)
+    zN[:, pos] = out[:, :len(pos)]
+    return {"zN": zN, "acc": out[:, len(pos):] if na else A0, "y0": y0, "yf": yf,
+            "engine": np.full(B, engine)}
 
 
 def _crossing(k, v0, v1, level, dt):
@@ -372,7 +341,7 @@ def _crossing(k, v0, v1, level, dt):
     return np.where(v1 == v0, tk1, tk + frac * (tk1 - tk))
 
 
-def finish(out: dict, job: Job, nx: int, nc: int, N: int, dt: float) -> dict:
+def finish(out: dict, job: Job, layout) -> dict:
     """Costs, divergence and per-channel characteristics from :func:`run_chunk`'s output.
 
     Returns
@@ -383,20 +352,22 @@ def finish(out: dict, job: Job, nx: int, nc: int, N: int, dt: float) -> dict:
         without ``job.rotor``) and ``metrics``: channel -> metric -> array.
     """
     zN, acc, y0, yf = out["zN"], out["acc"], out["y0"], out["yf"]
+    N, dt = job.scenario.n_steps, job.scenario.dt
+    lay = layout
     fields = fields_for(job.metrics)
-    nf = len(fields)
+    al = acc_layout(tuple(job.channels), fields, job.rotor)
     st, (lo, hi) = job.settling_threshold, job.rise_limits
     # good samples: 0 .. steps, or 0 .. steps - 1 when sample ``steps`` itself was
     # bad (alive = -1), as the simulation's results count them
-    steps = np.round(zN[:, nx + nc + 2]).astype(int)
-    good = np.where(zN[:, nx + nc + 1] < -0.5, steps, steps + 1)
+    steps = np.round(zN[:, lay.index("step")]).astype(int)
+    good = np.where(zN[:, lay.index("alive")] < -0.5, steps, steps + 1)
     div = good <= N
     n = N + 1
     nan = np.nan
     B = len(zN)
     metrics = {}
     for c, ch in enumerate(job.channels):
-        a = acc[:, nf * c:nf * (c + 1)]
+        a = al.take(acc, ch)
         col = {f: a[:, i] for i, f in enumerate(fields)}
         change = yf[:, c] - y0[:, c]
         zero = (change == 0.0) | (np.abs(change) <= 4 * np.finfo(float).eps
@@ -428,20 +399,22 @@ def finish(out: dict, job: Job, nx: int, nc: int, N: int, dt: float) -> dict:
         if "peak" in col:
             m["Peak"] = col["peak"].copy()
             m["PeakTime"] = col["kpk"] * dt
-        m["SteadyStateError"] = yf[:, c] - zN[:, _channel(ch).index]
+        m["SteadyStateError"] = yf[:, c] - zN[:, lay["x"].start + _channel(ch).index]
         for name in ("RiseTime", "SettlingTime", "SettlingMin", "SettlingMax", "Overshoot",
                      "Undershoot"):
             if name in m:
                 m[name] = np.where(zero, nan, m[name])
         metrics[ch] = {name: np.where(div, nan, m[name]) for name in job.metrics}
-    cost = np.where(div, math.inf, zN[:, nx + nc])
+    cost = np.where(div, math.inf, zN[:, lay.index("q")])
     if job.rotor:
-        g = acc[:, nf * len(job.channels):]
-        peak_w, satf = g[:, 0].copy(), g[:, 1] / n
+        g = {f: acc[:, al.entry(f)] for f in _ROTOR_FIELDS}
+        peak_w = g["peak_omega"].copy()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            satf = np.where(g["samples"] > 0, g["saturated"] / g["samples"], nan)
     else:
         peak_w = satf = np.full(B, nan)
     return {"cost": cost, "diverged": div,
             "t_diverged": np.where(div, good * dt, nan),
-            "final_state": zN[:, :nx].copy(),
+            "final_state": lay.take(zN, "x").copy(),
             "peak_rotor_speed": peak_w, "saturated_fraction": satf,
             "metrics": metrics}

@@ -26,7 +26,7 @@ import numpy as np
 from ..channels import ATTITUDE_ALTITUDE
 from ..channels import channel as _channel
 from ..channels import state_names as _state_names
-from ..model import QuadrotorModel
+from ..model import STATE_NAMES, QuadrotorModel
 from ..params import PARAM_NAMES, QuadrotorParams
 from ..scenarios import Scenario
 from ..simulation import closed_loop
@@ -462,7 +462,7 @@ class MonteCarloResult:
         out = []
         for b in range(m):
             sc = ctx["scenarios"](b)
-            out.append(sc.replace(x0=tuple(ctx["X0"][b][:12]), params=ctx["params"](b),
+            out.append(sc.replace(x0=tuple(ctx["X0"][b][:len(STATE_NAMES)]), params=ctx["params"](b),
                                   name=f"{sc.name}, sample {b}"))
         return out
 
@@ -576,21 +576,20 @@ def _as_rng(rng):
     raise TypeError(f"rng must be a numpy Generator, a seed or None, got {type(rng).__name__}")
 
 
-def _disturbance_slots(scenario: Scenario) -> list:
-    """``(name, offset in s)`` of every disturbance field of the scenario."""
-    from ..controllers.base import REF_CHANNELS
-
-    off = sum(len(scenario.references[c].values()) for c in REF_CHANNELS)
+def _disturbance_slots(scenario: Scenario, cl) -> list:
+    """``(name, field, position in s)`` of every disturbance field of the scenario
+    (positions from the closed loop's :attr:`~quadctl.simulation.ClosedLoop.scenario_layout`)."""
+    lay = cl.scenario_layout
     counts = {}
     for d in scenario.disturbances:
         counts[d.channel] = counts.get(d.channel, 0) + 1
     seen, slots = {}, []
-    for d in scenario.disturbances:
+    for k, d in enumerate(scenario.disturbances):
         i = seen[d.channel] = seen.get(d.channel, -1) + 1
         tag = d.channel if counts[d.channel] == 1 else f"{d.channel}#{i}"
+        block = lay.indices(f"dist{k}")
         for j, f in enumerate(_DIST_FIELDS):
-            slots.append((tag, f, off + j))
-        off += 3
+            slots.append((tag, f, int(block[j])))
     return slots
 
 
@@ -632,7 +631,7 @@ def _inputs(model, controller, scenario, cl, cost, n, rng, params, x0, disturban
         samples[f"x0.{name}"] = v
     S = np.tile(cl.scenario_vector(scenario, cl.cost), (n, 1))
     dspec = _mapping(disturbances, "disturbances")
-    slots = _disturbance_slots(scenario)
+    slots = _disturbance_slots(scenario, cl)
     known = {f for _, f, _ in slots} | {f"{t}.{f}" for t, f, _ in slots}
     for k in dspec:
         if k not in known:
@@ -794,7 +793,7 @@ def montecarlo(model: QuadrotorModel, controller, scenario=None, n: int = 1000, 
     job = _engine.Job.make(model, controller, scenario, cost if cost is not None else "thesis",
                            chans, mets, rotor, st, rt, backend)
     out = _run(job, K, P, X0, S, workers, threads, chunk_size)
-    res = _engine.finish(out, job, cl.nx, cl.nc, cl.N, cl.dt)
+    res = _engine.finish(out, job, cl.state_layout)
     tol, tol_given = _tolerances(chans, tolerance, st, out["y0"], out["yf"])
     err = np.abs(out["yf"] - res["final_state"][:, [_channel(c).index for c in chans]])
     success = ~res["diverged"] & np.all(err <= tol, axis=1)
@@ -806,11 +805,9 @@ def montecarlo(model: QuadrotorModel, controller, scenario=None, n: int = 1000, 
             return scenario
         from ..scenarios import Disturbance
 
-        slots = _disturbance_slots(scenario)
-        ds = []
-        for i, d in enumerate(scenario.disturbances):
-            offs = [off for (_, _, off) in slots[3 * i:3 * i + 3]]
-            ds.append(Disturbance(d.channel, *(float(S[b, o]) for o in offs)))
+        lay = cl.scenario_layout
+        ds = [Disturbance(d.channel, *(float(v) for v in S[b, lay[f"dist{i}"]]))
+              for i, d in enumerate(scenario.disturbances)]
         return scenario.replace(disturbances=tuple(ds))
 
     ctx = {"model": model, "controller": controller, "scenario": scenario,

@@ -115,7 +115,7 @@ def robust_objective(sample: MonteCarloResult, space, *, objective="mean", worke
         K[:, cols] = np.repeat(G, n, axis=0)
         out = _engine.run_chunk(job, K, np.tile(P, (m, 1)), np.tile(X0, (m, 1)),
                                 np.tile(S, (m, 1)), threads)
-        res = _engine.finish(out, job, cl.nx, cl.nc, cl.N, cl.dt)
+        res = _engine.finish(out, job, cl.state_layout)
         return res["cost"].reshape(m, n)
 
     def f(X):
