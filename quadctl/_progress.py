@@ -1,9 +1,12 @@
-"""The one progress reporter of quadctl (tuning runs, the chapter-5 study).
+"""The one progress reporter of quadctl (optimizers, tuning runs, the chapter-5 study).
 
 A :class:`Progress` shows a ``tqdm`` bar when ``tqdm`` is installed and
 standard error is a terminal, writes plain lines to standard error
-otherwise, and is silent when disabled.  It never touches anything but the
-stream it writes to.
+otherwise, and is silent when disabled.  An optimizer's ``progress=True``
+asks for the bar in any case (``tqdm`` needed), ``progress=<a tqdm-like
+class>`` for that bar, and ``disp=True`` for scipy's one line per iteration
+on standard output.  It never touches anything but the streams it writes
+to.
 
 Examples
 --------
@@ -51,22 +54,36 @@ class Progress:
     """
 
     def __init__(self, label: str, total: int | None = None, *, enabled: bool = True,
-                 stream=None):
+                 stream=None, bar="auto", disp: bool = False):
         if total is not None and (not isinstance(total, int) or total < 0):
             raise ValueError(f"total must be a non-negative int or None, got {total!r}")
         self.label = str(label)
         self.total = total
-        self.enabled = bool(enabled)
+        self.disp = bool(disp)
+        self.enabled = bool(enabled) or self.disp
         self._stream = stream
         self._bar = None
+        self._lines = bar == "auto"  # plain lines where no bar is drawn
         self._t0 = time.perf_counter()
-        if self.enabled and total and self._isatty():
+        if not bool(enabled):
+            return
+        if bar is True:  # asked for: tqdm must be there
+            try:
+                from tqdm.auto import tqdm
+            except ImportError as e:
+                raise ImportError("progress=True needs tqdm (pip install tqdm)") from e
+            self._bar = tqdm(total=total, desc=self.label)
+        elif callable(bar):  # a tqdm-like class of the caller's
+            self._bar = bar(total=total, desc=self.label)
+        elif bar == "auto" and total and self._isatty():
             try:
                 from tqdm.auto import tqdm
             except ImportError:
                 pass
             else:
                 self._bar = tqdm(total=total, desc=self.label, leave=False, file=self.stream)
+        elif bar not in ("auto", None, False):
+            raise TypeError(f"progress must be None, a bool or a tqdm-like class, got {bar!r}")
 
     @classmethod
     def of(cls, progress, label: str) -> Progress:
@@ -112,18 +129,29 @@ class Progress:
         else:
             self._emit(line)
 
-    def update(self, n: int, best: float | None = None) -> None:
+    def update(self, n: int, best: float | None = None, mean: float | None = None,
+               diversity: float | None = None) -> None:
         """Step ``n`` of :attr:`total` is done; ``best`` is the best cost so far.
 
         Without a bar, a line is written every tenth of the total and at the end.
+        With ``disp``, one line per step on standard output with the best and
+        mean cost and the swarm's ``diversity`` (scipy's ``disp``).
         """
         if not self.enabled:
             return
+        if self.disp:
+            print(f"{self.label} iter {n:4d}: best f = {best:.6g}, mean f = {mean:.6g}, "
+                  f"diversity = {diversity:.3g}")
         if self._bar is not None:
-            self._bar.n = n
-            if best is not None:
-                self._bar.set_postfix(best=f"{best:.4g}")
-            self._bar.refresh()
+            if hasattr(self._bar, "n") and hasattr(self._bar, "refresh"):
+                self._bar.n = n
+                if best is not None and hasattr(self._bar, "set_postfix"):
+                    self._bar.set_postfix(best=f"{best:.4g}", refresh=False)
+                self._bar.refresh()
+            else:  # a minimal tqdm-like class: update(k) advances by k
+                self._bar.update(1)
+            return
+        if not self._lines:
             return
         total = self.total or 0
         if total and not (n % max(1, total // 10) == 0 or n == total):
@@ -138,7 +166,7 @@ class Progress:
         if self._bar is not None:
             self._bar.close()
             self._bar = None
-        elif self.enabled and self.total and self._isatty():
+        elif self.enabled and self._lines and self.total and self._isatty():
             self._emit("")
 
     def __enter__(self) -> Progress:

@@ -351,41 +351,13 @@ class Evaluator:
 # --------------------------------------------------------------------------
 # progress, history, stopping
 # --------------------------------------------------------------------------
-class Progress:
-    """disp printing and an optional tqdm-like bar."""
+def Progress(progress, total, desc, disp):
+    """The optimizers' progress: :class:`quadctl._progress.Progress` with
+    ``progress`` (None, a bool or a tqdm-like class) as its bar and scipy's
+    ``disp`` lines."""
+    from .._progress import Progress as _P
 
-    def __init__(self, progress, total, desc, disp):
-        self.disp = bool(disp)
-        self.desc = desc
-        self.bar = None
-        if progress is None or progress is False:
-            return
-        if progress is True:
-            try:
-                from tqdm.auto import tqdm
-            except ImportError as e:
-                raise ImportError("progress=True needs tqdm "
-                                  "(pip install tqdm)") from e
-            self.bar = tqdm(total=total, desc=desc)
-        elif callable(progress):
-            self.bar = progress(total=total, desc=desc)
-        else:
-            raise TypeError(f"progress must be None, a bool or a tqdm-like "
-                            f"class, got {progress!r}")
-
-    def update(self, nit, best, mean, diversity):
-        if self.disp:
-            print(f"{self.desc} iter {nit:4d}: best f = {best:.6g}, "
-                  f"mean f = {mean:.6g}, diversity = {diversity:.3g}")
-        if self.bar is not None:
-            self.bar.update(1)
-            if hasattr(self.bar, "set_postfix_str"):
-                self.bar.set_postfix_str(f"best={best:.4g}", refresh=False)
-
-    def close(self):
-        if self.bar is not None:
-            self.bar.close()
-            self.bar = None
+    return _P(desc, total, enabled=progress not in (None, False), bar=progress, disp=disp)
 
 
 def diversity(X, diag):
