@@ -62,12 +62,14 @@ def main(argv=None):
 
     model, pid, sc = qc.QuadrotorModel(), qc.PID.preset("apso"), qc.Scenario.tilt(15)
     # quadctl compiles each rolled loop on first use (trajectory: simulate;
-    # cost-only: evaluate_cost), so time both first calls
+    # cost-only: evaluate_cost), so time both first calls; backend="c" waits
+    # for the compiled loop (with "auto", a first small run goes to CasADi's
+    # VM while it builds: benchmarks/bench_startup.py measures that)
     t = time.perf_counter()
-    r_b = qc.simulate(model, pid, sc)
+    r_b = qc.simulate(model, pid, sc, backend="c")
     t_cold_traj = time.perf_counter() - t
     t = time.perf_counter()
-    qc.evaluate_cost(model, pid, sc)
+    qc.evaluate_cost(model, pid, sc, backend="c")
     t_cold_final = time.perf_counter() - t
     backend = qc.closed_loop(model, pid, sc).backend
     n_so = len([f for f in os.listdir(cold.name) if f.endswith(".so")])
@@ -75,8 +77,8 @@ def main(argv=None):
     # private in-process cache; the .so files are found on disk)
     qsim._CACHE.clear()
     t = time.perf_counter()
-    qc.simulate(model, pid, sc)
-    qc.evaluate_cost(model, pid, sc)
+    qc.simulate(model, pid, sc, backend="c")
+    qc.evaluate_cost(model, pid, sc, backend="c")
     t_warm = time.perf_counter() - t
     if old_cache is None:
         del os.environ["QUADCTL_CACHE"]
