@@ -60,6 +60,16 @@ _LOCKS: dict[str, threading.Lock] = {}  # library path -> its build lock
 _WARNED: set = set()  # what has been warned about in this process
 
 
+def _after_fork() -> None:  # a forked child has only the forking thread: no lock is held
+    global _GUARD
+    _GUARD = threading.RLock()
+    _LOCKS.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork)
+
+
 def cache_dir() -> Path:
     """The cache folder: ``$QUADCTL_CACHE``, else ``~/.cache/quadctl``.
 
@@ -411,18 +421,25 @@ class Build:
         self._lib = None
         self._message = None
         self._thread = None
+        self._args = args
+        self._pid = os.getpid()
+        self._event = threading.Event()
         if args is None:  # no compiler
-            self._event = threading.Event()
             self._event.set()
             return
         so = _library_path(args["name"], args["key_parts"])
         if so.is_file():  # a cache hit: load it here and now
-            self._event = threading.Event()
             self._run(args)
             return
-        self._event = threading.Event()
         self._thread = threading.Thread(target=self._run, args=(args,), name=f"quadctl-cc-{name}")
         self._thread.start()
+
+    def _forked(self) -> None:
+        """In a process forked while the build ran, the thread is gone: build here."""
+        if os.getpid() != self._pid and not self._event.is_set():
+            self._pid = os.getpid()
+            self._event = threading.Event()
+            self._run(self._args)
 
     def _run(self, args):
         try:
@@ -434,6 +451,7 @@ class Build:
 
     def done(self) -> bool:
         """Whether the build has finished (successfully or not)."""
+        self._forked()
         return self._event.is_set()
 
     def result(self, timeout: float | None = None):
@@ -442,6 +460,7 @@ class Build:
         Waits for the build (at most ``timeout`` seconds: then ``None`` if it
         is still running); warns once if the build failed.
         """
+        self._forked()
         if not self._event.wait(timeout):
             return None
         _warn_message(self._message)
