@@ -1,22 +1,23 @@
 """Compiled closed-loop simulation: the closed loop, its runs and their results.
 
 The closed loop (plant + control law + controller states + a running cost)
-is one CasADi expression, built by one builder
-(:class:`~quadctl.simulation.closedloop.ClosedLoop`).  One fixed-step RK4
-step of it is an SX Function, rolled over the horizon: for trajectories,
-compiled, one C loop around CasADi's generated code of the step writes
-every sample straight into the outputs (on CasADi's VM, ``mapaccum`` rolls
-the same step); ``fold`` keeps only the final state (costs, for tuning).
-The rolled Function is compiled with the system C compiler and cached on
-disk (see ``quadctl._compile``); where no compiler exists CasADi's VM runs
-the same step with the same results.  Batches (many gain vectors, parameter
-sets or initial states) go through ``Function.map`` with threads, one call
-for the whole batch.
+is one CasADi expression, composed from stages (:mod:`quadctl.stages`) by
+one builder (:class:`~quadctl.simulation.closedloop.ClosedLoop`).  One
+fixed-step RK4 step of it (:mod:`quadctl.simulation.step`) is rolled over
+the horizon (:mod:`quadctl.simulation.rolls`): every sample kept for
+trajectories, the final state only for costs.  Each roll is one C loop
+around the step's C code, compiled with the system C compiler in the
+background and cached on disk (see ``quadctl._compile``), with the number
+of steps, of runs and of threads as arguments; CasADi's VM runs the same
+step, with the same numbers bit for bit, where no compiler exists and for
+small runs while the C library builds.  Batches (many gain vectors,
+parameter sets or initial states) are one call for the whole batch,
+spread over threads.
 
 Gains ``k``, plant parameters ``p``, controller parameters ``pc`` and the
-scenario's numbers ``s`` are constant inputs of the rolled Function (passed
-once, read by every step), so one compiled loop serves any
-gains, masses, setpoints and disturbance sizes.
+scenario's numbers ``s`` (with the step ``dt``) are constant inputs of the
+roll (passed once, read by every step), so one compiled loop serves any
+gains, masses, setpoints, disturbance sizes, steps and horizons.
 
 Divergence (the finiteness rule, the same on every path: :func:`simulate`,
 :func:`simulate_batch`, :func:`evaluate_cost`, with or without sample and
@@ -35,8 +36,10 @@ checked before any work: a non-finite ``x0`` or gain, or a batch argument
 of the wrong type or length, raises instead of running.
 
 Submodules: ``closedloop`` (:class:`ClosedLoop`, :func:`closed_loop`),
-``runs`` (:func:`simulate`, :func:`simulate_batch`, :func:`evaluate_cost`),
-``results`` (:class:`SimulationResult`, :class:`CostResult`).
+``parts`` (the built-in stages), ``step`` (the RK4 step), ``rolls`` (the
+compiled and VM rolls), ``runs`` (:func:`simulate`, :func:`simulate_batch`,
+:func:`evaluate_cost`), ``results`` (:class:`SimulationResult`,
+:class:`CostResult`).
 
 Examples
 --------
