@@ -19,7 +19,7 @@ __all__ = ["nlsys"]
 
 
 def nlsys(g, *, states: Sequence[str], inputs: Sequence[str], outputs: Sequence[str],
-          params: Sequence, name: str, **kw):
+          params: Sequence, name: str, strict: bool = False, **kw):
     """``g(x, u, *numbers) -> (x', y)`` as a ``control.NonlinearIOSystem``.
 
     Parameters
@@ -34,18 +34,18 @@ def nlsys(g, *, states: Sequence[str], inputs: Sequence[str], outputs: Sequence[
         its entries and their default values.
     name : str
         System name.
+    strict : bool
+        Refuse python-control parameter names that are none of ``params``'
+        (``ValueError`` at simulation time, naming them); otherwise they are
+        ignored, as python-control's own systems do: an interconnection hands
+        every subsystem the parameters of all of them, so a system meant to be
+        interconnected must not be strict.
     **kw
         Passed to :func:`control.nlsys`.
 
     Returns
     -------
     control.NonlinearIOSystem
-
-    Notes
-    -----
-    Names that are none of ``params``' are ignored, as python-control's own
-    systems do: an interconnection hands every subsystem the parameters of
-    all of them.
 
     Examples
     --------
@@ -65,10 +65,14 @@ def nlsys(g, *, states: Sequence[str], inputs: Sequence[str], outputs: Sequence[
         if len(names) != vals.size:
             raise ValueError(f"params: {len(names)} names for {vals.size} values")
         defaults.update(zip(names, (float(v) for v in vals)))
+    known = set(defaults)
 
     def _numbers(prm):
         if not prm:
             return [v for _, v in groups]
+        if strict and not set(prm) <= known:
+            raise ValueError(f"params: unknown name(s) {sorted(set(prm) - known)}; expected "
+                             f"{[list(n) for n, _ in groups]}")
         return [np.array([float(prm.get(n, defaults[n])) for n in names]) for names, _ in groups]
 
     def _eval(x, u, prm):

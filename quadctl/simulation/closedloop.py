@@ -775,7 +775,8 @@ class ClosedLoop:
         names = list(self.state_names)
         inputs = list(self.reference_names) + (list(DISTURBANCE_NAMES) if disturbances else [])
         return nlsys(g, states=names, inputs=inputs, outputs=names,
-                     params=[(gnames, k), (PARAM_NAMES, p)], name=name or "closed_loop", **kw)
+                     params=[(gnames, k), (PARAM_NAMES, p)], name=name or "closed_loop",
+                     strict=True, **kw)
 
 
 def closed_loop(model, controller, scenario=None, cost=None, backend="auto") -> ClosedLoop:
