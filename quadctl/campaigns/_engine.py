@@ -303,7 +303,7 @@ def run_chunk(job: Job, K, P, X0, S, threads: int = 1) -> dict:
     model = job.model()
     idx = tuple(job.channels)
     fields = fields_for(job.metrics)
-    B, C = len(K), len(idx)
+    B = len(K)
     plain = not fields and not job.rotor  # final states only: the closed loop's cost roll
     N = job.scenario.n_steps
     with _LOCK:

@@ -14,7 +14,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .._validate import count
-from ..controllers.base import REF_CHANNELS, Controller
+from ..controllers.base import Controller
 from ..costs import get_cost
 from ..model import _INPUT_NAMES, QuadrotorModel
 from ..params import QuadrotorParams

@@ -25,8 +25,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import casadi as ca
-import numpy as np
-
 from ..layout import Layout
 from ..stages import GROUPS, Composition
 
@@ -196,7 +194,6 @@ def rk4_step(comp: Composition, *, hold: bool, checked: Sequence, dt, bounds,
     z_last = ca.vertcat(zr, ca.if_else(ca.logic_and(alive > 0.5, ca.logic_not(sample_ok)),
                                        -1.0, alive), idx)
     # the rolled state's layout: the kept entries of each block
-    names = comp.states.entries()
     kept = set(keep)
     blocks = []
     for b, entries in comp.states.blocks:
@@ -204,7 +201,6 @@ def rk4_step(comp: Composition, *, hold: bool, checked: Sequence, dt, bounds,
         sub = tuple(n for i, n in zip(range(s.start, s.stop), entries) if i in kept)
         if sub:
             blocks.append((b, sub))
-    del names
     state = Layout.of(blocks + [("alive", 1), ("step", 1)], name="z")
     y = out_layout = None
     if outputs:
@@ -219,12 +215,3 @@ def rk4_step(comp: Composition, *, hold: bool, checked: Sequence, dt, bounds,
     return Step(z=z, numbers=syms, z_next=z_next, z_last=ca.cse(z_last), y=y, state=state,
                 outputs=out_layout, kept=tuple(keep))
 
-
-def _dense(e):
-    return ca.densify(ca.vec(e))
-
-
-def positions(step: Step) -> np.ndarray:
-    """The positions of :attr:`Step.state`'s entries in the full rolled state
-    (the kept states, then ``alive`` and ``step``)."""
-    return np.array(list(step.kept) + [-2, -1])
