@@ -47,7 +47,8 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["compiler", "compile_function", "compile_library", "build_library", "Build",
+__all__ = ["compiler", "compile_function", "compile_library", "build_library", "is_cached",
+           "Build",
            "cache_dir", "c_source", "emit_c", "c_prelude", "lane_source"]
 
 _FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared")
@@ -470,6 +471,17 @@ class Build:
 
 _BUILDS: dict = {}
 """Library path -> its :class:`Build` in this process."""
+
+
+def is_cached(name: str, src: str, flags=()) -> bool:
+    """Whether the library of ``src`` is on disk or loaded in this process
+    (no build needed; :func:`build_library` would load it at once)."""
+    args = _plain_args(name, src, flags)
+    if args is None:
+        return False
+    so = _library_path(args["name"], args["key_parts"])
+    b = _BUILDS.get(str(so))
+    return (b is not None and b.done() and b._lib is not None) or so.is_file()
 
 
 def build_library(name: str, src: str, flags=()) -> Build:

@@ -201,17 +201,20 @@ def test_simulate_through_an_unwritable_cache_warns_once_and_matches_the_vm(tmp_
     blocker.write_text("")
     monkeypatch.setenv("QUADCTL_CACHE", str(blocker / "cache"))
     model = qc.QuadrotorModel()
-    sc = qc.Scenario.tilt(15, t_final=0.137)
+    sc = qc.Scenario.tilt(15, t_final=1.0)
     qc.simulation.clear_cache()  # a loop loaded in this process would need no cache
+    gains = [qc.PIDGains()] * 200  # a run long enough to build the compiled loop for
     with warnings.catch_warnings(record=True) as record:
         warnings.simplefilter("always")
-        runs = [qc.simulate(model, qc.PID(), sc) for _ in range(3)]
+        runs = [qc.simulate_batch(model, qc.PID(), sc, gains=gains) for _ in range(2)]
     qc.simulation.clear_cache()
-    assert len(runs[0].t) == len(runs[1].t)
+    assert len(runs[0]) == len(runs[1]) == 200
+    assert {r.backend for rs in runs for r in rs} == {"vm"}
     assert len([w for w in runtime_warnings(record) if "cache folder" in str(w.message)]) == 1
     vm = qc.simulate(model, qc.PID(), sc, backend="vm")
-    for r in runs:
-        np.testing.assert_array_equal(r.x, vm.x)
+    for rs in runs:
+        np.testing.assert_array_equal(rs[0].x, vm.x)
+        np.testing.assert_array_equal(rs[-1].x, vm.x)
 
 
 # -- C code of SX Functions: scalar and SIMD lanes --------------------------------------

@@ -15,10 +15,13 @@ runs four runs at a time in SIMD lanes) with the number of steps, the
 number of runs and the threads as arguments, so one library serves every
 horizon.  It is built in the background (:func:`quadctl._compile.build_library`)
 and cached on disk.  **VM**: CasADi's virtual machine, in chunks of
-:data:`CHUNK` steps.  With ``backend="auto"`` a call runs on the VM while
-the library is being built if the VM's share of the work is small
-(:data:`VM_FIRST` seconds, estimated), and waits for the library
-otherwise; the call says which engine ran.
+:data:`CHUNK` steps.  With ``backend="auto"`` (tiered, as a JIT compiler
+does): a roll whose library is in the cache runs compiled at once; otherwise
+its first small runs go to the VM, and the library is built in the
+background once they have taken :data:`VM_BUDGET` seconds, or at the first
+run estimated longer than :data:`VM_FIRST` seconds (which waits for it).
+While it builds, small runs keep going to the VM.  Every call says which
+engine ran.
 
 What depends only on the loop's numbers (``1/Ixx``, ``m g``, the step's
 ``h/6``...) is computed once per run, not at every step
@@ -33,6 +36,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import threading
+import time
 from importlib import resources
 
 import casadi as ca
@@ -41,7 +45,7 @@ import numpy as np
 from .. import _compile
 from ..layout import Layout
 
-__all__ = ["TrajRoll", "FoldRoll", "call", "CHUNK", "LANES", "VM_FIRST"]
+__all__ = ["TrajRoll", "FoldRoll", "call", "CHUNK", "LANES", "VM_FIRST", "VM_BUDGET"]
 
 CHUNK = 100
 """Steps per call of CasADi's VM (``mapaccum``/``fold`` of the step)."""
@@ -50,6 +54,12 @@ LANES = 4
 VM_FIRST = 0.5
 """With ``backend="auto"``, work estimated at most this long [s] on CasADi's VM
 runs there while the C library builds; more waits for the library."""
+VM_BUDGET = 1.0
+"""With ``backend="auto"``, a roll's library is built (in the background) once
+its runs on CasADi's VM have taken this long [s] in all, or at its first run
+estimated longer than :data:`VM_FIRST`, or at once if it is in the cache: a
+structure simulated once or twice never waits for (nor pays for) a compilation."""
+_FLAGS = ("-pthread",)
 _VM_SECONDS_PER_OP = 6e-9
 """About what CasADi's VM spends per instruction of the step (for :data:`VM_FIRST`)."""
 
@@ -131,7 +141,9 @@ class _Roll:
         self.last = ca.Function(f"{name}_last", [z, *numbers], lasts)
         self._vm: dict = {}
         self._build = None
-        self._lock = threading.Lock()
+        self._src = None
+        self._vm_seconds = 0.0  # spent on CasADi's VM so far
+        self._lock = threading.RLock()
 
     # -- the engines ------------------------------------------------------------
     @property
@@ -167,21 +179,38 @@ class _Roll:
                 + _compile.emit_c(step, "qc_step", L) + _compile.emit_c(last, "qc_last", L)
                 + _driver(self._driver_file))
 
+    def _named_source(self):
+        """``(library name, C source)``, or ``None`` if an operation has no C translation."""
+        with self._lock:
+            if self._src is None:
+                try:
+                    src = self.source()
+                except NotImplementedError:
+                    self._src = False  # the VM computes it
+                else:
+                    tag = hashlib.sha256(src.encode()).hexdigest()[:_TAG_CHARS]
+                    self._src = (f"{self.name}_{tag}", src)
+            return self._src or None
+
     def _library(self):
         """The :class:`quadctl._compile.Build` of the C roll (started on first use), or None."""
         if self.want == "vm" or _compile.compiler() is None:
             return None
+        named = self._named_source()
+        if named is None:
+            return None
         with self._lock:
             if self._build is None:
-                try:
-                    src = self.source()
-                except NotImplementedError:
-                    self._build = False  # an operation without C: the VM computes it
-                else:
-                    tag = hashlib.sha256(src.encode()).hexdigest()[:_TAG_CHARS]
-                    self._build = _compile.build_library(f"{self.name}_{tag}", src,
-                                                         ("-pthread",))
-            return self._build or None
+                self._build = _compile.build_library(*named, _FLAGS)
+            return self._build
+
+    def _worth_compiling(self, estimate: float) -> bool:
+        """Whether to build the library now: asked for, or a large run, or a roll
+        that has spent :data:`VM_BUDGET` on the VM already, or already on disk."""
+        if self.want == "c" or estimate > VM_FIRST or self._vm_seconds + estimate > VM_BUDGET:
+            return True
+        named = self._named_source()
+        return named is not None and _compile.is_cached(*named, _FLAGS)
 
     def prepare(self) -> None:
         """Start building the C library in the background (if it is not built yet)."""
@@ -195,6 +224,10 @@ class _Roll:
 
     def _engine(self, work_steps: int):
         """The loaded C library to run on, or ``None`` for the VM."""
+        estimate = work_steps * self.n_instructions * _VM_SECONDS_PER_OP
+        if self._build is None and self.want != "vm" and _compile.compiler() is not None \
+                and not self._worth_compiling(estimate):
+            return None
         b = self._library()
         if b is None:
             if self.want == "c":
@@ -205,8 +238,7 @@ class _Roll:
                                                     "translation")
                     + "; use backend='auto' to run on CasADi's VM")
             return None
-        if self.want == "c" or b.done() or \
-                work_steps * self.n_instructions * _VM_SECONDS_PER_OP > VM_FIRST:
+        if self.want == "c" or b.done() or estimate > VM_FIRST:
             lib = b.result()
             if lib is None and self.want == "c":
                 raise RuntimeError(f"backend='c' requested but {self.name} could not be "
@@ -285,6 +317,7 @@ class TrajRoll(_Roll):
                         Z0.ctypes.data_as(P), ptrs, strides, Z.ctypes.data_as(P),
                         Y.ctypes.data_as(P))
             return Z, Y, "c"
+        t0 = time.perf_counter()
         consts = self._tiled(consts, B)
         Z[:, 0] = Z0
         z = Z0
@@ -307,6 +340,7 @@ class TrajRoll(_Roll):
         g = _mapped(self._vm, "last", self.last, B, threads)
         zl, yl = call(g, [z, *consts], [(B, self.nz), (B, self.ny)])
         Z[:, N], Y[:, N] = zl, yl
+        self._vm_seconds += time.perf_counter() - t0
         return Z, Y, "vm"
 
 
@@ -384,7 +418,10 @@ class FoldRoll(_Roll):
                                 ctypes.c_int(self.alive), zN.ctypes.data_as(P),
                                 status.ctypes.data_as(ctypes.POINTER(ctypes.c_int)))
             return zN, status.astype(int), int(steps), "c"
-        return self._vm_run(Z0, consts, B, N, threads, bound)
+        t0 = time.perf_counter()
+        out = self._vm_run(Z0, consts, B, N, threads, bound)
+        self._vm_seconds += time.perf_counter() - t0
+        return out
 
     def _vm_run(self, Z0, consts, B, N, threads, bound):
         """The VM engine: chunks of :data:`CHUNK` steps over the runs still going."""
