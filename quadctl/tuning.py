@@ -199,16 +199,51 @@ _RADIUS = {}  # the RK4 stability radius on a grid of directions (computed once)
 _JACOBIANS = {}  # id(field) -> (field, mapped Jacobian per batch size)
 
 
+def _rk4_amplification(z):
+    """``|R(z)|`` of RK4, ``R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24``."""
+    return np.abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24)
+
+
+def _rk4_radius_grid():
+    """The radius of RK4's stability region on a grid of directions.
+
+    For each direction ``th`` (1801 of them in ``[pi/2, pi]``) the last radius
+    of the grid ``r = 1e-4 .. 3.5`` (35000 points) before the first where
+    ``|R(r e^{i th})| > 1``.  The first crossing is found from the smallest
+    positive root of ``|R(r e^{i th})|^2 - 1``, a polynomial in ``r``, and
+    confirmed on the grid points around it; inside the region ``|R|`` is
+    below 1 by far more than rounding, except along the imaginary axis
+    itself, where ``e^{i pi/2}`` has a real part of 6e-17: that direction is
+    evaluated on the whole grid.
+    """
+    th = np.linspace(0.5 * np.pi, np.pi, 1801)
+    r = np.linspace(1e-4, 3.5, 35000)
+    w = np.exp(1j * th)
+    a = w[:, None] ** np.arange(5)[None, :] / np.array([1.0, 1.0, 2.0, 6.0, 24.0])
+    c = np.zeros((th.size, 9))
+    for j in range(5):
+        for k in range(5):
+            c[:, j + k] += (a[:, j] * np.conj(a[:, k])).real
+    # |R|^2 - 1 = r (c1 + c2 r + ... + c8 r^7): the roots of the bracket
+    comp = np.zeros((th.size, 7, 7))
+    comp[:, 0, :] = -c[:, 7:0:-1] / c[:, 8:9]
+    comp[:, 1:, :-1] = np.eye(6)
+    roots = np.linalg.eigvals(comp)
+    real = np.where((np.abs(roots.imag) < 1e-9) & (roots.real > 1e-3), roots.real, np.inf)
+    i0 = np.clip(np.searchsorted(r, real.min(axis=1)) - 3, 0, r.size - 1)
+    win = np.minimum(i0[:, None] + np.arange(7)[None, :], r.size - 1)
+    out = _rk4_amplification(r[win] * w[:, None]) > 1.0
+    first = np.where(out.any(axis=1), win[np.arange(th.size), out.argmax(axis=1)], r.size - 1)
+    for i in np.flatnonzero(np.abs(w.real) < 1e-12):  # the imaginary axis: every point
+        row = _rk4_amplification(r * w[i]) > 1.0
+        first[i] = row.argmax() if row.any() else r.size - 1
+    return th, r[np.maximum(first - 1, 0)]
+
+
 def _rk4_radius(theta: np.ndarray) -> np.ndarray:
     """Radius of RK4's stability region in the direction ``theta`` (rad, in [0, pi])."""
     if "grid" not in _RADIUS:
-        th = np.linspace(0.5 * np.pi, np.pi, 1801)
-        r = np.linspace(1e-4, 3.5, 35000)
-        z = r[None, :] * np.exp(1j * th[:, None])
-        amp = np.abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24)
-        out = amp > 1.0
-        first = np.where(out.any(axis=1), out.argmax(axis=1), r.size - 1)
-        _RADIUS["grid"] = (th, r[np.maximum(first - 1, 0)])
+        _RADIUS["grid"] = _rk4_radius_grid()
     th, rad = _RADIUS["grid"]
     return np.interp(np.maximum(theta, 0.5 * np.pi), th, rad)
 

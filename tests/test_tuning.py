@@ -371,3 +371,21 @@ def test_a_runs_cost_does_not_depend_on_its_company_or_the_threads():
                           stop_above=np.where(np.arange(9) % 2, 0.0, np.inf)).cost
     np.testing.assert_allclose(vm[::2], ref[::2], rtol=1e-12)
     assert np.all(vm[1::2] > 0.0)
+
+
+def test_the_rk4_radius_table_is_the_grid_search_it_replaces():
+    """The stability radius per direction, found from the roots of |R(r e^{i th})|^2 - 1,
+    is the brute-force grid search (the last grid radius before |R| > 1), direction by
+    direction, the imaginary axis included."""
+    from quadctl.tuning import _rk4_radius_grid
+
+    th, rad = _rk4_radius_grid()
+    r = np.linspace(1e-4, 3.5, 35000)
+    rows = np.r_[0, 1, 2, np.linspace(3, th.size - 1, 22).astype(int)]
+    for i in rows:
+        z = r * np.exp(1j * th[i])
+        out = np.abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24) > 1.0
+        first = out.argmax() if out.any() else r.size - 1
+        assert rad[i] == r[max(first - 1, 0)], (i, th[i])
+    # on the negative real axis, RK4's region reaches -2.785 (the real root of R(z) = -1)
+    assert abs(rad[-1] - 2.785) < 1e-3
