@@ -120,12 +120,8 @@ def test_a_run_frozen_at_a_rejected_step_matches_the_vm_in_every_column():
     cl, B, Z0, K, P, PC, S, *_ = _prepare(model, ctrl, sc, None, None, None, None, "auto")
     roll = cl.traj_roll
     consts = [K, P, PC, S]
-    Zc, Yc, ec = roll.run(Z0, consts, sc.n_steps)
-    roll.want = "vm"
-    try:
-        Zv, Yv, ev = roll.run(Z0, consts, sc.n_steps)
-    finally:
-        roll.want = "auto"
+    Zc, Yc, ec = roll.run(Z0, consts, sc.n_steps, backend="c")
+    Zv, Yv, ev = roll.run(Z0, consts, sc.n_steps, backend="vm")
     assert (ec, ev) == ("c", "vm")
     np.testing.assert_array_equal(Zc, Zv)
     np.testing.assert_array_equal(Yc, Yv)
@@ -151,11 +147,12 @@ def test_rolls_refuse_bad_numbers_before_running():
         roll.run(Z0, [K, P, PC, S], 0)
     with pytest.raises(ValueError, match="4 constant inputs expected"):
         roll.run(Z0, [K, P], 10)
+    with pytest.raises(ValueError, match="backend must be"):
+        roll.run(Z0, [K, P, PC, S], 10, backend="gpu")
     with pytest.raises(ValueError, match="no running cost to bound"):
         cl.structure._special.clear()
         from quadctl.simulation.rolls import FoldRoll
 
         st = cl.structure.cost_step
-        FoldRoll("qc_t", st.z, st.numbers, st.z_next, st.z_last, alive=st.alive,
-                 backend="vm").run(Z0[:, cl.cost_positions()], [K, P, PC, S], 5,
-                                   stop_above=[1.0])
+        FoldRoll("qc_t", st.z, st.numbers, st.z_next, st.z_last, alive=st.alive).run(
+            Z0[:, cl.cost_positions()], [K, P, PC, S], 5, stop_above=[1.0], backend="vm")

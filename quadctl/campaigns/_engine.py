@@ -169,8 +169,7 @@ def _metric_roll(cl, idx: tuple, fields: tuple, rotor: bool) -> tuple:
     acc_next = ca.if_else(alive, upd, acc)
     z = ca.vertcat(st.z, acc)
     roll = FoldRoll("qc_mc", z, (*st.numbers, mv), ca.vertcat(st.z_next, acc_next),
-                    ca.vertcat(st.z_last, acc_next), alive=lay.index("alive"),
-                    backend=cl.structure.backend)
+                    ca.vertcat(st.z_last, acc_next), alive=lay.index("alive"))
     _ROLLS[key] = (st, roll, lay, na)
     return roll, lay, na
 
@@ -326,7 +325,8 @@ def run_chunk(job: Job, K, P, X0, S, threads: int = 1) -> dict:
     A0 = np.tile(_acc0(fields, idx, job.rotor), (B, 1))
     PC = model.params.to_vector()[None, :]
     consts = [K, P, PC, S] if plain else [K, P, PC, S, Mv]
-    out, _, _, engine = roll.run(np.hstack([Z0[:, pos], A0]), consts, N, threads)
+    out, _, _, engine = roll.run(np.hstack([Z0[:, pos], A0]), consts, N, threads,
+                                 backend=job.backend)
     zN = np.full((B, full.size), np.nan)
     zN[:, pos] = out[:, :len(pos)]
     return {"zN": zN, "acc": out[:, len(pos):] if na else A0, "y0": y0, "yf": yf,

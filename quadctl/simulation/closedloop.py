@@ -76,9 +76,8 @@ class _Structure:
     the composition, its layouts, and the steps and rolls, each built on first use."""
 
     def __init__(self, model: QuadrotorModel, controller: Controller, scenario: Scenario,
-                 cost: Cost, backend: str):
-        self.model, self.controller, self.cost_kind, self.backend = (
-            model, controller, cost.kind, backend)
+                 cost: Cost):
+        self.model, self.controller, self.cost_kind = model, controller, cost.kind
         self.hold = bool(scenario.sample_and_hold)
         self.bounded = tuple(sorted(scenario.bounds))
         # in the order of the state vector [x, xc, q] and of the scenario numbers
@@ -120,14 +119,13 @@ class _Structure:
     @cached_property
     def traj_roll(self) -> TrajRoll:
         st = self.traj_step
-        return TrajRoll("qc_traj", st.z, st.numbers, st.z_next, st.z_last, st.y,
-                        backend=self.backend)
+        return TrajRoll("qc_traj", st.z, st.numbers, st.z_next, st.z_last, st.y)
 
     @cached_property
     def cost_roll(self) -> FoldRoll:
         st = self.cost_step
         return FoldRoll("qc_cost", st.z, st.numbers, st.z_next, st.z_last, alive=st.alive,
-                        cost=st.state.entry("cost"), backend=self.backend)
+                        cost=st.state.entry("cost"))
 
     def specialized_roll(self, P, PC, S) -> FoldRoll:
         """The cost roll with the plant, controller and scenario numbers built in."""
@@ -144,7 +142,7 @@ class _Structure:
                 zl = ca.cse(ca.substitute(st.z_last, rest, const))
                 roll = self._special[key] = FoldRoll(
                     "qc_special", st.z, (k,), zn, zl, alive=st.alive,
-                    cost=st.state.entry("cost"), backend=self.backend)
+                    cost=st.state.entry("cost"))
             return roll
 
 
@@ -249,12 +247,11 @@ class ClosedLoop:
         self._structure = None
         if scenario is not None:
             key = (model.structure_key(), controller.structure_key(), scenario.structure_key(),
-                   self.cost.kind, backend)
+                   self.cost.kind)
             with _CACHE_LOCK:
                 st = _CACHE.get(key)
                 if st is None:
-                    st = _CACHE[key] = _Structure(model, controller, scenario, self.cost,
-                                                  backend)
+                    st = _CACHE[key] = _Structure(model, controller, scenario, self.cost)
             self._structure = st
 
     def __repr__(self):
@@ -276,6 +273,11 @@ class ClosedLoop:
         """``"c"`` if the rolls are compiled to C (a compiler is there and
         ``backend`` is not ``"vm"``), else ``"vm"``."""
         return "vm" if self._backend == "vm" or _compile.compiler() is None else "c"
+
+    @property
+    def backend_option(self) -> str:
+        """The ``backend`` asked for (``"auto"``, ``"c"`` or ``"vm"``), handed to the rolls."""
+        return self._backend
 
     @property
     def dt(self) -> float:

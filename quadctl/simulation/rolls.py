@@ -125,11 +125,8 @@ class _Roll:
     _driver_file = ""
     _lanes = 1
 
-    def __init__(self, name: str, z, numbers, z_next, z_last, y=None, *, backend="auto"):
-        if backend not in ("auto", "c", "vm"):
-            raise ValueError(f"backend must be 'auto', 'c' or 'vm', got {backend!r}")
+    def __init__(self, name: str, z, numbers, z_next, z_last, y=None):
         self.name = name
-        self.want = backend
         self._z, self._numbers = z, tuple(numbers)
         self._outs = (z_next, z_last, y)
         self.nz = z.shape[0]
@@ -194,7 +191,7 @@ class _Roll:
 
     def _library(self):
         """The :class:`quadctl._compile.Build` of the C roll (started on first use), or None."""
-        if self.want == "vm" or _compile.compiler() is None:
+        if _compile.compiler() is None:
             return None
         named = self._named_source()
         if named is None:
@@ -204,10 +201,10 @@ class _Roll:
                 self._build = _compile.build_library(*named, _FLAGS)
             return self._build
 
-    def _worth_compiling(self, estimate: float) -> bool:
+    def _worth_compiling(self, estimate: float, backend: str) -> bool:
         """Whether to build the library now: asked for, or a large run, or a roll
         that has spent :data:`VM_BUDGET` on the VM already, or already on disk."""
-        if self.want == "c" or estimate > VM_FIRST or self._vm_seconds + estimate > VM_BUDGET:
+        if backend == "c" or estimate > VM_FIRST or self._vm_seconds + estimate > VM_BUDGET:
             return True
         named = self._named_source()
         return named is not None and _compile.is_cached(*named, _FLAGS)
@@ -222,15 +219,19 @@ class _Roll:
         b = self._library()
         return b is not None and b.done() and b.result(0) is not None
 
-    def _engine(self, work_steps: int):
+    def _engine(self, work_steps: int, backend: str):
         """The loaded C library to run on, or ``None`` for the VM."""
+        if backend not in ("auto", "c", "vm"):
+            raise ValueError(f"backend must be 'auto', 'c' or 'vm', got {backend!r}")
+        if backend == "vm":
+            return None
         estimate = work_steps * self.n_instructions * _VM_SECONDS_PER_OP
-        if self._build is None and self.want != "vm" and _compile.compiler() is not None \
-                and not self._worth_compiling(estimate):
+        if self._build is None and _compile.compiler() is not None \
+                and not self._worth_compiling(estimate, backend):
             return None
         b = self._library()
         if b is None:
-            if self.want == "c":
+            if backend == "c":
                 raise RuntimeError(
                     "backend='c' requested but " + ("no C compiler was found"
                                                     if _compile.compiler() is None else
@@ -238,9 +239,9 @@ class _Roll:
                                                     "translation")
                     + "; use backend='auto' to run on CasADi's VM")
             return None
-        if self.want == "c" or b.done() or estimate > VM_FIRST:
+        if backend == "c" or b.done() or estimate > VM_FIRST:
             lib = b.result()
-            if lib is None and self.want == "c":
+            if lib is None and backend == "c":
                 raise RuntimeError(f"backend='c' requested but {self.name} could not be "
                                    f"compiled (see the warning above); use backend='auto' to "
                                    f"fall back to CasADi's VM")
@@ -292,22 +293,23 @@ class TrajRoll(_Roll):
     z, numbers, z_next, z_last, y : casadi.SX
         The step: state symbol, constant-input symbols, the new state, the
         test of the last sample and the outputs of a sample.
-    backend : {"auto", "c", "vm"}
     """
 
     _driver_file = "traj.c"
     _lanes = 1
 
-    def run(self, Z0, consts, N: int, threads: int = 1):
+    def run(self, Z0, consts, N: int, threads: int = 1, backend: str = "auto"):
         """``Z`` ``(B, N + 1, nz)``, ``Y`` ``(B, N + 1, ny)`` and the engine that ran.
 
         ``Z[b, 0] = Z0[b]``; ``Z[b, i + 1], Y[b, i] = step(Z[b, i])`` for
         ``i < N``; ``Z[b, N], Y[b, N] = last(Z[b, N])``.  ``consts``: one
-        array per constant input, of 1 or ``B`` rows.
+        array per constant input, of 1 or ``B`` rows.  ``backend``: ``"auto"``
+        (see the module docstring), ``"c"`` (wait for the compiled loop) or
+        ``"vm"``.
         """
         Z0, consts, B, N = self._check(Z0, consts, N)
         threads = max(1, min(int(threads), B))
-        lib = self._engine(B * N)
+        lib = self._engine(B * N, backend)
         Z = np.empty((B, N + 1, self.nz))
         Y = np.empty((B, N + 1, self.ny))
         if lib is not None:
@@ -358,18 +360,17 @@ class FoldRoll(_Roll):
         0.5 has diverged: its state is frozen and it ends).
     cost : int, optional
         Position of the running cost in ``z``, for bounds (``stop_above``).
-    backend : {"auto", "c", "vm"}
     """
 
     _driver_file = "fold.c"
     _lanes = LANES
 
-    def __init__(self, name, z, numbers, z_next, z_last, *, alive: int, cost: int | None = None,
-                 backend="auto"):
-        super().__init__(name, z, numbers, z_next, z_last, backend=backend)
+    def __init__(self, name, z, numbers, z_next, z_last, *, alive: int, cost: int | None = None):
+        super().__init__(name, z, numbers, z_next, z_last)
         self.alive, self.cost = int(alive), cost
 
-    def run(self, Z0, consts, N: int, threads: int = 1, stop_above=None):
+    def run(self, Z0, consts, N: int, threads: int = 1, stop_above=None,
+            backend: str = "auto"):
         """Final states, statuses, steps taken and the engine that ran.
 
         Parameters
@@ -384,6 +385,7 @@ class FoldRoll(_Roll):
         stop_above : numpy.ndarray, optional
             ``(B,)``: run ``b`` stops once its running cost is above
             ``stop_above[b]`` (NaN or inf: never).
+        backend : {"auto", "c", "vm"}
 
         Returns
         -------
@@ -406,7 +408,7 @@ class FoldRoll(_Roll):
             bound = np.asarray(stop_above, dtype=float).reshape(B)
             bound = np.ascontiguousarray(np.where(np.isnan(bound), np.inf, bound))
         threads = max(1, int(threads))
-        lib = self._engine(B * N)
+        lib = self._engine(B * N, backend)
         if lib is not None:
             arrs, ptrs, strides = self._pointers(consts, B)
             P = ctypes.POINTER(ctypes.c_double)

@@ -212,7 +212,8 @@ def simulate(model: QuadrotorModel, controller: Controller, scenario=None, t_fin
         raise TypeError(f"label must be a str, got {type(label).__name__} {label!r}")
     cl, B, Z0, K, P, PC, S, plist, _, _, design = _prepare(
         model, controller, scenario, gains, params, None, cost, backend, design=design)
-    Z, Y, engine = cl.traj_roll.run(Z0[:1], [K[:1], P[:1], PC, S], scenario.n_steps)
+    Z, Y, engine = cl.traj_roll.run(Z0[:1], [K[:1], P[:1], PC, S], scenario.n_steps,
+                                    backend=backend)
     return _unpack(cl, Z[0], Y[0], scenario, controller, plist[0], label, cl.cost.name, model,
                    design, engine)
 
@@ -262,7 +263,7 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
     scenario = as_scenario(scenario, None, None)
     cl, B, Z0, K, P, PC, S, plist, w, labels, design = _prepare(
         model, controller, scenario, gains, params, x0, cost, backend, workers, labels, design)
-    Z, Y, engine = cl.traj_roll.run(Z0, [K, P, PC, S], scenario.n_steps, w)
+    Z, Y, engine = cl.traj_roll.run(Z0, [K, P, PC, S], scenario.n_steps, w, backend=backend)
     out = []
     for b in range(B):
         lab = labels[b] if labels is not None else f"run {b}"
@@ -338,7 +339,8 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
         roll = cl.cost_roll
         consts = [K, P, PC, S]
     pos = cl.cost_positions()
-    ZR, status, _, engine = roll.run(Z0[:, pos], consts, N, w, stop_above=stop_above)
+    ZR, status, _, engine = roll.run(Z0[:, pos], consts, N, w, stop_above=stop_above,
+                                     backend=backend)
     stopped = status == 1
     lay = cl.cost_layout
     n = _good_samples(ZR[:, lay.index("alive")], ZR[:, lay.index("step")])
