@@ -7,8 +7,9 @@ model, control laws, compiled simulation, metrics, tuning and analysis.
 import importlib
 
 # the core (model, laws, scenarios, simulation: numpy and CasADi) is imported
-# with the package; the rest (optimizers, python-control analysis, campaigns,
-# plots, emitted code) on first use, so ``import quadctl`` stays fast
+# with the package; the rest (trajectories, step metrics and tables,
+# optimizers, python-control analysis, campaigns, plots, emitted code) on
+# first use, so ``import quadctl`` stays fast
 from .params import QuadrotorParams, PARAM_NAMES
 from .model import QuadrotorModel, STATE_NAMES, DISTURBANCE_NAMES, mixer_matrix
 from .controllers import (Controller, ControlLaw, Gains, DerivedLaw, gain, channel_gains,
@@ -16,16 +17,16 @@ from .controllers import (Controller, ControlLaw, Gains, DerivedLaw, gain, chann
                           BacksteppingGains, LyapunovTrace, StateFeedback, LinearController,
                           PositionController, PositionGains)
 from .scenarios import Scenario, Reference, Constant, Step, SmoothStep, Sine, Disturbance
-from .trajectories import (Trajectory, InfeasibleTrajectory, hover, steps, waypoints, circle,
-                           figure_eight, helix)
 from .costs import Cost
 from .channels import Channel
-from .stepresponse import stepinfo, StepInfo
-from .tables import Table, compare
 from .simulation import (simulate, simulate_batch, evaluate_cost, SimulationResult, CostResult,
                          closed_loop, ClosedLoop)
 
 _LAZY = {
+    **dict.fromkeys(("Trajectory", "InfeasibleTrajectory", "hover", "steps", "waypoints",
+                     "circle", "figure_eight", "helix"), "trajectories"),
+    **dict.fromkeys(("stepinfo", "StepInfo"), "stepresponse"),
+    **dict.fromkeys(("Table", "compare"), "tables"),
     **dict.fromkeys(("pso", "apso", "differential_evolution", "OptimizeResult",
                      "plot_convergence"), "optimize"),
     **dict.fromkeys(("tune", "TuningResult", "GainSpace"), "tuning"),
