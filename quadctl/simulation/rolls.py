@@ -15,13 +15,17 @@ runs four runs at a time in SIMD lanes) with the number of steps, the
 number of runs and the threads as arguments, so one library serves every
 horizon.  It is built in the background (:func:`quadctl._compile.build_library`)
 and cached on disk.  **VM**: CasADi's virtual machine, in chunks of
-:data:`CHUNK` steps.  With ``backend="auto"`` (tiered, as a JIT compiler
-does): a roll whose library is in the cache runs compiled at once; otherwise
-its first small runs go to the VM, and the library is built in the
-background once they have taken :data:`VM_BUDGET` seconds, or at the first
-run estimated longer than :data:`VM_FIRST` seconds (which waits for it).
-While it builds, small runs keep going to the VM.  Every call says which
-engine ran.
+:data:`CHUNK` steps.  With ``backend="auto"`` the choice is a cost model,
+as a JIT compiler's tiers: a run takes about ``steps x instructions x``
+:data:`VM_SECONDS_PER_OP` on the VM, and building the library about
+``instructions x`` :data:`COMPILE_SECONDS_PER_OP` (the build's *price*).  A
+roll whose library is in the cache runs compiled at once.  Otherwise its
+runs go to the VM until they have cost the price in all (then the library is
+built in the background: rent until renting has cost the purchase, then
+buy), and a run that would cost more than the price (or than what remains
+of a build under way) waits for the library instead.  A structure simulated
+a few times never pays for a compilation; a tuning, a campaign or a batch
+compiles at once.  Every call says which engine ran.
 
 What depends only on the loop's numbers (``1/Ixx``, ``m g``, the step's
 ``h/6``...) is computed once per run, not at every step
@@ -45,23 +49,20 @@ import numpy as np
 from .. import _compile
 from ..layout import Layout
 
-__all__ = ["TrajRoll", "FoldRoll", "call", "CHUNK", "LANES", "VM_FIRST", "VM_BUDGET"]
+__all__ = ["TrajRoll", "FoldRoll", "call", "CHUNK", "LANES", "VM_SECONDS_PER_OP",
+           "COMPILE_SECONDS_PER_OP"]
 
 CHUNK = 100
 """Steps per call of CasADi's VM (``mapaccum``/``fold`` of the step)."""
 LANES = 4
 """Runs per SIMD lane group of the compiled fold (four doubles: AVX)."""
-VM_FIRST = 0.5
-"""With ``backend="auto"``, work estimated at most this long [s] on CasADi's VM
-runs there while the C library builds; more waits for the library."""
-VM_BUDGET = 1.0
-"""With ``backend="auto"``, a roll's library is built (in the background) once
-its runs on CasADi's VM have taken this long [s] in all, or at its first run
-estimated longer than :data:`VM_FIRST`, or at once if it is in the cache: a
-structure simulated once or twice never waits for (nor pays for) a compilation."""
+VM_SECONDS_PER_OP = 6e-9
+"""About what CasADi's VM spends per step and instruction of the step [s]."""
+COMPILE_SECONDS_PER_OP = 1e-3
+"""About what building a roll's library costs per instruction of its step [s]
+(gcc at -O3: a second for a PID loop of 1,200 instructions, fifteen for a
+waypoint mission's 15,000)."""
 _FLAGS = ("-pthread",)
-_VM_SECONDS_PER_OP = 6e-9
-"""About what CasADi's VM spends per instruction of the step (for :data:`VM_FIRST`)."""
 
 _TAG_CHARS = 12
 """Hex digits of the source's digest in a library's name."""
@@ -140,6 +141,7 @@ class _Roll:
         self._build = None
         self._src = None
         self._vm_seconds = 0.0  # spent on CasADi's VM so far
+        self._started = 0.0  # when the build started
         self._lock = threading.RLock()
 
     # -- the engines ------------------------------------------------------------
@@ -198,37 +200,29 @@ class _Roll:
             return None
         with self._lock:
             if self._build is None:
+                self._started = time.perf_counter()
                 self._build = _compile.build_library(*named, _FLAGS)
             return self._build
 
-    def _worth_compiling(self, estimate: float, backend: str) -> bool:
-        """Whether to build the library now: asked for, or a large run, or a roll
-        that has spent :data:`VM_BUDGET` on the VM already, or already on disk."""
-        if backend == "c" or estimate > VM_FIRST or self._vm_seconds + estimate > VM_BUDGET:
-            return True
-        named = self._named_source()
-        return named is not None and _compile.is_cached(*named, _FLAGS)
-
-    def prepare(self) -> None:
-        """Start building the C library in the background (if it is not built yet)."""
-        self._library()
-
     @property
-    def compiled(self) -> bool:
-        """Whether the C library is loaded (it may still be building)."""
-        b = self._library()
-        return b is not None and b.done() and b.result(0) is not None
+    def price(self) -> float:
+        """What building the library is estimated to cost [s]."""
+        return self.n_instructions * COMPILE_SECONDS_PER_OP
 
     def _engine(self, work_steps: int, backend: str):
-        """The loaded C library to run on, or ``None`` for the VM."""
+        """The loaded C library to run on, or ``None`` for the VM (see the module docstring)."""
         if backend not in ("auto", "c", "vm"):
             raise ValueError(f"backend must be 'auto', 'c' or 'vm', got {backend!r}")
         if backend == "vm":
             return None
-        estimate = work_steps * self.n_instructions * _VM_SECONDS_PER_OP
-        if self._build is None and _compile.compiler() is not None \
-                and not self._worth_compiling(estimate, backend):
-            return None
+        estimate = work_steps * self.n_instructions * VM_SECONDS_PER_OP
+        if backend == "auto" and self._build is None and _compile.compiler() is not None:
+            named = self._named_source()
+            buy = named is not None and (
+                estimate > self.price or self._vm_seconds + estimate > self.price
+                or _compile.is_cached(*named, _FLAGS))
+            if not buy:
+                return None
         b = self._library()
         if b is None:
             if backend == "c":
@@ -239,7 +233,8 @@ class _Roll:
                                                     "translation")
                     + "; use backend='auto' to run on CasADi's VM")
             return None
-        if backend == "c" or b.done() or estimate > VM_FIRST:
+        remaining = self.price - (time.perf_counter() - self._started)
+        if backend == "c" or b.done() or estimate > remaining:
             lib = b.result()
             if lib is None and backend == "c":
                 raise RuntimeError(f"backend='c' requested but {self.name} could not be "
