@@ -4,6 +4,9 @@ summary as the report's first section."""
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -11,8 +14,11 @@ from quadctl.stepresponse import stepinfo
 from quadctl.tables import Table
 from quadctl.thesis.findings import (OUTCOMES, Claim, Outcome, recovery_outcome, summary_table,
                                      thesis_claims, verdict)
+from quadctl.thesis.published import CHANNEL_TABLES
+from quadctl.thesis.records import ChannelEntry, GainSetCost, MassRun, Measure, RunOutcome
 from quadctl.thesis.report import SUMMARY_TITLE, Study, render_summary, write_report
-from quadctl.thesis.study import Block, Section, StudyConfig
+from quadctl.thesis.study import (Block, ComparisonSection, LawSection, PIDSection, Section,
+                                  StudyConfig, section_findings)
 
 G = 9.81
 T = np.linspace(0.0, 10.0, 10001)
@@ -124,16 +130,29 @@ def test_verdict_confirmed_refuted_and_depends_on():
         verdict([])
 
 
-COMPARISON = ["actuators", "scenario", "controller", "status", "φ settling (s)",
-              "θ settling (s)", "ψ settling (s)", "z settling (s)", "cost (eq 5.1)",
-              "saturated samples (%)"]
+# The comparison's controllers and scenarios as the records name them: law,
+# initial tilt [deg], plant mass [kg] (None: nominal), disturbance pulses
+LAW = {"PID (APSO gains)": "pid", "Backstepping": "backstepping", "Sliding mode": "smc"}
+SCENARIO = {"15°": (15.0, None, False), "55°": (55.0, None, False),
+            "55°, 550 g": (55.0, 0.55, False), "15°, disturbances": (15.0, None, True)}
+UNSTABLE = Outcome("unstable", 0.5)
+FALLING = Outcome("saturated and falling", 0.11, "z", -12.0)
 
 
-def _comparison(statuses):
-    """A comparison table: (actuators, scenario, controller) -> status."""
-    rows = [[a, s, c, st, 1.0, 1.0, 2.0, 3.0, 0.1, 0.0] for (a, s, c), st in statuses.items()]
-    return Section(key="comparison", title="5.4",
-                   tables={"comparison": Table(COMPARISON, rows)})
+def _outcome(act, scen, ctrl, outcome, settling=(1.0, 1.0, 2.0, 3.0)):
+    tilt, mass, disturbed = SCENARIO[scen]
+    diverged = outcome.kind == "unstable"
+    cells = tuple(Measure(t_unstable=outcome.t) if diverged else Measure(v) for v in settling)
+    return RunOutcome(ctrl, LAW[ctrl], "thesis", scen, tilt, mass, disturbed, outcome, cells,
+                      tuple(Measure(0.0) for _ in settling), math.inf if diverged else 0.1,
+                      diverged, 0.0, actuators=act)
+
+
+def _comparison(statuses, settling=None):
+    """A comparison section: (actuators, scenario, controller) -> Outcome."""
+    runs = tuple(_outcome(a, s, c, o, *([settling[c]] if settling else []))
+                 for (a, s, c), o in statuses.items())
+    return ComparisonSection(key="comparison", title="5.4", records=runs)
 
 
 def _claim(claims, start):
@@ -142,51 +161,65 @@ def _claim(claims, start):
 
 def test_pid_at_55_degrees_confirmed_refuted_depends_on():
     pid = "PID (APSO gains)"
-    fails = {("ideal", "55°", pid): "unstable (t = 0.50 s)",
-             ("limited", "55°", pid): "saturated and falling (t = 0.11 s)"}
+    fails = {("ideal", "55°", pid): UNSTABLE, ("limited", "55°", pid): FALLING}
     c = _claim(thesis_claims([_comparison(fails)]), "PID fails")
     assert c.verdict == "confirmed"
     assert c.number == "ideal: unstable (t = 0.50 s); limited: saturated and falling (t = 0.11 s)"
-    ok = {k: "recovers" for k in fails}
+    ok = {k: Outcome("recovers", 2.0) for k in fails}
     c = _claim(thesis_claims([_comparison(ok)]), "PID fails")
     assert c.verdict == "not confirmed" and c.number == "recovers with every actuator model (ideal; limited)"
-    mixed = {**ok, ("limited", "55°", pid): "saturated and falling (t = 0.11 s)"}
+    mixed = {**ok, ("limited", "55°", pid): FALLING}
     c = _claim(thesis_claims([_comparison(mixed)]), "PID fails")
     assert c.verdict == "depends on actuators (holds: limited)"
     assert c.number == "limited: saturated and falling (t = 0.11 s); recovers: ideal"
 
 
 def test_laws_faster_than_the_pid_from_the_settling_columns():
-    rows = {("ideal", "15°", "PID (APSO gains)"): "recovers",
-            ("ideal", "15°", "Backstepping"): "recovers",
-            ("ideal", "15°", "Sliding mode"): "recovers"}
-    sec = _comparison(rows)
-    t = sec.tables["comparison"]
+    rows = {("ideal", "15°", c): Outcome("recovers", 2.0) for c in LAW}
     slow = {"PID (APSO gains)": 1.7, "Backstepping": 7.8, "Sliding mode": 1.2}
-    table = Table(t.header, [[*r[:4], 1.0, 1.0, slow[r[2]], 1.0, *r[8:]] for r in t.rows])
-    c = _claim(thesis_claims([Section(key="comparison", title="", tables={"comparison": table})]),
+    c = _claim(thesis_claims([_comparison(rows, {k: (1.0, 1.0, v, 1.0) for k, v in slow.items()})]),
                "Backstepping and sliding mode settle faster")
     assert c.verdict == "depends on law (holds: Sliding mode)"
     assert c.number == "slowest channel PID 1.7 s, Backstepping 7.8 s, Sliding mode 1.2 s (15°, ideal)"
 
 
-def test_pid_claims_from_the_cost_and_mass_tables():
-    costs = Table(["gains", "cost (eq 5.1, 15 s)"],
-                  [["thesis T&E", 0.129], ["thesis PSO", 0.128], ["thesis APSO", 0.0674],
-                   ["quadctl PSO", 0.0338], ["quadctl APSO", 0.0358]])
-    mass = Table(["gains", "mass", "cost", "z settling (s)", "z overshoot (%)",
-                  "z steady-state error (m)", "roll settling (s)"],
-                 [["thesis APSO", "650 g", 0.067, 1.54, 0.7, 0.005, 1.49],
-                  ["thesis APSO", "550 g", "unstable", "unstable", "unstable", "unstable", 1.0]])
+def _pid_section(sse=((0.129, 0.0326), (3.6e-5, 0.0057)), full=False):
+    """Table 5.5's three gain sets and quadctl's two: costs, the APSO gains' mass runs, and
+    the steady-state errors of Tables 5.1 (roll, deg) and 5.4 (altitude, m) for trial and
+    error and APSO (``full``: and every other entry of Tables 5.1-5.4, the standard PSO's
+    steady-state errors 0.05 deg / 5 mm)."""
+    costs = (GainSetCost("thesis T&E", "thesis", "trial_and_error", 0.129),
+             GainSetCost("thesis PSO", "thesis", "pso", 0.128),
+             GainSetCost("thesis APSO", "thesis", "apso", 0.0674),
+             GainSetCost("quadctl PSO", "quadctl", "pso", 0.0338),
+             GainSetCost("quadctl APSO", "quadctl", "apso", 0.0358))
+    bad = Measure(t_unstable=2.0)
+    mass = (MassRun("thesis APSO", "thesis", "apso", 0.65, 0.067, False, Measure(1.54),
+                    Measure(0.7), Measure(0.005), Measure(1.49)),
+            MassRun("thesis APSO", "thesis", "apso", 0.55, math.inf, True, bad, bad, bad, bad))
+    given = {(tab, col): v for (tab, ch), vals in zip((("5.1", "phi"), ("5.4", "z")), sse)
+             for col, v in zip(("Trial and error", "Adaptive PSO"), vals)}
+    entries = []
+    for tab, (sec, ch, cols) in CHANNEL_TABLES.items():
+        if sec != "pid":
+            continue
+        for metric in ("SettlingTime", "RiseTime", "Overshoot", "SteadyStateError"):
+            for col, pub in cols.items():
+                if metric == "SteadyStateError" and (tab, col) in given:
+                    v = given[(tab, col)]
+                elif not full:
+                    continue
+                else:
+                    v = 0.05 if metric == "SteadyStateError" else 0.9 * pub[metric]
+                tuned = None if col == "Trial and error" else Measure(v)
+                entries.append(ChannelEntry(tab, ch, col, metric, pub[metric], Measure(v), tuned))
+    return PIDSection(key="pid", title="5.1", distance_rows=tuple(entries), records=costs + mass)
+
+
+def test_pid_claims_from_the_cost_and_mass_records():
     # Table 5.1 (roll): T&E 0.129 deg and APSO 0.0326 deg against the thesis's "approx. 0"
     # (0.1 deg); Table 5.4 (altitude): all within 1 cm
-    def metric_table(sse, unit):
-        cols = [f"{g}: thesis gains, quadctl" for g in ("Trial and error", "Adaptive PSO")]
-        return Table(["", *cols], [[f"Steady-state error ({unit})", *sse]])
-    tables = {"pid costs": costs, "pid mass uncertainty": mass,
-              "table 5.1": metric_table([0.129, 0.0326], "deg"),
-              "table 5.4": metric_table([3.6e-5, 0.0057], "m")}
-    claims = thesis_claims([Section(key="pid", title="", tables=tables)])
+    claims = thesis_claims([_pid_section()])
     sse = _claim(claims, "PID: no steady-state error")
     assert sse.verdict == "depends on gains (holds: Adaptive PSO)"
     assert sse.number == "largest 0.13 deg (Trial and error, φ); ≈ 0 is within 0.1 deg"
@@ -198,9 +231,122 @@ def test_pid_claims_from_the_cost_and_mass_tables():
         "depends on mass (holds: 650 g)"
 
 
-def test_missing_tables_leave_claims_out():
+def test_missing_records_leave_claims_out():
     assert thesis_claims([]) == ()
     assert [c.claim for c in thesis_claims([_comparison({})])] == []
+    # a section of tables alone (a report's CSV read back) is no evidence
+    t = Table(["gains", "cost (eq 5.1, 15 s)"], [["thesis APSO", 0.0674], ["thesis PSO", 0.128]])
+    assert thesis_claims([Section(key="pid", title="", tables={"pid costs": t})]) == ()
+
+
+# ---------------------------------------------------------------------------
+# the claims are read from the records, never from a rendered table
+# ---------------------------------------------------------------------------
+def _law_sections():
+    """Sections 5.2 and 5.3: every published entry of Tables 5.6-5.9 and 5.11-5.14 with
+    made-up numbers of ours (backstepping overshoots by 2 % in every channel, the
+    sliding mode by 0.5 % in yaw and not at all in the others)."""
+    out = []
+    for key in ("backstepping", "smc"):
+        entries = []
+        for tab, (sec, ch, cols) in CHANNEL_TABLES.items():
+            if sec != key:
+                continue
+            for col, pub in cols.items():
+                for metric, v in pub.items():
+                    over = 2.0 if key == "backstepping" else (0.5 if ch == "psi" else 0.0)
+                    ours = over if metric == "Overshoot" else \
+                        (0.01 if metric == "SteadyStateError" else 1.1 * v)
+                    entries.append(ChannelEntry(tab, ch, col, metric, v, Measure(ours),
+                                                Measure(ours)))
+        out.append(LawSection(key=key, title=key, distance_rows=tuple(entries)))
+    return out
+
+
+def _comparison_runs():
+    """Every comparison run: the PID falls at 55° with limited rotors; backstepping is
+    unstable at 55° with 550 g on ideal actuators; the rest recovers."""
+    statuses = {}
+    for act in ("ideal", "limited", "limited, priority"):
+        for scen in SCENARIO:
+            for ctrl in LAW:
+                o = Outcome("recovers", 3.0)
+                if (act, scen, ctrl) == ("limited", "55°", "PID (APSO gains)"):
+                    o = FALLING
+                elif (act, scen, ctrl) == ("ideal", "55°, 550 g", "Backstepping"):
+                    o = UNSTABLE
+                statuses[(act, scen, ctrl)] = o
+    return _comparison(statuses)
+
+
+def _with_views(sections):
+    """The sections with the tables the study builds from their records."""
+    from quadctl.thesis import study
+
+    out = []
+    for s in sections:
+        tables = {}
+        for e in s.distance_rows:
+            key = f"table {e.table}"
+            if key not in tables:
+                tables[key] = (study._pid_channel_table(e.table, s.distance_rows)
+                               if e.law == "pid" else
+                               study._law_channel_table(e.table, s.distance_rows, "15 deg"))
+        costs = s.records_of(GainSetCost)
+        if costs:
+            tables["pid costs"] = study._pid_costs_table(costs)
+            tables["pid mass uncertainty"] = study._mass_table(s.records_of(MassRun), 15.0)
+        runs = s.records_of(RunOutcome)
+        if runs:
+            tables["comparison"], tables["comparison variants"] = \
+                study._comparison_tables(runs)
+        out.append(replace(s, tables=tables))
+    return out
+
+
+def _restyled(table):
+    """Another rendering of a table: other headings, row labels, title, caption, format."""
+    rows = [[f"row {i}", *r[1:]] for i, r in enumerate(table.rows)]
+    return Table([f"column {j}" for j in range(len(table.header))], rows,
+                 title="another title", caption="another caption", fmt=".1e")
+
+
+def _verdicts(sections):
+    return ([(c.claim, c.verdict, c.number) for c in thesis_claims(sections)],
+            section_findings(sections).records)
+
+
+def test_claims_do_not_change_when_the_tables_are_renamed_or_reformatted(monkeypatch):
+    """The claims and findings of a study read its records: renaming the tables' rows,
+    headings and captions, formatting their numbers otherwise, or dropping the tables
+    changes no claim, no verdict, no deciding number and no finding."""
+    from quadctl.thesis import study
+
+    sections = _with_views([_pid_section(full=True), *_law_sections(), _comparison_runs()])
+    claims, found = _verdicts(sections)
+    verdicts = {c: v for c, v, _ in claims}
+    # the oracle: what the constructed numbers say
+    assert verdicts["PID fails to stabilize outside the linear region, 55° (5.4)"] == \
+        "depends on actuators (holds: limited)"
+    assert verdicts["Backstepping handles 55° with a lighter airframe, 550 g (5.2, 5.4)"] == \
+        "depends on actuators (fails: ideal)"
+    assert verdicts["Backstepping and sliding mode: no overshoot (5.2, 5.3)"] == \
+        "depends on law (holds: Sliding mode)"
+    values = {f.id: f.value for f in found}
+    assert (values["backstepping_overshoot_free"], values["smc_overshoot_free"]) == \
+        ("none", "phi theta psi z")
+    assert values["55deg_pid_apso_gains_limited"] == "saturated-and-falling"
+    assert values["pid_lowest_cost"] == "thesis APSO"
+    assert values["pid_mass_unstable"] == "thesis APSO 550 g"
+    assert len(claims) == 12 and len(found) == 13
+    # every table rendered otherwise, or none at all
+    for tables in (lambda s: {k: _restyled(t) for k, t in s.tables.items()}, lambda s: {}):
+        assert _verdicts([replace(s, tables=tables(s)) for s in sections]) == (claims, found)
+    # the row labels renamed where the study names them
+    monkeypatch.setattr(study, "ROW_NAME", {k: f"<{v}>" for k, v in study.ROW_NAME.items()})
+    renamed = _with_views([replace(s, tables={}) for s in sections])
+    assert renamed[1].tables["table 5.6"].rows[2][0] == "<Overshoot (%)>"
+    assert _verdicts(renamed) == (claims, found)
 
 
 # ---------------------------------------------------------------------------
@@ -212,11 +358,11 @@ def _study(tmp_path, sections):
 
 def test_summary_is_the_first_section_and_fits_one_screen(tmp_path):
     pid = "PID (APSO gains)"
-    sec = _comparison({("ideal", "55°", pid): "recovers",
-                       ("limited", "55°", pid): "saturated and falling (t = 0.11 s)",
-                       ("ideal", "55°", "Backstepping"): "recovers"})
-    sec = Section(key=sec.key, title="5.4 Comparison", tables=sec.tables,
-                  content=(Block("table", "comparison"),))
+    sec = _comparison({("ideal", "55°", pid): Outcome("recovers", 2.0),
+                       ("limited", "55°", pid): FALLING,
+                       ("ideal", "55°", "Backstepping"): Outcome("recovers", 3.0)})
+    sec = _with_views([replace(sec, title="5.4 Comparison",
+                               content=(Block("table", "comparison"),))])[0]
     write_report(_study(tmp_path, [sec]))
     md = (tmp_path / "report.md").read_text(encoding="utf-8")
     lines = md.splitlines()

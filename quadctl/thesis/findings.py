@@ -5,7 +5,8 @@ with a verdict computed from the study's tables.
 (:data:`OUTCOMES`): it settles outside its band, it is stable but off, or it
 is saturated and falling (the crash, with the time it starts to fall), or it
 diverged.  :func:`thesis_claims` reads the claims of the thesis's chapter 5
-against the sections' tables and :func:`verdict` gives each one "confirmed",
+against the sections' records (:mod:`quadctl.thesis.records`, never their
+rendered tables) and :func:`verdict` gives each one "confirmed",
 "not confirmed" or "depends on <what>" from its cases; :func:`summary_table`
 is the report's first screen.
 
@@ -30,8 +31,8 @@ import numpy as np
 from ..channels import channel, state_names
 from ..stepresponse import stepinfo
 from ..tables import Table
-from .published import CHANNEL_TABLES
 from .readings import SSE_TOL
+from .records import ChannelEntry, GainSetCost, MassRun, RunOutcome
 
 __all__ = ["Outcome", "OUTCOMES", "recovery_outcome", "Claim", "verdict", "thesis_claims",
            "summary_table", "CONFIRMED", "NOT_CONFIRMED", "OVERSHOOT_ZERO"]
@@ -284,31 +285,26 @@ def verdict(cases) -> str:
     return f"depends on {' and '.join(dims)} (holds: {'; '.join(yes)})"
 
 
-def _rows(tables, name):
-    t = tables.get(name)
-    return [] if t is None else list(t.rows)
+def _records(sections, kind):
+    """Every record of one type over the sections, in their order."""
+    return [r for s in sections for r in getattr(s, "records", ()) if isinstance(r, kind)]
 
 
-def _num(v):
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return None
-    return None if math.isnan(x) else x
+def _entries(sections, law=None, metric=None):
+    """The sections' :class:`~quadctl.thesis.records.ChannelEntry` s (of one law, one metric)."""
+    return [d for s in sections for d in getattr(s, "distance_rows", ())
+            if isinstance(d, ChannelEntry) and (law is None or d.law == law)
+            and (metric is None or d.metric == metric)]
 
 
-def _status_kind(status) -> str:
-    """The outcome kind of a status cell: its text before " (" ("unstable (t = 2.3 s)")."""
-    return str(status).split(" (", 1)[0]
-
-
-def _pid_claims(T):
+def _pid_claims(sections):
     out = []
-    costs = {r[0]: _num(r[1]) for r in _rows(T, "pid costs")}
-    thesis = {k: v for k, v in costs.items() if k.startswith("thesis") and v is not None}
+    costs = _records(sections, GainSetCost)
+    thesis = {c.label: c.cost for c in costs if c.source == "thesis" and not math.isnan(c.cost)}
     if thesis:
         best = min(thesis, key=thesis.get)
-        apso = next((k for k in thesis if k.lower().endswith("apso")), None)
+        apso = next((c.label for c in costs if c.source == "thesis" and c.method == "apso"
+                     and c.label in thesis), None)
         if apso is not None:
             other = min((k for k in thesis if k != apso), key=thesis.get, default=None)
             out.append(Claim(
@@ -316,26 +312,19 @@ def _pid_claims(T):
                 (({}, best == apso),),
                 f"eq 5.1 cost {thesis[apso]:.3g} (APSO) vs {thesis[other]:.3g} ({other})"
                 if other else f"eq 5.1 cost {thesis[apso]:.3g}"))
-    ours = {k: v for k, v in costs.items() if k.startswith("quadctl") and v is not None}
-    pso = next((k for k in ours if k.lower().endswith(" pso")), None)
-    apso = next((k for k in ours if k.lower().endswith(" apso")), None)
-    if pso and apso:
+    ours = {c.method: c for c in costs if c.source == "quadctl" and not math.isnan(c.cost)}
+    if "pso" in ours and "apso" in ours:
+        pso, apso = ours["pso"].cost, ours["apso"].cost
         out.append(Claim("APSO tunes the PID better than the standard PSO (4.2, 5.1)",
-                         (({}, ours[apso] < ours[pso]),),
-                         f"eq 5.1 cost of the tuned gains {ours[apso]:.3g} (APSO) vs "
-                         f"{ours[pso]:.3g} (PSO)"))
+                         (({}, apso < pso),),
+                         f"eq 5.1 cost of the tuned gains {apso:.3g} (APSO) vs "
+                         f"{pso:.3g} (PSO)"))
     sse = []
-    for tab, (sec, ch, _pub) in CHANNEL_TABLES.items():
-        if sec != "pid" or f"table {tab}" not in T:
-            continue
-        t = T[f"table {tab}"]
-        row = next((r for r in t.rows if str(r[0]).startswith("Steady-state error")), None)
-        if row is None:
-            continue
-        tol = SSE_TOL["angle" if channel(ch).is_angle else "z"]
-        for head, v in zip(t.header, row):
-            if head.endswith(": thesis gains, quadctl") and _num(v) is not None:
-                sse.append((head.split(":")[0], abs(_num(v)) / tol, ch, abs(_num(v))))
+    for e in _entries(sections, "pid", "SteadyStateError"):
+        v = e.ours.number
+        if v is not None:
+            tol = SSE_TOL["angle" if channel(e.channel).is_angle else "z"]
+            sse.append((e.column, abs(v) / tol, e.channel, abs(v)))
     if sse:
         w = max(sse, key=lambda s: s[1])
         sym = channel(w[2]).title.rsplit(" ", 1)[-1]
@@ -346,89 +335,83 @@ def _pid_claims(T):
         out.append(Claim("PID: no steady-state error with any of the three gain sets (5.1)",
                          cases, f"largest {w[3]:.2g} {unit} ({w[0]}, {sym}); "
                          f"≈ 0 is within {tol:g} {unit}"))
-    mass = [r for r in _rows(T, "pid mass uncertainty") if r[0] == "thesis APSO"]
+    mass = [r for r in _records(sections, MassRun) if r.source == "thesis" and r.method == "apso"]
     if mass:
-        cases = tuple(({"mass": r[1]}, r[2] != "unstable") for r in mass)
-        z = {r[1]: r[3] for r in mass}
-        light = mass[-1][1]
-        num = _num(z[light])
+        cases = tuple(({"mass": r.mass_label}, not r.diverged) for r in mass)
+        light = mass[-1]
+        num = light.z_settling.number
         out.append(Claim("PID (APSO gains) stays stable with a lighter airframe, 650-550 g (5.1)",
-                         cases, f"z settles in {num:.3g} s at {light}" if num is not None
-                         else f"z: {z[light]} at {light}"))
+                         cases, f"z settles in {num:.3g} s at {light.mass_label}"
+                         if num is not None
+                         else f"z: {light.z_settling.cell()} at {light.mass_label}"))
     return out
 
 
-def _comparison_cases(T, scenario, controller):
-    """((conditions, status), ...) of one controller on one scenario of the comparison."""
-    out = []
-    for name, reading in (("comparison", "reading used"), ("comparison variants", "variant")):
-        for r in _rows(T, name):
-            act, sname, cname, status = r[:4]
-            if sname == scenario and cname == controller:
-                out.append(({"actuators": act}, str(status), r))
-    return out
+def _comparison_cases(sections, law, *, tilt, mass=None, disturbed=False):
+    """The comparison's runs of one law (the reading used) on one scenario, in actuator order."""
+    return [o for o in _records(sections, RunOutcome)
+            if o.actuators is not None and not o.variant and o.law == law and o.tilt == tilt
+            and o.mass == mass and o.disturbed == disturbed]
 
 
-def _first_failing(cases, holds):
-    for c, status, _ in cases:
-        if not holds(status):
-            return f"{c['actuators']}: {status}"
+def _first_failing(runs):
+    for o in runs:
+        if not o.recovered:
+            return f"{o.actuators}: {o.outcome}"
     return None
 
 
-def _law_claims(T, overshoot_free):
+def _law_claims(sections, overshoot_free):
     out = []
-    recovers = lambda s: _status_kind(s) == "recovers"  # noqa: E731
-    pid = _comparison_cases(T, "55°", "PID (APSO gains)")
+    pid = _comparison_cases(sections, "pid", tilt=55)
     if pid:
-        fails = [(c, not recovers(s)) for c, s, _ in pid]
-        bad = [f"{c['actuators']}: {s}" for c, s, _ in pid if not recovers(s)]
-        good = [c["actuators"] for c, s, _ in pid if recovers(s)]
+        fails = [({"actuators": o.actuators}, not o.recovered) for o in pid]
+        bad = [f"{o.actuators}: {o.outcome}" for o in pid if not o.recovered]
+        good = [o.actuators for o in pid if o.recovered]
         num = "; ".join(bad) + (f"; recovers: {'; '.join(good)}" if good else "")
         out.append(Claim("PID fails to stabilize outside the linear region, 55° (5.4)",
                          tuple(fails), num if bad else
                          f"recovers with every actuator model ({'; '.join(good)})"))
-    for law, sec in (("Backstepping", "5.2"), ("Sliding mode", "5.3")):
-        for scen, what in (("55°", "stabilizes at 55°"),
-                           ("55°, 550 g", "handles 55° with a lighter airframe, 550 g")):
-            cases = _comparison_cases(T, scen, law)
-            if cases:
-                worst = _first_failing(cases, recovers)
-                out.append(Claim(f"{law} {what} ({sec}, 5.4)",
-                                 tuple((c, recovers(s)) for c, s, _ in cases),
+    for law, sec in (("backstepping", "5.2"), ("smc", "5.3")):
+        for mass, what in ((None, "stabilizes at 55°"),
+                           (0.55, "handles 55° with a lighter airframe, 550 g")):
+            runs = _comparison_cases(sections, law, tilt=55, mass=mass)
+            if runs:
+                worst = _first_failing(runs)
+                out.append(Claim(f"{runs[0].label} {what} ({sec}, 5.4)",
+                                 tuple(({"actuators": o.actuators}, o.recovered) for o in runs),
                                  worst or "recovers with every actuator model"))
-    dist = [(c, s, law) for law in ("Backstepping", "Sliding mode")
-            for c, s, _ in _comparison_cases(T, "15°, disturbances", law)]
+    dist = [o for law in ("backstepping", "smc")
+            for o in _comparison_cases(sections, law, tilt=15, disturbed=True)]
     if dist:
-        bad = next((f"{law}, {c['actuators']}: {s}" for c, s, law in dist if not recovers(s)),
+        bad = next((f"{o.label}, {o.actuators}: {o.outcome}" for o in dist if not o.recovered),
                    None)
         out.append(Claim("Backstepping and sliding mode reject the disturbances (5.2, 5.3)",
-                         tuple(({"law": law, **c}, recovers(s)) for c, s, law in dist),
+                         tuple(({"law": o.label, "actuators": o.actuators}, o.recovered)
+                               for o in dist),
                          bad or "both recover from the pulses with every actuator model"))
-    settle = {}
-    for law in ("PID (APSO gains)", "Backstepping", "Sliding mode"):
-        for c, s, r in _comparison_cases(T, "15°", law):
-            if c["actuators"] == "ideal":
-                vals = [_num(v) for v in r[4:8]]
+    settle, names = {}, {}
+    for law in ("pid", "backstepping", "smc"):
+        for o in _comparison_cases(sections, law, tilt=15):
+            if o.actuators == "ideal":
+                vals = [m.number for m in o.settling]
                 settle[law] = max(vals) if all(v is not None for v in vals) else None
-    if settle.get("PID (APSO gains)") is not None and len(settle) == 3:
-        p = settle["PID (APSO gains)"]
-        cases = tuple(({"law": law}, settle[law] is not None and settle[law] < p)
-                      for law in ("Backstepping", "Sliding mode"))
+                names[law] = o.label
+    if settle.get("pid") is not None and len(settle) == 3:
+        p = settle["pid"]
+        cases = tuple(({"law": names[law]}, settle[law] is not None and settle[law] < p)
+                      for law in ("backstepping", "smc"))
         out.append(Claim("Backstepping and sliding mode settle faster than the optimal PID "
                          "(5.2, 5.3)", cases,
                          "slowest channel " + ", ".join(
-                             f"{'PID' if law.startswith('PID') else law} {v:.3g} s"
+                             f"{'PID' if law == 'pid' else names[law]} {v:.3g} s"
                              for law, v in settle.items() if v is not None)
                          + " (15°, ideal)"))
     over = []
-    for key, law, tabs in (("backstepping", "Backstepping", ("5.6", "5.7", "5.8", "5.9")),
-                           ("smc", "Sliding mode", ("5.11", "5.12", "5.13", "5.14"))):
-        for tab in tabs:
-            row = next((r for r in _rows(T, f"table {tab}")
-                        if str(r[0]).startswith("Overshoot")), None)
-            if row is not None and _num(row[2]) is not None:
-                over.append((law, CHANNEL_TABLES[tab][1], _num(row[2])))
+    for law in ("backstepping", "smc"):
+        for e in _entries(sections, law, "Overshoot"):
+            if e.ours.number is not None:
+                over.append((e.column, e.channel, e.ours.number))
     if over:
         w = max(over, key=lambda o: o[2])
         sym = channel(w[1]).title.rsplit(" ", 1)[-1]
@@ -444,16 +427,17 @@ def _law_claims(T, overshoot_free):
 
 
 def thesis_claims(sections, *, overshoot_free: float = 1.0) -> tuple:
-    """The claims of the thesis's chapter 5, each with its cases from the sections' tables.
+    """The claims of the thesis's chapter 5, each with its cases from the sections' records.
 
-    A claim whose tables are missing (a section failed or did not run) is
-    left out.
+    Only the sections' records are read (their ``distance_rows`` and
+    ``records``, :mod:`quadctl.thesis.records`), never a rendered table, so
+    a renamed row, caption or number format changes no claim.  A claim
+    whose records are missing (a section failed or did not run) is left out.
 
     Parameters
     ----------
     sections : sequence of Section
-        As returned by the study (:mod:`quadctl.thesis.study`); only their
-        ``tables`` are read.
+        As returned by the study (:mod:`quadctl.thesis.study`).
     overshoot_free : float
         Overshoot [%] below which a response counts as having none.
 
@@ -466,10 +450,8 @@ def thesis_claims(sections, *, overshoot_free: float = 1.0) -> tuple:
     >>> thesis_claims([])
     ()
     """
-    T = {}
-    for s in sections:
-        T.update(getattr(s, "tables", {}))
-    return tuple(_pid_claims(T) + _law_claims(T, overshoot_free))
+    sections = tuple(sections)
+    return tuple(_pid_claims(sections) + _law_claims(sections, overshoot_free))
 
 
 def summary_table(claims: Sequence[Claim]) -> Table:

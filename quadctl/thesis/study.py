@@ -1,10 +1,13 @@
 """The chapter-5 study as sections that return data.
 
 Each ``section_*`` function runs one section of the thesis's chapter 5
-through the public API and returns a frozen :class:`Section`: its tables
-(:class:`~quadctl.Table`), figures (matplotlib ``Figure``), simulation runs,
-tuning results and findings as plain values, and the order in which a
-report shows them (:attr:`Section.content`).  Sections write no files and
+through the public API and returns a frozen :class:`Section`: the numbers it
+measured as frozen records (:mod:`quadctl.thesis.records`,
+:attr:`Section.distance_rows` and :attr:`Section.records`), its tables
+(:class:`~quadctl.Table`, views built from the records), figures
+(matplotlib ``Figure``), simulation runs, tuning results and findings as
+plain values, and the order in which a report shows them
+(:attr:`Section.content`).  Sections write no files and
 print nothing (progress, if asked for, goes through one reporter);
 :mod:`quadctl.thesis.report` renders them.
 
@@ -16,7 +19,7 @@ print nothing (progress, if asked for, goes through one reporter);
 :func:`section_embedded`        beyond the thesis: each law's cost as C code
 :func:`.beyond.section_beyond`  beyond the thesis: which law works where
 :func:`section_distance`        how far every published number is from ours
-:func:`section_findings`        the claims, each derived from a table
+:func:`section_findings`        the findings, each derived from the records
 ==============================  ==================================================
 
 Examples
@@ -52,6 +55,8 @@ from .findings import OVERSHOOT_ZERO, recovery_outcome
 from .published import CHANNEL_TABLES, GAIN_TABLES, METRIC_ROWS
 from .readings import (AS_PRINTED, FLOORS, QUADCTL_VARIANTS, REPRODUCTION, SSE_TOL, TIE,
                        chosen, distance, rank_readings, ranking_table)
+from .records import (ChannelEntry, Finding, GainSetCost, MassRun, Measure, RotorDemand,
+                      RunOutcome, TableDistance)
 from .scenarios import PULSE, REALISTIC_OMEGA_MAX, ROLL_TORQUE, Z_FORCE, study_scenario
 
 __all__ = [
@@ -251,9 +256,15 @@ class Section:
         Name -> matplotlib ``Figure``.
     findings : Mapping
         Structured results (numbers, strings, lists) by name.
-    distance_rows : tuple of dict
-        Every published number of the section with ours (keys ``table``,
-        ``channel``, ``column``, ``metric``, ``thesis``, ``ours``, ``tuned``).
+    distance_rows : tuple of ChannelEntry
+        Every published number of the section with ours
+        (:class:`~quadctl.thesis.records.ChannelEntry`); the channel tables
+        are built from them.
+    records : tuple
+        The other numbers the section measured, as frozen records of
+        :mod:`quadctl.thesis.records` (:class:`~quadctl.thesis.records.RunOutcome`,
+        :class:`~quadctl.thesis.records.GainSetCost`...); its other tables
+        are built from them, and the findings read them (never the tables).
     """
 
     key: str
@@ -263,10 +274,34 @@ class Section:
     figures: Mapping = field(default_factory=dict)
     findings: Mapping = field(default_factory=dict)
     distance_rows: tuple = ()
+    records: tuple = ()
 
     def __repr__(self):
         return (f"<{type(self).__name__} {self.key!r}: {len(self.tables)} tables, "
                 f"{len(self.figures)} figures>")
+
+    def records_of(self, kind) -> tuple:
+        """The section's records of one type.
+
+        Parameters
+        ----------
+        kind : type
+            A record type of :mod:`quadctl.thesis.records` (``RunOutcome``...).
+
+        Returns
+        -------
+        tuple
+
+        Examples
+        --------
+        >>> from quadctl.thesis.records import Finding
+        >>> s = Section(key="x", title="X", records=(Finding("a", "A", "yes"),))
+        >>> s.records_of(Finding)[0].value
+        'yes'
+        """
+        if not isinstance(kind, type):
+            raise TypeError(f"kind must be a record type, got {kind!r}")
+        return tuple(r for r in self.records if isinstance(r, kind))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -355,7 +390,8 @@ class FindingsSection(Section):
     Attributes
     ----------
     claims : Mapping
-        Claim id -> value (as in ``tables/findings.csv``).
+        Claim id -> value (as in ``tables/findings.csv``; the section's
+        records are the :class:`~quadctl.thesis.records.Finding` s).
     """
 
     claims: Mapping = field(default_factory=dict)
@@ -385,18 +421,6 @@ def _fmt(v, digits=3):
     return f"{v:.{digits}g}"
 
 
-def _metric(info, row, ch):
-    """A StepInfo's value for a table row, in the thesis's units."""
-    if info is None:
-        return float("nan")
-    if info.unstable:
-        return f"unstable (t = {info.t_unstable:.2f} s)"
-    v = getattr(info, row)
-    if row == "SteadyStateError":
-        v = abs(v) * channel(ch).scale
-    return v
-
-
 def _title(ch):
     """"Roll angle (φ)": the channel's title with its symbol in parentheses."""
     words, symbol = channel(ch).title.rsplit(" ", 1)
@@ -405,18 +429,6 @@ def _title(ch):
 
 def _symbol(ch):
     return channel(ch).title.rsplit(" ", 1)[1]
-
-
-def _status(r, info):
-    """The run's :func:`~quadctl.thesis.findings.recovery_outcome` as text:
-    "recovers", "settles outside the band (...)", "stable but off (...)",
-    "saturated and falling (t = ...)" or "unstable (t = ...)"."""
-    return str(recovery_outcome(r, info))
-
-
-def _status_word(status):
-    """The status's kind as one word: "recovers", "saturated-and-falling", "unstable"..."""
-    return status.split(" (", 1)[0].replace(" ", "-")
 
 
 def _words(options):
@@ -468,6 +480,86 @@ def _on_bounds(gains, space, rel=1e-3):
         if v <= lo + tol or v >= hi - tol:
             out.append(f"{name} = {v:g}")
     return out
+
+
+def _row_label(metric, ch):
+    """A metric's row label in a channel table (the steady-state error with its unit)."""
+    unit = ""
+    if metric == "SteadyStateError":
+        unit = " (deg)" if channel(ch).is_angle else " (m)"
+    return ROW_NAME[metric] + unit
+
+
+def _entries_of(tab, entries):
+    """Table ``tab``'s entries: metric -> column -> ChannelEntry, in the entries' order."""
+    out = {}
+    for e in entries:
+        if e.table == tab:
+            out.setdefault(e.metric, {})[e.column] = e
+    return out
+
+
+def _pid_channel_table(tab, entries) -> Table:
+    """Tables 5.1-5.4 from their entries: three columns per thesis cell."""
+    _sec, ch, _pub = CHANNEL_TABLES[tab]
+    cols = []
+    for col in PID_METHODS:
+        cols += [f"{col}: thesis", f"{col}: thesis gains, quadctl",
+                 f"{col}: quadctl-tuned" if col != "Trial and error" else f"{col}: (not tuned)"]
+    rows = []
+    for metric, by_col in _entries_of(tab, entries).items():
+        cells = [_row_label(metric, ch)]
+        for col in PID_METHODS:
+            e = by_col[col]
+            cells += [e.thesis, e.ours.cell(), e.tuned.cell() if e.tuned is not None else "—"]
+        rows.append(cells)
+    return Table(
+        ["", *cols], rows, title=f"Table {tab}: {_title(ch)}, PID",
+        caption=f"Table {tab} — {_title(ch)}, 15° → 0 (z 3 → 4 m); 2 % settling band, "
+                "10-90 % rise; thesis | Table 5.5 gains on quadctl's model | gains tuned "
+                "by quadctl. " + _APPROX_NOTE, approx_zero=_approx_rows(ch))
+
+
+def _pid_costs_table(costs) -> Table:
+    """Table ``"pid costs"`` from :class:`~quadctl.thesis.records.GainSetCost` records."""
+    return Table(["gains", "cost (eq 5.1, 15 s)"], [[c.label, c.cost] for c in costs],
+                 title="PID costs", fmt=".6g")
+
+
+def _mass_table(runs, t_final) -> Table:
+    """Table ``"pid mass uncertainty"`` from :class:`~quadctl.thesis.records.MassRun` records."""
+    rows = [[r.label, r.mass_label, "unstable" if r.diverged else _fmt(r.cost, 4),
+             r.z_settling.cell(), r.z_overshoot.cell(), r.z_error.cell(),
+             r.roll_settling.cell()] for r in runs]
+    return Table(
+        ["gains", "mass", "cost", "z settling (s)", "z overshoot (%)",
+         "z steady-state error (m)", "roll settling (s)"], rows,
+        title="PID with model uncertainty (figures 5.5-5.8)",
+        caption=f"Plant mass 650/600/550 g, controllers designed for 650 g; cost: eq 5.1 over "
+                f"{t_final:g} s. " + _APPROX_NOTE,
+        approx_zero=(None, None, None, None, OVERSHOOT_ZERO, SSE_TOL["z"], None))
+
+
+def _rotor_table(demands, t_final) -> Table:
+    """Table ``"pid rotor demand"`` from :class:`~quadctl.thesis.records.RotorDemand` records."""
+    rows = []
+    for r in demands:
+        bounds = (", ".join(r.on_bounds) if r.on_bounds else
+                  ("none" if r.source == "quadctl" else "—"))
+        rows.append([r.label, r.peak, f"{100 * r.peak / r.limit:.0f}",
+                     "unstable" if r.diverged else _fmt(r.cost, 4),
+                     f"{100 * r.saturated_fraction:.1f}", *[m.cell() for m in r.settling],
+                     bounds])
+    return Table(
+        ["gains", "peak rotor demand, ideal (rad/s)", "% of limit",
+         f"cost (eq 5.1, {t_final:g} s), limited rotors",
+         "saturated samples (%)", *[f"{_symbol(c)} settling, limited (s)" for c in _STATES],
+         "gains on a search bound"], rows, title="PID: rotor demand and limited rotors",
+        caption=f"Limit: {REALISTIC_OMEGA_MAX} rad/s per rotor (thrust-to-weight 2, "
+                f"sqrt(2) x hover). Search space: Kp in {PID_SPACE['roll_kp']}, Ki in "
+                f"{PID_SPACE['roll_ki']}, Kd in {PID_SPACE['roll_kd']} "
+                f"(yaw Kd in {PID_SPACE['yaw_kd']}). Peak demand: the largest rotor speed "
+                "the ideal-actuator run's wrench needs (inverse mixer), 15° scenario.")
 
 
 def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSection:
@@ -534,34 +626,16 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
         f"(rise), overshoot {used.overshoot:.2f} pp, mean distance {used.distance:.3f}). "
         "Ideal actuators (the wrench is applied as commanded, as in the thesis)."),
         _tab("pid readings")]
-    cols = []
-    for col in PID_METHODS:
-        cols += [f"{col}: thesis", f"{col}: thesis gains, quadctl",
-                 f"{col}: quadctl-tuned" if col != "Trial and error" else f"{col}: (not tuned)"]
     for tab, (sec, ch, pub) in CHANNEL_TABLES.items():
         if sec != "pid":
             continue
-        rows = []
         for row in METRIC_ROWS:
-            unit = ""
-            if row == "SteadyStateError":
-                unit = " (deg)" if channel(ch).is_angle else " (m)"
-            cells = [ROW_NAME[row] + unit]
             for col, preset in PID_METHODS.items():
                 tp = preset if preset in tuned else None
-                cells.append(pub[col][row])
-                cells.append(_metric(infos_t[preset][ch], row, ch))
-                cells.append(_metric(infos_o[tp][ch], row, ch) if tp else "—")
-                drows.append(dict(
-                    table=tab, channel=ch, column=col, metric=row, thesis=pub[col][row],
-                    ours=_metric(infos_t[preset][ch], row, ch),
-                    tuned=_metric(infos_o[tp][ch], row, ch) if tp else None))
-            rows.append(cells)
-        tables[f"table {tab}"] = Table(
-            ["", *cols], rows, title=f"Table {tab}: {_title(ch)}, PID",
-            caption=f"Table {tab} — {_title(ch)}, 15° → 0 (z 3 → 4 m); 2 % settling band, "
-                    "10-90 % rise; thesis | Table 5.5 gains on quadctl's model | gains tuned "
-                    "by quadctl. " + _APPROX_NOTE, approx_zero=_approx_rows(ch))
+                drows.append(ChannelEntry(
+                    tab, ch, col, row, pub[col][row], Measure.of(infos_t[preset][ch], row, ch),
+                    Measure.of(infos_o[tp][ch], row, ch) if tp else None))
+        tables[f"table {tab}"] = _pid_channel_table(tab, drows)
         content.append(_tab(f"table {tab}"))
 
     # Table 5.5: gains
@@ -581,9 +655,11 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
                 f"{pop} particles x {it} iterations, seed {cfg.seed}.")
     runs = {**{f"thesis {PID_WORDS[k]}": v for k, v in thesis_runs.items()},
             **{f"quadctl {PID_WORDS[k]}": v for k, v in ours.items()}}
-    costs = {lab: r.cost for lab, r in runs.items()}
-    tables["pid costs"] = Table(["gains", "cost (eq 5.1, 15 s)"],
-                                [[k, v] for k, v in costs.items()], title="PID costs", fmt=".6g")
+    cost_records = tuple(GainSetCost(f"{src} {PID_WORDS[k]}", src, k, r.cost)
+                         for src, rs in (("thesis", thesis_runs), ("quadctl", ours))
+                         for k, r in rs.items())
+    costs = {c.label: c.cost for c in cost_records}
+    tables["pid costs"] = _pid_costs_table(cost_records)
     content += [_tab("table 5.5"), _text(
         f"Cost (eq 5.1 integrated over {sc.t_final:g} s) of each gain set on the 15° scenario: "
         + ", ".join(f"{k}: {v:.4g}" for k, v in costs.items()) + ".")]
@@ -605,34 +681,29 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
     # 4. mass uncertainty (figures 5.5-5.8)
     masses = (0.65, 0.60, 0.55)
     z, roll = channel("altitude").state, channel("roll").state
-    rows, unc = [], {}
-    for lab, ctrl in (("thesis APSO", PID.preset("apso", **opts)),
-                      ("thesis PSO", PID.preset("pso", **opts)),
-                      ("thesis T&E", PID.preset("trial_and_error", **opts)),
-                      ("quadctl APSO", tuned["apso"].controller)):
+    mass_records, unc = [], {}
+    for src, method, ctrl in (("thesis", "apso", PID.preset("apso", **opts)),
+                              ("thesis", "pso", PID.preset("pso", **opts)),
+                              ("thesis", "trial_and_error", PID.preset("trial_and_error", **opts)),
+                              ("quadctl", "apso", tuned["apso"].controller)):
+        lab = f"{src} {PID_WORDS[method]}"
         rs = simulate_batch(model, ctrl, sc, params=[QuadrotorParams(mass=m) for m in masses],
                             labels=[f"{lab}, {1000 * m:.0f} g" for m in masses],
                             workers=cfg.jobs)
         for m, r in zip(masses, rs):
             inf = stepinfo(r)
             unc[(lab, m)] = r
-            rows.append([lab, f"{1000 * m:.0f} g",
-                         "unstable" if r.diverged else _fmt(r.cost, 4),
-                         _metric(inf[z], "SettlingTime", z), _metric(inf[z], "Overshoot", z),
-                         _metric(inf[z], "SteadyStateError", z),
-                         _metric(inf[roll], "SettlingTime", roll)])
-    tables["pid mass uncertainty"] = Table(
-        ["gains", "mass", "cost", "z settling (s)", "z overshoot (%)",
-         "z steady-state error (m)", "roll settling (s)"], rows,
-        title="PID with model uncertainty (figures 5.5-5.8)",
-        caption=f"Plant mass 650/600/550 g, controllers designed for 650 g; cost: eq 5.1 over "
-                f"{sc.t_final:g} s. " + _APPROX_NOTE,
-        approx_zero=(None, None, None, None, OVERSHOOT_ZERO, SSE_TOL["z"], None))
+            mass_records.append(MassRun(
+                lab, src, method, m, r.cost, r.diverged,
+                Measure.of(inf[z], "SettlingTime", z), Measure.of(inf[z], "Overshoot", z),
+                Measure.of(inf[z], "SteadyStateError", z),
+                Measure.of(inf[roll], "SettlingTime", roll)))
+    tables["pid mass uncertainty"] = _mass_table(mass_records, sc.t_final)
     figures["Figures 5.5-5.8 PID mass uncertainty"] = plot_response(
         {f"{1000 * m:.0f} g": unc[("quadctl APSO", m)] for m in masses},
         title="Figures 5.5-5.8: quadctl-tuned APSO PID, plant mass 650/600/550 g")
     content += [_tab("pid mass uncertainty"), _fig("Figures 5.5-5.8 PID mass uncertainty")]
-    findings["pid_mass_unstable"] = [f"{lab} {1000 * m:.0f} g" for (lab, m), r in unc.items()
+    findings["pid_mass_unstable"] = [f"{r.label} {r.mass_label}" for r in mass_records
                                      if r.diverged]
 
     # the sign trap: eqs 4.7-4.10 as printed, U = K (y - y_r), are the same loops
@@ -665,30 +736,19 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
                (("T&E", "trial_and_error"), ("PSO", "pso"), ("APSO", "apso"))},
             "quadctl PSO": tuned["pso"].controller, "quadctl APSO": tuned["apso"].controller,
             "quadctl APSO, limited rotors": tuned["apso_limited"].controller}
-    rows, demand = [], {}
+    rotor_records = []
     for lab, ctrl in sets.items():
+        src = "quadctl" if lab.startswith("quadctl") else "thesis"
         r_ideal = simulate(model, ctrl, sc, label=lab)
         r_lim = simulate(lim_model, ctrl, sc, label=lab)
-        peak = _peak_rotor_demand(r_ideal, model.params)
-        demand[lab] = peak
         inf = stepinfo(r_lim)
-        on_bound = _on_bounds(ctrl.gains, PID_SPACE) if lab.startswith("quadctl") else []
-        rows.append([lab, peak, f"{100 * peak / REALISTIC_OMEGA_MAX:.0f}",
-                     "unstable" if r_lim.diverged else _fmt(r_lim.cost, 4),
-                     f"{100 * r_lim.saturation_fraction:.1f}",
-                     *[_metric(inf[c], "SettlingTime", c) for c in _STATES],
-                     ", ".join(on_bound) if on_bound else ("none" if lab.startswith("quadctl")
-                                                           else "—")])
-    tables["pid rotor demand"] = Table(
-        ["gains", "peak rotor demand, ideal (rad/s)", "% of limit",
-         f"cost (eq 5.1, {sc.t_final:g} s), limited rotors",
-         "saturated samples (%)", *[f"{_symbol(c)} settling, limited (s)" for c in _STATES],
-         "gains on a search bound"], rows, title="PID: rotor demand and limited rotors",
-        caption=f"Limit: {REALISTIC_OMEGA_MAX} rad/s per rotor (thrust-to-weight 2, "
-                f"sqrt(2) x hover). Search space: Kp in {PID_SPACE['roll_kp']}, Ki in "
-                f"{PID_SPACE['roll_ki']}, Kd in {PID_SPACE['roll_kd']} "
-                f"(yaw Kd in {PID_SPACE['yaw_kd']}). Peak demand: the largest rotor speed "
-                "the ideal-actuator run's wrench needs (inverse mixer), 15° scenario.")
+        rotor_records.append(RotorDemand(
+            lab, src, _peak_rotor_demand(r_ideal, model.params), REALISTIC_OMEGA_MAX,
+            r_lim.cost, r_lim.diverged, r_lim.saturation_fraction,
+            tuple(Measure.of(inf[c], "SettlingTime", c) for c in _STATES),
+            tuple(_on_bounds(ctrl.gains, PID_SPACE)) if src == "quadctl" else None))
+    demand = {r.label: r.peak for r in rotor_records}
+    tables["pid rotor demand"] = _rotor_table(rotor_records, sc.t_final)
     content += [_text(
         "Tunings a real airframe could fly: quadctl's APSO tuning repeated with each rotor "
         f"limited to {REALISTIC_OMEGA_MAX} rad/s (thrust-to-weight 2); every gain set's peak "
@@ -700,7 +760,9 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
     return PIDSection(
         key="pid", title="5.1 PID control (Tables 5.1-5.5, Figures 5.1-5.8)",
         content=tuple(content), tables=tables, figures=figures, findings=findings,
-        distance_rows=tuple(drows), gravity=best, reading=dict(opts), rotor_demand=demand,
+        distance_rows=tuple(drows),
+        records=(*cost_records, *mass_records, *rotor_records),
+        gravity=best, reading=dict(opts), rotor_demand=demand,
         reading_distance=reading_distance,
         runs={**runs, "eqs 4.7-4.10 as printed": r_printed}, stepinfo=step, tunings=tuned,
         costs=costs, mass_runs=unc)
@@ -728,6 +790,53 @@ _LAWS = {
             ("5.11", "5.12", "5.13", "5.14"), "5.15", {},
             ("5.21-5.24", "5.25-5.28", "5.29-5.32")),
 }
+
+
+_MASSES_C = {"650 g": 0.65, "550 g": 0.55}
+"""The plant masses [kg] of the law sections' uncertainty runs, by label."""
+
+
+def _outcome(label, law, gains, scenario, result, *, actuators=None, variant=False,
+             infos=None, scenario_name=None) -> RunOutcome:
+    """A run's :class:`~quadctl.thesis.records.RunOutcome` (its scenario's tilt,
+    mass and pulses read from the Scenario itself)."""
+    inf = stepinfo(result) if infos is None else infos
+    x0 = scenario.initial_state()
+    tilt = round(float(np.rad2deg(x0[channel("roll").index])), 6)
+    mass = scenario.params.mass if scenario.params is not None else None
+    if mass is not None and mass == QuadrotorParams().mass:
+        mass = None
+    disturbed = any(d.magnitude != 0 for d in scenario.disturbances)
+    return RunOutcome(
+        label, law, gains, scenario_name or scenario.name, tilt, mass, disturbed,
+        recovery_outcome(result, inf),
+        tuple(Measure.of(inf[c], "SettlingTime", c) for c in _STATES),
+        tuple(Measure.of(inf[c], "Overshoot", c) for c in _STATES),
+        result.cost, result.diverged, result.saturation_fraction,
+        actuators=actuators, variant=variant)
+
+
+def _law_channel_table(tab, entries, scenario_name) -> Table:
+    """Tables 5.6-5.9 and 5.11-5.14 from their entries."""
+    _sec, ch, pub = CHANNEL_TABLES[tab]
+    col = next(iter(pub))
+    rows = [[_row_label(metric, ch), e.thesis, e.ours.cell(), e.tuned.cell()]
+            for metric, by_col in _entries_of(tab, entries).items() for e in (by_col[col],)]
+    return Table(
+        ["", "thesis", "thesis gains, quadctl", "quadctl-tuned"], rows,
+        title=f"Table {tab}: {_title(ch)}, {col}",
+        caption=f"Table {tab} — {_title(ch)}, {col}; {scenario_name}; 2 % settling band, "
+                "10-90 % rise. " + _APPROX_NOTE, approx_zero=_approx_rows(ch))
+
+
+def _scenarios_table(outcomes, col) -> Table:
+    """Table ``"<law> scenarios"`` from :class:`~quadctl.thesis.records.RunOutcome` records."""
+    rows = [[o.label, str(o.outcome), *[m.cell() for m in o.settling],
+             max(m.cell() if not o.diverged else 0 for m in o.overshoot)] for o in outcomes]
+    return Table(
+        ["run", "status", *[f"{_symbol(c)} settling (s)" for c in _STATES], "max overshoot (%)"],
+        rows, title=f"{col}: all scenarios",
+        approx_zero=(None, None, None, None, None, None, OVERSHOOT_ZERO))
 
 
 def _law_section(config, progress, key):
@@ -774,22 +883,11 @@ def _law_section(config, progress, key):
     for tab in table_numbers:
         _sec, ch, pub = CHANNEL_TABLES[tab]
         col = next(iter(pub))
-        rows = []
         for row in METRIC_ROWS:
-            thesis_v = pub[col][row]
-            ours = _metric(infos["thesis gains"][ch], row, ch)
-            mine = _metric(infos["quadctl APSO"][ch], row, ch)
-            unit = ""
-            if row == "SteadyStateError":
-                unit = " (deg)" if channel(ch).is_angle else " (m)"
-            rows.append([ROW_NAME[row] + unit, thesis_v, ours, mine])
-            drows.append(dict(table=tab, channel=ch, column=col, metric=row, thesis=thesis_v,
-                              ours=ours, tuned=mine))
-        tables[f"table {tab}"] = Table(
-            ["", "thesis", "thesis gains, quadctl", "quadctl-tuned"], rows,
-            title=f"Table {tab}: {_title(ch)}, {col}",
-            caption=f"Table {tab} — {_title(ch)}, {col}; {scen_a.name}; 2 % settling band, "
-                    "10-90 % rise. " + _APPROX_NOTE, approx_zero=_approx_rows(ch))
+            drows.append(ChannelEntry(tab, ch, col, row, pub[col][row],
+                                      Measure.of(infos["thesis gains"][ch], row, ch),
+                                      Measure.of(infos["quadctl APSO"][ch], row, ch)))
+        tables[f"table {tab}"] = _law_channel_table(tab, drows, scen_a.name)
         content.append(_tab(f"table {tab}"))
     g_rows = [[n, getattr(ctrl.gains, n), getattr(tuned.gains, n)] for n in ctrl.gains_type.names()]
     tables[f"table {gain_table}"] = Table(
@@ -808,26 +906,22 @@ def _law_section(config, progress, key):
     figures[names[1]] = plot_response(runs_b, title=f"Figures {fig_numbers[1]}: {col}, "
                                                     f"{scen_b.name}")
     runs_c = {}
-    for m in (0.65, 0.55):
-        runs_c[f"{1000 * m:.0f} g"] = simulate(model, ctrl, scen_c(m), label=f"{1000 * m:.0f} g")
+    for lab, m in _MASSES_C.items():
+        runs_c[lab] = simulate(model, ctrl, scen_c(m), label=lab)
     figures[names[2]] = plot_response(runs_c, title=f"Figures {fig_numbers[2]}: {col}, 55°, "
                                                     "mass uncertainty and disturbances")
-    rows = []
-    for lab, r in {**{f"15°, {k}": v for k, v in runs_a.items()},
-                   **{f"55°, {k}": v for k, v in runs_b.items()},
-                   **{f"55° uncertain, {k}": v for k, v in runs_c.items()}}.items():
-        inf = stepinfo(r)
-        rows.append([lab, _status(r, inf),
-                     *[_metric(inf[c], "SettlingTime", c) for c in _STATES],
-                     max(_metric(inf[c], "Overshoot", c) if not r.diverged else 0
-                         for c in _STATES)])
-    tables[f"{key} scenarios"] = Table(
-        ["run", "status", *[f"{_symbol(c)} settling (s)" for c in _STATES], "max overshoot (%)"],
-        rows, title=f"{col}: all scenarios",
-        approx_zero=(None, None, None, None, None, None, OVERSHOOT_ZERO))
+    outcomes = []
+    for group, runs, sc_of in (("15°", runs_a, lambda k: scen_a),
+                               ("55°", runs_b, lambda k: scen_b),
+                               ("55° uncertain", runs_c, lambda k: scen_c(_MASSES_C[k]))):
+        for k, r in runs.items():
+            gains = "quadctl" if k == "quadctl APSO" else "thesis"
+            outcomes.append(_outcome(f"{group}, {k}", key, gains, sc_of(k), r))
+    tables[f"{key} scenarios"] = _scenarios_table(outcomes, col)
     content += [_tab(f"{key} scenarios"), *map(_fig, names)]
     return LawSection(key=key, title=title, content=tuple(content), tables=tables,
-                      figures=figures, distance_rows=tuple(drows), tuning=tuned,
+                      figures=figures, distance_rows=tuple(drows), records=tuple(outcomes),
+                      tuning=tuned,
                       runs={"15": runs_a, "55": runs_b, "unc": runs_c},
                       stepinfo={"thesis": infos["thesis gains"], "ours": infos["quadctl APSO"]},
                       reading=used.reading,
@@ -919,6 +1013,32 @@ def _reading_options(readings, gravity=None):
 # ----------------------------------------------------------------------------
 # Section 5.4: the comparison
 # ----------------------------------------------------------------------------
+def _comparison_tables(outcomes) -> tuple:
+    """Tables ``"comparison"`` (the readings used) and ``"comparison variants"``
+    (quadctl's variants) from :class:`~quadctl.thesis.records.RunOutcome` records."""
+    rows = {False: [], True: []}
+    for o in outcomes:
+        rows[o.variant].append([o.actuators, o.scenario, o.label, str(o.outcome),
+                                *[m.cell() for m in o.settling],
+                                "unstable" if o.diverged else _fmt(o.cost, 4),
+                                f"{100 * o.saturated_fraction:.1f}"])
+    table = Table(["actuators", "scenario", "controller", "status",
+                   *[f"{_symbol(c)} settling (s)" for c in _STATES],
+                   f"cost (eq 5.1, {study_scenario(15).t_final:g} s)",
+                   "saturated samples (%)"], rows[False], title="5.4 Comparison",
+                  caption=f"Ideal: wrench applied as commanded (PID, SMC) / unlimited motor "
+                          f"speeds (backstepping, voltage level). Limited: rotor speeds "
+                          f"in [0, {REALISTIC_OMEGA_MAX}] rad/s (thrust-to-weight 2), each "
+                          f"rotor clipped; 'priority': torques kept and the collective "
+                          f"thrust moved into range (wrench-level laws; the voltage-level "
+                          f"backstepping sees the same speed limit in both).")
+    table_var = Table(table.columns, rows[True], title="5.4 Comparison: quadctl's variants",
+                      caption="quadctl's variants of the laws (the PID with the wrench output "
+                              "and tilt compensation, the backstepping with z5 in acceleration "
+                              "units), same scenarios and actuator models as the comparison.")
+    return table, table_var
+
+
 def section_comparison(config: StudyConfig | None = None, *, gravity: str | None = None,
                        readings=None, progress=None) -> ComparisonSection:
     """Section 5.4: PID vs backstepping vs sliding mode, ideal and limited actuators.
@@ -964,13 +1084,16 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
     var = {law: QUADCTL_VARIANTS[law].law_options() for law in QUADCTL_VARIANTS}
     smc_opts = {k: v for k, v in law_opts["smc"].items() if k != "sampling"}
     ctrls = {
-        "PID (APSO gains)": (PID.preset("apso", **law_opts["pid"]), "wrench"),
-        "Backstepping": (Backstepping(**law_opts["backstepping"]), "voltage"),
-        "Sliding mode": (SlidingMode(**smc_opts), "wrench"),
-        "PID (APSO gains), quadctl variant": (PID.preset("apso", **var["pid"]), "wrench"),
-        "Backstepping, quadctl variant": (Backstepping(**var["backstepping"]), "voltage"),
+        "PID (APSO gains)": (PID.preset("apso", **law_opts["pid"]), "wrench", "pid", False),
+        "Backstepping": (Backstepping(**law_opts["backstepping"]), "voltage", "backstepping",
+                         False),
+        "Sliding mode": (SlidingMode(**smc_opts), "wrench", "smc", False),
+        "PID (APSO gains), quadctl variant": (PID.preset("apso", **var["pid"]), "wrench", "pid",
+                                              True),
+        "Backstepping, quadctl variant": (Backstepping(**var["backstepping"]), "voltage",
+                                          "backstepping", True),
     }
-    rows, rows_var, all_runs = [], [], {}
+    outcomes, all_runs = [], {}
     actuators = {"ideal": (None, dict(ideal_actuators=True)),
                  "limited": (limited, {}),
                  "limited, priority": (limited, dict(allocation="priority"))}
@@ -980,40 +1103,25 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
         actuators["ideal, exact dynamics"] = (None, dict(ideal_actuators=True, fidelity="exact"))
     for act, (p, opts) in actuators.items():
         for sname, mk in scen.items():
-            for cname, (ctrl, level) in ctrls.items():
+            for cname, (ctrl, level, law, variant) in ctrls.items():
                 if level == "voltage":
                     model = QuadrotorModel(actuation="voltage",
                                            fidelity=opts.get("fidelity", "thesis"))
                 else:
                     model = QuadrotorModel(**opts)
-                r = simulate(model, ctrl, mk(p), label=cname)
+                sc = mk(p)
+                r = simulate(model, ctrl, sc, label=cname)
                 all_runs[(act, sname, cname)] = r
-                inf = stepinfo(r)
-                (rows_var if "variant" in cname else rows).append([act, sname, cname,
-                                                                   _status(r, inf),
-                             *[_metric(inf[c], "SettlingTime", c) for c in _STATES],
-                             "unstable" if r.diverged else _fmt(r.cost, 4),
-                             f"{100 * r.saturation_fraction:.1f}"])
-    table = Table(["actuators", "scenario", "controller", "status",
-                   *[f"{_symbol(c)} settling (s)" for c in _STATES],
-                   f"cost (eq 5.1, {study_scenario(15).t_final:g} s)",
-                   "saturated samples (%)"], rows, title="5.4 Comparison",
-                  caption=f"Ideal: wrench applied as commanded (PID, SMC) / unlimited motor "
-                          f"speeds (backstepping, voltage level). Limited: rotor speeds "
-                          f"in [0, {REALISTIC_OMEGA_MAX}] rad/s (thrust-to-weight 2), each "
-                          f"rotor clipped; 'priority': torques kept and the collective "
-                          f"thrust moved into range (wrench-level laws; the voltage-level "
-                          f"backstepping sees the same speed limit in both).")
-    table_var = Table(table.columns, rows_var, title="5.4 Comparison: quadctl's variants",
-                      caption="quadctl's variants of the laws (the PID with the wrench output "
-                              "and tilt compensation, the backstepping with z5 in acceleration "
-                              "units), same scenarios and actuator models as the comparison.")
+                outcomes.append(_outcome(cname, law, "thesis", sc, r, actuators=act,
+                                         variant=variant, scenario_name=sname))
+    table, table_var = _comparison_tables(outcomes)
     figures = {}
+    by_run = {(o.actuators, o.scenario, o.label): o for o in outcomes}
     for act in actuators:
         for sname in ("15°", "55°"):
             runs = {c: all_runs[(act, sname, c)] for c in ctrls}
-            outcomes = {c: recovery_outcome(r) for c, r in runs.items()}
-            marks = {c: (o.t, o.kind) for c, o in outcomes.items()
+            ends = {c: by_run[(act, sname, c)].outcome for c in ctrls}
+            marks = {c: (o.t, o.kind) for c, o in ends.items()
                      if o.kind in ("saturated and falling", "falling")}
             figures[f"Comparison {sname} {act}"] = plot_response(
                 runs, title=f"5.4: {sname} → 0, {act} actuators", marks=marks)
@@ -1022,19 +1130,19 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
     lines, pid_55 = [], {}
     for cname in ("PID (APSO gains)", "PID (APSO gains), quadctl variant"):
         for act in actuators:
-            r = all_runs[(act, "55°", cname)]
-            status = _status(r, stepinfo(r))
-            if cname == "PID (APSO gains)":
+            r, o = all_runs[(act, "55°", cname)], by_run[(act, "55°", cname)]
+            status = str(o.outcome)
+            if not o.variant:
                 pid_55[act] = status
-            who = "reading used" if cname == "PID (APSO gains)" else "quadctl variant"
-            if r.diverged:
+            who = "quadctl variant" if o.variant else "reading used"
+            if o.diverged:
                 lines.append(f"- {act}, {who}: **{status}**.")
                 continue
             ang = float(np.max(np.abs(np.rad2deg(r.x[-1, angles]))))
             band = {"recovers": "every channel settles in its 2 % band",
                     "settles outside the band": "at rest by the end, but outside its 2 % band",
                     "stable but off": "not diverged, but outside its 2 % band and still moving",
-                    }.get(_status_word(status).replace("-", " "),
+                    }.get(o.outcome.kind,
                           "the altitude is below its band and still falling at the end")
             lines.append(f"- {act}, {who}: **{status}** ({band}); at {r.t[-1]:.0f} s the "
                          f"largest angle error is {ang:.3g}° and the altitude error "
@@ -1051,8 +1159,8 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
                              title="5.4 Comparison: PID vs backstepping vs sliding mode",
                              content=tuple(content),
                              tables={"comparison": table, "comparison variants": table_var},
-                             figures=figures, findings={"pid_55": pid_55}, runs=all_runs,
-                             pid_55=pid_55)
+                             figures=figures, findings={"pid_55": pid_55},
+                             records=tuple(outcomes), runs=all_runs, pid_55=pid_55)
 
 
 # ----------------------------------------------------------------------------
@@ -1151,6 +1259,33 @@ def _merged(sections, attr):
     return out
 
 
+def _distance_table(entries) -> Table:
+    """Table ``"distance to the thesis"``: every :class:`~quadctl.thesis.records.ChannelEntry`."""
+    rows = [[d.table, d.channel, d.column, ROW_NAME[d.metric], d.thesis,
+             _shown(d.ours.cell(), d.metric, d.channel),
+             _shown(d.tuned.cell(), d.metric, d.channel) if d.tuned is not None else "—",
+             round(d.distance, 3)] for d in entries]
+    return Table(["table", "channel", "column", "metric", "thesis", "thesis gains, quadctl",
+                  "quadctl-tuned", "distance"], rows, title="Distance to the thesis",
+                 caption="distance = |ours - thesis| / max(|ours|, |thesis|, floor) for the "
+                         "thesis's gains on quadctl's model, floors 0.05 s and 1 %; a "
+                         "steady-state error within 0.1° / 1 cm counts as the thesis's "
+                         "≈ 0 (0: identical, 1: unstable, missing or opposite).")
+
+
+def _distance_summary_table(summary) -> Table:
+    """Table ``"distance summary"`` from :class:`~quadctl.thesis.records.TableDistance` records."""
+    rows = []
+    for d in summary:
+        w = d.worst
+        gap = (f"largest gap: {ROW_NAME[w.metric].lower()} of '{w.column}', thesis "
+               f"{_fmt(w.thesis)} vs {_fmt(w.ours.cell())}. ")
+        rows.append([f"Table {d.table}", _title(d.channel), round(d.mean, 3), round(d.max, 3),
+                     gap + d.why])
+    return Table(["table", "channel", "mean distance", "max distance", "why they differ"], rows,
+                 title="Distance summary")
+
+
 def section_distance(sections) -> Section:
     """How far every published number is from ours, from the sections' distance rows.
 
@@ -1171,38 +1306,25 @@ def section_distance(sections) -> Section:
     >>> len(s.tables["distance summary"].rows)
     0
     """
-    drows = [d for s in sections for d in s.distance_rows]
+    drows = [d if isinstance(d, ChannelEntry) else ChannelEntry.from_mapping(d)
+             for s in sections for d in s.distance_rows]
     found = _merged(sections, "findings")
     pid_reading = found.get("pid_reading") or REPRODUCTION["pid"].law_options()
     pid_text = ", ".join(f"{k}={v}" for k, v in pid_reading.items())
     bs_text = found.get("backstepping_reading", REPRODUCTION["backstepping"].label)
     smc_text = found.get("smc_reading", REPRODUCTION["smc"].label)
-    rows, per_table, worst = [], {}, {}
+    per_table, worst = {}, {}
     for d in drows:
-        dist = distance(d["ours"], d["thesis"], d["metric"], d["channel"])
-        per_table.setdefault(d["table"], []).append(dist)
-        if dist > worst.get(d["table"], (-1,))[0]:
-            worst[d["table"]] = (dist, d)
-        rows.append([d["table"], d["channel"], d["column"], ROW_NAME[d["metric"]],
-                     d["thesis"], _shown(d["ours"], d["metric"], d["channel"]),
-                     _shown(d["tuned"], d["metric"], d["channel"]) if d["tuned"] is not None
-                     else "—", round(dist, 3)])
-    t = Table(["table", "channel", "column", "metric", "thesis", "thesis gains, quadctl",
-               "quadctl-tuned", "distance"], rows, title="Distance to the thesis",
-              caption="distance = |ours - thesis| / max(|ours|, |thesis|, floor) for the "
-                      "thesis's gains on quadctl's model, floors 0.05 s and 1 %; a "
-                      "steady-state error within 0.1° / 1 cm counts as the thesis's "
-                      "≈ 0 (0: identical, 1: unstable, missing or opposite).")
-    summ = []
-    for tab, ds in per_table.items():
-        sec = CHANNEL_TABLES[tab][0]
-        _, d = worst[tab]
-        gap = (f"largest gap: {ROW_NAME[d['metric']].lower()} of '{d['column']}', thesis "
-               f"{_fmt(d['thesis'])} vs {_fmt(d['ours'])}. ")
-        summ.append([f"Table {tab}", _title(CHANNEL_TABLES[tab][1]), round(float(np.mean(ds)), 3),
-                     round(float(np.max(ds)), 3), gap + WHY[sec]])
-    s = Table(["table", "channel", "mean distance", "max distance", "why they differ"], summ,
-              title="Distance summary")
+        dist = d.distance
+        per_table.setdefault(d.table, []).append(dist)
+        if dist > worst.get(d.table, (-1,))[0]:
+            worst[d.table] = (dist, d)
+    summary = tuple(TableDistance(tab, CHANNEL_TABLES[tab][1], float(np.mean(ds)),
+                                  float(np.max(ds)), worst[tab][1],
+                                  WHY[CHANNEL_TABLES[tab][0]])
+                    for tab, ds in per_table.items())
+    t = _distance_table(drows)
+    s = _distance_summary_table(summary)
     reading = (f"PID: negative feedback e = r - y on all four loops (the thesis's y - r is "
                f"positive feedback for the angles and for z up), reading {pid_text}, "
                "ideal actuators. SMC: errors e = y_d - y on all four channels (the thesis's "
@@ -1215,22 +1337,27 @@ def section_distance(sections) -> Section:
                _tab("distance to the thesis"))
     return Section(key="distance", title="Distance to the thesis", content=content,
                    tables={"distance to the thesis": t, "distance summary": s},
-                   findings={"mean_distance": {k: float(np.mean(v)) for k, v in
-                                               per_table.items()}})
+                   findings={"mean_distance": {d.table: d.mean for d in summary}},
+                   records=summary)
 
 
-def _num(cell):
-    try:
-        return float(cell)
-    except (TypeError, ValueError):
-        return None
+def _records(sections, kind):
+    """Every record of one type over the sections, in their order."""
+    return [r for s in sections for r in getattr(s, "records", ()) if isinstance(r, kind)]
+
+
+def _entries(sections):
+    """Every :class:`~quadctl.thesis.records.ChannelEntry` over the sections."""
+    return [d for s in sections for d in getattr(s, "distance_rows", ())
+            if isinstance(d, ChannelEntry)]
 
 
 def section_findings(sections) -> FindingsSection:
-    """The claims the reproduction establishes, each derived from a table of the sections.
+    """The claims the reproduction establishes, each derived from the sections' records.
 
-    Table ``"findings"`` lists them (id, claim, value); a claim whose tables
-    are missing (a section failed) is left out.
+    Table ``"findings"`` lists them (id, claim, value); a claim whose records
+    are missing (a section failed) is left out.  Only records are read
+    (:mod:`quadctl.thesis.records`), never a rendered table.
 
     Parameters
     ----------
@@ -1239,50 +1366,49 @@ def section_findings(sections) -> FindingsSection:
     Returns
     -------
     FindingsSection
+        Its records are :class:`~quadctl.thesis.records.Finding` s.
 
     Examples
     --------
     >>> section_findings([]).claims
     {}
     """
-    rows = []
-    T = _merged(sections, "tables")
-    if "pid costs" in T:
-        thesis = [(r[0], r[1]) for r in T["pid costs"].cells if r[0].startswith("thesis")]
-        best = min(thesis, key=lambda kv: _num(kv[1]))[0]
-        rows.append(["pid_lowest_cost", f"Of the thesis's three PID gain sets, {best!r} has the "
-                     "lowest eq 5.1 cost on the 15° scenario.", best])
+    found = []
+    costs = [c for c in _records(sections, GainSetCost) if c.source == "thesis"]
+    if costs:
+        best = min(costs, key=lambda c: c.cost).label
+        found.append(Finding("pid_lowest_cost", f"Of the thesis's three PID gain sets, {best!r} "
+                             "has the lowest eq 5.1 cost on the 15° scenario.", best))
+    entries = _entries(sections)
     for key, tabs in (("backstepping", ("5.6", "5.7", "5.8", "5.9")),
                       ("smc", ("5.11", "5.12", "5.13", "5.14"))):
-        if all(f"table {t}" in T for t in tabs):
-            free = []
-            for t in tabs:
-                ch = CHANNEL_TABLES[t][1]
-                row = next(r for r in T[f"table {t}"].rows if r[0] == ROW_NAME["Overshoot"])
-                v = _num(row[2])
-                if v is not None and v < OVERSHOOT_FREE:
-                    free.append(ch)
-            rows.append([f"{key}_overshoot_free",
-                         f"{key}: with the thesis's gains, the channels without overshoot "
-                         f"(< {OVERSHOOT_FREE:g} %) on the 15° scenario are "
-                         f"{', '.join(free) if free else 'none'} (the thesis reports none in "
-                         "every channel).", " ".join(free) or "none"])
-    if "comparison" in T:
-        for r in T["comparison"].cells:
-            act, sname, cname, status = r[:4]
-            if sname == "55°":
-                rows.append([f"55deg_{slug(cname)}_{slug(act)}",
-                             f"55° ({act}): {cname}: {status}.", _status_word(status)])
-    if "pid mass uncertainty" in T:
-        bad = [f"{r[0]} {r[1]}" for r in T["pid mass uncertainty"].cells if r[2] == "unstable"]
-        rows.append(["pid_mass_unstable", "PID gain sets unstable with a 600 or 550 g plant: "
-                     + (", ".join(bad) if bad else "none") + ".", "; ".join(bad) or "none"])
-    claims = {r[0]: r[2] for r in rows}
+        over = {e.table: e for e in entries if e.table in tabs and e.metric == "Overshoot"}
+        if all(t in over for t in tabs):
+            free = [CHANNEL_TABLES[t][1] for t in tabs
+                    if over[t].ours.number is not None and over[t].ours.number < OVERSHOOT_FREE]
+            found.append(Finding(
+                f"{key}_overshoot_free",
+                f"{key}: with the thesis's gains, the channels without overshoot "
+                f"(< {OVERSHOOT_FREE:g} %) on the 15° scenario are "
+                f"{', '.join(free) if free else 'none'} (the thesis reports none in "
+                "every channel).", " ".join(free) or "none"))
+    for o in _records(sections, RunOutcome):
+        if o.actuators is not None and not o.variant and o.tilt == 55 and o.mass is None:
+            found.append(Finding(f"55deg_{slug(o.label)}_{slug(o.actuators)}",
+                                 f"55° ({o.actuators}): {o.label}: {o.outcome}.",
+                                 o.outcome.kind.replace(" ", "-")))
+    mass = _records(sections, MassRun)
+    if mass:
+        bad = [f"{r.label} {r.mass_label}" for r in mass if r.diverged]
+        found.append(Finding("pid_mass_unstable", "PID gain sets unstable with a 600 or 550 g "
+                             "plant: " + (", ".join(bad) if bad else "none") + ".",
+                             "; ".join(bad) or "none"))
+    claims = {f.id: f.value for f in found}
     return FindingsSection(key="findings", title="Findings by id",
                            content=(_text("The report's first section judges each claim of "
                                           "the thesis; the same findings by id, for scripts: "
                                           "`tables/findings.csv`."),),
-                           tables={"findings": Table(["id", "claim", "value"], rows,
+                           tables={"findings": Table(["id", "claim", "value"],
+                                                     [[f.id, f.claim, f.value] for f in found],
                                                      title="Findings")},
-                           findings={"claims": claims}, claims=claims)
-
+                           findings={"claims": claims}, claims=claims, records=tuple(found))
