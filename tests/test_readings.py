@@ -127,8 +127,40 @@ def test_disturbance_sizes_agree_with_what_the_thesis_states():
     assert stepinfo(r)["phi"].SettlingTime < rd.ROLL_PULSE_AT
 
 
+def _ranked(scores):
+    return [(s.reading, s.distance, s.settling, s.rise, s.overshoot, s.peak_command,
+             repr(s.entries)) for s in scores]
+
+
+def test_the_ranking_is_the_same_wherever_the_readings_are_scored():
+    """In other processes (the study's pool of workers), through a map-like callable or
+    here one after the other: the same scores, bit for bit, in the same order."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    here = _ranked(rd.rank_readings("backstepping"))
+    with ProcessPoolExecutor(2) as pool:
+        assert _ranked(rd.rank_readings("backstepping", workers=pool)) == here
+    assert _ranked(rd.rank_readings("backstepping", workers=map)) == here
+
+
+def test_pid_gain_sets_batched_as_three_runs():
+    """The reading study runs Table 5.5's three gain sets in one batch: the same
+    numbers as one simulation per gain set."""
+    r = rd.REPRODUCTION["pid"]
+    s = rd.score_reading(r)
+    runs = {col: simulate(r.model(), r.controller(p), r.scenario())
+            for col, p in rd.PID_COLUMNS.items()}
+    for e in s.entries:
+        v = stepinfo(runs[e["column"]])[e["channel"]]
+        assert not v.unstable and repr(e["ours"]) == repr(float(getattr(v, e["metric"]))), e
+
+
 def test_reading_validation():
     with pytest.raises(ValueError, match="law"):
         rd.readings("lqr")
     with pytest.raises(ValueError, match="law"):
         rd.Reading("lqr", ())
+    with pytest.raises(ValueError, match="law"):
+        rd.rank_readings("lqr")
+    with pytest.raises(TypeError, match="smc must be a Reading of the smc law"):
+        rd.estimate_disturbances(smc=rd.AS_PRINTED["pid"])

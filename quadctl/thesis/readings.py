@@ -48,6 +48,7 @@ Examples
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -56,7 +57,7 @@ import numpy as np
 
 from ..channels import channel as _channel
 from ..model import QuadrotorModel
-from ..simulation import simulate
+from ..simulation import simulate, simulate_batch
 from ..stepresponse import stepinfo
 from ..tables import Table
 from .published import CHANNEL_TABLES
@@ -464,6 +465,10 @@ def _value(info, metric):
 def score_reading(reading: Reading, **disturbances) -> ReadingScore:
     """Simulate the thesis's scenario(s) of a law under one reading and score it.
 
+    The PID's three gain sets of Table 5.5 share the reading's closed loop:
+    they run as one batch (:func:`~quadctl.simulate_batch`, the same numbers
+    as three :func:`~quadctl.simulate` calls).
+
     Parameters
     ----------
     reading : Reading
@@ -483,8 +488,10 @@ def score_reading(reading: Reading, **disturbances) -> ReadingScore:
     model = reading.model()
     sc = reading.scenario(**disturbances)
     if reading.law == "pid":
-        runs = {col: simulate(model, reading.controller(p), sc, label=col)
-                for col, p in PID_COLUMNS.items()}
+        cols = list(PID_COLUMNS)
+        gains = [reading.controller(PID_COLUMNS[c]).gains for c in cols]
+        runs = dict(zip(cols, simulate_batch(model, reading.controller(), sc, gains=gains,
+                                             labels=cols, workers=1)))
     else:
         col = next(iter(next(v for v in CHANNEL_TABLES.values() if v[0] == reading.law)[2]))
         runs = {col: simulate(model, reading.controller(), sc, label=col)}
@@ -498,8 +505,42 @@ def score_reading(reading: Reading, **disturbances) -> ReadingScore:
                         entries, peak)
 
 
-def rank_readings(law: str, *, quick: bool = False, progress=None) -> tuple:
+def _kept(law):
+    """The readings of a law the study goes on with: scored in the study's own process."""
+    return {AS_PRINTED[law], QUADCTL_VARIANTS[law], REPRODUCTION[law]}
+
+
+def _score_all(rs, law, workers):
+    """:func:`score_reading` of every reading, in order, the others than :func:`_kept`
+    scored where ``workers`` says while this process scores those."""
+    if workers is None:
+        return [score_reading(r) for r in rs]
+    from ..campaigns.workers import run_tasks
+
+    keep = _kept(law)
+    remote = [r for r in rs if r not in keep]
+    if hasattr(workers, "submit"):  # an executor or a Dask client: under way meanwhile
+        futures = [workers.submit(score_reading, r) for r in remote]
+        try:
+            got = {r: score_reading(r) for r in rs if r in keep}
+            got.update(zip(remote, [f.result() for f in futures]))
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+    else:
+        got = {r: score_reading(r) for r in rs if r in keep}
+        got.update(zip(remote, run_tasks(score_reading, [(r,) for r in remote], workers)))
+    return [got[r] for r in rs]
+
+
+def rank_readings(law: str, *, quick: bool = False, progress=None, workers=None) -> tuple:
     """Score every reading of a law; best (smallest mean distance) first.
+
+    Every reading is its own closed loop (a law of another structure), so
+    scoring them is building their loops: with ``workers`` they are built
+    and scored in other processes at the same time.  The ranking is the
+    same wherever the readings are scored.
 
     Parameters
     ----------
@@ -508,6 +549,14 @@ def rank_readings(law: str, *, quick: bool = False, progress=None) -> tuple:
         See :func:`readings`.
     progress : quadctl._progress.Progress, optional
         Gets one line per law.
+    workers : executor, pool, Dask client or map-like callable, optional
+        Where to score the readings, as ``workers`` of
+        :func:`quadctl.campaigns.workers.run_tasks` (for instance a
+        ``concurrent.futures.ProcessPoolExecutor``).  The law as printed,
+        :data:`QUADCTL_VARIANTS` and :data:`REPRODUCTION` are scored in this
+        process all the same (the study goes on with their loops), while the
+        others are under way in ``workers`` when it takes ``submit``.
+        ``None``: every reading here, one after the other.
 
     Returns
     -------
@@ -519,7 +568,9 @@ def rank_readings(law: str, *, quick: bool = False, progress=None) -> tuple:
     >>> best.reading.label                                  # doctest: +SKIP
     'level=voltage, z5=wrench'
     """
-    scores = [score_reading(r) for r in readings(law, quick=quick)]
+    if law not in LAWS:
+        raise ValueError(f"law must be one of {LAWS}, got {law!r}")
+    scores = _score_all(readings(law, quick=quick), law, workers)
     scores.sort(key=lambda s: (s.distance if math.isfinite(s.distance) else math.inf))
     if progress is not None:
         progress.write(f"{law} readings: best {scores[0].reading.label} "
@@ -677,12 +728,26 @@ def estimate_disturbances(smc: Reading | None = None,
     """
     smc = smc or AS_PRINTED["smc"]
     bs = backstepping or AS_PRINTED["backstepping"]
-    roll, z = _channel("roll").state, _channel("altitude").state
+    for name, r, law in (("smc", smc, "smc"), ("backstepping", bs, "backstepping")):
+        if not isinstance(r, Reading) or r.law != law:
+            raise TypeError(f"{name} must be a Reading of the {law} law, got {r!r}")
+    return DisturbanceEstimate(_roll_torque_bound(smc), -_z_force(bs))
+
+
+@functools.lru_cache(maxsize=8)
+def _roll_torque_bound(smc: Reading) -> float:
+    """Table 5.11's roll settles at 2.69 s although the roll pulse comes at 7 s: the
+    largest pulse [N m] that never takes it out of its band again (a bisection of
+    14 runs; kept per reading, so a second estimate with the same reading runs none)."""
+    roll = _channel("roll").state
+    return _bisect(lambda a: _settling(smc, roll, roll_torque=a) < ROLL_PULSE_AT, 0.0, 0.01)
+
+
+@functools.lru_cache(maxsize=8)
+def _z_force(bs: Reading) -> float:
+    """The downward altitude pulse [N] that makes backstepping re-enter its band at
+    Table 5.9's 7.42 s (a bisection of 14 runs, kept per reading)."""
+    z = _channel("altitude").state
     t_z_bs = CHANNEL_TABLES["5.9"][2]["Backstepping"]["SettlingTime"]
-    # Table 5.11's roll settles at 2.69 s although the roll pulse comes at 7 s:
-    # the pulse never took it out of its band again
-    roll_max = _bisect(lambda a: _settling(smc, roll, roll_torque=a) < ROLL_PULSE_AT, 0.0, 0.01)
-    # the altitude pulse that makes backstepping re-enter its band at Table 5.9's time
-    fz = _bisect(lambda f: _settling(bs, z, z_force=-f) <= t_z_bs, 0.0, 2.0)
-    return DisturbanceEstimate(roll_max, -fz)
+    return _bisect(lambda f: _settling(bs, z, z_force=-f) <= t_z_bs, 0.0, 2.0)
 
