@@ -278,18 +278,19 @@ def render_html(markdown_text: str, base=None, *, title: str = REPORT_TITLE) -> 
     """
     from markdown_it import MarkdownIt
 
+    body = MarkdownIt("commonmark", {"html": False}).enable("table").render(markdown_text)
     if base is not None:
+        # the figures go in after rendering: Markdown never parses the images' bytes
         base = Path(base)
 
         def inline(m):
-            path = base / m.group(2)
+            path = base / html.unescape(m.group(1))
             if not path.is_file():
                 return m.group(0)
             data = base64.b64encode(path.read_bytes()).decode()
-            return f"![{m.group(1)}](data:image/png;base64,{data})"
+            return f'<img src="data:image/png;base64,{data}"'
 
-        markdown_text = re.sub(r"!\[([^\]]*)\]\((figures/[^)\s]+\.png)\)", inline, markdown_text)
-    body = MarkdownIt("commonmark", {"html": False}).enable("table").render(markdown_text)
+        body = re.sub(r'<img src="(figures/[^"\s]+\.png)"', inline, body)
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
             f"</title><style>{_STYLE}</style></head><body>{body}</body></html>")
 
