@@ -517,7 +517,8 @@ def _parser():
                    help="replace an earlier report in --out (its tables and figures are "
                         "removed first)")
     r.add_argument("--quick", action="store_true", help="coarser tuning budget (CI: < 1 min)")
-    r.add_argument("--jobs", **_JOBS)
+    r.add_argument("--jobs", **{**_JOBS, "help": "threads for batch simulations, and processes "
+                                               "of the reading studies (default: all cores)"})
     r.add_argument("--seed", type=_integer(0), default=2019, help="seed of the PSO/APSO tunings")
     r.add_argument("--quiet", **_QUIET)
 

@@ -34,9 +34,12 @@ from __future__ import annotations
 
 import base64
 import html
+import os
 import re
+import signal
 import time
 import traceback
+from concurrent.futures import ProcessPoolExecutor
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -520,7 +523,10 @@ def reproduce(out="reproduction", quick: bool = False, jobs: int | None = None,
     quick : bool
         Small tuning budgets (for CI; under a minute).
     jobs : int, optional
-        Threads for batch simulations (default: all cores).
+        Threads for batch simulations, and processes the reading studies of
+        sections 5.1-5.3 score their readings in (each reading is a closed
+        loop of its own to build; default: all cores; 1: everything in this
+        process).
     progress : bool
         Print progress to stderr.
     seed : int
@@ -576,40 +582,48 @@ def reproduce(out="reproduction", quick: bool = False, jobs: int | None = None,
                 out[s.key] = s.reading.law_options()
         return out
 
-    steps = (("5.1 PID", lambda: section_pid(cfg, progress=log)),
-             ("5.2 backstepping", lambda: section_backstepping(cfg, progress=log)),
-             ("5.3 sliding mode", lambda: section_smc(cfg, progress=log)),
+    pool = _ReadingPool(cfg)
+    steps = (("5.1 PID", lambda: section_pid(cfg, progress=log, workers=pool.get())),
+             ("5.2 backstepping",
+              lambda: section_backstepping(cfg, progress=log, workers=pool.get())),
+             ("5.3 sliding mode", lambda: section_smc(cfg, progress=log, workers=pool.get())),
              ("5.4 comparison",
               lambda: section_comparison(cfg, readings=readings(), progress=log)),
              ("beyond the thesis", lambda: section_beyond(cfg, readings=readings(), progress=log)),
              ("embedded cost", lambda: section_embedded(cfg, readings=readings(), progress=log)))
-    for i, (name, run) in enumerate(steps):
-        t0 = time.perf_counter()
-        log.write(f"section {name}")
-        try:
-            s = run()
-            stopped = _interrupted_tunings(s)
-            if stopped:  # a tuning that returned its best so far: Ctrl-C, not a result
-                raise _Stopped(stopped)
-        except KeyboardInterrupt as exc:
-            what = getattr(exc, "what", "") or (str(exc) if isinstance(exc, _Stopped) else "")
-            interrupted = name + (f", during the {what}" if what else "")
-            if getattr(exc, "tuning", None) is not None:
-                cut_tuning = {getattr(exc, "key", what or name): exc.tuning}
-            elif isinstance(exc, _Stopped):
-                cut_tuning = exc.tunings
-            not_run = [n for n, _ in steps[i + 1:]]
+    try:
+        for i, (name, run) in enumerate(steps):
+            if i == _LAST_READING_STEP + 1:
+                pool.close()  # the reading studies are done: release the worker processes
+            t0 = time.perf_counter()
+            log.write(f"section {name}")
+            try:
+                s = run()
+                stopped = _interrupted_tunings(s)
+                if stopped:  # a tuning that returned its best so far: Ctrl-C, not a result
+                    raise _Stopped(stopped)
+            except KeyboardInterrupt as exc:
+                what = (getattr(exc, "what", "")
+                        or (str(exc) if isinstance(exc, _Stopped) else ""))
+                interrupted = name + (f", during the {what}" if what else "")
+                if getattr(exc, "tuning", None) is not None:
+                    cut_tuning = {getattr(exc, "key", what or name): exc.tuning}
+                elif isinstance(exc, _Stopped):
+                    cut_tuning = exc.tunings
+                not_run = [n for n, _ in steps[i + 1:]]
+                timings[name] = time.perf_counter() - t0
+                log.write(f"interrupted in {interrupted}: writing the report of the sections "
+                          "done so far")
+                break
+            except Exception as exc:  # a failing section must not abort the report
+                errors.append((name, f"{type(exc).__name__}: {exc}"))
+                log.write(f"section {name} failed: {exc}\n{traceback.format_exc()}")
+            else:
+                sections.append(s)
+                paths.update(write_section(s, out))
             timings[name] = time.perf_counter() - t0
-            log.write(f"interrupted in {interrupted}: writing the report of the sections done "
-                      "so far")
-            break
-        except Exception as exc:  # a failing section must not abort the report
-            errors.append((name, f"{type(exc).__name__}: {exc}"))
-            log.write(f"section {name} failed: {exc}\n{traceback.format_exc()}")
-        else:
-            sections.append(s)
-            paths.update(write_section(s, out))
-        timings[name] = time.perf_counter() - t0
+    finally:
+        pool.close()
     for name, derive in (("distance", section_distance), ("findings", section_findings)):
         try:
             s = derive(sections)
@@ -624,6 +638,41 @@ def reproduce(out="reproduction", quick: bool = False, jobs: int | None = None,
     log.write(f"report written to {out / 'report.md'}"
               + (" (INTERRUPTED)" if interrupted else ""))
     return study
+
+
+_LAST_READING_STEP = 2
+"""Index in :func:`reproduce`'s steps of the last section with a reading study (5.3)."""
+
+
+def _ignore_ctrl_c():
+    """Initializer of the reading processes: Ctrl-C is the study's to handle (it
+    cancels what is queued), not each worker's."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class _ReadingPool:
+    """The processes the reading studies of sections 5.1-5.3 score their readings in.
+
+    Started on first use with as many processes as ``config.jobs`` (default:
+    every core); none for one.  Each reading is a closed loop of its own
+    structure, built on a core of its own.
+    """
+
+    def __init__(self, config: StudyConfig):
+        self._n = config.jobs or os.cpu_count() or 1
+        self._pool = None
+
+    def get(self):
+        """The executor, or None when the study runs on one core."""
+        if self._pool is None and self._n > 1:
+            self._pool = ProcessPoolExecutor(max_workers=self._n, initializer=_ignore_ctrl_c)
+        return self._pool
+
+    def close(self):
+        """Stop the processes (queued readings are cancelled, running ones finish)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
 
 
 class _Stopped(KeyboardInterrupt):

@@ -169,7 +169,8 @@ class StudyConfig:
     seed : int
         Seed of every tuning (PSO, APSO).
     jobs : int or None
-        Threads for batch simulations.
+        Threads for batch simulations (and, in :func:`~quadctl.thesis.report.reproduce`,
+        processes of the reading studies).
     pid_budget, law_budget : tuple of int
         ``(popsize, maxiter)`` of the PID tunings and of the SMC/backstepping tunings.
 
@@ -562,7 +563,8 @@ def _rotor_table(demands, t_final) -> Table:
                 "the ideal-actuator run's wrench needs (inverse mixer), 15° scenario.")
 
 
-def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSection:
+def section_pid(config: StudyConfig | None = None, *, progress=None,
+                workers=None) -> PIDSection:
     """Section 5.1: the thesis's three PID gain sets, quadctl's PSO/APSO tunings,
     the mass uncertainty, and eqs 4.7-4.10 as printed.
 
@@ -572,6 +574,9 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
         Budgets and seed (default: the full study).
     progress : bool or quadctl._progress.Progress, optional
         Progress messages on stderr (default: none).
+    workers : executor, pool or Dask client, optional
+        Where the reading study scores the readings
+        (:func:`~quadctl.thesis.readings.rank_readings`; default: here).
 
     Returns
     -------
@@ -591,7 +596,7 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
     sc = study_scenario(15)
     tables, figures, findings, drows = {}, {}, {}, []
     # 1. which reading of the thesis's PID reproduces Tables 5.1-5.4 best
-    scores = rank_readings("pid", quick=cfg.quick, progress=log)
+    scores = rank_readings("pid", quick=cfg.quick, progress=log, workers=workers)
     used = chosen("pid", scores)
     opts = used.reading.law_options()
     best = opts["gravity"]
@@ -736,10 +741,13 @@ def section_pid(config: StudyConfig | None = None, *, progress=None) -> PIDSecti
                (("T&E", "trial_and_error"), ("PSO", "pso"), ("APSO", "apso"))},
             "quadctl PSO": tuned["pso"].controller, "quadctl APSO": tuned["apso"].controller,
             "quadctl APSO, limited rotors": tuned["apso_limited"].controller}
+    # the ideal-actuator runs of these gain sets are the runs above (same model, law, scenario)
+    ideal = {**{f"thesis {PID_WORDS[k]}": r for k, r in thesis_runs.items()},
+             **{f"quadctl {PID_WORDS[k]}": r for k, r in ours.items()}}
     rotor_records = []
     for lab, ctrl in sets.items():
         src = "quadctl" if lab.startswith("quadctl") else "thesis"
-        r_ideal = simulate(model, ctrl, sc, label=lab)
+        r_ideal = ideal[lab] if lab in ideal else simulate(model, ctrl, sc, label=lab)
         r_lim = simulate(lim_model, ctrl, sc, label=lab)
         inf = stepinfo(r_lim)
         rotor_records.append(RotorDemand(
@@ -839,7 +847,7 @@ def _scenarios_table(outcomes, col) -> Table:
         approx_zero=(None, None, None, None, None, None, OVERSHOOT_ZERO))
 
 
-def _law_section(config, progress, key):
+def _law_section(config, progress, key, workers=None):
     cfg, log = config or StudyConfig(), Progress.of(progress, "quadctl reproduce")
     title, table_numbers, gain_table, uncertain, fig_numbers = _LAWS[key]
     scen_b = study_scenario(55)
@@ -851,7 +859,7 @@ def _law_section(config, progress, key):
 
     tables, figures, drows = {}, {}, []
     # which reading of the law reproduces its tables best
-    scores = rank_readings(key, progress=log)
+    scores = rank_readings(key, progress=log, workers=workers)
     used = chosen(key, scores)
     ctrl, model, scen_a = used.reading.controller(), used.reading.model(), used.reading.scenario()
     tables[f"{key} readings"] = ranking_table(key, scores)
@@ -929,13 +937,16 @@ def _law_section(config, progress, key):
                                 f"{key}_reading": used.reading.label})
 
 
-def section_backstepping(config: StudyConfig | None = None, *, progress=None) -> LawSection:
+def section_backstepping(config: StudyConfig | None = None, *, progress=None,
+                         workers=None) -> LawSection:
     """Section 5.2: the voltage-level backstepping law, with Table 5.10's gains and tuned.
 
     Parameters
     ----------
     config : StudyConfig, optional
     progress : bool or quadctl._progress.Progress, optional
+    workers : executor, pool or Dask client, optional
+        As :func:`section_pid`.
 
     Returns
     -------
@@ -947,16 +958,19 @@ def section_backstepping(config: StudyConfig | None = None, *, progress=None) ->
     >>> s = section_backstepping(StudyConfig.make(quick=True))   # doctest: +SKIP
     >>> print(s.tables["table 5.6"].to_markdown())               # doctest: +SKIP
     """
-    return _law_section(config, progress, "backstepping")
+    return _law_section(config, progress, "backstepping", workers)
 
 
-def section_smc(config: StudyConfig | None = None, *, progress=None) -> LawSection:
+def section_smc(config: StudyConfig | None = None, *, progress=None,
+                workers=None) -> LawSection:
     """Section 5.3: the sliding-mode law, with Table 5.15's gains and tuned.
 
     Parameters
     ----------
     config : StudyConfig, optional
     progress : bool or quadctl._progress.Progress, optional
+    workers : executor, pool or Dask client, optional
+        As :func:`section_pid`.
 
     Returns
     -------
@@ -968,7 +982,7 @@ def section_smc(config: StudyConfig | None = None, *, progress=None) -> LawSecti
     >>> s = section_smc(StudyConfig.make(quick=True))   # doctest: +SKIP
     >>> s.tuning.gains                                  # doctest: +SKIP
     """
-    return _law_section(config, progress, "smc")
+    return _law_section(config, progress, "smc", workers)
 
 
 def _disturbance_table():
