@@ -120,6 +120,33 @@ def test_beyond_the_thesis_section(report):
         assert (report / "figures" / f"{name}.png").exists()
 
 
+def test_beyond_region_is_the_campaigns_region_of_attraction():
+    """The beyond section's region of attraction (one batch per law, its plant's numbers
+    compiled in) recovers and diverges exactly where quadctl.campaigns'
+    region_of_attraction (the campaign loop) does."""
+    from quadctl import PID, QuadrotorModel, QuadrotorParams, SlidingMode
+    from quadctl.campaigns import region_of_attraction
+    from quadctl.thesis import beyond
+    from quadctl.thesis.readings import REPRODUCTION
+    from quadctl.thesis.scenarios import REALISTIC_OMEGA_MAX, study_scenario
+
+    limited = QuadrotorParams(omega_max=REALISTIC_OMEGA_MAX)
+    grid = {"PID, limited": (QuadrotorModel(), PID.preset("apso", **REPRODUCTION["pid"]
+                                                          .law_options()), limited),
+            "Sliding mode, limited, saturation-aware": (
+                QuadrotorModel(limited), SlidingMode(error_units="deg", saturation="priority"))}
+    angles = beyond.BUDGETS["quick"].roa_angles
+    template = study_scenario(0.0, name="level, z 3 -> 4 m")
+    ours = beyond._region(grid, angles, template, None)
+    theirs = region_of_attraction(grid, roll=angles, pitch=angles, scenario=template,
+                                  rotor=False)
+    for lab in grid:
+        assert (ours.recovered[lab] == theirs.recovered[lab]).all(), lab
+        assert (ours.diverged[lab] == theirs.diverged[lab]).all(), lab
+        assert ours.largest_tilt(lab) == theirs.largest_tilt(lab)
+    assert not ours.recovered["PID, limited"].all()     # the grid has both outcomes
+
+
 def test_report_leads_with_the_findings(report):
     """report.md's first section judges the thesis's claims, on one screen, and every
     status of a run that does not recover names what it does instead."""

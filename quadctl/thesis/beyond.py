@@ -38,12 +38,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..campaigns import Uniform, montecarlo, region_of_attraction, robust_tune
+from ..campaigns import RegionOfAttraction, Uniform, montecarlo, robust_tune
+from ..channels import ATTITUDE_ALTITUDE, channel
 from ..controllers.backstepping import Backstepping
 from ..controllers.pid import PID
 from ..controllers.smc import SlidingMode
 from ..model import QuadrotorModel
 from ..params import QuadrotorParams
+from ..simulation import evaluate_cost
 from ..tables import Table
 from .scenarios import REALISTIC_OMEGA_MAX, study_scenario
 from .study import Block, Section, StudyConfig, _reading_options
@@ -216,8 +218,7 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
         grid[f"{law}, limited"] = (_model(voltage), ctrl, limited)
         if sat is not None:  # the law knows its rotors' limits: they are its parameters
             grid[f"{law}, limited, saturation-aware"] = (_model(voltage, limited), sat)
-    roa = region_of_attraction(grid, roll=budget.roa_angles, pitch=budget.roa_angles,
-                               scenario=template, rotor=False, workers=jobs)
+    roa = _region(grid, budget.roa_angles, template, jobs)
     tilts = {lab: roa.largest_tilt(lab) for lab in roa.labels}
     log.write("beyond the thesis: largest recoverable tilt " + ", ".join(
         f"{lab} {_tilt(a)}°" for lab, a in tilts.items()))
@@ -297,6 +298,43 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
                          content=content, tables={"beyond the thesis": table},
                          figures=figures, findings=findings, campaigns=campaigns, roa=roa,
                          robust=robust)
+
+
+def _region(grid, angles, template, workers) -> RegionOfAttraction:
+    """:func:`~quadctl.campaigns.region_of_attraction` of the laws of ``grid`` over
+    the square grid of initial roll and pitch ``angles`` [deg], in one batch per law.
+
+    Every point of a law's grid runs on the same plant: only its initial state
+    differs, so the batch is the law's closed loop specialized to those numbers
+    (:func:`~quadctl.evaluate_cost` with ``specialize=True``, rolled in SIMD
+    lanes) instead of the campaign loop, which takes the plant parameters as
+    inputs.  A point recovers as in a campaign with the default tolerance
+    (:func:`~quadctl.campaigns.montecarlo`): the run does not diverge and
+    every channel (roll, pitch, yaw, altitude) ends within its settling band
+    of its reference, ``max(0.02 |change|, 0.01)`` (rad, m).
+    """
+    a = np.asarray(angles, dtype=float)
+    pitch, roll = np.meshgrid(np.radians(a), np.radians(a), indexing="ij")
+    chans = [channel(c).index for c in ATTITUDE_ALTITUDE]
+    rec, div, cost, sat = {}, {}, {}, {}
+    for lab, entry in grid.items():
+        model, ctrl, params = (*entry, None)[:3]
+        sc = template if params is None else template.replace(params=params)
+        X0 = np.tile(np.asarray(sc.initial_state(), dtype=float), (pitch.size, 1))
+        X0[:, channel("pitch").index] = pitch.ravel()
+        X0[:, channel("roll").index] = roll.ravel()
+        r = evaluate_cost(model, ctrl, sc, x0=X0, specialize=True, workers=workers)
+        y0 = X0[:, chans]
+        t_end = sc.n_steps * sc.dt
+        yf = np.array([float(sc.references[channel(c).state](t_end)) for c in ATTITUDE_ALTITUDE])
+        tol = np.maximum(0.02 * np.abs(yf - y0), 0.01)
+        ok = ~r.diverged & np.all(np.abs(yf - r.final_state[:, chans]) <= tol, axis=1)
+        rec[lab], div[lab] = ok.reshape(pitch.shape), r.diverged.reshape(pitch.shape)
+        cost[lab] = r.cost.reshape(pitch.shape)
+        sat[lab] = np.full(pitch.shape, np.nan)  # not measured (rotor statistics off)
+    return RegionOfAttraction(labels=tuple(grid), roll=a.copy(), pitch=a.copy(), others={},
+                              recovered=rec, diverged=div, cost=cost, saturated_fraction=sat,
+                              scenario=template.name)
 
 
 def _pyplot():
