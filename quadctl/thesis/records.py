@@ -34,6 +34,8 @@ import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..channels import channel as _channel
 from .published import CHANNEL_TABLES, METRIC_ROWS
 from .readings import distance as _distance
@@ -79,7 +81,9 @@ class Measure:
         has none (it never settles or rises) and when the run diverged.
     t_unstable : float or None
         Time [s] at which the run diverged (its simulation's finiteness
-        rule); None for a run that did not.
+        rule), if known; None for a run that did not.
+    unstable : bool
+        Whether the run diverged (true whenever ``t_unstable`` is given).
 
     Examples
     --------
@@ -92,12 +96,17 @@ class Measure:
 
     value: float = math.nan
     t_unstable: float | None = None
+    unstable: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "value", _real("Measure.value", self.value))
+        if not isinstance(self.unstable, (bool, np.bool_)):
+            raise TypeError(f"Measure.unstable must be a bool, got {self.unstable!r}")
         if self.t_unstable is not None:
             object.__setattr__(self, "t_unstable",
                                _real("Measure.t_unstable", self.t_unstable))
+        if self.unstable or self.t_unstable is not None:
+            object.__setattr__(self, "unstable", True)
             object.__setattr__(self, "value", math.nan)
 
     @classmethod
@@ -123,16 +132,11 @@ class Measure:
         if info is None:
             return cls()
         if info.unstable:
-            return cls(t_unstable=float(info.t_unstable))
+            return cls(t_unstable=info.t_unstable, unstable=True)
         v = float(getattr(info, metric))
         if metric == "SteadyStateError":
             v = abs(v) * _channel(channel).scale
         return cls(v)
-
-    @property
-    def unstable(self) -> bool:
-        """Whether the run diverged."""
-        return self.t_unstable is not None
 
     @property
     def number(self) -> float | None:
@@ -143,9 +147,10 @@ class Measure:
 
     def cell(self):
         """The value as a table shows it: the number (NaN shows "n/a"), or
-        ``"unstable (t = ... s)"``."""
+        ``"unstable (t = ... s)"`` (``"unstable"`` when the time is not known)."""
         if self.unstable:
-            return f"unstable (t = {self.t_unstable:.2f} s)"
+            return "unstable" if self.t_unstable is None else \
+                f"unstable (t = {self.t_unstable:.2f} s)"
         return self.value
 
 
@@ -412,6 +417,9 @@ class RunOutcome:
     def __post_init__(self):
         _choice("RunOutcome.law", self.law, LAW_KEYS)
         _choice("RunOutcome.gains", self.gains, SOURCES)
+        if not isinstance(getattr(self.outcome, "kind", None), str):
+            raise TypeError(f"RunOutcome.outcome must be an Outcome "
+                            f"(quadctl.thesis.findings), got {self.outcome!r}")
         for name in ("tilt", "cost", "saturated_fraction"):
             object.__setattr__(self, name, _real(f"RunOutcome.{name}", getattr(self, name)))
         if self.mass is not None:
