@@ -387,3 +387,21 @@ def test_summary_table_rejects_other_records():
     assert summary_table([c]).rows == (("x", "confirmed", "1"),)
     with pytest.raises(TypeError, match="Claim records"):
         summary_table([("x", True)])
+
+
+def test_records_name_a_bad_field():
+    with pytest.raises(ValueError, match="ChannelEntry.table must be one of"):
+        ChannelEntry("5.99", "phi", "Sliding mode", "RiseTime", 1.0, Measure(1.0))
+    with pytest.raises(TypeError, match="ChannelEntry.ours must be a Measure"):
+        ChannelEntry("5.11", "phi", "Sliding mode", "RiseTime", 1.05, 1.1)
+    with pytest.raises(TypeError, match="Measure.value must be a real number"):
+        Measure("1.0")
+    with pytest.raises(ValueError, match="MassRun.mass must be positive"):
+        MassRun("thesis APSO", "thesis", "apso", 0.0, 1.0, False, *[Measure(1.0)] * 4)
+    with pytest.raises(ValueError, match="RunOutcome.law must be one of"):
+        replace(_outcome("ideal", "15°", "PID (APSO gains)", FALLING), law="lqr")
+    with pytest.raises(TypeError, match="RunOutcome.outcome must be an Outcome"):
+        replace(_outcome("ideal", "15°", "PID (APSO gains)", FALLING), outcome="recovers")
+    assert ChannelEntry.from_mapping(dict(table="5.11", channel="phi", column="Sliding mode",
+                                          metric="RiseTime", thesis=1.05, ours=1.05)).distance \
+        == 0.0
