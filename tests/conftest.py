@@ -1,9 +1,121 @@
+"""Test tiers and the session's shared objects.
+
+Tiers (markers registered in pyproject.toml):
+
+* ``slow``: expensive numerics (a live solve_ivp comparison, a full-budget tuning);
+* ``e2e``: runs a subprocess (gallery examples, guide pages, analysis scripts,
+  the command line as a process);
+* ``study``: runs the chapter-5 study or the readings ranking.
+
+``python -m pytest -q`` runs the default tier: every test without one of those
+markers (the others are deselected, and the summary line counts them).
+``--full`` runs everything; an explicit ``-m EXPR`` replaces the default
+selection (``-m "slow or e2e or study"`` runs just the extra tiers).  A test
+named on the command line by its node id (``file.py::test``) runs whatever its
+tier.
+"""
+
 import os
 import tempfile
 
 import matplotlib
+import pytest
 
 matplotlib.use("Agg")
 
-# compiled closed loops go to a per-session cache unless the user set one
+# compiled closed loops go to one cache shared by the session (and by the
+# subprocesses it starts) unless the user set one
 os.environ.setdefault("QUADCTL_CACHE", os.path.join(tempfile.gettempdir(), "quadctl-test-cache"))
+
+EXTRA_TIERS = ("slow", "e2e", "study")
+"""Markers of the tests the default run deselects."""
+
+
+def pytest_addoption(parser):
+    parser.addoption("--full", action="store_true", default=False,
+                     help="run every tier: also the tests marked " + ", ".join(EXTRA_TIERS)
+                          + " (deselected by default)")
+
+
+def _named(config):
+    """Node ids given on the command line (``path::name``), as pytest spells them."""
+    out = set()
+    for arg in config.args:
+        path, sep, rest = arg.partition("::")
+        if not sep:
+            continue
+        try:
+            rel = (config.invocation_params.dir / path).resolve().relative_to(config.rootpath)
+        except ValueError:
+            continue
+        out.add(f"{rel.as_posix()}::{rest}")
+    return out
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m reads the markers
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if "quick_study" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.study)  # the study tier: see quick_study
+    if config.getoption("--full") or config.getoption("markexpr"):
+        return
+    named = _named(config)
+    keep, extra = [], []
+    for item in items:
+        tiered = any(item.get_closest_marker(m) for m in EXTRA_TIERS)
+        chosen = item.nodeid in named or item.nodeid.split("[", 1)[0] in named
+        (extra if tiered and not chosen else keep).append(item)
+    if extra:
+        config.hook.pytest_deselected(items=extra)
+        items[:] = keep
+        config._quadctl_deselected = len(extra)
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    n = getattr(config, "_quadctl_deselected", 0)
+    if n:
+        terminalreporter.write_line(
+            f"default tier: {n} tests marked {'/'.join(EXTRA_TIERS)} deselected "
+            f"(run them with --full, or -m \"{' or '.join(EXTRA_TIERS)}\")")
+
+
+# -- the quick study, once per session ------------------------------------------------
+@pytest.fixture(scope="session")
+def ranked_readings():
+    """``rank(law, quick=False)``: :func:`quadctl.thesis.readings.rank_readings`, each
+    ranking computed once per session (the quick study's sections rank the same
+    readings, and :func:`quick_study` hands them this function)."""
+    from quadctl.thesis import readings
+
+    memo = {}
+
+    def rank(law, *, quick=False, progress=None):
+        if (law, quick) not in memo:
+            memo[law, quick] = readings.rank_readings(law, quick=quick)
+        return memo[law, quick]
+
+    return rank
+
+
+@pytest.fixture(scope="session")
+def quick_study(tmp_path_factory, ranked_readings):
+    """The chapter-5 study at its quick budget, run once per session in this process:
+    :func:`quadctl.thesis.reproduce` (``quadctl reproduce --quick``), its report folder
+    in a temporary directory (``quick_study.out``).  A test that uses it is in the
+    ``study`` tier."""
+    import warnings
+
+    from quadctl.thesis import report, study
+
+    out = tmp_path_factory.mktemp("reproduction")
+    mp = pytest.MonkeyPatch()
+    if hasattr(study, "rank_readings"):  # the sections rank through the session's memo
+        mp.setattr(study, "rank_readings", ranked_readings)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # as `quadctl reproduce --quiet`: no one reads them
+            result = report.reproduce(out, quick=True, progress=False)
+    finally:
+        mp.undo()
+    assert result.complete, (result.errors, result.interrupted)
+    return result

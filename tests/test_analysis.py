@@ -13,6 +13,8 @@ SCRIPTS = sorted((ROOT / "analysis").glob("section_*.py"))
 
 
 @pytest.mark.slow  # each runs a quick section of the study (the study itself is tested too)
+@pytest.mark.e2e
+@pytest.mark.study
 @pytest.mark.parametrize("script", SCRIPTS, ids=[s.stem for s in SCRIPTS])
 def test_analysis_script_runs(script):
     args = [sys.executable, str(script), "--quick"]

@@ -18,6 +18,7 @@ def test_unknown_controller_is_an_error():
         main(["simulate", "--controller", "lqr"])
 
 
+@pytest.mark.e2e
 def test_console_script_installed():
     exe = shutil.which("quadctl")
     if exe is None:
@@ -26,6 +27,7 @@ def test_console_script_installed():
     assert r.returncode == 0 and "reproduce" in r.stdout
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("module", ["quadctl", "quadctl.cli"])
 def test_module_entry_point(module):
     r = subprocess.run([sys.executable, "-m", module, "simulate", "--help"],

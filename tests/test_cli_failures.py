@@ -262,6 +262,7 @@ def test_tune_interrupted_in_first_batch_says_no_gains(tmp_path, capsys, monkeyp
 
 
 @pytest.mark.slow  # a real process and a real SIGINT, timing-dependent (10-40 s)
+@pytest.mark.e2e
 def test_tune_sigint_in_a_real_process(tmp_path):
     p = subprocess.Popen(
         [sys.executable, "-m", "quadctl", "tune", "--gain", "roll_kp=10:100", "--method", "pso",

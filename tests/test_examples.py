@@ -119,12 +119,14 @@ def test_there_are_enough_examples():
 _HEAVY = {"plot_robustness.py", "plot_waypoint_mission.py"}  # about a minute each
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.name in _HEAVY else p
                                   for p in EXAMPLES], ids=[p.name for p in EXAMPLES])
 def test_example_runs(path, tmp_path):
     _run([str(path)], cwd=tmp_path)
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("page", DOC_PAGES, ids=[str(p.relative_to(ROOT)) for p in DOC_PAGES])
 def test_doc_code_blocks_run(page, tmp_path):
     blocks = code_blocks(page.read_text(encoding="utf-8"))

@@ -42,7 +42,7 @@ _MISSING = ("no Chromium installed (Debian: apt-get install chromium; or set "
             "QUADCTL_CHROMIUM to its path)")
 if CHROMIUM is None and os.environ.get("QUADCTL_REQUIRE_CHROMIUM") == "1":
     raise RuntimeError(_MISSING + "; QUADCTL_REQUIRE_CHROMIUM=1 asks for the browser test")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason=_MISSING)
+pytestmark = [pytest.mark.e2e, pytest.mark.skipif(CHROMIUM is None, reason=_MISSING)]
 
 _MEASURE = """<script>
 window.addEventListener("load", function () {
