@@ -69,10 +69,11 @@ def test_law_entries_are_the_published_ones():
         assert CHANNEL_TABLES[tab][2][col][metric] == value
 
 
-def test_backstepping_as_printed_reproduces_tables_5_6_to_5_8():
+@pytest.mark.study
+def test_backstepping_as_printed_reproduces_tables_5_6_to_5_8(ranked_readings):
     """Eqs 4.34-4.40 as printed with Table 5.10's gains: every settling and
     rise time of Tables 5.6-5.8 within 5 %, and the closest reading."""
-    scores = rd.rank_readings("backstepping")
+    scores = ranked_readings("backstepping")
     best = scores[0]
     assert best.reading == rd.AS_PRINTED["backstepping"]
     for e in best.entries:
@@ -83,14 +84,15 @@ def test_backstepping_as_printed_reproduces_tables_5_6_to_5_8():
     assert len(table.cells) == len(scores)
 
 
-def test_the_reproduction_readings_are_the_chosen_ones():
+@pytest.mark.study
+def test_the_reproduction_readings_are_the_chosen_ones(ranked_readings):
     """Sliding mode: the switching and sampling readings score within TIE of
     each other, the degree reading is clearly closer than SI units, so the
     reproduction is the printed law in degrees (one option changed); PID: the
     reproduction's reading (acceleration output) is closer to Tables 5.1-5.4
     than eqs 4.7-4.10 as printed and than quadctl's wrench-output PID, and
     its overshoots are within 5 pp on average."""
-    smc = rd.rank_readings("smc")
+    smc = ranked_readings("smc")
     assert rd.chosen("smc", smc).reading == rd.REPRODUCTION["smc"]
     assert rd.REPRODUCTION["smc"].as_dict == {**rd.AS_PRINTED["smc"].as_dict,
                                               "error_units": "deg"}
@@ -100,9 +102,14 @@ def test_the_reproduction_readings_are_the_chosen_ones():
     for units, d in by_units.items():
         assert max(d) - min(d) < rd.TIE, units
     assert max(by_units["deg"]) < min(by_units["rad"]) - rd.TIE
-    ours = rd.score_reading(rd.REPRODUCTION["pid"])
+    quick = {s.reading: s for s in ranked_readings("pid", quick=True)}  # the study's ranking
+
+    def score(reading):
+        return quick[reading] if reading in quick else rd.score_reading(reading)
+
+    ours = score(rd.REPRODUCTION["pid"])
     for other in (rd.AS_PRINTED["pid"], rd.QUADCTL_VARIANTS["pid"]):
-        assert ours.distance < rd.score_reading(other).distance - 0.05
+        assert ours.distance < score(other).distance - 0.05
     assert ours.overshoot <= 5.0
     assert rd.REPRODUCTION["pid"] in rd.readings("pid", quick=True)
 

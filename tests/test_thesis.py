@@ -7,7 +7,6 @@ import importlib
 import io
 import os
 import re
-import subprocess
 import sys
 import warnings
 
@@ -25,12 +24,10 @@ from quadctl.thesis.study import (OVERSHOOT_FREE, Block, Section, StudyConfig, s
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reproduction")
-    r = subprocess.run([sys.executable, "-m", "quadctl", "reproduce", "--quick", "--out",
-                        str(out), "--quiet"], capture_output=True, text=True, timeout=900)
-    assert r.returncode == 0, r.stderr[-3000:]
-    return out
+def report(quick_study):
+    """The quick study's report folder (``quadctl reproduce --quick``, run once per
+    session: conftest.py's ``quick_study``, which puts these tests in the study tier)."""
+    return quick_study.out
 
 
 def _csv(report, name):
@@ -140,6 +137,7 @@ def test_report_leads_with_the_findings(report):
             assert status.split(" (", 1)[0] in OUTCOMES, status
 
 
+@pytest.mark.e2e  # a browser process
 def test_report_html_first_screen_in_a_browser(report, tmp_path):
     """The quick run's report.html in headless Chromium: the summary fills the first
     screen of a 1280 x 800 window and all its figures load (skipped without Chromium)."""

@@ -329,19 +329,14 @@ def test_the_study_tuning_calls_give_gains_inside_the_integrators_region(method)
     assert_in_rk4_region(MODEL, res.controller, tune_scenario(), res.gains)
 
 
-@pytest.mark.slow
-def test_the_study_tunings_lie_inside_the_integrators_region():
+def test_the_study_tunings_lie_inside_the_integrators_region(quick_study):
     """Every tuning of the thesis study (quick budget: PID by PSO and APSO, the
     backstepping and sliding-mode laws by APSO) returns gains inside RK4's region,
     checked on python-control's poles (assert_in_rk4_region), not tune's own ratio."""
-    from quadctl.thesis.study import (StudyConfig, section_backstepping, section_pid,
-                                      section_smc, tune_scenario)
+    from quadctl.thesis.study import tune_scenario
 
-    cfg = StudyConfig.make(quick=True)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        pid = section_pid(cfg)
-        laws = [section_backstepping(cfg), section_smc(cfg)]
+    pid = quick_study.section("pid")
+    laws = [quick_study.section("backstepping"), quick_study.section("smc")]
     # the PID section's model (its rotor-limited tuning differs in omega_max only,
     # which the linearization at the equilibrium does not see)
     pid_model = qc.QuadrotorModel(ideal_actuators=True)
