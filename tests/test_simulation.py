@@ -2,6 +2,8 @@
 
 import importlib
 import math
+import sys
+from pathlib import Path
 
 import control as ct
 import numpy as np
@@ -14,6 +16,7 @@ from quadctl import _compile
 from quadctl.channels import ATTITUDE_ALTITUDE, CHANNELS
 from quadctl.simulation import closed_loop
 
+DATA = Path(__file__).resolve().parent / "data"
 P = qc.QuadrotorParams()
 # gains within the airframe's authority at 15 degrees (no rotor saturates)
 GENTLE = qc.PIDGains(roll_kp=1.5, roll_ki=0.2, roll_kd=0.4, pitch_kp=1.5, pitch_ki=0.2,
@@ -42,18 +45,59 @@ def _ivp_reference(model, controller, scenario, t_eval):
     return sol.y.T
 
 
-@pytest.mark.parametrize("actuation", ["wrench", "rotor_speed", "voltage"])
-def test_rk4_matches_solve_ivp(actuation):
+def _rk4_run(actuation):
     model = qc.QuadrotorModel(actuation=actuation)
     pid = qc.PID(GENTLE)
     sc = qc.Scenario.tilt(15, t_final=5.0)
     r = qc.simulate(model, pid, sc)
     assert not r.diverged
     assert not r.saturated.any()  # smooth vector field: no clipping in this run
-    idx = np.arange(0, len(r.t), 250)
+    return model, pid, sc, r, np.arange(0, len(r.t), 250)
+
+
+def _stored_ivp(actuation):
+    """tests/data/rk4_solve_ivp.npz (tests/data/make_references.py: solve_ivp, rtol
+    1e-10, on the closed loop written again in numpy), checked to be of this run."""
+    ref = np.load(DATA / "rk4_solve_ivp.npz")
+    assert tuple(ref["gain_names"]) == qc.PIDGains.names()
+    np.testing.assert_array_equal(ref["gains"], GENTLE.to_vector())
+    for name, v in zip(ref["param_names"], ref["params"]):
+        assert getattr(P, str(name)) == v, name
+    return ref["t"], ref[f"{actuation}_x"], ref[f"{actuation}_xc"]
+
+
+@pytest.mark.parametrize("actuation", ["wrench", "rotor_speed", "voltage"])
+def test_rk4_matches_stored_solve_ivp(actuation):
+    """The RK4 roll at 1 ms against solve_ivp's solution of the same closed loop."""
+    model, pid, sc, r, idx = _rk4_run(actuation)
+    t, x, xc = _stored_ivp(actuation)
+    np.testing.assert_allclose(r.t[idx], t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r.x[idx], x, atol=1e-6, rtol=0)
+    np.testing.assert_allclose(r.xc[idx], xc, atol=1e-6)
+
+
+@pytest.mark.slow  # solve_ivp at rtol 1e-10 on the CasADi field called from Python: ~1 min
+@pytest.mark.parametrize("actuation", ["wrench", "rotor_speed", "voltage"])
+def test_rk4_matches_solve_ivp(actuation):
+    """The same comparison live, solve_ivp on the closed loop's own vector field; and
+    the stored reference is still what its script computes and what this gives."""
+    model, pid, sc, r, idx = _rk4_run(actuation)
     ref = _ivp_reference(model, pid, sc, r.t[idx])
     np.testing.assert_allclose(r.x[idx], ref[:, :model.nx], atol=1e-6, rtol=0)
     np.testing.assert_allclose(r.xc[idx], ref[:, model.nx:model.nx + pid.n_states], atol=1e-6)
+    t, x, xc = _stored_ivp(actuation)
+    sys.path.insert(0, str(DATA))
+    try:
+        import make_references
+    finally:
+        sys.path.remove(str(DATA))
+    t_live, x_live, xc_live = make_references.rk4_solve_ivp(actuation)
+    np.testing.assert_allclose(t, t_live, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(x, x_live, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(xc, xc_live, rtol=0, atol=1e-9)
+    # two implementations of the closed loop, one solution
+    np.testing.assert_allclose(x, ref[:, :model.nx], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(xc, ref[:, model.nx:model.nx + pid.n_states], rtol=0, atol=1e-8)
 
 
 def test_batch_equals_single_runs():
