@@ -3,8 +3,9 @@
 Tiers (markers registered in pyproject.toml):
 
 * ``slow``: expensive numerics (a live solve_ivp comparison, a full-budget tuning);
-* ``e2e``: runs a subprocess (gallery examples, guide pages, analysis scripts,
-  the command line as a process);
+* ``e2e``: end to end, as a reader or user runs it: a subprocess (gallery
+  examples, the guides' scripts, analysis scripts, the command line as a
+  process, a browser) or a guide page's shown session;
 * ``study``: runs the chapter-5 study or the readings ranking.
 
 ``python -m pytest -q`` runs the default tier: every test without one of those
@@ -77,6 +78,25 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
         terminalreporter.write_line(
             f"default tier: {n} tests marked {'/'.join(EXTRA_TIERS)} deselected "
             f"(run them with --full, or -m \"{' or '.join(EXTRA_TIERS)}\")")
+
+
+# -- closed loops built once per session ------------------------------------------
+@pytest.fixture(autouse=True)
+def _closed_loops_outlive_clear_cache():
+    """A test that calls ``quadctl.simulation.clear_cache()`` (to watch a fresh build, a
+    fallback to the VM, or a doctest of it) leaves the session's closed loops as they
+    were before it, instead of making every later test build its loops again.  Loops
+    built by a test that did not clear the cache stay for the tests after it."""
+    from quadctl.simulation import closedloop
+
+    caches = [getattr(closedloop, name, None) for name in ("_CACHE", "_FIELDS")]
+    caches = [c for c in caches if isinstance(c, dict)]
+    before = [dict(c) for c in caches]
+    yield
+    for cache, kept in zip(caches, before):
+        if any(k not in cache for k in kept):   # cleared: back to the state before the test
+            cache.clear()
+            cache.update(kept)
 
 
 # -- the quick study, once per session ------------------------------------------------

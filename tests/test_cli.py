@@ -50,7 +50,8 @@ def test_simulate_voltage_level_backstepping(capsys):
 
 
 def test_tune_prints_gains(capsys):
-    assert main(["tune", "--method", "pso", "--maxiter", "2", "--popsize", "4", "--quiet"]) == 0
+    assert main(["tune", "--method", "pso", "--maxiter", "2", "--popsize", "4", "--t-final", "2",
+                 "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "TuningResult pso" in out and "| roll_kp |" in out
 

@@ -27,9 +27,11 @@ OPTIONFLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
 MODULES = ["quadctl"] + sorted(
     m.name for m in pkgutil.walk_packages(quadctl.__path__, "quadctl."))
+SLOW = {"quadctl.loop"}  # examples that take more than ten seconds (loop reports)
 
 
-@pytest.mark.parametrize("module_name", MODULES)
+@pytest.mark.parametrize("module_name", [pytest.param(m, marks=pytest.mark.slow) if m in SLOW
+                                         else m for m in MODULES])
 def test_module_doctests(module_name):
     import matplotlib.pyplot as plt
 

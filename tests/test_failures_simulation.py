@@ -270,8 +270,8 @@ def test_voltage_model_with_zero_rotor_inertia_is_rejected():
         qc.simulate_batch(mv, qc.PID(), sc, params=[qc.QuadrotorParams(), p0])
     with pytest.raises(ValueError, match=r"Jr must be > 0"):
         qc.evaluate_cost(mv, qc.PID(), sc.replace(params=p0))
-    for act in ("wrench", "rotor_speed"):
-        r = qc.simulate(qc.QuadrotorModel(actuation=act), qc.PID(), sc, params=p0)
+    for act in ("wrench", "rotor_speed"):   # the VM: whether it runs, not its numbers
+        r = qc.simulate(qc.QuadrotorModel(actuation=act), qc.PID(), sc, params=p0, backend="vm")
         assert not r.diverged and np.isfinite(r.cost)
 
 
@@ -336,9 +336,11 @@ def test_wrong_length_initial_state_names_expected_and_actual():
     with pytest.raises(ValueError, match=r"x0 must have 16 entries \(phi, .*Omega4\) .* got 13"):
         qc.simulate_batch(qc.QuadrotorModel(actuation="voltage"), qc.PID(),
                           qc.Scenario.tilt(15, t_final=T_FINAL), x0=np.zeros(13))
-    # 12 rigid-body states on a voltage-level model: the rotors start at hover
+    # 12 rigid-body states on a voltage-level model: the rotors start at hover (on the VM:
+    # the first sample is what is checked)
     r = qc.simulate_batch(qc.QuadrotorModel(actuation="voltage"), qc.PID(),
-                          qc.Scenario.tilt(15, t_final=T_FINAL), x0=np.zeros(12))[0]
+                          qc.Scenario.tilt(15, t_final=T_FINAL), x0=np.zeros(12),
+                          backend="vm")[0]
     assert r.x[0, 12] == pytest.approx(qc.QuadrotorParams().hover_speed)
 
 

@@ -109,6 +109,7 @@ def test_every_guide_page_shows_outputs():
         assert all(e.want for e in prints), (page.name, [e.source for e in prints if not e.want])
 
 
+@pytest.mark.e2e  # each page's whole session, as a reader runs it
 @pytest.mark.parametrize("page", PAGES, ids=[str(p.relative_to(ROOT)) for p in PAGES])
 def test_guide_page_outputs(page, tmp_path, monkeypatch):
     import matplotlib.pyplot as plt

@@ -154,7 +154,10 @@ def test_a_yaw_reference_is_followed_freely():
 
 def test_waypoint_mission_arrives():
     tr = waypoints([(0, 0, 1), (1, 0, 1.5), (1, 1, 1.5), (0, 0, 1)], speed=0.8, dwell=1.0)
-    r = qc.simulate(qc.QuadrotorModel(), PositionController(qc.PID.preset("apso")), tr.scenario())
+    assert tr.duration <= 13.0
+    # 13 s: test_tracking's mission has the same horizon, so the two share one closed loop
+    r = qc.simulate(qc.QuadrotorModel(), PositionController(qc.PID.preset("apso")),
+                    tr.scenario(t_final=13.0))
     end = np.array([r["x"][-1], r["y"][-1], r["z"][-1]])
     np.testing.assert_allclose(end, [0, 0, 1], atol=0.02)
 

@@ -23,8 +23,10 @@ def hold_offset():
 @pytest.fixture(scope="module")
 def mission():
     tr = waypoints([(0, 0, 1), (1, 0, 1), (1, 1, 1.5)], speed=0.8, dwell=1.0)
-    runs = {name: qc.simulate(qc.QuadrotorModel(), PositionController(law), tr.scenario(),
-                              label=name)
+    # 13 s, past the mission's end: test_position's mission has the same horizon (and,
+    # as every waypoint mission, the same structure), so the PID runs share a closed loop
+    sc = tr.scenario(t_final=13.0)
+    runs = {name: qc.simulate(qc.QuadrotorModel(), PositionController(law), sc, label=name)
             for name, law in (("PID", qc.PID.preset("apso")), ("SMC", qc.SlidingMode()))}
     return tr, runs
 
