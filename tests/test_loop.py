@@ -222,13 +222,13 @@ def test_derivative_filter_and_measurement_derivative():
     assert c.stable
 
 
-def test_report_other_params_and_model():
+def test_report_other_params_and_model(reports):
     heavy = P.replace(mass=0.8)
     c = loop_report("apso", channels=("z",), params=heavy)["altitude"]
     np.testing.assert_allclose(np.ravel(c.G(1j)), -1 / 0.8, rtol=1e-10)
     assert loop_report("apso", qc.QuadrotorModel(ideal_actuators=True),
                        channels=("phi",))["roll"].phase_margin == pytest.approx(
-        loop_report("apso", channels=("roll",))["roll"].phase_margin, rel=1e-12)
+        reports["apso"]["roll"].phase_margin, rel=1e-12)
 
 
 def _hand_built_recovery(pid_name, ch, N=None):
@@ -252,11 +252,14 @@ def _hand_built_recovery(pid_name, ch, N=None):
 
 @pytest.mark.parametrize("N", [None, 40.0], ids=["ideal-derivative", "filtered"])
 @pytest.mark.parametrize("ch", ["roll", "altitude"])
-def test_recovery_metrics_are_the_hand_built_loop_from_an_offset(ch, N):
+def test_recovery_metrics_are_the_hand_built_loop_from_an_offset(reports, ch, N):
     from quadctl.stepresponse import stepinfo
 
     name = "trial_and_error"
-    c = loop_report(qc.PID.preset(name, derivative_filter=N), channels=(ch,))[ch]
+    if N is None:   # the preset itself: the module's report of it
+        c = reports[name][ch]
+    else:
+        c = loop_report(qc.PID.preset(name, derivative_filter=N), channels=(ch,))[ch]
     sys3, x0 = _hand_built_recovery(name, ch, N)
     slow = min(-p.real for p in np.linalg.eigvals(sys3.A))
     t = np.linspace(0.0, min(12.0 / slow, 60.0), 300001)

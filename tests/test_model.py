@@ -126,6 +126,9 @@ def test_exact_fidelity_is_rigid_body():
         np.testing.assert_allclose(lhs, M, rtol=1e-6, atol=1e-8)
 
 
+_MODEL = qc.QuadrotorModel()
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.floats(0.0, 1e6), min_size=4, max_size=4))
 def test_mixer_roundtrip(w2):
@@ -134,7 +137,7 @@ def test_mixer_roundtrip(w2):
     w2 = np.array(w2)
     U = M @ w2
     np.testing.assert_allclose(Minv @ U, w2, rtol=1e-12, atol=1e-12 * max(1.0, w2.max()))
-    m = qc.QuadrotorModel()
+    m = _MODEL   # built once, not once per example
     np.testing.assert_allclose(np.asarray(m.mixer(w2, P.to_vector())).ravel(), U, rtol=1e-12,
                                atol=1e-15 * max(1.0, w2.max()))
     np.testing.assert_allclose(np.asarray(m.mixer_inverse(U, P.to_vector())).ravel(), w2,
