@@ -114,6 +114,7 @@ def test_the_reproduction_readings_are_the_chosen_ones(ranked_readings):
     assert rd.REPRODUCTION["pid"] in rd.readings("pid", quick=True)
 
 
+@pytest.mark.study  # estimates the study's disturbance sizes (bisections over simulations)
 def test_disturbance_sizes_agree_with_what_the_thesis_states():
     """The study's pulses are the estimates: the altitude pulse makes the
     backstepping altitude re-enter its band at Table 5.9's 7.42 s (to 0.3 s: the pulse just reaches the band edge, where the re-entry time is steep in the size),
