@@ -941,12 +941,19 @@ def _lti_horizon(sys) -> tuple[np.ndarray, str | None]:
                            np.linspace(t1, t_end, 20_001)[1:]]), None
 
 
+_BLOCK = 256
+"""Steps propagated per numpy call in :func:`_step_exact`."""
+
+
 def _step_exact(sys, t):
     """Exact step responses of a continuous LTI system on a piecewise-uniform grid.
 
     Zero-order-hold propagation is exact for a constant input, so the
     response is right at every grid point however coarse the step; one
-    matrix exponential per distinct step size.  Returns ``(ny, nu, len(t))``.
+    matrix exponential per uniform section.  The recurrence
+    ``x_{k+1} = Phi x_k + Gam`` is propagated :data:`_BLOCK` steps per numpy
+    call (``x_{b+i} = Phi^i x_b + (Phi^{i-1} + ... + I) Gam``).  Returns
+    ``(ny, nu, len(t))``.
     """
     import control
     from scipy.linalg import expm
@@ -957,15 +964,29 @@ def _step_exact(sys, t):
     Y = np.empty((ny, nu, t.size))
     X = np.zeros((n, nu))
     Y[:, :, 0] = C @ X + D
-    cache = {}
-    for k in range(1, t.size):
-        h = round(float(t[k] - t[k - 1]), 15)
-        if h not in cache:
-            M = expm(np.block([[A, B], [np.zeros((nu, n + nu))]]) * h)
-            cache[h] = (M[:n, :n], M[:n, n:])
-        Phi, Gam = cache[h]
-        X = Phi @ X + Gam
-        Y[:, :, k] = C @ X + D
+    dts = np.diff(t)
+    # uniform sections (linspace's steps differ in their last bits only)
+    cuts = np.flatnonzero(np.abs(np.diff(dts)) > 1e-9 * np.maximum(dts[1:], dts[:-1])) + 1
+    bounds = np.r_[0, cuts, dts.size]
+    k = 1
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        h = float(t[hi] - t[lo]) / (hi - lo)
+        end = hi + 1
+        M = expm(np.block([[A, B], [np.zeros((nu, n + nu))]]) * h)
+        Phi, Gam = M[:n, :n], M[:n, n:]
+        L = min(_BLOCK, end - k)
+        P = np.empty((L, n, n))
+        S = np.empty((L, n, nu))
+        P[0], S[0] = Phi, Gam
+        for i in range(1, L):
+            P[i] = Phi @ P[i - 1]
+            S[i] = Phi @ S[i - 1] + Gam
+        while k < end:
+            m = min(L, end - k)
+            Xs = np.einsum("inj,ju->inu", P[:m], X) + S[:m]            # x_{k}..x_{k+m-1}
+            Y[:, :, k:k + m] = np.einsum("yn,inu->yui", C, Xs) + D[:, :, None]
+            X = Xs[-1]
+            k += m
     return Y
 
 

@@ -624,3 +624,28 @@ def test_to_dict_extra_and_item_access():
     assert "<em>recovery to 0" in s._repr_html_()
     with pytest.raises(KeyError):
         s["Nope"]
+
+
+def test_exact_lti_steps_are_the_step_by_step_recurrence():
+    """The blocked propagation of the ZOH recurrence against the recurrence itself,
+    one step at a time, on a piecewise-uniform grid (a fine section, then a coarse
+    one), for a system with an integrator and a lightly damped pair."""
+    import control as ct
+    from scipy.linalg import expm
+
+    from quadctl.stepresponse import _step_exact
+
+    sys = ct.ss(ct.tf([1.0, 2.0], [1.0, 0.2, 4.0, 0.0]))
+    t = np.concatenate([np.linspace(0.0, 2.0, 1201), np.linspace(2.0, 30.0, 801)[1:]])
+    A, B, C, D = (np.asarray(m, dtype=float) for m in ct.ssdata(sys))
+    n = A.shape[0]
+    x, want = np.zeros((n, 1)), [D.copy()]
+    for k in range(1, t.size):
+        M = expm(np.block([[A, B], [np.zeros((1, n + 1))]]) * (t[k] - t[k - 1]))
+        x = M[:n, :n] @ x + M[:n, n:]
+        want.append(C @ x + D)
+    got = _step_exact(sys, t)[:, :, :]
+    np.testing.assert_allclose(got[0, 0], np.array(want)[:, 0, 0], rtol=1e-11, atol=1e-12)
+    # and python-control's own step response on the uniform section
+    resp = ct.step_response(sys, T=t[:1201])
+    np.testing.assert_allclose(got[0, 0, :1201], np.ravel(resp.outputs), rtol=1e-7, atol=1e-9)
