@@ -109,9 +109,11 @@ def ranked_readings():
 
     memo = {}
 
-    def rank(law, *, quick=False, progress=None):
+    def rank(law, *, quick=False, **options):
+        # the other options (progress, workers) only show or spread the work: the
+        # ranking is the same for any of them, so it is remembered by (law, quick)
         if (law, quick) not in memo:
-            memo[law, quick] = readings.rank_readings(law, quick=quick)
+            memo[law, quick] = readings.rank_readings(law, quick=quick, **options)
         return memo[law, quick]
 
     return rank
