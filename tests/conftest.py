@@ -4,9 +4,10 @@ Tiers (markers registered in pyproject.toml):
 
 * ``slow``: expensive numerics (a live solve_ivp comparison, a full-budget tuning);
 * ``e2e``: end to end, as a reader or user runs it: a subprocess (gallery
-  examples, the guides' scripts, analysis scripts, the command line as a
-  process, a browser) or a guide page's shown session;
-* ``study``: runs the chapter-5 study or the readings ranking.
+  examples, the guides' scripts, the command line as a process, a browser)
+  or a guide page's shown session;
+* ``study``: runs the chapter-5 study (or reads it: the analysis scripts) or
+  the readings ranking.
 
 ``python -m pytest -q`` runs the default tier: every test without one of those
 markers (the others are deselected, and the summary line counts them).
@@ -133,7 +134,7 @@ def quick_study(tmp_path_factory, ranked_readings):
         mp.setattr(study, "rank_readings", ranked_readings)
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # as `quadctl reproduce --quiet`: no one reads them
+            warnings.simplefilter("ignore")  # tunings' warnings (gains on bounds): not tested here
             result = report.reproduce(out, quick=True, progress=False)
     finally:
         mp.undo()
