@@ -22,7 +22,6 @@ import subprocess
 
 import pytest
 
-from quadctl.tables import Table
 from quadctl.thesis.report import SUMMARY_TITLE, Study, write_report, write_section
 from quadctl.thesis.study import Block, Section, StudyConfig
 
@@ -77,31 +76,42 @@ def _run_chromium(tmp_path, *args):
 
 
 def _study(out):
+    """A comparison section of the full study's size, as records (the findings read
+    those) with the tables the study builds from them."""
     import matplotlib.pyplot as plt
 
+    from quadctl.thesis.findings import Outcome
+    from quadctl.thesis.records import GainSetCost, Measure, RunOutcome
+    from quadctl.thesis.study import _comparison_tables, _pid_costs_table
+
     acts = ("ideal", "limited", "limited, priority")
-    scen = ("15°", "55°", "15°, disturbances", "55°, 550 g")
-    laws = ("PID (APSO gains)", "Backstepping", "Sliding mode")
-    rows = []
+    scen = {"15°": (15, None, False), "55°": (55, None, False),
+            "15°, disturbances": (15, None, True), "55°, 550 g": (55, 0.55, False)}
+    laws = {"PID (APSO gains)": "pid", "Backstepping": "backstepping", "Sliding mode": "smc"}
+    outcomes = []
     for a in acts:
-        for s in scen:
-            for c in laws:
-                crash = a == "limited" and s.startswith("55") and c != "Backstepping"
-                status = "saturated and falling (t = 0.11 s)" if crash else "recovers"
-                rows.append([a, s, c, status, 1.5, 1.4, 1.7, 1.5, 0.07, 0.0])
-    comparison = Table(["actuators", "scenario", "controller", "status", "φ settling (s)",
-                        "θ settling (s)", "ψ settling (s)", "z settling (s)", "cost (eq 5.1)",
-                        "saturated samples (%)"], rows, title="5.4 Comparison")
-    costs = Table(["gains", "cost (eq 5.1, 15 s)"],
-                  [["thesis T&E", 0.129], ["thesis PSO", 0.128], ["thesis APSO", 0.0674],
-                   ["quadctl PSO", 0.0338], ["quadctl APSO", 0.0358]])
+        for s, (tilt, mass, disturbed) in scen.items():
+            for c, law in laws.items():
+                crash = a == "limited" and tilt == 55 and law != "backstepping"
+                end = (Outcome("saturated and falling", 0.11, "z") if crash
+                       else Outcome("recovers", 1.7, "yaw"))
+                outcomes.append(RunOutcome(
+                    c, law, "thesis", s, tilt, mass, disturbed, end,
+                    tuple(Measure(v) for v in (1.5, 1.4, 1.7, 1.5)),
+                    tuple(Measure(0.0) for _ in range(4)), 0.07, False,
+                    0.3 if crash else 0.0, actuators=a))
+    costs = [GainSetCost(label, source, method, cost) for label, source, method, cost in (
+        ("thesis T&E", "thesis", "trial_and_error", 0.129),
+        ("thesis PSO", "thesis", "pso", 0.128), ("thesis APSO", "thesis", "apso", 0.0674),
+        ("quadctl PSO", "quadctl", "pso", 0.0338), ("quadctl APSO", "quadctl", "apso", 0.0358))]
+    comparison, _ = _comparison_tables(outcomes)
     fig, ax = plt.subplots(figsize=(7, 3))
     ax.plot([0, 1, 2], [3, 3.5, 1], label="PID (APSO gains)")
     ax.legend()
     sec = Section(key="comparison", title="5.4 Comparison: PID vs backstepping vs sliding mode",
                   content=(Block("table", "comparison"), Block("figure", "Comparison 55°")),
-                  tables={"comparison": comparison, "pid costs": costs},
-                  figures={"Comparison 55°": fig})
+                  tables={"comparison": comparison, "pid costs": _pid_costs_table(costs)},
+                  figures={"Comparison 55°": fig}, records=(*outcomes, *costs))
     paths = write_section(sec, out)
     return Study(StudyConfig.make(quick=True), out, (sec,), figure_paths=paths)
 
