@@ -71,6 +71,17 @@ def pytest_collection_modifyitems(config, items):
         config.hook.pytest_deselected(items=extra)
         items[:] = keep
         config._quadctl_deselected = len(extra)
+        if hasattr(config, "workeroutput"):  # a pytest-xdist worker: tell the controller
+            config.workeroutput["quadctl_deselected"] = len(extra)
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error):
+    """Under pytest-xdist the workers collect and deselect; the controller's summary line
+    counts what they deselected (every worker collects the same tests)."""
+    n = getattr(node, "workeroutput", {}).get("quadctl_deselected")
+    if n:
+        node.config._quadctl_deselected = n
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
@@ -138,6 +149,48 @@ def quick_study(tmp_path_factory, ranked_readings):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # tunings' warnings (gains on bounds): not tested here
             result = report.reproduce(out, quick=True, progress=False)
+    finally:
+        mp.undo()
+    assert result.complete, (result.errors, result.interrupted)
+    return result
+
+
+@pytest.fixture(scope="session")
+def tiny_study(tmp_path_factory):
+    """The chapter-5 study end to end at a smoke budget, for the default tier: the same
+    :func:`quadctl.thesis.reproduce`, every section and the report, with the reading
+    studies cut to the three readings the study always scores (the law as printed, the
+    reproduction's, quadctl's variant), swarms of 4 x 2 (PID) and 4 x 1 (SMC,
+    backstepping), and the beyond section's samples and grid cut to 4 plants, tilts
+    0 and 60 deg and one 2 x 1 robust tuning.  What is checked on it holds at any
+    budget (the tables are views of the records, the claims read the tables'
+    numbers); the quick study (:func:`quick_study`) checks the same at the quick one.
+    The tests that read it are in the ``xdist_group`` ``"tiny_study"``: under
+    ``pytest -n`` one worker runs them all, and the study once."""
+    import warnings
+
+    from quadctl.thesis import beyond, readings, report, study
+
+    def rank(law, *, quick=False, progress=None, workers=None):
+        kept = list(dict.fromkeys((readings.AS_PRINTED[law], readings.REPRODUCTION[law],
+                                   readings.QUADCTL_VARIANTS[law])))
+        scores = readings._score_all(kept, law, None)
+        return tuple(sorted(scores, key=lambda s: s.distance))
+
+    class Tiny(study.StudyConfig):
+        @classmethod
+        def make(cls, quick=False, seed=2019, jobs=None):
+            return study.StudyConfig(True, seed, jobs, (4, 2), (4, 1))
+
+    out = tmp_path_factory.mktemp("tiny-reproduction")
+    mp = pytest.MonkeyPatch()
+    mp.setattr(study, "rank_readings", rank)
+    mp.setattr(report, "StudyConfig", Tiny)
+    mp.setitem(beyond.BUDGETS, "quick", beyond.BeyondBudget(4, (0.0, 60.0), 1, (2, 1)))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # tunings' warnings (gains on bounds): not tested here
+            result = report.reproduce(out, quick=True, jobs=1, progress=False)
     finally:
         mp.undo()
     assert result.complete, (result.errors, result.interrupted)

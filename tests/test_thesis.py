@@ -23,11 +23,15 @@ from quadctl.thesis.study import (OVERSHOOT_FREE, Block, Section, StudyConfig, s
                                   section_findings)
 
 
-@pytest.fixture(scope="module")
-def report(quick_study):
-    """The quick study's report folder (``quadctl reproduce --quick``, run once per
-    session: conftest.py's ``quick_study``, which puts these tests in the study tier)."""
-    return quick_study.out
+@pytest.fixture(scope="module", params=[
+    pytest.param("tiny", marks=pytest.mark.xdist_group("tiny_study")),
+    pytest.param("quick", marks=pytest.mark.study)])
+def report(request):
+    """A report folder of ``quadctl reproduce``, each run once per session: at the smoke
+    budget (conftest.py's ``tiny_study``, the default tier) and at the quick one
+    (``quadctl reproduce --quick``: ``quick_study``, the study tier).  The checks below
+    hold at any budget."""
+    return request.getfixturevalue(f"{request.param}_study").out
 
 
 def _csv(report, name):
