@@ -57,8 +57,15 @@ def _named(config):
 @pytest.hookimpl(tryfirst=True)  # before -m reads the markers
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        if "quick_study" in getattr(item, "fixturenames", ()):
+        names = getattr(item, "fixturenames", ())
+        if "quick_study" in names:
             item.add_marker(pytest.mark.study)  # the study tier: see quick_study
+        # under -n, the tests that share a study (or the readings memo it fills) go to
+        # one worker, so it runs once
+        if "quick_study" in names or "ranked_readings" in names:
+            item.add_marker(pytest.mark.xdist_group("quick_study"))
+        elif "tiny_study" in names:
+            item.add_marker(pytest.mark.xdist_group("tiny_study"))
     if config.getoption("--full") or config.getoption("markexpr"):
         return
     named = _named(config)

@@ -35,6 +35,17 @@ def test_module_entry_point(module):
     assert r.returncode == 0 and "--controller" in r.stdout
 
 
+def test_module_entry_point_in_process(monkeypatch, capsys):
+    """``python -m quadctl`` runs the command (in this process: the e2e tier starts it as
+    a process)."""
+    import runpy
+
+    monkeypatch.setattr(sys, "argv", ["quadctl", "simulate", "--help"])
+    with pytest.raises(SystemExit) as e:
+        runpy.run_module("quadctl", run_name="__main__", alter_sys=True)
+    assert e.value.code == 0 and "--controller" in capsys.readouterr().out
+
+
 def test_version(capsys):
     from importlib.metadata import version
 

@@ -25,7 +25,7 @@ from quadctl.thesis.study import (OVERSHOOT_FREE, Block, Section, StudyConfig, s
 
 @pytest.fixture(scope="module", params=[
     pytest.param("tiny", marks=pytest.mark.xdist_group("tiny_study")),
-    pytest.param("quick", marks=pytest.mark.study)])
+    pytest.param("quick", marks=[pytest.mark.study, pytest.mark.xdist_group("quick_study")])])
 def report(request):
     """A report folder of ``quadctl reproduce``, each run once per session: at the smoke
     budget (conftest.py's ``tiny_study``, the default tier) and at the quick one
