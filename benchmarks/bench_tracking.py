@@ -19,7 +19,9 @@ each of the thesis's laws (``PID.preset("apso")``, ``SlidingMode()``,
     the same several hundred scalar operations in Python, where (a) calls
     CasADi's virtual machine once per right-hand side;
 (b) ``qc.simulate`` (compiled RK4 at 1 ms; the build is done once, before
-    timing).
+    timing: ``backend="c"`` waits for it, where the default ``"auto"`` runs a
+    structure's first few flights on CasADi's VM while it is not worth
+    building; every timed run says which engine ran, and must be C).
 
 Both rows are measured in the same process, interleaved, ``--rounds`` times
 (median and min).  Goal: (b) at least 20x faster than (a) per law.  The
@@ -193,7 +195,7 @@ def speed(rounds, budget, laws=None, check_accuracy=True):
                 Rq[REF_CHANNELS.index("x"), o], Rq[REF_CHANNELS.index("y"), o] = p[0], p[1]
             Rq[REF_CHANNELS.index("z"), 0] = 1.0
             assert np.allclose(Rq, reference_numpy(t), atol=1e-9), (t, Rq, reference_numpy(t))
-        qc.simulate(model, ctrl, sc)                      # build and compile once
+        qc.simulate(model, ctrl, sc, backend="c")         # build and compile once
         f_law = ctrl.law_function(model)                  # (a)'s law, built once
         ta, tb = [], []
         za = rb = None
@@ -204,6 +206,7 @@ def speed(rounds, budget, laws=None, check_accuracy=True):
             t0 = time.perf_counter()
             rb = qc.simulate(model, ctrl, sc)
             tb.append(time.perf_counter() - t0)
+            assert rb.backend == "c", f"{name}: (b) ran on {rb.backend!r}, not compiled"
             print(f"  {name}: (a) {ta[-1]:.3f} s  (b) {tb[-1] * 1e3:.2f} ms", file=sys.stderr)
             if za is None:                   # (a) stopped at the budget: a lower bound
                 break
