@@ -48,7 +48,7 @@ from pathlib import Path
 import casadi as ca
 
 __all__ = ["compiler", "compile_function", "compile_library", "build_library", "is_cached",
-           "Build",
+           "Build", "rent_file", "read_rent", "add_rent",
            "cache_dir", "c_source", "emit_c", "c_prelude", "lane_source"]
 
 _FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared")
@@ -482,6 +482,47 @@ def is_cached(name: str, src: str, flags=()) -> bool:
     so = _library_path(args["name"], args["key_parts"])
     b = _BUILDS.get(str(so))
     return (b is not None and b.done() and b._lib is not None) or so.is_file()
+
+
+def rent_file(name: str, src: str, flags=()) -> Path | None:
+    """Where the time CasADi's VM has spent in place of the library of ``src``
+    is recorded, next to where the library would be (``<name>_<hash>.rent``);
+    ``None`` without a compiler.
+
+    The record is shared by every process using the cache folder, so the
+    rent a loop pays on the VM adds up across runs until it has paid for the
+    build (:mod:`quadctl.simulation.rolls`).
+    """
+    args = _plain_args(name, src, flags)
+    if args is None:
+        return None
+    return _library_path(args["name"], args["key_parts"]).with_suffix(".rent")
+
+
+def read_rent(path: Path | None) -> float:
+    """The seconds recorded in a :func:`rent_file` (0 if there is none or it is unreadable)."""
+    if path is None:
+        return 0.0
+    try:
+        v = float(path.read_text())
+    except (OSError, ValueError):
+        return 0.0
+    return v if math.isfinite(v) and v > 0 else 0.0
+
+
+def add_rent(path: Path | None, seconds: float) -> None:
+    """Add ``seconds`` to a :func:`rent_file` (atomically replaced; concurrent writers may
+    lose each other's last addition, which only delays a build).  Never raises: an
+    unwritable cache records nothing."""
+    if path is None or not seconds > 0:
+        return
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.{threading.get_ident()}")
+        tmp.write_text(repr(read_rent(path) + float(seconds)))
+        os.replace(tmp, path)
+    except OSError:
+        pass
 
 
 def build_library(name: str, src: str, flags=()) -> Build:

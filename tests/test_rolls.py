@@ -156,3 +156,44 @@ def test_rolls_refuse_bad_numbers_before_running():
         st = cl.structure.cost_step
         FoldRoll("qc_t", st.z, st.numbers, st.z_next, st.z_last, alive=st.alive).run(
             Z0[:, cl.cost_positions()], [K, P, PC, S], 5, stop_above=[1.0], backend="vm")
+
+
+@needs_cc
+def test_the_vm_rent_is_counted_across_processes(tmp_path, monkeypatch):
+    """With ``backend="auto"`` a loop runs on the VM until its VM time has paid for its
+    build (see :mod:`quadctl.simulation.rolls`).  That time is recorded in the compile
+    cache, so a later process (here: a new roll of the same step) that finds the price
+    already paid builds the library at once instead of paying again."""
+    import casadi as ca
+
+    from quadctl.simulation.rolls import _FLAGS, TrajRoll
+
+    monkeypatch.setenv("QUADCTL_CACHE", str(tmp_path))
+    z, c = ca.SX.sym("z", 2), ca.SX.sym("c", 1)
+
+    def roll():
+        return TrajRoll("rent_probe", z, [c], ca.vertcat(0.5 * z[0] + c, z[1] - z[0]),
+                        z, ca.vertcat(z[0] * z[1]))
+
+    first = roll()
+    Z0, consts = np.array([[1.0, 2.0]]), [np.array([[0.25]])]
+    Zv, Yv, engine = first.run(Z0, consts, 50)
+    assert engine == "vm" and first._build is None      # far below the price: not built
+    path = _compile.rent_file(*first._named_source(), _FLAGS)
+    assert path.parent == tmp_path
+    assert _compile.read_rent(path) == first._vm_seconds > 0   # what it paid is on record
+    _compile.add_rent(path, first.price)                  # earlier runs paid the rest
+    second = roll()
+    second.run(Z0, consts, 50)
+    assert second._build is not None                      # built on its first run
+    assert second._build.result() is not None
+    Zc, Yc, engine = second.run(Z0, consts, 50)
+    assert engine == "c"
+    np.testing.assert_array_equal(Zc, Zv)
+    np.testing.assert_array_equal(Yc, Yv)
+    # an unreadable record counts as nothing, and an unwritable cache records nothing
+    path.write_text("not a number")
+    assert _compile.read_rent(path) == 0.0
+    (tmp_path / "a_file").write_text("")
+    _compile.add_rent(tmp_path / "a_file" / "x.rent", 1.0)      # its folder is a file
+    assert _compile.read_rent(tmp_path / "a_file" / "x.rent") == 0.0

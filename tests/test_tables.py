@@ -18,7 +18,7 @@ import sys
 import numpy as np
 import pytest
 
-from quadctl.stepresponse import StepInfo, stepinfo
+from quadctl.stepresponse import stepinfo
 from quadctl.tables import Table, compare
 from _helpers import DEG, fake_run, first_order
 

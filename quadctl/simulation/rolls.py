@@ -23,9 +23,14 @@ roll whose library is in the cache runs compiled at once.  Otherwise its
 runs go to the VM until they have cost the price in all (then the library is
 built in the background: rent until renting has cost the purchase, then
 buy), and a run that would cost more than the price (or than what remains
-of a build under way) waits for the library instead.  A structure simulated
-a few times never pays for a compilation; a tuning, a campaign or a batch
-compiles at once.  Every call says which engine ran.
+of a build under way) waits for the library instead.  The rent is counted
+across processes, as the library is kept across them: the VM time is
+recorded in the compile cache next to the library's place
+(:func:`quadctl._compile.rent_file`), so a loop that every run of a script
+simulates a few times is built once those runs together have cost its
+price.  A structure simulated a few times never pays for a compilation; a
+tuning, a campaign or a batch compiles at once.  Every call says which
+engine ran.
 
 What depends only on the loop's numbers (``1/Ixx``, ``m g``, the step's
 ``h/6``...) is computed once per run, not at every step
@@ -140,7 +145,8 @@ class _Roll:
         self._vm: dict = {}
         self._build = None
         self._src = None
-        self._vm_seconds = 0.0  # spent on CasADi's VM so far
+        self._vm_seconds = 0.0  # spent on CasADi's VM so far, in this process
+        self._rent = None  # (rent file, seconds recorded there before this process), on first use
         self._started = 0.0  # when the build started
         self._lock = threading.RLock()
 
@@ -191,6 +197,20 @@ class _Roll:
                     self._src = (f"{self.name}_{tag}", src)
             return self._src or None
 
+    def _paid(self, named) -> float:
+        """The VM time paid for this loop so far [s]: in this process and, recorded in the
+        compile cache, in earlier ones (:func:`quadctl._compile.rent_file`)."""
+        if self._rent is None:
+            path = _compile.rent_file(*named, _FLAGS)
+            self._rent = (path, _compile.read_rent(path))
+        return self._rent[1] + self._vm_seconds
+
+    def _pay(self, seconds: float) -> None:
+        """Count ``seconds`` of VM time, here and in the cache's record."""
+        self._vm_seconds += seconds
+        if self._rent is not None and self._build is None:
+            _compile.add_rent(self._rent[0], seconds)
+
     def _library(self):
         """The :class:`quadctl._compile.Build` of the C roll (started on first use), or None."""
         if _compile.compiler() is None:
@@ -219,7 +239,7 @@ class _Roll:
         if backend == "auto" and self._build is None and _compile.compiler() is not None:
             named = self._named_source()
             buy = named is not None and (
-                estimate > self.price or self._vm_seconds + estimate > self.price
+                estimate > self.price or self._paid(named) + estimate > self.price
                 or _compile.is_cached(*named, _FLAGS))
             if not buy:
                 return None
@@ -337,7 +357,7 @@ class TrajRoll(_Roll):
         g = _mapped(self._vm, "last", self.last, B, threads)
         zl, yl = call(g, [z, *consts], [(B, self.nz), (B, self.ny)])
         Z[:, N], Y[:, N] = zl, yl
-        self._vm_seconds += time.perf_counter() - t0
+        self._pay(time.perf_counter() - t0)
         return Z, Y, "vm"
 
 
@@ -417,7 +437,7 @@ class FoldRoll(_Roll):
             return zN, status.astype(int), int(steps), "c"
         t0 = time.perf_counter()
         out = self._vm_run(Z0, consts, B, N, threads, bound)
-        self._vm_seconds += time.perf_counter() - t0
+        self._pay(time.perf_counter() - t0)
         return out
 
     def _vm_run(self, Z0, consts, B, N, threads, bound):

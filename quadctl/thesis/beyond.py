@@ -244,7 +244,7 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
 
     rows = []
     for law in laws:
-        mc, rt, val = campaigns[law], robust[law], validated[law]
+        mc, val = campaigns[law], validated[law]
         rows.append([law, _ci(mc), *[_tilt(tilts.get(f"{law}, {a}", math.nan))
                                      if f"{law}, {a}" in tilts else "—" for a in ACTUATORS],
                      float(np.mean(mc.cost)), float(np.mean(val.cost)), _ci(val)])
