@@ -608,9 +608,24 @@ def c_prelude(lanes: int = 1) -> str:
     many integers) and the same operations on it (``quadctl/c/lanes.h``, GCC
     vector extensions).
     """
+    tie = f"#define QC_TIE_X {int(_vm_ties_to_x())}\n"
     if lanes == 1:
-        return _header("scalar.h")
-    return f"#define NL {int(lanes)}\n" + _header("lanes.h")
+        return tie + _header("scalar.h")
+    return tie + f"#define NL {int(lanes)}\n" + _header("lanes.h")
+
+
+@lru_cache(maxsize=1)
+def _vm_ties_to_x() -> bool:
+    """Whether the installed CasADi's VM returns the first of two equal arguments of
+    ``fmax`` and ``fmin`` (CasADi 3.8; 3.7 returns the second): the emitted code
+    follows it, so ``fmax(0, -0)`` has the VM's sign."""
+    a, b = ca.SX.sym("a"), ca.SX.sym("b")
+    f = ca.Function("qc_tie_probe", [a, b], [ca.fmax(a, b), ca.fmin(a, b)])
+    hi, lo = (math.copysign(1.0, float(v)) for v in f(0.0, -0.0))
+    if hi != lo:
+        raise NotImplementedError("CasADi's fmax and fmin break ties differently; quadctl's "
+                                  "emitted C cannot match its VM (the VM runs instead)")
+    return hi > 0
 
 
 @lru_cache(maxsize=2)

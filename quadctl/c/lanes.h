@@ -11,9 +11,14 @@ typedef long long vl __attribute__((vector_size(8 * NL)));
 #define QC_ABSM (((vl){0}) + 0x7fffffffffffffffLL)
 static inline vd vbool(vl m) { return (vd)(m & (vl)QC_ONE); }
 static inline vd vsel(vl m, vd a, vd b) { return (vd)(((vl)a & m) | ((vl)b & ~m)); }
-/* fmax/fmin/sign as in scalar.h */
+/* fmax/fmin/sign as in scalar.h (QC_TIE_X: which of two equal numbers) */
+#if QC_TIE_X
 static inline vd vfmax(vd x, vd y) { return vsel((x >= y) | (y != y), x, y); }
 static inline vd vfmin(vd x, vd y) { return vsel((x <= y) | (y != y), x, y); }
+#else
+static inline vd vfmax(vd x, vd y) { return vsel((x > y) | (y != y), x, y); }
+static inline vd vfmin(vd x, vd y) { return vsel((x < y) | (y != y), x, y); }
+#endif
 static inline vd vsign(vd x) { return vsel(x < QC_ZERO, -QC_ONE, vsel(x > QC_ZERO, QC_ONE, x)); }
 /* a libm function of one or two arguments, lane by lane */
 #define vmap1(f, x) ({ vd r_, x_ = (x); for (int l = 0; l < NL; ++l) r_[l] = f(x_[l]); r_; })
