@@ -275,11 +275,6 @@ class ClosedLoop:
         return "vm" if self._backend == "vm" or _compile.compiler() is None else "c"
 
     @property
-    def backend_option(self) -> str:
-        """The ``backend`` asked for (``"auto"``, ``"c"`` or ``"vm"``), handed to the rolls."""
-        return self._backend
-
-    @property
     def dt(self) -> float:
         """The scenario's step [s]."""
         return self._scenario(None).dt

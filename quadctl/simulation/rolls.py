@@ -238,9 +238,8 @@ class _Roll:
         estimate = work_steps * self.n_instructions * VM_SECONDS_PER_OP
         if backend == "auto" and self._build is None and _compile.compiler() is not None:
             named = self._named_source()
-            buy = named is not None and (
-                estimate > self.price or self._paid(named) + estimate > self.price
-                or _compile.is_cached(*named, _FLAGS))
+            buy = named is not None and (self._paid(named) + estimate > self.price
+                                         or _compile.is_cached(*named, _FLAGS))
             if not buy:
                 return None
         b = self._library()
