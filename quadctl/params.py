@@ -115,6 +115,32 @@ class QuadrotorParams:
         ``[omega_min^2, omega_max^2]``; the default ``omega_min = 0``,
         ``omega_max = inf`` only forbids negative ``Omega^2`` ("ideal"
         actuators, as in the thesis's simulations).
+    Ixy, Ixz, Iyz : float
+        Products of inertia: the off-diagonal entries of the inertia tensor
+        :attr:`inertia` [kg m^2] (0 for the thesis's airframe, whose
+        equations assume principal axes; read by ``fidelity="exact"``).  The
+        tensor must be positive definite.
+    tau_m : float
+        First-order time constant of the rotor speed, ``Omega' = (Omega_cmd -
+        Omega) / tau_m`` [s], at the wrench and rotor-speed levels (the
+        voltage level has the DC-motor law instead).  0 (default): the rotors
+        follow their commands instantly, as in the thesis.  A model built
+        with ``tau_m > 0`` carries the rotor speeds as states.
+    omega_rate_max : float
+        Largest rotor acceleration of the lagged motor [rad/s^2] (``inf``:
+        no rate limit).
+    cd_x, cd_y, cd_z : float
+        Parasitic (body) drag, ``D = -|v_a| diag(cd) v_a`` with ``v_a`` the
+        air-relative velocity in body axes [N/(m/s)^2].  Used with
+        ``QuadrotorModel(aerodynamics=True)``.
+    k_d, k_z : float
+        Rotor drag (the H-force) and induced-inflow coefficients: rotor
+        ``j`` feels ``H_j = -Omega_j diag(k_d, k_d, k_z) v_j`` with ``v_j`` the
+        air-relative velocity of its hub in body axes [N/((rad/s)(m/s))].
+        Used with ``aerodynamics=True``.
+    k_h : float
+        Translational lift: each rotor's thrust grows by ``k_h (v_jx^2 +
+        v_jy^2)`` [N/(m/s)^2].  Used with ``aerodynamics=True``.
 
     Examples
     --------
@@ -147,6 +173,17 @@ class QuadrotorParams:
     Kr_motor: float = _f(7.5e-7, "motor load-torque coefficient", "N m s^2", nonnegative=True)
     omega_min: float = _f(0.0, "minimum rotor speed", "rad/s", nonnegative=True)
     omega_max: float = _f(math.inf, "maximum rotor speed", "rad/s", positive=True)
+    Ixy: float = _f(0.0, "product of inertia xy (tensor entry)", "kg m^2")
+    Ixz: float = _f(0.0, "product of inertia xz (tensor entry)", "kg m^2")
+    Iyz: float = _f(0.0, "product of inertia yz (tensor entry)", "kg m^2")
+    tau_m: float = _f(0.0, "rotor-speed time constant of the motors", "s", nonnegative=True)
+    omega_rate_max: float = _f(math.inf, "maximum rotor acceleration", "rad/s^2", positive=True)
+    cd_x: float = _f(0.0, "parasitic drag, body x", "N/(m/s)^2", nonnegative=True)
+    cd_y: float = _f(0.0, "parasitic drag, body y", "N/(m/s)^2", nonnegative=True)
+    cd_z: float = _f(0.0, "parasitic drag, body z", "N/(m/s)^2", nonnegative=True)
+    k_d: float = _f(0.0, "rotor drag (H-force) coefficient", "N/(rad/s m/s)", nonnegative=True)
+    k_z: float = _f(0.0, "rotor induced-inflow coefficient", "N/(rad/s m/s)", nonnegative=True)
+    k_h: float = _f(0.0, "translational-lift coefficient", "N/(m/s)^2", nonnegative=True)
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -155,12 +192,19 @@ class QuadrotorParams:
                 raise TypeError(f"QuadrotorParams.{f.name} must be a real number, got {v!r}")
             v = float(v)
             object.__setattr__(self, f.name, v)
-            if math.isnan(v) or (math.isinf(v) and f.name != "omega_max"):
+            if math.isnan(v) or (math.isinf(v) and f.name not in ("omega_max", "omega_rate_max")):
                 raise ValueError(f"QuadrotorParams.{f.name} must be finite, got {v!r}")
             if f.metadata["positive"] and not v > 0:
                 raise ValueError(f"QuadrotorParams.{f.name} must be positive, got {v!r}")
             if f.metadata["nonnegative"] and v < 0:
                 raise ValueError(f"QuadrotorParams.{f.name} must be non-negative, got {v!r}")
+        J = self.inertia
+        eig = np.linalg.eigvalsh(J)
+        if not eig[0] > 0:
+            raise ValueError(
+                f"QuadrotorParams: the inertia tensor [[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], "
+                f"[Ixz, Iyz, Izz]] = {J.tolist()} is not positive definite (eigenvalues "
+                f"{eig.tolist()})")
         if self.omega_max <= self.omega_min:
             raise ValueError(
                 f"QuadrotorParams.omega_max must exceed omega_min, got omega_max="
@@ -208,7 +252,7 @@ class QuadrotorParams:
         Examples
         --------
         >>> QuadrotorParams().to_vector().shape
-        (21,)
+        (32,)
         """
         return np.array([getattr(self, n) for n in PARAM_NAMES], dtype=float)
 
@@ -235,6 +279,19 @@ class QuadrotorParams:
         if v.size != len(PARAM_NAMES):
             raise ValueError(f"v must have {len(PARAM_NAMES)} entries, got {v.size}")
         return cls(**dict(zip(PARAM_NAMES, v.tolist())))
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """The inertia tensor ``[[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]]`` [kg m^2]
+        about the centre of mass, in body axes."""
+        return np.array([[self.Ixx, self.Ixy, self.Ixz], [self.Ixy, self.Iyy, self.Iyz],
+                         [self.Ixz, self.Iyz, self.Izz]])
+
+    @property
+    def thrust_to_weight(self) -> float:
+        """Four rotors at ``omega_max`` against the weight, ``4 Kf omega_max^2 / (m g)``
+        (``inf`` without a speed limit)."""
+        return 4.0 * self.Kf * self.omega_max ** 2 / (self.mass * self.g)
 
     @property
     def hover_speed(self) -> float:

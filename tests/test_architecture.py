@@ -327,8 +327,12 @@ def _model_option_values():
 
     from quadctl.model import ACTUATIONS, FIDELITIES, QuadrotorModel
 
+    from quadctl.airframes import RotorLayout
+
     candidates = {"actuation": ACTUATIONS, "fidelity": FIDELITIES,
-                  "ideal_actuators": (False, True), "allocation": ("clip", "priority")}
+                  "ideal_actuators": (False, True), "allocation": ("clip", "priority"),
+                  "layout": (RotorLayout.plus(), RotorLayout.cross()),
+                  "aerodynamics": (False, True), "motor_lag": (False, True)}
     sig = inspect.signature(QuadrotorModel.__init__)
     options = [n for n in sig.parameters if n not in ("self", "params")]
     return options, candidates
@@ -337,6 +341,7 @@ def _model_option_values():
 def test_every_model_option_is_in_its_structure_key():
     """A model option missing from structure_key() would let two different models
     share (and silently reuse) one compiled closed loop."""
+    from quadctl import QuadrotorParams
     from quadctl.model import QuadrotorModel
 
     options, candidates = _model_option_values()
@@ -350,6 +355,10 @@ def test_every_model_option_is_in_its_structure_key():
     for o in options:
         for v in candidates[o]:
             if v == getattr(base, o):
+                continue
+            if o == "motor_lag":  # a lag needs its time constant
+                m = QuadrotorModel(QuadrotorParams(tau_m=0.02), motor_lag=v)
+                assert m.structure_key() != base.structure_key(), (o, v)
                 continue
             try:
                 m = QuadrotorModel(**{o: v})

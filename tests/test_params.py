@@ -53,7 +53,8 @@ def test_nan_rejected_everywhere(name):
         qc.QuadrotorParams(**{name: float("nan")})
 
 
-@pytest.mark.parametrize("name", [n for n in PARAM_NAMES if n != "omega_max"])
+@pytest.mark.parametrize("name", [n for n in PARAM_NAMES
+                                  if n not in ("omega_max", "omega_rate_max")])
 def test_inf_rejected(name):
     with pytest.raises(ValueError, match=name):
         qc.QuadrotorParams(**{name: math.inf})
@@ -71,7 +72,9 @@ def test_type_and_unknown_field_errors():
 def test_describe_lists_units():
     text = qc.QuadrotorParams().describe()
     assert "kg m^2" in text and "N s^2" in text
-    assert np.all(np.isfinite(qc.QuadrotorParams().to_vector()[:-1]))
+    v = qc.QuadrotorParams().to_vector()
+    limits = [PARAM_NAMES.index("omega_max"), PARAM_NAMES.index("omega_rate_max")]
+    assert np.all(np.isfinite(np.delete(v, limits))) and np.all(np.isinf(v[limits]))
 
 
 def test_motor_coefficients_are_eq_3_24_on_floats_and_symbols():
