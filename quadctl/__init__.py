@@ -19,8 +19,9 @@ from .controllers import (Controller, ControlLaw, Gains, DerivedLaw, gain, chann
 from .scenarios import Scenario, Reference, Constant, Step, SmoothStep, Sine, Disturbance
 from .costs import Cost
 from .channels import Channel
-from .simulation import (simulate, simulate_batch, evaluate_cost, SimulationResult, CostResult,
-                         closed_loop, ClosedLoop)
+from .simulation import (simulate, simulate_batch, evaluate_cost, input_response,
+                         SimulationResult, CostResult, closed_loop, ClosedLoop)
+from .airframes import Airframe, RotorLayout
 
 _LAZY = {
     **dict.fromkeys(("Trajectory", "InfeasibleTrajectory", "hover", "steps", "waypoints",
@@ -70,7 +71,8 @@ __all__ = [
     "Trajectory", "InfeasibleTrajectory", "hover", "steps", "waypoints", "circle", "figure_eight",
     "helix",
     "Cost", "stepinfo", "StepInfo", "compare", "Table",
-    "simulate", "simulate_batch", "evaluate_cost", "SimulationResult", "CostResult",
+    "simulate", "simulate_batch", "evaluate_cost", "input_response", "SimulationResult",
+    "CostResult", "Airframe", "RotorLayout",
     "closed_loop", "ClosedLoop",
     "pso", "apso", "differential_evolution", "OptimizeResult", "plot_convergence",
     "tune", "TuningResult", "GainSpace", "plot_response",

@@ -29,6 +29,7 @@ import casadi as ca
 
 from ._validate import named_vector as _named_vector
 from ._validate import real as _real
+from .airframes import Airframe, RotorLayout
 from .params import PARAM_NAMES, QuadrotorParams, motor_coefficients_of
 
 __all__ = [
@@ -47,8 +48,10 @@ STATE_NAMES: tuple[str, ...] = (
     "phi", "dphi", "theta", "dtheta", "psi", "dpsi", "z", "dz", "x", "dx", "y", "dy")
 """Rigid-body state names in the order of eq 3.25 (angles in rad, z up)."""
 
-DISTURBANCE_NAMES: tuple[str, ...] = ("fx", "fy", "fz", "tx", "ty", "tz")
-"""Additive disturbance inputs: inertial-frame force [N] and body torque [N m]."""
+DISTURBANCE_NAMES: tuple[str, ...] = ("fx", "fy", "fz", "tx", "ty", "tz", "wx", "wy", "wz")
+"""Exogenous inputs: inertial-frame force ``fx, fy, fz`` [N], body torque
+``tx, ty, tz`` [N m] and the inertial wind velocity ``wx, wy, wz`` [m/s] (z
+up; read by the aerodynamic terms, ``QuadrotorModel(aerodynamics=True)``)."""
 
 ACTUATIONS = ("wrench", "rotor_speed", "voltage")
 FIDELITIES = ("thesis", "exact")
@@ -65,18 +68,34 @@ _INPUT_UNITS = {
 }
 
 
-def mixer_matrix(Kf, Km):
-    """The mixer of eqs 3.26-3.29, ``U = M Omega^2``.
+def _times(k: float, v):
+    """``k v`` for a constant ``k``, written without the product where ``k``
+    is 0 or +-1 (so the "+" frame's expressions are eq 3.26's)."""
+    if k == 0:
+        return 0
+    if k == 1:
+        return v
+    if k == -1:
+        return -v
+    return k * v
 
-    ``U1 = Kf sum Omega_i^2``, ``U2 = Kf (Omega4^2 - Omega2^2)``,
-    ``U3 = Kf (Omega1^2 - Omega3^2)``, ``U4 = Km (Omega1^2 - Omega2^2 +
-    Omega3^2 - Omega4^2)``.  Works on floats (returns numpy) and on CasADi
-    symbols (returns a CasADi matrix).
+
+def mixer_matrix(Kf, Km, layout=None):
+    """The mixer ``U = M Omega^2`` of a rotor layout (eqs 3.26-3.29 for the "+" frame).
+
+    ``M = diag(Kf, Kf, Kf, Km) G`` with ``G`` the layout's matrix
+    (:meth:`~quadctl.airframes.RotorLayout.matrix`).  For the thesis's "+"
+    frame (the default): ``U1 = Kf sum Omega_i^2``, ``U2 = Kf (Omega4^2 -
+    Omega2^2)``, ``U3 = Kf (Omega1^2 - Omega3^2)``, ``U4 = Km (Omega1^2 -
+    Omega2^2 + Omega3^2 - Omega4^2)``.  Works on floats (returns numpy) and
+    on CasADi symbols (returns a CasADi matrix).
 
     Parameters
     ----------
     Kf, Km : float or casadi.SX
         Thrust and drag-moment coefficients.
+    layout : RotorLayout or {"+", "x"}, optional
+        The rotor geometry (default the thesis's "+" frame).
 
     Returns
     -------
@@ -89,16 +108,20 @@ def mixer_matrix(Kf, Km):
     >>> M[0].tolist()
     [1.0, 1.0, 1.0, 1.0]
     """
-    rows = [[Kf, Kf, Kf, Kf], [0, -Kf, 0, Kf], [Kf, 0, -Kf, 0], [Km, -Km, Km, -Km]]
+    G = RotorLayout.of("+" if layout is None else layout).matrix()
+    k = (Kf, Kf, Kf, Km)
+    rows = [[_times(G[i, j], k[i]) for j in range(4)] for i in range(4)]
     if isinstance(Kf, (ca.SX, ca.MX)) or isinstance(Km, (ca.SX, ca.MX)):
         return ca.vertcat(*[ca.horzcat(*r) for r in rows])
     return np.array(rows, dtype=float)
 
 
-def _mixer_inverse_matrix(Kf, Km):
-    """Eq 3.27 (the exact inverse of :func:`mixer_matrix`)."""
-    a, b, c = 1 / (4 * Kf), 1 / (2 * Kf), 1 / (4 * Km)
-    rows = [[a, 0, b, c], [a, -b, 0, -c], [a, 0, -b, c], [a, b, 0, -c]]
+def _mixer_inverse_matrix(Kf, Km, layout=None):
+    """The exact inverse of :func:`mixer_matrix`, ``G^-1 diag(1/Kf, 1/Kf, 1/Kf, 1/Km)``
+    (eq 3.27 for the "+" frame: ``1/(4 Kf)``, ``1/(2 Kf)``, ``1/(4 Km)``)."""
+    Gi = RotorLayout.of("+" if layout is None else layout).inverse()
+    k = (Kf, Kf, Kf, Km)
+    rows = [[0 if Gi[i, j] == 0 else Gi[i, j] / k[j] for j in range(4)] for i in range(4)]
     if isinstance(Kf, (ca.SX, ca.MX)) or isinstance(Km, (ca.SX, ca.MX)):
         return ca.vertcat(*[ca.horzcat(*r) for r in rows])
     return np.array(rows, dtype=float)
@@ -109,7 +132,7 @@ def _clip_omega_sq(w2, lo2, hi2):
     return ca.fmin(ca.fmax(w2, lo2), hi2)
 
 
-def priority_rotor_squares(U, Kf, Km, omega_min, omega_max, w2=None):
+def priority_rotor_squares(U, Kf, Km, omega_min, omega_max, w2=None, layout=None):
     """Squared rotor speeds of a wrench made feasible with attitude priority.
 
     The wrench's squared rotor speeds (eq 3.27) are split into the
@@ -136,6 +159,11 @@ def priority_rotor_squares(U, Kf, Km, omega_min, omega_max, w2=None):
         Rotor-speed limits [rad/s] (``omega_max`` may be ``inf``).
     w2 : casadi.SX, optional
         ``M^-1 U`` if already computed.
+    layout : RotorLayout or {"+", "x"}, optional
+        The rotor geometry (default "+").  Where the rotors' shares of the
+        collective thrust differ (unequal thrust factors), the collective
+        share moves along the first column of the inverse mixer and each
+        rotor's limits are taken in units of its share.
 
     Returns
     -------
@@ -155,7 +183,10 @@ def priority_rotor_squares(U, Kf, Km, omega_min, omega_max, w2=None):
     0.02
     """
     lo2, hi2 = omega_min**2, omega_max**2
-    w2_cmd = ca.mtimes(_mixer_inverse_matrix(Kf, Km), U) if w2 is None else w2
+    w2_cmd = ca.mtimes(_mixer_inverse_matrix(Kf, Km, layout), U) if w2 is None else w2
+    e = 4.0 * RotorLayout.of("+" if layout is None else layout).inverse()[:, 0]
+    if not np.all(e == 1.0):
+        return _priority_general(U, Kf, w2_cmd, lo2, hi2, e)
     a = U[0] / (4 * Kf)  # collective share: w2_cmd = a + t
     tq = w2_cmd - a
     tmin, tmax = ca.mmin(tq), ca.mmax(tq)
@@ -169,7 +200,23 @@ def priority_rotor_squares(U, Kf, Km, omega_min, omega_max, w2=None):
     return a + scale * tq
 
 
-def priority_wrench(U, Kf, Km, omega_min, omega_max):
+def _priority_general(U, Kf, w2_cmd, lo2, hi2, e):
+    """:func:`priority_rotor_squares` where rotor ``j`` takes the share ``e_j / 4``
+    of the collective thrust: ``w2_cmd = a e + t``; in units of the shares,
+    ``v = t / e`` must fit ``[lo2 / e, hi2 / e]``."""
+    a = U[0] / (4 * Kf)
+    ev = ca.DM(e)
+    v = (w2_cmd - a * ev) / ev
+    lo_v, hi_v = lo2 / ev, hi2 / ev
+    span = ca.mmax(v) - ca.mmin(v)
+    room = ca.mmin(hi_v) - ca.mmax(lo_v)
+    wide = span > room
+    scale = ca.if_else(wide, room, 1.0) / ca.if_else(wide, span, 1.0)
+    a = ca.fmin(ca.fmax(a, ca.mmax(lo_v - scale * v)), ca.mmin(hi_v - scale * v))
+    return (a + scale * v) * ev
+
+
+def priority_wrench(U, Kf, Km, omega_min, omega_max, layout=None):
     """A wrench made feasible with attitude priority: ``U`` itself if the
     rotors can deliver it, else the wrench of :func:`priority_rotor_squares`.
 
@@ -179,6 +226,8 @@ def priority_wrench(U, Kf, Km, omega_min, omega_max):
         Wrench ``(U1..U4)``.
     Kf, Km, omega_min, omega_max : float or casadi.SX
         As :func:`priority_rotor_squares`.
+    layout : RotorLayout or {"+", "x"}, optional
+        The rotor geometry (default "+").
 
     Returns
     -------
@@ -194,11 +243,11 @@ def priority_wrench(U, Kf, Km, omega_min, omega_max):
     [12.54, 0.1, 0.0, 0.0]
     """
     lo2, hi2 = omega_min**2, omega_max**2
-    w2_cmd = ca.mtimes(_mixer_inverse_matrix(Kf, Km), U)
+    w2_cmd = ca.mtimes(_mixer_inverse_matrix(Kf, Km, layout), U)
     ok = ca.logic_and(ca.mmin(w2_cmd) >= lo2, ca.mmax(w2_cmd) <= hi2)
-    w2 = _clip_omega_sq(priority_rotor_squares(U, Kf, Km, omega_min, omega_max, w2_cmd),
-                        lo2, hi2)
-    return ca.if_else(ok, U, ca.mtimes(mixer_matrix(Kf, Km), w2))
+    w2 = _clip_omega_sq(priority_rotor_squares(U, Kf, Km, omega_min, omega_max, w2_cmd,
+                                               layout), lo2, hi2)
+    return ca.if_else(ok, U, ca.mtimes(mixer_matrix(Kf, Km, layout), w2))
 
 
 def _sqrt0(w2):
@@ -242,11 +291,12 @@ class QuadrotorModel:
 
     Parameters
     ----------
-    params : QuadrotorParams, optional
-        Nominal parameters (Table 3.1 by default).  They are only the
-        *default values* of the symbolic parameter vector ``p``: every
-        compiled function takes ``p`` as an input, so a mass or inertia
-        change needs no rebuild.
+    params : QuadrotorParams or Airframe, optional
+        Nominal parameters (Table 3.1 by default), or an
+        :class:`~quadctl.airframes.Airframe` (its parameters and its rotor
+        layout).  They are only the *default values* of the symbolic
+        parameter vector ``p``: every compiled function takes ``p`` as an
+        input, so a mass or inertia change needs no rebuild.
     actuation : {"wrench", "rotor_speed", "voltage"}
         What the input vector is.  ``"wrench"``: ``U1..U4`` of eq 3.26,
         turned into squared rotor speeds by the inverse mixer (eq 3.27),
@@ -277,25 +327,43 @@ class QuadrotorModel:
         form the thesis simulates).  ``"exact"``: rigid-body dynamics in
         body rates ``omega = R_tau eta'`` (eq 3.2) written back in Euler
         rates, ``eta'' = R_tau^-1 (omega' - R_tau' eta')``; the state vector
-        is the same.
+        is the same.  The full inertia tensor (products of inertia
+        ``Ixy, Ixz, Iyz``) enters the exact form only.
+    layout : RotorLayout or {"+", "x"}, optional
+        The rotor geometry (:class:`~quadctl.airframes.RotorLayout`): the
+        mixer and its inverse, the moment arms of the aerodynamic forces and
+        the spins in the gyroscopic term follow from it.  Default the
+        thesis's "+" frame, or the airframe's when ``params`` is an
+        :class:`~quadctl.airframes.Airframe`.
+    aerodynamics : bool
+        Add rotor drag (the H-force), translational lift and parasitic drag
+        as functions of the air-relative velocity (the wind inputs ``wx, wy,
+        wz`` included), see :meth:`aerodynamic_wrench`.  Default ``False``
+        (the thesis's model has none).  The derived laws design on the model
+        without these terms.
+    motor_lag : bool, optional
+        At the wrench and rotor-speed levels, make the rotor speeds states
+        that follow the commanded speeds with the first-order time constant
+        ``params.tau_m`` (rate-limited by ``params.omega_rate_max``).
+        Default: on where ``params.tau_m > 0``.
 
     Attributes
     ----------
     params : QuadrotorParams
         The nominal parameters (default value of ``p``).
-    actuation, fidelity, ideal_actuators, allocation
+    actuation, fidelity, ideal_actuators, allocation, layout, aerodynamics, motor_lag
         The constructor options.
     state_names : tuple of str
         :data:`STATE_NAMES` (eq 3.25), plus ``Omega1..Omega4`` [rad/s] at
-        the voltage level.
+        the voltage level or with a motor lag.
     input_names, input_units : tuple of str
         ``U1..U4`` [N, N, N, N m], ``Omega1..Omega4`` [rad/s] or
         ``v1..v4`` [V], by actuation.
     param_names, disturbance_names : tuple of str
         :data:`~quadctl.params.PARAM_NAMES` and :data:`DISTURBANCE_NAMES`.
     nx, nu, np, nd : int
-        Numbers of states (12, or 16 at the voltage level), inputs (4),
-        parameters and disturbance inputs (6).
+        Numbers of states (12, or 16 with rotor-speed states), inputs (4),
+        parameters and exogenous inputs (9: force, torque, wind).
     x, u, p, d : casadi.SX
         State, input, parameter and disturbance symbols.
     f : casadi.Function
@@ -316,13 +384,27 @@ class QuadrotorModel:
     0.0
     """
 
-    def __init__(self, params: QuadrotorParams | None = None, actuation: str = "wrench",
+    def __init__(self, params: QuadrotorParams | Airframe | None = None, actuation: str = "wrench",
                  fidelity: str = "thesis", ideal_actuators: bool = False,
-                 allocation: str = "clip"):
+                 allocation: str = "clip", layout=None, aerodynamics: bool = False,
+                 motor_lag: bool | None = None):
         if params is None:
             params = QuadrotorParams()
+        if isinstance(params, Airframe):
+            if layout is not None and RotorLayout.of(layout) != params.layout:
+                raise ValueError(f"layout={layout!r} contradicts the airframe's layout "
+                                 f"{params.layout!r}; give one of them")
+            layout, params = params.layout, params.params
         if not isinstance(params, QuadrotorParams):
-            raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
+            raise TypeError(f"params must be a QuadrotorParams or an Airframe, got "
+                            f"{type(params).__name__}")
+        layout = RotorLayout.of("+" if layout is None else layout)
+        if not isinstance(aerodynamics, bool):
+            raise TypeError(f"aerodynamics must be a bool, got {aerodynamics!r}")
+        if motor_lag is None:
+            motor_lag = params.tau_m > 0 and actuation != "voltage"
+        if not isinstance(motor_lag, bool):
+            raise TypeError(f"motor_lag must be a bool or None, got {motor_lag!r}")
         if actuation not in ACTUATIONS:
             raise ValueError(f"actuation must be one of {ACTUATIONS}, got {actuation!r}")
         if fidelity not in FIDELITIES:
@@ -337,6 +419,17 @@ class QuadrotorModel:
         if allocation != "clip" and (actuation != "wrench" or ideal_actuators):
             raise ValueError("allocation='priority' needs actuation='wrench' and "
                              "ideal_actuators=False")
+        if motor_lag and actuation == "voltage":
+            raise ValueError("motor_lag=True is for the wrench and rotor-speed levels; the "
+                             "voltage level has the DC-motor law eq 3.24 (actuation='voltage')")
+        if motor_lag and ideal_actuators:
+            raise ValueError("motor_lag=True needs rotors, not ideal_actuators=True")
+        if motor_lag and not params.tau_m > 0:
+            raise ValueError(f"motor_lag=True needs a motor time constant: params.tau_m must be "
+                             f"positive, got tau_m={params.tau_m!r}")
+        self.layout = layout
+        self.aerodynamics = aerodynamics
+        self.motor_lag = motor_lag
         self.allocation = allocation
         self.ideal_actuators = ideal_actuators
         self.params = params
@@ -344,17 +437,19 @@ class QuadrotorModel:
         self.fidelity = fidelity
         self.param_names = PARAM_NAMES
         self.rigid_state_names = STATE_NAMES
-        extra = ("Omega1", "Omega2", "Omega3", "Omega4") if actuation == "voltage" else ()
+        extra = (("Omega1", "Omega2", "Omega3", "Omega4")
+                 if actuation == "voltage" or motor_lag else ())
         self.state_names = STATE_NAMES + extra
         self.input_names = _INPUT_NAMES[actuation]
         self.input_units = _INPUT_UNITS[actuation]
         self.disturbance_names = DISTURBANCE_NAMES
-        self.nx, self.nu, self.np, self.nd = len(self.state_names), 4, len(PARAM_NAMES), 6
+        self.nx, self.nu, self.np = len(self.state_names), 4, len(PARAM_NAMES)
+        self.nd = len(DISTURBANCE_NAMES)
 
         self.x = ca.SX.sym("x", self.nx)
         self.u = ca.SX.sym("u", 4)
         self.p = ca.SX.sym("p", self.np)
-        self.d = ca.SX.sym("d", 6)
+        self.d = ca.SX.sym("d", self.nd)
         U, omega, sat = self.actuate(self.x, self.u, self.p)
         xdot = self.dynamics(self.x, U, omega, self.p, self.d,
                              u=self.apply_input_limits(self.u, self.p))
@@ -364,12 +459,44 @@ class QuadrotorModel:
                                     ["x", "u", "p"], ["U", "omega", "saturated"])
         w2 = ca.SX.sym("omega_sq", 4)
         P = self.param_dict(self.p)
-        self.mixer = ca.Function("mixer", [w2, self.p], [ca.mtimes(mixer_matrix(P["Kf"], P["Km"]), w2)],
+        self.mixer = ca.Function("mixer", [w2, self.p],
+                                 [ca.mtimes(mixer_matrix(P["Kf"], P["Km"], layout), w2)],
                                  ["omega_sq", "p"], ["U"])
         Uc = ca.SX.sym("U", 4)
         self.mixer_inverse = ca.Function(
             "mixer_inverse", [Uc, self.p],
-            [ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"]), Uc)], ["U", "p"], ["omega_sq"])
+            [ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"], layout), Uc)], ["U", "p"],
+            ["omega_sq"])
+
+    @property
+    def rotor_states(self) -> bool:
+        """Whether the rotor speeds are states (the voltage level, or a motor lag)."""
+        return self.actuation == "voltage" or self.motor_lag
+
+    def omega_r(self, omega):
+        """The rotors' net spin ``Omega_r = sum_j s_j Omega_j`` [rad/s] (eq 3.5 for the
+        "+" frame: ``-Omega1 + Omega2 - Omega3 + Omega4``), with ``s_j`` the spins of
+        :attr:`layout`.
+
+        Parameters
+        ----------
+        omega : casadi.SX or array_like
+            The four rotor speeds [rad/s].
+
+        Returns
+        -------
+        casadi.SX or float
+
+        Examples
+        --------
+        >>> float(QuadrotorModel().omega_r([1.0, 2.0, 3.0, 4.0]))
+        2.0
+        """
+        out = 0
+        for j, sj in enumerate(self.layout.spins):
+            term = omega[j] if sj == 1 else -omega[j]
+            out = term if j == 0 else out + term
+        return out
 
     @cached_property
     def jacobians(self) -> ca.Function:
@@ -390,7 +517,7 @@ class QuadrotorModel:
         >>> J = m.jacobians
         >>> J.name_out(), J is m.jacobians
         (['A', 'B', 'Bd'], True)
-        >>> B = J(m.hover_state(), m.hover_input(), m.params.to_vector(), [0] * 6)[1]
+        >>> B = J(m.hover_state(), m.hover_input(), m.params.to_vector(), [0] * 9)[1]
         >>> round(float(B[7, 0]), 4)                     # z'' = U1 / m at hover
         1.5385
         """
@@ -469,9 +596,14 @@ class QuadrotorModel:
         """
         P = self.param_dict(p)
         lo, hi = P["omega_min"], P["omega_max"]
-        M = mixer_matrix(P["Kf"], P["Km"])
+        M = mixer_matrix(P["Kf"], P["Km"], self.layout)
+        if self.motor_lag:
+            # the command goes to the motors, the rotors turn at their state's speed
+            _, sat = self._commanded_speeds(u, P)
+            omega = ca.fmax(x[12:16], 0)
+            return ca.mtimes(M, omega**2), omega, ca.if_else(sat, 1.0, 0.0)
         if self.actuation == "wrench":
-            w2_cmd = ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"]), u)
+            w2_cmd = ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"], self.layout), u)
             # relative tolerance: round-off of the inverse mixer is not saturation
             tol = 1e-9 * (P["mass"] * P["g"] / (4 * P["Kf"]))
             sat = ca.logic_or(w2_cmd < lo**2 - tol, w2_cmd > hi**2 + tol)
@@ -479,7 +611,7 @@ class QuadrotorModel:
                 return u, ca.sign(w2_cmd) * _sqrt0(ca.fabs(w2_cmd)), ca.if_else(sat, 1.0, 0.0)
             lo2, hi2 = lo**2, hi**2
             if self.allocation == "priority":
-                w2_cmd = priority_rotor_squares(u, P["Kf"], P["Km"], lo, hi, w2_cmd)
+                w2_cmd = priority_rotor_squares(u, P["Kf"], P["Km"], lo, hi, w2_cmd, self.layout)
             w2 = _clip_omega_sq(w2_cmd, lo2, hi2)
             omega = _sqrt0(w2)
         elif self.actuation == "rotor_speed":
@@ -496,6 +628,22 @@ class QuadrotorModel:
             w2 = omega**2
         U = ca.mtimes(M, w2)
         return U, omega, ca.if_else(sat, 1.0, 0.0)
+
+    def _commanded_speeds(self, u, P):
+        """The rotor speeds a lagged motor is commanded to, and the saturation flags.
+
+        At the wrench level the clipped (or priority-allocated) inverse mixer
+        of the command, at the rotor-speed level the command clipped to the
+        speed limits."""
+        lo, hi = P["omega_min"], P["omega_max"]
+        if self.actuation == "rotor_speed":
+            return ca.fmin(ca.fmax(u, lo), hi), ca.logic_or(u < lo, u > hi)
+        w2_cmd = ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"], self.layout), u)
+        tol = 1e-9 * (P["mass"] * P["g"] / (4 * P["Kf"]))
+        sat = ca.logic_or(w2_cmd < lo**2 - tol, w2_cmd > hi**2 + tol)
+        if self.allocation == "priority":
+            w2_cmd = priority_rotor_squares(u, P["Kf"], P["Km"], lo, hi, w2_cmd, self.layout)
+        return _sqrt0(_clip_omega_sq(w2_cmd, lo**2, hi**2)), sat
 
     def apply_input_limits(self, u, p):
         """The input the plant actually receives.
@@ -566,11 +714,12 @@ class QuadrotorModel:
             p = np.asarray(p, dtype=float).ravel()
         if _is_casadi(U, p):
             P = self.param_dict(p)
-            w2 = ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"]), ca.vec(ca.vertcat(U)))
+            w2 = ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"], self.layout),
+                           ca.vec(ca.vertcat(U)))
             return _sqrt0(_clip_omega_sq(w2, P["omega_min"] ** 2, P["omega_max"] ** 2))
         P = self.param_dict(self._pvec(p))
         U = _named_vector(U, np.zeros(4), _INPUT_NAMES["wrench"], "U")
-        w2 = _mixer_inverse_matrix(P["Kf"], P["Km"]) @ U
+        w2 = _mixer_inverse_matrix(P["Kf"], P["Km"], self.layout) @ U
         return np.sqrt(np.clip(w2, P["omega_min"] ** 2, P["omega_max"] ** 2))
 
     def adapt_command(self, u, output: str, p):
@@ -699,19 +848,104 @@ class QuadrotorModel:
                 M[1] * iIyy + ((Izz - Ixx) * iIyy) * dphi * dpsi + (Jr * iIyy) * dphi * omega_r,
                 M[2] * iIzz + ((Ixx - Iyy) * iIzz) * dphi * dtheta,
             )
-        # exact rigid body: omega = R_tau eta', J w' + w x J w + w x [0,0,Jr Or] = M
-        sf, cf, st, ct = ca.sin(phi), ca.cos(phi), ca.sin(theta), ca.cos(theta)
-        Rt = ca.vertcat(ca.horzcat(1, 0, -st), ca.horzcat(0, cf, sf * ct),
-                        ca.horzcat(0, -sf, cf * ct))
+        # exact rigid body: omega = R_tau eta', J w' + w x J w + w x [0,0,Jr Or] = M,
+        # with the full inertia tensor (its inverse depends on the parameters only:
+        # the compiled loop computes it once per run)
+        Rt = self.euler_rate_matrix(phi, theta)
         w = ca.mtimes(Rt, eta_d)
-        J = ca.diag(ca.vertcat(Ixx, Iyy, Izz))
+        J = ca.vertcat(ca.horzcat(Ixx, P["Ixy"], P["Ixz"]), ca.horzcat(P["Ixy"], Iyy, P["Iyz"]),
+                       ca.horzcat(P["Ixz"], P["Iyz"], Izz))
         hr = ca.vertcat(0, 0, Jr * omega_r)
-        wdot = ca.solve(J, M - ca.cross(w, ca.mtimes(J, w)) - ca.cross(w, hr))
+        wdot = ca.mtimes(ca.inv(J), M - ca.cross(w, ca.mtimes(J, w)) - ca.cross(w, hr))
         eta = ca.vertcat(phi, theta, psi)
         v = ca.SX.sym("v", 3)
         Rt_dot_v = ca.mtimes(ca.jacobian(ca.mtimes(Rt, v), eta), eta_d)
         Rt_dot_v = ca.substitute(Rt_dot_v, v, eta_d)
         return ca.solve(Rt, wdot - Rt_dot_v)
+
+    @staticmethod
+    def euler_rate_matrix(phi, theta):
+        """``R_tau`` of eq 3.2: body rates ``omega = R_tau (phi', theta', psi')``.
+
+        Parameters
+        ----------
+        phi, theta : casadi.SX
+            Roll and pitch [rad].
+
+        Returns
+        -------
+        casadi.SX
+            Shape (3, 3).
+        """
+        sf, cf, st, ct = ca.sin(phi), ca.cos(phi), ca.sin(theta), ca.cos(theta)
+        return ca.vertcat(ca.horzcat(1, 0, -st), ca.horzcat(0, cf, sf * ct),
+                          ca.horzcat(0, -sf, cf * ct))
+
+    def body_rates(self, x):
+        """Body angular velocity ``(p, q, r)`` [rad/s] of a state: ``R_tau eta'``
+        (eq 3.2) for ``fidelity="exact"``; the Euler rates themselves for the
+        thesis's form (which takes them as body rates).
+
+        Parameters
+        ----------
+        x : casadi.SX
+            State.
+
+        Returns
+        -------
+        casadi.SX
+            Shape (3, 1).
+        """
+        eta_d = ca.vertcat(x[1], x[3], x[5])
+        if self.fidelity == "thesis":
+            return eta_d
+        return ca.mtimes(self.euler_rate_matrix(x[0], x[2]), eta_d)
+
+    def aerodynamic_wrench(self, x, omega, p, wind):
+        """Rotor drag, translational lift and parasitic drag, in body axes.
+
+        The model of RotorPy (Folk et al. 2023), after Kai et al. (2017) and
+        Faessler et al. (2018): with ``v_a = R^T (r' - w)`` the air-relative
+        velocity in body axes, rotor ``j``'s hub moves through the air at
+        ``v_j = v_a + omega x r_j`` and feels the H-force ``H_j = -Omega_j
+        diag(k_d, k_d, k_z) v_j`` and the translational lift ``k_h (v_jx^2 +
+        v_jy^2)`` along its axis; the body feels the parasitic drag ``D =
+        -|v_a| diag(cd_x, cd_y, cd_z) v_a``.  The forces act at the hubs
+        (``r_j`` of :attr:`layout` times ``l``), hence the moments.
+
+        Parameters
+        ----------
+        x : casadi.SX
+            State.
+        omega : casadi.SX
+            Rotor speeds [rad/s].
+        p : casadi.SX
+            Parameters (``k_d, k_z, k_h, cd_x, cd_y, cd_z``, ``arm_length``).
+        wind : casadi.SX
+            Inertial wind velocity ``(wx, wy, wz)`` [m/s] (z up).
+
+        Returns
+        -------
+        force, moment : casadi.SX
+            Body-axis force [N] and moment [N m], shape (3, 1) each.
+        """
+        P = self.param_dict(p)
+        R = rotation_matrix(x[0], x[2], x[4])
+        v_air = ca.vertcat(x[9], x[11], x[7]) - ca.vertcat(wind)
+        va = ca.mtimes(R.T, v_air)
+        w = self.body_rates(x)
+        speed = _sqrt0(ca.sumsqr(va))
+        force = -speed * ca.vertcat(P["cd_x"] * va[0], P["cd_y"] * va[1], P["cd_z"] * va[2])
+        moment = ca.SX.zeros(3)
+        l = P["arm_length"]
+        for j, (px, py) in enumerate(self.layout.positions):
+            r = ca.vertcat(px * l, py * l, 0)
+            vj = va + ca.cross(w, r)
+            fj = ca.vertcat(-omega[j] * P["k_d"] * vj[0], -omega[j] * P["k_d"] * vj[1],
+                            -omega[j] * P["k_z"] * vj[2] + P["k_h"] * (vj[0]**2 + vj[1]**2))
+            force = force + fj
+            moment = moment + ca.cross(r, fj)
+        return force, moment
 
     def translational_acceleration(self, x, U, p, force=0):
         """``(z'', x'', y'')`` in the z-up frame as a CasADi vector (eq 4.11 form).
@@ -803,17 +1037,30 @@ class QuadrotorModel:
         0.0
         """
         if d is None:
-            d = ca.SX.zeros(6)
-        omega_r = -omega[0] + omega[1] - omega[2] + omega[3]
-        eta_dd = self.rotational_acceleration(x, U, omega_r, p, torque=d[3:6])
-        r_dd = self.translational_acceleration(x, U, p, force=d[0:3])
+            d = ca.SX.zeros(self.nd)
+        if d.shape[0] == 6:   # force and torque only: no wind
+            d = ca.vertcat(d, ca.SX.zeros(3))
+        omega_r = self.omega_r(omega)
+        force, torque = d[0:3], d[3:6]
+        if self.aerodynamics:
+            fa, ma = self.aerodynamic_wrench(x, omega, p, d[6:9])
+            force = force + ca.mtimes(rotation_matrix(x[0], x[2], x[4]), fa)
+            torque = torque + ma
+        eta_dd = self.rotational_acceleration(x, U, omega_r, p, torque=torque)
+        r_dd = self.translational_acceleration(x, U, p, force=force)
         xdot = ca.vertcat(x[1], eta_dd[0], x[3], eta_dd[1], x[5], eta_dd[2],
                           x[7], r_dd[0], x[9], r_dd[1], x[11], r_dd[2])
+        P = self.param_dict(p)
         if self.actuation == "voltage":
-            P = self.param_dict(p)
             r0, r1, r2, r3 = motor_coefficients_of(P)
             W = x[12:16]
             xdot = ca.vertcat(xdot, -r0 - r1 * W - r2 * W**2 + r3 * u)  # eq 3.24
+        elif self.motor_lag:
+            # first-order motors, Omega' = (Omega_cmd - Omega) / tau_m, rate-limited
+            cmd, _ = self._commanded_speeds(u, P)
+            rate = ca.fmin(ca.fmax((cmd - x[12:16]) / P["tau_m"], -P["omega_rate_max"]),
+                           P["omega_rate_max"])
+            xdot = ca.vertcat(xdot, rate)
         return xdot
 
     # -- numeric helpers ----------------------------------------------------
@@ -857,6 +1104,9 @@ class QuadrotorModel:
             raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
         if self.actuation == "voltage":
             x[12:16] = (params or self.params).hover_speed
+        elif self.motor_lag:
+            pp = params or self.params
+            x[12:16] = self.rotor_speeds([pp.mass * pp.g, 0, 0, 0], pp.to_vector())
         return x
 
     def hover_input(self, params: QuadrotorParams | None = None) -> np.ndarray:
@@ -897,8 +1147,9 @@ class QuadrotorModel:
             Input in this model's actuation units (or a dict input name ->
             value).
         params : QuadrotorParams or array_like, optional
-        d : array_like, shape (6,), or dict, optional
-            Disturbance force [N] and torque [N m].
+        d : array_like, shape (9,) or (6,), or dict, optional
+            Disturbance force [N], torque [N m] and wind velocity [m/s]
+            (:data:`DISTURBANCE_NAMES`; six entries: no wind).
 
         Returns
         -------
@@ -922,7 +1173,9 @@ class QuadrotorModel:
                             f"{'x' if x is None else 'u'}=None")
         xv = _named_vector(x, np.zeros(self.nx), self.state_names, "x")
         uv = _named_vector(u, np.zeros(4), self.input_names, "u")
-        dv = _named_vector(d, np.zeros(6), DISTURBANCE_NAMES, "d")
+        if d is not None and not isinstance(d, Mapping) and np.size(d) == 6:
+            d = np.r_[np.asarray(d, dtype=float).ravel(), 0.0, 0.0, 0.0]  # no wind
+        dv = _named_vector(d, np.zeros(self.nd), DISTURBANCE_NAMES, "d")
         return np.asarray(self.f(xv, uv, self._pvec(params), dv)).ravel()
 
     def as_iosystem(self, params=None, **kw):
@@ -963,7 +1216,8 @@ class QuadrotorModel:
         Returns
         -------
         dict
-            ``actuation``, ``fidelity``, ``ideal_actuators``, ``allocation``.
+            ``actuation``, ``fidelity``, ``ideal_actuators``, ``allocation``,
+            ``layout``, ``aerodynamics``, ``motor_lag``.
 
         Examples
         --------
@@ -971,7 +1225,9 @@ class QuadrotorModel:
         'voltage'
         """
         return {"actuation": self.actuation, "fidelity": self.fidelity,
-                "ideal_actuators": self.ideal_actuators, "allocation": self.allocation}
+                "ideal_actuators": self.ideal_actuators, "allocation": self.allocation,
+                "layout": self.layout, "aerodynamics": self.aerodynamics,
+                "motor_lag": self.motor_lag}
 
     def structure_key(self) -> tuple:
         """What changes the model's expressions (its :meth:`options`; not its parameters).
@@ -992,11 +1248,15 @@ class QuadrotorModel:
         >>> QuadrotorModel().structure_key() == QuadrotorModel(fidelity="exact").structure_key()
         False
         """
-        return ("QuadrotorModel", self.nx) + tuple(sorted(self.options().items()))
+        opts = dict(self.options(), layout=self.layout.key())
+        return ("QuadrotorModel", self.nx) + tuple(sorted(opts.items()))
 
     def __repr__(self):
         ideal = ", ideal_actuators=True" if self.ideal_actuators else ""
         ideal += ", allocation='priority'" if self.allocation == "priority" else ""
+        ideal += f", layout={self.layout.name!r}" if self.layout != RotorLayout.plus() else ""
+        ideal += ", aerodynamics=True" if self.aerodynamics else ""
+        ideal += f", motor_lag=True (tau_m={self.params.tau_m:g} s)" if self.motor_lag else ""
         return (f"QuadrotorModel(actuation={self.actuation!r}, fidelity={self.fidelity!r}{ideal}, "
                 f"mass={self.params.mass:g} kg, states={self.nx}, inputs={list(self.input_names)})")
 

@@ -491,6 +491,12 @@ class Scenario:
         the chattering of a discontinuous law such as sign-switching SMC.
     name : str
         Label in results and tables.
+    wind : WindField, optional
+        The inertial wind velocity over time (:mod:`quadctl.world`: constant,
+        1-cosine gusts, Dryden turbulence, or their sum), the exogenous inputs
+        ``wx, wy, wz``; it acts through the model's aerodynamic terms
+        (``QuadrotorModel(aerodynamics=True)``).  Its numbers (a turbulence
+        realisation's seed included) are numbers of the compiled loop.
 
     Examples
     --------
@@ -512,6 +518,7 @@ class Scenario:
     bounds: dict = field(default_factory=dict)
     sample_and_hold: bool = False
     name: str = "scenario"
+    wind: object = None
 
     def __post_init__(self):
         x0 = np.zeros(12)
@@ -580,6 +587,13 @@ class Scenario:
         object.__setattr__(self, "sample_and_hold", bool(self.sample_and_hold))
         if not isinstance(self.name, str):
             raise TypeError(f"Scenario.name must be a str, got {self.name!r}")
+        if self.wind is not None:
+            from .world import WindField
+
+            if not isinstance(self.wind, WindField):
+                raise TypeError(f"Scenario.wind must be a wind field of quadctl.world "
+                                f"(ConstantWind, GustWind, DrydenWind, SumWind) or None, got "
+                                f"{type(self.wind).__name__}")
 
     # -- constructors ---------------------------------------------------------
     @classmethod
@@ -684,7 +698,8 @@ class Scenario:
         return (tuple(f"{type(r).__module__}.{type(r).__qualname__}"
                       for r in (self.references[c] for c in _REF_STATES)),
                 tuple(d.channel for d in self.disturbances), tuple(sorted(self.bounds)),
-                self.sample_and_hold)
+                self.sample_and_hold,
+                None if self.wind is None else self.wind.structure_key())
 
     def reference_values(self) -> dict:
         """The references' numeric parameters, per channel.
@@ -710,5 +725,6 @@ class Scenario:
                     .strip() for f in dataclasses.fields(QuadrotorParams)
                     if getattr(self.params, f.name) != getattr(nominal, f.name)]
             plant = f", plant: {', '.join(diff) or 'Table 3.1'}"
+        wind = "" if self.wind is None else f", wind={type(self.wind).__name__}"
         return (f"Scenario({self.name!r}, t_final={self.t_final:g}, dt={self.dt:g}, "
-                f"refs: {refs or 'hold'}, disturbances={len(self.disturbances)}{plant})")
+                f"refs: {refs or 'hold'}, disturbances={len(self.disturbances)}{wind}{plant})")

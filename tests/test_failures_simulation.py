@@ -392,7 +392,7 @@ def test_backend_c_without_a_compiled_library_says_why(monkeypatch):
 @pytest.mark.parametrize("args, pattern", [
     ((np.zeros(11), np.zeros(4)), r"x must have 12 entries \(phi, .*\), got shape \(11,\)"),
     ((np.zeros(12), np.zeros(3)), r"u must have 4 entries \(U1, U2, U3, U4\), got shape \(3,\)"),
-    ((np.zeros(12), np.zeros(4), None, np.zeros(5)), r"d must have 6 entries"),
+    ((np.zeros(12), np.zeros(4), None, np.zeros(5)), r"d must have 9 entries"),
     ((np.zeros(12), np.zeros(4), np.ones(3)), r"params must have"),
     ((np.r_[np.nan, np.zeros(11)], np.zeros(4)), r"x must be finite; x\[0\] \(phi\)"),
     (({"rol": 0.1}, np.zeros(4)), r"x: unknown name 'rol'"),

@@ -113,9 +113,10 @@ def test_labels_are_kept(model):
 
 def test_disturbance_inputs(model):
     sys = linearize(model, disturbances=True)
-    assert sys.input_labels == ["U1", "U2", "U3", "U4", "fx", "fy", "fz", "tx", "ty", "tz"]
+    assert sys.input_labels == ["U1", "U2", "U3", "U4", "fx", "fy", "fz", "tx", "ty", "tz",
+                                "wx", "wy", "wz"]
     Bd = sys.B[:, 4:]
-    expected = np.zeros((12, 6))
+    expected = np.zeros((12, 9))     # the wind acts through the aerodynamic terms only
     expected[S["dx"], 0] = expected[S["dy"], 1] = expected[S["dz"], 2] = 1 / P.mass
     expected[S["dphi"], 3], expected[S["dtheta"], 4], expected[S["dpsi"], 5] = (
         1 / P.Ixx, 1 / P.Iyy, 1 / P.Izz)
@@ -308,9 +309,9 @@ def test_as_iosystem_interconnect_and_linearize(model):
 
 def test_as_iosystem_disturbances(model):
     sys = model.as_iosystem(disturbances=True)
-    assert sys.input_labels[4:] == ["fx", "fy", "fz", "tx", "ty", "tz"]
+    assert sys.input_labels[4:] == ["fx", "fy", "fz", "tx", "ty", "tz", "wx", "wy", "wz"]
     x = model.hover_state()
-    u = np.r_[model.hover_input(), 0.0, 0.0, 1.3, 0.0, 0.0, 0.0]
+    u = np.r_[model.hover_input(), 0.0, 0.0, 1.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     np.testing.assert_allclose(sys._rhs(0.0, x, u)[S["dz"]], 1.3 / P.mass, rtol=1e-12)
 
 

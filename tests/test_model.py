@@ -195,11 +195,11 @@ def test_jacobians_are_cached_and_match_finite_differences():
     assert J.name_in() == ["x", "u", "p", "d"] and J.name_out() == ["A", "B", "Bd"]
     x = random_state(RNG)
     u = np.array([7.0, 0.05, -0.05, 0.001])
-    d = RNG.uniform(-0.1, 0.1, 6)
+    d = np.r_[RNG.uniform(-0.1, 0.1, 6), 0.0, 0.0, 0.0]
     A, B, Bd = (np.asarray(M) for M in J(x, u, P.to_vector(), d))
     h = 1e-6
     for M, n, shift in ((A, 12, lambda e: (x + e, u, d)), (B, 4, lambda e: (x, u + e, d)),
-                        (Bd, 6, lambda e: (x, u, d + e))):
+                        (Bd, 9, lambda e: (x, u, d + e))):
         for j in range(n):
             e = np.zeros(n)
             e[j] = h

@@ -30,7 +30,7 @@ def _ivp_reference(model, controller, scenario, t_eval):
     cl = closed_loop(model, controller, scenario, backend="vm")
     K = controller.gains.to_vector()
     params = scenario.params or model.params
-    Pv, PC, d = params.to_vector(), model.params.to_vector(), np.zeros(6)
+    Pv, PC, d = params.to_vector(), model.params.to_vector(), np.zeros(model.nd)
     x0 = scenario.initial_state()
     if x0.size < model.nx:  # rotor-speed states start at hover
         x0 = np.r_[x0, np.full(model.nx - x0.size, params.hover_speed)]
@@ -396,7 +396,7 @@ def test_equilibrium_holds_the_references_and_refuses_a_tilt():
     r = np.zeros(len(cl.reference_names))
     r[cl.reference_names.index("ref_z")], r[cl.reference_names.index("ref_psi")] = 2.5, 0.3
     zdot = cl.field(z, r, cl.controller.gains.to_vector(), P.to_vector(), P.to_vector(),
-                    np.zeros(6))
+                    np.zeros(9))
     np.testing.assert_allclose(np.asarray(zdot).ravel(), 0, atol=1e-9)
     with pytest.raises(ValueError, match="no equilibrium"):
         cl.equilibrium({"roll": 0.2})

@@ -130,7 +130,7 @@ def zoh_simulate(model, ctrl, x0, R, dt=1e-3, n=10000):
     u = ctrl.law(model, x, ca.SX(0, 1), RefView(Rs), k, p).u
 
     def f(v):
-        return model.f(v, u, p, ca.DM.zeros(6))
+        return model.f(v, u, p, ca.DM.zeros(model.nd))
 
     k1 = f(x)
     k2 = f(x + dt / 2 * k1)

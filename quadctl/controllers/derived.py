@@ -487,7 +487,7 @@ def feasible_wrench(model, U, p):
     from ..model import priority_wrench
 
     P = model.param_dict(p)
-    return priority_wrench(U, P["Kf"], P["Km"], P["omega_min"], P["omega_max"])
+    return priority_wrench(U, P["Kf"], P["Km"], P["omega_min"], P["omega_max"], model.layout)
 
 
 # =============================================================================
@@ -519,13 +519,13 @@ def omega_r_of(model, x, U, p):
     >>> float(f(m.hover_state(), m.hover_input(), m.params.to_vector()))   # hover: no spin
     0.0
     """
-    if model.actuation == "voltage":
+    if model.rotor_states:
         omega = model.actuate(x, ca.SX.zeros(4), p)[1]
     elif model.actuation == "wrench":
         omega = model.actuate(x, U, p)[1]
     else:
         omega = model.rotor_speeds(U, p)
-    return -omega[0] + omega[1] - omega[2] + omega[3]
+    return model.omega_r(omega)
 
 
 def close_omega_r(model, x, p, wrench_of_or, iterations):
@@ -554,7 +554,7 @@ def close_omega_r(model, x, p, wrench_of_or, iterations):
     >>> U.shape
     (4, 1)
     """
-    if model.actuation == "voltage":
+    if model.rotor_states:
         return wrench_of_or(omega_r_of(model, x, None, p))
     U = wrench_of_or(ca.SX(0.0))
     for _ in range(iterations):
@@ -797,7 +797,7 @@ def params_vector(params, default):
     Examples
     --------
     >>> params_vector(None, QuadrotorParams()).shape
-    (21,)
+    (32,)
     """
     if params is None:
         return default.to_vector()

@@ -52,7 +52,8 @@ True
 
 from .closedloop import ClosedLoop, clear_cache, closed_loop
 from .results import CostResult, SimulationResult
+from .openloop import input_response
 from .runs import evaluate_cost, simulate, simulate_batch
 
-__all__ = ["simulate", "simulate_batch", "evaluate_cost", "SimulationResult", "CostResult",
-           "ClosedLoop", "closed_loop", "clear_cache"]
+__all__ = ["simulate", "simulate_batch", "evaluate_cost", "input_response", "SimulationResult",
+           "CostResult", "ClosedLoop", "closed_loop", "clear_cache"]

@@ -238,6 +238,12 @@ class ClosedLoop:
         check_model_controller(model, controller)
         if scenario is not None and not isinstance(scenario, Scenario):
             raise TypeError(f"scenario must be a Scenario or None, got {type(scenario).__name__}")
+        if scenario is not None and scenario.wind is not None and not model.aerodynamics:
+            raise ValueError(
+                f"scenario {scenario.name!r} has wind ({type(scenario.wind).__name__}) but the "
+                f"model has no aerodynamic terms, so the wind would act on nothing: build the "
+                f"model with QuadrotorModel(..., aerodynamics=True) (and drag coefficients: "
+                f"cd_x.., k_d, k_z in its params, e.g. Airframe.preset('hummingbird'))")
         if backend not in ("auto", "c", "vm"):
             raise ValueError(f"backend must be 'auto', 'c' or 'vm', got {backend!r}")
         self.model, self.controller, self.scenario = model, controller, scenario
@@ -399,6 +405,8 @@ class ClosedLoop:
             v[lay[f"ref_{c}"]] = scenario.references[c].values()
         for i, dist in enumerate(scenario.disturbances):
             v[lay[f"dist{i}"]] = dist.values()
+        if scenario.wind is not None:
+            v[lay["wind"]] = scenario.wind.values()
         v[lay["dt"]] = scenario.dt
         b = np.full(self.nx, math.inf)
         for n in _TILT:

@@ -54,10 +54,13 @@ class Signals(Stage):
     def __init__(self, scenario: Scenario):
         self.refs = tuple(scenario.references[c] for c in REF_CHANNELS)
         self.dists = tuple(scenario.disturbances)
+        self.wind = scenario.wind
 
     def numbers(self):
         out = [("s", f"ref_{c}", r.n_params) for c, r in zip(REF_CHANNELS, self.refs)]
         out += [("s", f"dist{i}", 3) for i in range(len(self.dists))]
+        if self.wind is not None:
+            out.append(("s", "wind", self.wind.n_params))
         return tuple(out)
 
     def build(self, t, x, signals, numbers):
@@ -72,6 +75,11 @@ class Signals(Stage):
         for i, dist in enumerate(self.dists):
             j = DISTURBANCE_NAMES.index(dist.channel)
             d[j] = d[j] + dist.expression(t, numbers[f"dist{i}"])
+        if self.wind is not None:
+            w = self.wind.expression(t, numbers["wind"])
+            j = DISTURBANCE_NAMES.index("wx")
+            for k in range(3):
+                d[j + k] = d[j + k] + w[k]
         return StageOutput(signals={"R": ca.vertcat(*rows), "d": d})
 
 

@@ -95,8 +95,8 @@ class SimulationResult:
         Reference values, shape ``(n, 6)``, columns ``phi, theta, psi, z, x, y``
         [rad, rad, rad, m, m, m] (signals ``ref_phi``...).
     disturbance : numpy.ndarray
-        Disturbance force [N] and torque [N m], shape ``(n, 6)``, columns
-        ``fx, fy, fz, tx, ty, tz``.
+        Disturbance force [N], torque [N m] and wind velocity [m/s], shape
+        ``(n, 9)``, columns ``fx, fy, fz, tx, ty, tz, wx, wy, wz``.
     cost : float
         Running cost integrated by the RK4 steps (``inf`` if diverged; never
         NaN).
@@ -235,7 +235,7 @@ class SimulationResult:
         >>> import quadctl as qc
         >>> r = qc.simulate(qc.QuadrotorModel(), qc.PID(), qc.Scenario.tilt(15, t_final=0.1))
         >>> r.keys()[:4], r.keys()[-2:]
-        (('t', 'phi', 'dphi', 'theta'), ('ty', 'tz'))
+        (('t', 'phi', 'dphi', 'theta'), ('wy', 'wz'))
         """
         return tuple(self._columns)
 
