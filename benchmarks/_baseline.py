@@ -216,7 +216,9 @@ def check_against_quadctl(tol=1e-4, verbose=True):
     """
     import quadctl as qc
 
-    p = qc.QuadrotorParams()
+    from quadctl.thesis.scenarios import THESIS_PARAMS, thesis_model
+
+    p = THESIS_PARAMS
     for k, v in PARAMS.items():
         assert getattr(p, k) == v, f"Table 3.1 {k}: baseline {v} != quadctl {getattr(p, k)}"
     for k in ("kt_x", "kt_y", "kt_z", "kr_x", "kr_y", "kr_z", "omega_min"):
@@ -224,7 +226,7 @@ def check_against_quadctl(tol=1e-4, verbose=True):
     assert math.isinf(p.omega_max)
     assert qc.PIDGains.names() == GAIN_NAMES
     assert np.array_equal(qc.PIDGains.preset("apso").to_vector(), APSO_GAINS)
-    r = qc.simulate(qc.QuadrotorModel(), qc.PID.preset("apso"), qc.Scenario.tilt(15))
+    r = qc.simulate(thesis_model(), qc.PID.preset("apso"), qc.Scenario.tilt(15))
     qz = np.column_stack([r.x, r.xc])
     # 2. same discrete system
     Z, ok = rk4(make_rhs(APSO_GAINS), tilt_initial_state(), 1e-3, 10000)

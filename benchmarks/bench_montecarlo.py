@@ -95,7 +95,9 @@ def main(argv=None):
     import quadctl as qc
     from quadctl.campaigns import montecarlo
 
-    model, pid, sc = qc.QuadrotorModel(), qc.PID.preset("apso"), qc.Scenario.tilt(15)
+    from quadctl.thesis.scenarios import thesis_model
+
+    model, pid, sc = thesis_model(), qc.PID.preset("apso"), qc.Scenario.tilt(15)  # = baseline
     specs = campaign_specs()
     kw = dict(params=specs, metrics=METRICS, rotor=False)
 

@@ -2,8 +2,11 @@
 and python-control.  Not a test; prints one Markdown table.
 
 The closed loop (the goals in benchmarks/README.md): Table 5.5 APSO gains
-(``qc.PID.preset("apso")``), ``qc.QuadrotorModel()``, ``qc.Scenario.tilt(15)``,
-10 s at 1 ms.  Every row is measured in the same process, interleaved: each
+(``qc.PID.preset("apso")``), the thesis's model (``quadctl.thesis.thesis_model()``:
+the equations the numpy baseline writes), ``qc.Scenario.tilt(15)``, 10 s at
+1 ms; row (e) is the same loop on quadctl's default model
+(``qc.QuadrotorModel()``: exact rigid-body dynamics, rotors limited to a
+thrust-to-weight ratio of 2).  Every row is measured in the same process, interleaved: each
 round runs every row once (``(b)`` and the VM row ``--inner`` times), rounds
 are repeated ``--rounds`` times and the table gives the median and the min.
 The machine is shared (2 cores, other people's tests), so the load average
@@ -60,7 +63,10 @@ def main(argv=None):
 
     qsim = sys.modules["quadctl.simulation.closedloop"]  # the closed-loop cache lives here
 
-    model, pid, sc = qc.QuadrotorModel(), qc.PID.preset("apso"), qc.Scenario.tilt(15)
+    from quadctl.thesis.scenarios import thesis_model
+
+    model, pid, sc = thesis_model(), qc.PID.preset("apso"), qc.Scenario.tilt(15)
+    default_model = qc.QuadrotorModel()
     # quadctl compiles each rolled loop on first use (trajectory: simulate;
     # cost-only: evaluate_cost), so time both first calls; backend="c" waits
     # for the compiled loop (with "auto", a first small run goes to CasADi's
@@ -87,6 +93,7 @@ def main(argv=None):
     t = time.perf_counter()
     r_vm = qc.simulate(model, pid, sc, backend="vm")
     t_vm_build = time.perf_counter() - t
+    qc.simulate(default_model, pid, sc, backend="c")      # compile row (e)'s loop
 
     chk = B.check_against_quadctl()
 
@@ -120,12 +127,14 @@ def main(argv=None):
                lambda: qc.evaluate_cost(model, pid, sc, gains=G, workers=1)),
         "vm": ("`qc.simulate(backend=\"vm\")`, CasADi VM (reference)", 1,
                lambda: qc.simulate(model, pid, sc, backend="vm")),
+        "e": ("(e) `qc.simulate` on the default model (exact dynamics, limited rotors), "
+              "compiled C", 1, lambda: qc.simulate(default_model, pid, sc)),
     }
     times = {k: [] for k in rows}
     last = {}
     for _ in range(args.rounds):
         for k, (_, per, fn) in rows.items():
-            for _ in range(args.inner if k in ("b", "vm") else 1):
+            for _ in range(args.inner if k in ("b", "vm", "e") else 1):
                 t = time.perf_counter()
                 last[k] = fn()
                 times[k].append((time.perf_counter() - t) / per * 1e3)
@@ -141,6 +150,7 @@ def main(argv=None):
         "d": abs(last["d"].cost[0] - r_b.cost),
         "d1": abs(last["d1"].cost[0] - r_b.cost),
         "vm": np.max(np.abs(np.column_stack([r_vm.x, r_vm.xc]) - xb)),
+        "e": np.max(np.abs(np.column_stack([last["e"].x, last["e"].xc]) - xb)),
     }
     med = {k: statistics.median(v) for k, v in times.items()}
     mn = {k: min(v) for k, v in times.items()}
@@ -181,6 +191,10 @@ def main(argv=None):
           f"{'met' if ok_d else 'not met'})")
     print(f"- (b) about 2 ms on one core: median {med['b']:.2f} ms, min {mn['b']:.2f} ms -> "
           f"{'MET' if mn['b'] <= 2.5 else 'NOT MET'}")
+    print(f"- (e) the default exact model <= 1.5 x the thesis model (b): (e)/(b) = "
+          f"{med['e'] / med['b']:.2f} -> {'MET' if med['e'] <= 1.5 * med['b'] else 'NOT MET'} "
+          f"(its diff column is the physics: exact dynamics and saturated rotors, "
+          f"{last['e'].saturation_fraction:.1%} of its samples saturated)")
     print()
     print(f"load average at end: {loadavg()}; total {time.perf_counter() - t_start:.0f} s")
     cold.cleanup()

@@ -322,13 +322,16 @@ class QuadrotorModel:
         torques and moves the collective thrust into the feasible range (the
         attitude-priority desaturation of flight stacks); where the torques
         alone exceed the rotors' range they are scaled down together.
-    fidelity : {"thesis", "exact"}
-        ``"thesis"``: Euler rates taken as body rates, eqs 3.31-3.35 (the
-        form the thesis simulates).  ``"exact"``: rigid-body dynamics in
+    fidelity : {"exact", "thesis"}
+        ``"exact"`` (default): rigid-body dynamics in
         body rates ``omega = R_tau eta'`` (eq 3.2) written back in Euler
         rates, ``eta'' = R_tau^-1 (omega' - R_tau' eta')``; the state vector
         is the same.  The full inertia tensor (products of inertia
-        ``Ixy, Ixz, Iyz``) enters the exact form only.
+        ``Ixy, Ixz, Iyz``) enters the exact form only.  It agrees with an
+        independent simulator (RotorPy) to about 1e-11 m.  ``"thesis"``:
+        Euler rates taken as body rates, eqs 3.31-3.35, the form the thesis
+        simulates (``quadctl reproduce`` pins it): off by metres in a
+        vigorous manoeuvre, by centimetres at 8 degrees of tilt.
     layout : RotorLayout or {"+", "x"}, optional
         The rotor geometry (:class:`~quadctl.airframes.RotorLayout`): the
         mixer and its inverse, the moment arms of the aerodynamic forces and
@@ -385,7 +388,7 @@ class QuadrotorModel:
     """
 
     def __init__(self, params: QuadrotorParams | Airframe | None = None, actuation: str = "wrench",
-                 fidelity: str = "thesis", ideal_actuators: bool = False,
+                 fidelity: str = "exact", ideal_actuators: bool = False,
                  allocation: str = "clip", layout=None, aerodynamics: bool = False,
                  motor_lag: bool | None = None):
         if params is None:
@@ -857,10 +860,12 @@ class QuadrotorModel:
                        ca.horzcat(P["Ixz"], P["Iyz"], Izz))
         hr = ca.vertcat(0, 0, Jr * omega_r)
         wdot = ca.mtimes(ca.inv(J), M - ca.cross(w, ca.mtimes(J, w)) - ca.cross(w, hr))
-        eta = ca.vertcat(phi, theta, psi)
-        v = ca.SX.sym("v", 3)
-        Rt_dot_v = ca.mtimes(ca.jacobian(ca.mtimes(Rt, v), eta), eta_d)
-        Rt_dot_v = ca.substitute(Rt_dot_v, v, eta_d)
+        # d/dt R_tau times eta', written out (the angles may be expressions, not symbols)
+        sf, cf, st, ct = ca.sin(phi), ca.cos(phi), ca.sin(theta), ca.cos(theta)
+        Rt_dot_v = ca.vertcat(
+            -ct * dtheta * dpsi,
+            -sf * dphi * dtheta + (cf * ct * dphi - sf * st * dtheta) * dpsi,
+            -cf * dphi * dtheta + (-sf * ct * dphi - cf * st * dtheta) * dpsi)
         return ca.solve(Rt, wdot - Rt_dot_v)
 
     @staticmethod
@@ -1245,7 +1250,7 @@ class QuadrotorModel:
         --------
         >>> QuadrotorModel().structure_key() == QuadrotorModel(QuadrotorParams(mass=0.5)).structure_key()
         True
-        >>> QuadrotorModel().structure_key() == QuadrotorModel(fidelity="exact").structure_key()
+        >>> QuadrotorModel().structure_key() == QuadrotorModel(fidelity="thesis").structure_key()
         False
         """
         opts = dict(self.options(), layout=self.layout.key())

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["QuadrotorParams", "PARAM_NAMES", "motor_coefficients_of"]
+__all__ = ["QuadrotorParams", "PARAM_NAMES", "OMEGA_MAX_TW2", "motor_coefficients_of"]
 
 
 def motor_coefficients_of(P):
@@ -46,6 +46,11 @@ def motor_coefficients_of(P):
     J = P["Jr"]
     return (P["Ks"] / J, P["Kmot"] ** 2 / (P["Rmot"] * J), P["Kr_motor"] / J,
             P["Kmot"] / (P["Rmot"] * J))
+
+
+OMEGA_MAX_TW2 = math.sqrt(2.0 * 0.650 * 9.81 / (4.0 * 3.13e-5))
+"""The default rotor-speed limit [rad/s]: Table 3.1's airframe at a thrust-to-weight
+ratio of 2, ``sqrt(2 m g / (4 Kf))`` = 319.16 rad/s (the thesis states no limit)."""
 
 
 def _f(default, doc, unit, *, positive=False, nonnegative=False):
@@ -112,9 +117,12 @@ class QuadrotorParams:
         moment of eq 3.10, so the default is ``Km`` (7.5e-7).
     omega_min, omega_max : float
         Rotor speed limits [rad/s].  Commanded squared speeds are clipped to
-        ``[omega_min^2, omega_max^2]``; the default ``omega_min = 0``,
-        ``omega_max = inf`` only forbids negative ``Omega^2`` ("ideal"
-        actuators, as in the thesis's simulations).
+        ``[omega_min^2, omega_max^2]``.  The default ``omega_max`` is
+        :data:`OMEGA_MAX_TW2` (319.16 rad/s): Table 3.1's airframe at a
+        thrust-to-weight ratio of 2 (:attr:`thrust_to_weight`), since the
+        thesis states no limit; ``omega_max = inf`` gives the thesis's ideal
+        rotors (only a negative ``Omega^2`` is refused), as
+        ``quadctl.thesis.THESIS_PARAMS`` does for the reproduction.
     Ixy, Ixz, Iyz : float
         Products of inertia: the off-diagonal entries of the inertia tensor
         :attr:`inertia` [kg m^2] (0 for the thesis's airframe, whose
@@ -172,7 +180,7 @@ class QuadrotorParams:
     Ks: float = _f(0.0, "motor friction torque", "N m", nonnegative=True)
     Kr_motor: float = _f(7.5e-7, "motor load-torque coefficient", "N m s^2", nonnegative=True)
     omega_min: float = _f(0.0, "minimum rotor speed", "rad/s", nonnegative=True)
-    omega_max: float = _f(math.inf, "maximum rotor speed", "rad/s", positive=True)
+    omega_max: float = _f(OMEGA_MAX_TW2, "maximum rotor speed", "rad/s", positive=True)
     Ixy: float = _f(0.0, "product of inertia xy (tensor entry)", "kg m^2")
     Ixz: float = _f(0.0, "product of inertia xz (tensor entry)", "kg m^2")
     Iyz: float = _f(0.0, "product of inertia yz (tensor entry)", "kg m^2")

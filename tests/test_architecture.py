@@ -386,5 +386,5 @@ def test_the_closed_loop_cache_keys_on_the_model_structure():
     sc = quadctl.Scenario.tilt(15, t_final=0.1)
     a = quadctl.closed_loop(QuadrotorModel(), quadctl.PID(), sc)
     b = quadctl.closed_loop(QuadrotorModel(quadctl.QuadrotorParams(mass=0.6)), quadctl.PID(), sc)
-    c = quadctl.closed_loop(QuadrotorModel(fidelity="exact"), quadctl.PID(), sc)
+    c = quadctl.closed_loop(QuadrotorModel(fidelity="thesis"), quadctl.PID(), sc)
     assert a.structure is b.structure and a.structure is not c.structure

@@ -21,12 +21,13 @@ from quadctl.model import QuadrotorModel
 from quadctl.params import QuadrotorParams
 from quadctl.scenarios import Constant, Scenario, Sine
 from quadctl.simulation import simulate
+from quadctl.thesis.scenarios import THESIS_PARAMS, thesis_model  # the thesis's model: the oracle here is its equations
 
 DEG = math.pi / 180
 # Crazyflie 2.0: same values and sources as in test_smc.py (Luis & Le Ny,
 # arXiv:1608.05786, after Foerster 2015; Jr an order-of-magnitude estimate).
 _RPM = 2 * math.pi / 60
-CRAZYFLIE = QuadrotorParams(
+CRAZYFLIE = THESIS_PARAMS.replace(
     mass=0.027, Ixx=1.395e-5, Iyy=1.436e-5, Izz=2.173e-5, arm_length=0.046, Jr=1.27e-7,
     Kf=3.1582e-10 / _RPM**2, Km=7.9379e-12 / _RPM**2, Kr_motor=7.9379e-12 / _RPM**2)
 DRAG = dict(kt_x=0.2, kt_y=0.2, kt_z=0.3, kr_x=0.01, kr_y=0.01, kr_z=0.02)
@@ -138,12 +139,13 @@ def tilt55():
 def runs(tilt55):
     out = {}
     for name, model, level in (
-            ("wrench_ideal", QuadrotorModel(ideal_actuators=True), "wrench"),
-            ("wrench_clipped", QuadrotorModel(), "wrench"),
-            ("voltage", QuadrotorModel(actuation="voltage"), "voltage")):
+            ("wrench_ideal", thesis_model(ideal_actuators=True), "wrench"),
+            ("wrench_clipped", thesis_model(), "wrench"),
+            ("voltage", thesis_model(actuation="voltage"), "voltage")):
         # quadctl's variant of the last step at the voltage level (the literal
         # eq 4.35 form, the default, has its own test below)
-        bs = Backstepping(level=level, **({"z5": "acceleration"} if level == "voltage" else {}))
+        bs = Backstepping(level=level, model=model,
+                          **({"z5": "acceleration"} if level == "voltage" else {}))
         out[name] = (bs, model, simulate(model, bs, tilt55))
     return out
 
@@ -161,8 +163,8 @@ def tracking():
                               "psi": Sine(0.3, 0.25),
                               "z": Sine(0.5, 0.2, -math.pi / 2, 3.5)},
                   t_final=4.0, name="tracking")
-    model = QuadrotorModel(actuation="voltage")
-    bs = Backstepping(z5="acceleration")
+    model = thesis_model(actuation="voltage")
+    bs = Backstepping(z5="acceleration", model=model)
     return bs, sc, simulate(model, bs, sc)
 
 
@@ -172,12 +174,12 @@ def tracking():
 # A model on which eq 4.11's simplifications are exact: equal inertias (no
 # Coriolis terms) and, at the wrench level, no rotor inertia (no gyroscopic
 # term).
-SYMMETRIC = QuadrotorParams(Ixx=1e-2, Iyy=1e-2, Izz=1e-2)
+SYMMETRIC = THESIS_PARAMS.replace(Ixx=1e-2, Iyy=1e-2, Izz=1e-2)
 
 
 def test_wrench_level_equals_eqs_4_23_and_4_33():
     params = SYMMETRIC.replace(Jr=0.0)
-    model = QuadrotorModel(params=params)
+    model = thesis_model(params=params)
     bs = Backstepping(model, level="wrench")
     f = law_function(bs, model)
     rng = np.random.default_rng(0)
@@ -196,7 +198,7 @@ def test_voltage_level_equals_eq_4_40():
     their derivatives (equal inertias; dphi = dtheta = 0 and Omega_r = 0, so
     the gyroscopic term Jr theta' Omega_r and its time and rotor-speed
     derivatives are zero).  J = dw/dOmega from AD equals eqs 4.38-4.39."""
-    model = QuadrotorModel(params=SYMMETRIC, actuation="voltage")
+    model = thesis_model(params=SYMMETRIC, actuation="voltage")
     bs = Backstepping(model, z5="wrench")
     f = law_function(bs, model)
     fv = bs.function()
@@ -221,7 +223,7 @@ def test_voltage_level_equals_eq_4_40():
 def test_rotor_guard_keeps_the_law_finite():
     """A stopped rotor makes J (eq 4.40's inverse Jacobian) singular; the law
     evaluates J at 5 % of the hover speed instead and stays finite."""
-    model = QuadrotorModel(actuation="voltage")
+    model = thesis_model(actuation="voltage")
     bs = Backstepping()
     f = law_function(bs, model)
     x = model.hover_state(3.0)
@@ -242,9 +244,9 @@ def test_lyapunov_identity_on_the_plant(level, variant):
     diagonals within each pair, so the sum needs only the parts of V.)  The
     Crazyflie runs at the wrench level only: its motor constants for eq 3.24
     are not published in the sources used."""
-    params = {"thesis": QuadrotorParams(), "exact": QuadrotorParams(), "z5_acc": QuadrotorParams(),
-              "drag": QuadrotorParams(**DRAG), "crazyflie": CRAZYFLIE}[variant]
-    model = QuadrotorModel(params=params, actuation="voltage" if level == "voltage" else "wrench",
+    params = {"thesis": THESIS_PARAMS, "exact": THESIS_PARAMS, "z5_acc": THESIS_PARAMS,
+              "drag": THESIS_PARAMS.replace(**DRAG), "crazyflie": CRAZYFLIE}[variant]
+    model = thesis_model(params=params, actuation="voltage" if level == "voltage" else "wrench",
                            fidelity="exact" if variant == "exact" else "thesis",
                            ideal_actuators=level == "wrench")
     # the default z5 form (eq 4.35 as printed) and quadctl's variant ("z5_acc")
@@ -338,7 +340,7 @@ def test_literal_eq_4_35_is_the_default_and_its_cost_from_55_degrees(tilt55):
     omega_min = 0) clips them, flagged as saturation, and the run converges
     slowly in yaw.  quadctl's z5="acceleration" commands at most about
     41 V, unclipped."""
-    model = QuadrotorModel(actuation="voltage")
+    model = thesis_model(actuation="voltage")
     assert Backstepping().z5 == "wrench"
     literal = simulate(model, Backstepping(), tilt55)
     variant = simulate(model, Backstepping(z5="acceleration"), tilt55)
@@ -356,7 +358,7 @@ def test_literal_form_from_15_degrees():
     at most about 64 V (hover 5.6 V); during the first 0.36 s it asks for
     negative voltages (down to about -45 V), which the supply clips at 0 V,
     while every rotor keeps above 200 rad/s (hover 225 rad/s)."""
-    r = simulate(QuadrotorModel(actuation="voltage"), Backstepping(), Scenario.tilt(15))
+    r = simulate(thesis_model(actuation="voltage"), Backstepping(), Scenario.tilt(15))
     assert not r.diverged
     assert 60.0 < np.abs(r.u).max() < 70.0 and -50.0 < r.u.min() < -40.0
     clipped = r.t[r.saturated.any(axis=1)]
@@ -373,7 +375,7 @@ def test_micro_quadrotor_same_code(runs, tilt55, name):
     27 g Crazyflie 2.0 from 55 degrees with the same error dynamics as the
     650 g airframe (compiled loop reused: parameters are inputs)."""
     bs, big_model, big = runs[name]
-    model = QuadrotorModel(params=CRAZYFLIE, ideal_actuators=big_model.ideal_actuators)
+    model = thesis_model(params=CRAZYFLIE, ideal_actuators=big_model.ideal_actuators)
     r = simulate(model, bs, tilt55)
     assert not r.diverged
     assert settle_time(r) < 6.8
@@ -391,9 +393,9 @@ def test_presets_and_validation():
     with pytest.raises(ValueError, match="level"):
         Backstepping(level="torque")
     with pytest.raises(ValueError, match="actuation='voltage'"):
-        Backstepping(QuadrotorModel(), level="voltage")
+        Backstepping(thesis_model(), level="voltage")
     with pytest.raises(ValueError, match="actuation='voltage'"):
-        law_function(Backstepping(), QuadrotorModel())
+        law_function(Backstepping(), thesis_model())
     with pytest.raises(ValueError, match="z5"):
         Backstepping(z5="newton")
     assert Backstepping().structure_key() != Backstepping(z5="acceleration").structure_key()

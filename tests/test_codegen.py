@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import quadctl as qc
+from quadctl.thesis.scenarios import thesis_model
 from quadctl.ccode import codegen, step_function
 from quadctl.controllers.base import REF_CHANNELS, RefView
 from quadctl.controllers.position import PositionController
@@ -18,7 +19,7 @@ pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs the sy
 LAWS = {
     "pid": lambda: (qc.PID.preset("apso"), qc.QuadrotorModel()),
     "smc": lambda: (qc.SlidingMode(), qc.QuadrotorModel()),
-    "bs_voltage": lambda: (qc.Backstepping(), qc.QuadrotorModel(actuation="voltage")),
+    "bs_voltage": lambda: (qc.Backstepping(), thesis_model(actuation="voltage")),  # Table 5.10's
     "bs_wrench": lambda: (qc.Backstepping(level="wrench"), qc.QuadrotorModel()),
     "pos_pid": lambda: (PositionController(qc.PID.preset("apso")), qc.QuadrotorModel()),
     "pos_smc": lambda: (PositionController(qc.SlidingMode()), qc.QuadrotorModel()),

@@ -27,6 +27,7 @@ import quadctl as qc
 from quadctl.controllers import DerivedLaw, gain
 from quadctl.controllers.base import RefView
 from quadctl.controllers.derived import channel_dynamics
+from quadctl.thesis.scenarios import THESIS_PARAMS, thesis_model  # the thesis's model: the oracle here is its equations
 
 DEG = math.pi / 180
 
@@ -65,7 +66,7 @@ class FeedbackLinearizing(DerivedLaw):
 
 
 def _random_params(rng):
-    P = qc.QuadrotorParams()
+    P = THESIS_PARAMS
     scale = {n: rng.uniform(0.8, 1.2) for n in ("mass", "Ixx", "Iyy", "Izz", "arm_length", "Jr")}
     return P.replace(**{n: getattr(P, n) * s for n, s in scale.items()},
                      kr_x=rng.uniform(0, 1e-3), kr_y=rng.uniform(0, 1e-3),
@@ -77,7 +78,7 @@ def _random_params(rng):
 # ---------------------------------------------------------------------------
 def test_command_matches_the_hand_derived_linearizing_law():
     law = FeedbackLinearizing()
-    f = law.function()                     # Omega_r measured: the free input
+    f = law.function(model=thesis_model())   # Omega_r measured: the free input
     g = law.gains
     rng = np.random.default_rng(7)
     for _ in range(20):
@@ -142,7 +143,7 @@ def test_roll_recovery_is_the_analytic_second_order_response(kp, kd):
     law = FeedbackLinearizing(gains={"roll_kp": kp, "roll_kd": kd})
     sc = qc.Scenario(x0={"phi": 15 * DEG, "z": 3.0}, references={"phi": 0.0, "z": 3.0},
                      t_final=3.0)
-    r = qc.simulate(qc.QuadrotorModel(ideal_actuators=True), law, sc)
+    r = qc.simulate(thesis_model(ideal_actuators=True), law, sc)
     expected = -_second_order(r.t, -15 * DEG, kp, kd)      # e = 0 - phi
     np.testing.assert_allclose(r["phi"], expected, atol=1e-7)
     # the other channels are decoupled: they stay where they started
@@ -153,7 +154,7 @@ def test_roll_recovery_is_the_analytic_second_order_response(kp, kd):
 def test_altitude_step_is_the_analytic_response():
     law = FeedbackLinearizing()
     sc = qc.Scenario(x0={"z": 3.0}, references={"z": 4.0}, t_final=4.0)
-    r = qc.simulate(qc.QuadrotorModel(), law, sc)
+    r = qc.simulate(thesis_model(), law, sc)
     g = law.gains
     expected = 4.0 + _second_order(r.t, -1.0, g.altitude_kp, g.altitude_kd)
     np.testing.assert_allclose(r["z"], expected, atol=1e-7)
@@ -167,7 +168,7 @@ def test_altitude_step_is_the_analytic_response():
 # the toolkit
 # ---------------------------------------------------------------------------
 def test_affine_split_is_that_of_eq_3_32():
-    m = qc.QuadrotorModel()
+    m = thesis_model()
     F, G, Or = channel_dynamics(m, m.x, m.p)
     p = m.params
     fun = ca.Function("split", [m.x, m.p, Or], [F, G])
@@ -189,9 +190,9 @@ def test_tilt_guard_bounds_the_altitude_gain():
     x[0], x[6] = 89.9 * DEG, 3.0
     R = np.zeros((6, RefView.ORDERS))
     R[3, 0] = 3.0
-    U1 = float(np.asarray(f(x, R, law.gains.to_vector(), qc.QuadrotorParams().to_vector(),
+    U1 = float(np.asarray(f(x, R, law.gains.to_vector(), THESIS_PARAMS.to_vector(),
                             0.0)).ravel()[0])
-    P = qc.QuadrotorParams()
+    P = THESIS_PARAMS
     assert U1 == pytest.approx(P.mass * P.g / 0.2, rel=1e-12)
 
 
@@ -209,17 +210,17 @@ def test_options_are_validated():
 def test_model_adapt_command_and_rotor_speeds():
     """A wrench at hover maps to the hover speed and to the steady-state
     voltage of eq 3.24 at that speed."""
-    P = qc.QuadrotorParams()
+    P = THESIS_PARAMS
     hover = [P.mass * P.g, 0.0, 0.0, 0.0]
-    rs = qc.QuadrotorModel(actuation="rotor_speed")
+    rs = thesis_model(actuation="rotor_speed")
     np.testing.assert_allclose(rs.rotor_speeds(hover, P.to_vector()), P.hover_speed)
     om = np.asarray(ca.DM(rs.adapt_command(hover, "wrench", P.to_vector()))).ravel()
     np.testing.assert_allclose(om, P.hover_speed)
-    mv = qc.QuadrotorModel(actuation="voltage")
+    mv = thesis_model(actuation="voltage")
     v = np.asarray(ca.DM(mv.adapt_command(hover, "wrench", P.to_vector()))).ravel()
     np.testing.assert_allclose(v, mv.hover_input(), rtol=1e-12)
     with pytest.raises(ValueError, match="'voltage' output .*actuation='wrench'"):
-        qc.QuadrotorModel().adapt_command(hover, "voltage", P.to_vector())
+        thesis_model().adapt_command(hover, "voltage", P.to_vector())
 
 
 # ---------------------------------------------------------------------------
@@ -230,7 +231,7 @@ def test_model_adapt_command_and_rotor_speeds():
                          ids=["pid", "fl"])
 def test_as_iosystem_interconnected_matches_simulate(law):
     ct = pytest.importorskip("control")
-    m = qc.QuadrotorModel(ideal_actuators=True)
+    m = thesis_model(ideal_actuators=True)
     plant = m.as_iosystem()
     ctrl = law.as_iosystem(m)
     refs = [n for n in ctrl.input_labels if n.startswith("ref_")]

@@ -9,6 +9,7 @@ matplotlib.use("Agg")
 from matplotlib.mathtext import MathTextParser  # noqa: E402
 
 import quadctl as qc  # noqa: E402
+from quadctl.thesis.scenarios import thesis_model
 from quadctl.latex import symbol_latex, to_latex  # noqa: E402
 
 phi, dphi, Ixx, c = (ca.SX.sym(n) for n in ("phi", "dphi", "Ixx", "roll_c"))
@@ -138,7 +139,9 @@ def test_shared_subexpressions_expand_to_the_law(law):
 
 
 def test_shared_printing_is_small_and_names_each_intermediate_once():
-    law = qc.Backstepping(level="wrench")
+    # the thesis's model: on the exact one the unshared tree (to_latex(shared=False))
+    # has too many paths to print
+    law = qc.Backstepping(level="wrench", model=thesis_model())
     for ch in ("roll", "pitch"):
         tree = to_latex(law.expression(ch), shared=False)
         text = law.latex(ch)

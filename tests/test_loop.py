@@ -34,6 +34,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import quadctl as qc  # noqa: E402
+from quadctl.thesis.scenarios import THESIS_PARAMS, thesis_model  # noqa: E402
 from quadctl.loop import (LoopMargins, LoopReport, loop_margins, loop_report,  # noqa: E402
                           nonlinear_comparison, pid_tf)
 
@@ -47,7 +48,8 @@ DEG = math.pi / 180
 
 @pytest.fixture(scope="module")
 def reports():
-    return {n: loop_report(qc.PID.preset(n)) for n in PRESETS}
+    # the thesis's model and ideal rotors: the oracle here is the thesis's linear loops
+    return {n: loop_report(qc.PID.preset(n), thesis_model()) for n in PRESETS}
 
 
 def gains(name, ch):
@@ -361,7 +363,7 @@ def test_save_and_out_dir(tmp_path):
 @pytest.mark.parametrize("ideal_actuators", [True, False], ids=["ideal", "clipped"])
 @pytest.mark.parametrize("name", PRESETS)
 def test_presets_stabilize_the_15_degree_scenario(name, ideal_actuators):
-    m = qc.QuadrotorModel(ideal_actuators=ideal_actuators)
+    m = thesis_model(ideal_actuators=ideal_actuators)        # the thesis's model and rotors
     r = qc.simulate(m, qc.PID.preset(name), qc.Scenario.tilt(15))
     assert not r.diverged
     assert r.t[-1] == pytest.approx(10.0)

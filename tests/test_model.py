@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import quadctl as qc
+from quadctl.thesis.scenarios import THESIS_PARAMS, thesis_model
 from quadctl.model import mixer_matrix, rotation_matrix
 
 
@@ -51,7 +52,7 @@ def test_pure_roll_and_yaw_torque():
 
 def test_rotational_coupling_matches_eqs_3_33_to_3_35():
     """Eqs 3.33-3.35 with the gyroscopic sign of eq 3.32 (eq 3.34 prints -Jr/Iyy)."""
-    m = qc.QuadrotorModel()
+    m = thesis_model()
     Ixx, Iyy, Izz, Jr, l = P.Ixx, P.Iyy, P.Izz, P.Jr, P.arm_length
     for _ in range(50):
         x = random_state(RNG)

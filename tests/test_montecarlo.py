@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import quadctl as qc
+from quadctl.thesis.scenarios import THESIS_PARAMS, thesis_model
 from quadctl.campaigns import METRICS, MonteCarloResult, Normal, Uniform, montecarlo
 from quadctl.campaigns import wilson_interval
 
@@ -96,7 +97,9 @@ def test_a_destabilizing_gain_reports_0_percent():
     assert mc.success_rate == 0.0 and mc.diverged.all()
     assert np.all(np.isinf(mc.cost)) and np.all(mc.t_diverged > 0)
     assert all(np.isnan(v).all() for v in mc.metrics["phi"].values())
-    r = qc.simulate(MODEL, PID, SHORT, gains={"roll_kp": -PID.gains.roll_kp})
+    plant0 = MODEL.params.replace(mass=float(mc.samples["mass"][0]))
+    r = qc.simulate(MODEL, PID, SHORT.replace(params=plant0),
+                    gains={"roll_kp": -PID.gains.roll_kp})
     assert r.diverged and mc.t_diverged[0] == pytest.approx(r.t_diverged)
     assert mc.confidence_interval()[0] == 0.0
 

@@ -72,9 +72,13 @@ def test_type_and_unknown_field_errors():
 def test_describe_lists_units():
     text = qc.QuadrotorParams().describe()
     assert "kg m^2" in text and "N s^2" in text
-    v = qc.QuadrotorParams().to_vector()
-    limits = [PARAM_NAMES.index("omega_max"), PARAM_NAMES.index("omega_rate_max")]
-    assert np.all(np.isfinite(np.delete(v, limits))) and np.all(np.isinf(v[limits]))
+    p = qc.QuadrotorParams()
+    v = p.to_vector()
+    rate = PARAM_NAMES.index("omega_rate_max")
+    assert np.all(np.isfinite(np.delete(v, rate))) and np.isinf(v[rate])
+    # the default rotors: Table 3.1 at a thrust-to-weight ratio of 2
+    assert p.thrust_to_weight == pytest.approx(2.0, rel=1e-12)
+    assert p.omega_max == pytest.approx(math.sqrt(2 * 0.65 * 9.81 / (4 * 3.13e-5)), rel=1e-15)
 
 
 def test_motor_coefficients_are_eq_3_24_on_floats_and_symbols():

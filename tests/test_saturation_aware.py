@@ -20,9 +20,10 @@ import quadctl as qc
 from quadctl.campaigns import default_template, region_of_attraction
 from quadctl.controllers.derived import feasible_wrench
 from quadctl.model import mixer_matrix, priority_rotor_squares
+from quadctl.thesis.scenarios import THESIS_PARAMS, thesis_model  # the thesis's model: the oracle here is its equations
 
-HOVER = qc.QuadrotorParams().hover_speed
-LIM = qc.QuadrotorParams(omega_max=round(2 ** 0.5 * HOVER))   # thrust-to-weight 2
+HOVER = THESIS_PARAMS.hover_speed
+LIM = THESIS_PARAMS.replace(omega_max=round(2 ** 0.5 * HOVER))   # thrust-to-weight 2
 
 
 def _squares(U, p):
@@ -30,7 +31,7 @@ def _squares(U, p):
 
 
 def test_priority_wrench_is_feasible_keeps_torques_and_leaves_feasible_wrenches():
-    m = qc.QuadrotorModel()
+    m = thesis_model()
     f = ca.Function("f", [m.u, m.p], [feasible_wrench(m, m.u, m.p)])
     p = LIM
     rng = np.random.default_rng(0)
@@ -72,8 +73,8 @@ def test_equals_the_plain_law_with_unlimited_rotors(law):
     """With ``omega_max = inf`` nothing saturates: the same command everywhere."""
     sat = type(law)(**({"level": law.level} if hasattr(law, "level") else {}),
                     saturation="priority")
-    f0, f1 = law.function(omega_r="closed"), sat.function(omega_r="closed")
-    m = law.design_model()
+    m = thesis_model()
+    f0, f1 = law.function(omega_r="closed", model=m), sat.function(omega_r="closed", model=m)
     rng = np.random.default_rng(1)
     k = law.gains.to_vector()
     p = m.params.to_vector()
@@ -95,9 +96,9 @@ def test_equals_the_plain_law_where_nothing_saturates():
                      references={"roll": 0.0, "pitch": 0.0, "yaw": 0.0, "altitude": 4.0},
                      t_final=3.0)
     for model, plain, sat in [
-            (qc.QuadrotorModel(LIM), qc.SlidingMode(switching="saturation"),
+            (thesis_model(LIM), qc.SlidingMode(switching="saturation"),
              qc.SlidingMode(switching="saturation", saturation="priority")),
-            (qc.QuadrotorModel(LIM, actuation="voltage"), qc.Backstepping(z5="acceleration"),
+            (thesis_model(LIM, actuation="voltage"), qc.Backstepping(z5="acceleration"),
              qc.Backstepping(z5="acceleration", saturation="priority"))]:
         r0, r1 = qc.simulate(model, plain, sc), qc.simulate(model, sat, sc)
         assert r0.saturation_fraction == 0.0
@@ -106,7 +107,7 @@ def test_equals_the_plain_law_where_nothing_saturates():
 
 def test_recovers_from_55_and_60_degrees_where_the_plain_law_falls():
     """The region of attraction with rotor limits (thrust-to-weight 2)."""
-    wrench, voltage = qc.QuadrotorModel(LIM), qc.QuadrotorModel(LIM, actuation="voltage")
+    wrench, voltage = thesis_model(LIM), thesis_model(LIM, actuation="voltage")
     laws = {"SMC": (wrench, qc.SlidingMode()),
             "SMC, saturation-aware": (wrench, qc.SlidingMode(saturation="priority")),
             "BS": (voltage, qc.Backstepping()),

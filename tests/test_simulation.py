@@ -11,13 +11,14 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import quadctl as qc
+from quadctl.thesis.scenarios import THESIS_PARAMS, thesis_model
 import quadctl.simulation as sim
 from quadctl import _compile
 from quadctl.channels import ATTITUDE_ALTITUDE, CHANNELS
 from quadctl.simulation import closed_loop
 
 DATA = Path(__file__).resolve().parent / "data"
-P = qc.QuadrotorParams()
+P = THESIS_PARAMS
 # gains within the airframe's authority at 15 degrees (no rotor saturates)
 GENTLE = qc.PIDGains(roll_kp=1.5, roll_ki=0.2, roll_kd=0.4, pitch_kp=1.5, pitch_ki=0.2,
                      pitch_kd=0.4, yaw_kp=0.05, yaw_ki=0.005, yaw_kd=0.03, altitude_kp=3.0,
@@ -46,7 +47,7 @@ def _ivp_reference(model, controller, scenario, t_eval):
 
 
 def _rk4_run(actuation):
-    model = qc.QuadrotorModel(actuation=actuation)
+    model = thesis_model(actuation=actuation)   # the model tests/data/make_references.py writes
     pid = qc.PID(GENTLE)
     sc = qc.Scenario.tilt(15, t_final=5.0)
     r = qc.simulate(model, pid, sc)

@@ -21,6 +21,7 @@ from quadctl.model import QuadrotorModel
 from quadctl.params import QuadrotorParams
 from quadctl.scenarios import Scenario
 from quadctl.simulation import simulate
+from quadctl.thesis.scenarios import THESIS_PARAMS, thesis_model  # the thesis's model: the oracle here is its equations
 
 DEG = math.pi / 180
 CHANNELS = ("roll", "pitch", "yaw", "altitude")
@@ -39,11 +40,11 @@ REF_ROW = {"roll": 0, "pitch": 1, "yaw": 2, "altitude": 3}
 # The rotor inertia Jr is not in either source: 1.27e-7 kg m^2 is an
 # order-of-magnitude estimate (45 mm, ~0.3 g propeller plus motor bell).
 _RPM = 2 * math.pi / 60
-CRAZYFLIE = QuadrotorParams(
+CRAZYFLIE = THESIS_PARAMS.replace(
     mass=0.027, Ixx=1.395e-5, Iyy=1.436e-5, Izz=2.173e-5, arm_length=0.046, Jr=1.27e-7,
     Kf=3.1582e-10 / _RPM**2, Km=7.9379e-12 / _RPM**2, Kr_motor=7.9379e-12 / _RPM**2)
 
-OTHER = QuadrotorParams(mass=0.55, Ixx=1.1e-2, Iyy=9.0e-3, Izz=2.0e-2, Jr=1.0e-4,
+OTHER = THESIS_PARAMS.replace(mass=0.55, Ixx=1.1e-2, Iyy=9.0e-3, Izz=2.0e-2, Jr=1.0e-4,
                         arm_length=0.3)
 
 
@@ -146,12 +147,12 @@ def zoh_simulate(model, ctrl, x0, R, dt=1e-3, n=10000):
 # ---------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def ideal():
-    return QuadrotorModel(ideal_actuators=True)
+    return thesis_model(ideal_actuators=True)
 
 
 @pytest.fixture(scope="module")
 def clipped():
-    return QuadrotorModel()
+    return thesis_model()
 
 
 @pytest.fixture(scope="module")
@@ -172,12 +173,12 @@ def runs(ideal, clipped, tilt55):
 # ---------------------------------------------------------------------------
 # the derivation
 # ---------------------------------------------------------------------------
-@pytest.mark.parametrize("params", [QuadrotorParams(), OTHER], ids=["table_3_1", "other"])
+@pytest.mark.parametrize("params", [THESIS_PARAMS, OTHER], ids=["table_3_1", "other"])
 def test_derived_law_equals_thesis_equations(params):
     """1000 random states: the law derived from the model equals eqs 4.48-4.54
     (with Omega_r as the measured signal) to 1e-9, also for a model built
     with other mass and inertia."""
-    model = QuadrotorModel(params=params)
+    model = thesis_model(params=params)
     smc = SlidingMode(model)
     f = smc.function()
     rng = np.random.default_rng(0)
@@ -198,7 +199,7 @@ def test_each_switching_reading_equals_the_typed_law(switching):
     ``sign(s)`` (eq 4.47, the law as printed), ``clip(s / phi, -1, 1)`` or
     ``tanh(s / phi)`` typed by hand, for a boundary layer per channel."""
     layer = {"roll": 0.3, "pitch": 0.05, "yaw": 0.2, "altitude": 2.0}
-    model = QuadrotorModel()
+    model = thesis_model()
     smc = SlidingMode(model, switching=switching, boundary_layer=layer)
     f = smc.function()
     rng = np.random.default_rng(5)
@@ -226,7 +227,7 @@ def test_each_switching_reading_equals_the_typed_law(switching):
 def test_closed_law_measures_omega_r_at_voltage_level():
     """With rotor speeds as states, the simulated law uses the measured
     Omega_r = -O1 + O2 - O3 + O4 and equals the thesis's equations to 1e-9."""
-    model = QuadrotorModel(actuation="voltage")
+    model = thesis_model(actuation="voltage")
     smc = SlidingMode()
     f = law_function(smc, model)
     rng = np.random.default_rng(1)
@@ -277,11 +278,11 @@ def test_reaching_law_holds_on_the_plant(variant):
     s' = -k1 sw(s) - k2 s for every channel, for drag on, other parameters
     and the exact rigid-body fidelity (where roll, pitch and yaw couple)."""
     drag = dict(kt_x=0.2, kt_y=0.2, kt_z=0.3, kr_x=0.01, kr_y=0.01, kr_z=0.02)
-    params = {"thesis": QuadrotorParams(), "drag": QuadrotorParams(**drag),
-              "other_params": OTHER, "exact": QuadrotorParams(),
-              "exact_drag": QuadrotorParams(**drag)}[variant]
+    params = {"thesis": THESIS_PARAMS, "drag": THESIS_PARAMS.replace(**drag),
+              "other_params": OTHER, "exact": THESIS_PARAMS,
+              "exact_drag": THESIS_PARAMS.replace(**drag)}[variant]
     fidelity = "exact" if variant.startswith("exact") else "thesis"
-    model = QuadrotorModel(params=params, fidelity=fidelity, ideal_actuators=True)
+    model = thesis_model(params=params, fidelity=fidelity, ideal_actuators=True)
     # enough fixed-point iterations that the Omega_r residual (tested above)
     # is negligible at these random, sometimes violent, states
     smc = SlidingMode(switching="saturation", boundary_layer=0.5, omega_r_iterations=8)
@@ -320,7 +321,7 @@ def test_non_affine_channel_raises_naming_it():
 def test_altitude_guard_bounds_thrust():
     """Beyond 78.5 degrees of combined tilt cos(phi)cos(theta) is replaced by
     0.2, so U1 stays finite (and equals eq 4.54 with that bound)."""
-    m = QuadrotorModel()
+    m = thesis_model()
     smc = SlidingMode()
     f = smc.function()
     x = np.zeros(12)
@@ -421,7 +422,7 @@ def test_micro_quadrotor_same_code(runs, tilt55, ideal_act, sw):
     error dynamics are those of the 650 g airframe.  (The compiled loop is
     reused: parameters are inputs.)"""
     ctrl, big = runs["ideal" if ideal_act else "clipped", sw]
-    model = QuadrotorModel(params=CRAZYFLIE, ideal_actuators=ideal_act)
+    model = thesis_model(params=CRAZYFLIE, ideal_actuators=ideal_act)
     r = simulate(model, ctrl, tilt55)
     assert not r.diverged
     assert settle_time(r) < 6.2
@@ -490,10 +491,10 @@ def test_expression_and_describe():
     assert {"psi_d", "dpsi", "Izz", "yaw_c", "yaw_k1"} <= names
     assert "Omega_r" in {str(s) for s in ca.symvar(smc.expression("roll"))}
     assert "Omega_r" not in {str(s) for s in ca.symvar(smc.expression("roll", omega_r="closed"))}
-    text = smc.describe()
+    text = smc.describe(thesis_model())
     for piece in ("roll: phi'' = f + g U2", "(l/Ixx)", "sign(", "altitude", "fmax("):
         assert piece in text
-    exact = smc.describe(QuadrotorModel(fidelity="exact"))
+    exact = smc.describe(thesis_model(fidelity="exact"))
     assert "fidelity='exact'" in exact
 
 
@@ -506,7 +507,7 @@ def test_degree_reading_equals_the_typed_law_in_degrees(switching):
     three angle channels."""
     S = 180.0 / math.pi
     layer = 0.05
-    model = QuadrotorModel()
+    model = thesis_model()
     smc = SlidingMode(model, switching=switching, boundary_layer=layer, error_units="deg")
     f = smc.function()
     rng = np.random.default_rng(11)

@@ -108,7 +108,9 @@ def test_feasibility_thrust_and_tilt_are_the_analytic_ones():
     lap = f.checks[0]
     assert lap.thrust == pytest.approx(P.mass * math.hypot(a, P.g), rel=1e-9)
     assert lap.tilt == pytest.approx(math.atan2(a, P.g), rel=1e-9)
-    assert math.isinf(lap.thrust_limit) and f.feasible
+    assert lap.thrust_limit == pytest.approx(4 * P.Kf * P.omega_max**2, rel=1e-12) and f.feasible
+    assert math.isinf(T.circle(r, per, warmup=0.0).feasibility(
+        P.replace(omega_max=math.inf)).checks[0].thrust_limit)
 
 
 def test_infeasible_trajectory_is_refused_before_flying():

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import quadctl as qc
+from quadctl.thesis.scenarios import thesis_model
 from quadctl.thesis import PID_SPACE
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), os.pardir, "benchmarks"))
@@ -201,10 +202,11 @@ def test_tuned_gains_are_valid_for_the_integrator(seed):
     sc = qc.Scenario.tilt(15)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # gains on bounds
-        res = qc.tune(qc.PID(), SPACE12, sc, "thesis", "apso", popsize=12, maxiter=6, rng=seed)
+        res = qc.tune(qc.PID(), SPACE12, sc, "thesis", "apso", popsize=12, maxiter=6, rng=seed,
+                      model=thesis_model())          # the baseline's equations: the thesis's
     assert res.integrator["check"] == "reject" and res.integrator["valid"]
     assert res.integrator["rho"] <= qc.tuning.RK4_SAFETY
-    assert_in_rk4_region(qc.QuadrotorModel(), qc.PID(), sc, res.gains)
+    assert_in_rk4_region(thesis_model(), qc.PID(), sc, res.gains)
     exact = BASE.cost_ivp(res.gains.to_vector(), rtol=1e-9, atol=1e-11)
     assert res.cost == pytest.approx(exact, rel=1e-3)
 

@@ -71,7 +71,7 @@ Examples
 --------
 >>> import casadi as ca
 >>> from quadctl import QuadrotorModel
->>> m = QuadrotorModel()
+>>> m = QuadrotorModel(fidelity="thesis")       # eq 3.32: Euler rates as body rates
 >>> F, G, Or = channel_dynamics(m, m.x, m.p)
 >>> G.shape, str(G[0, 0])                # d phi''/d U2 = l / Ixx
 ((4, 4), '(p_4/p_1)')
@@ -297,7 +297,7 @@ def channel_dynamics(model, x, p, omega_r=None, channels=LAW_CHANNELS):
     Examples
     --------
     >>> from quadctl import QuadrotorModel
-    >>> m = QuadrotorModel()
+    >>> m = QuadrotorModel(fidelity="thesis")
     >>> F, G, Or = channel_dynamics(m, m.x, m.p)
     >>> bool(G[1, 0].is_zero()), str(Or)
     (True, 'Omega_r')
@@ -921,8 +921,8 @@ class DerivedLaw(Controller):
     ...             v.append(ydd + K["kd"] * de + K["kp"] * e)
     ...         return self.solve_wrench(model, x, p, ca.vertcat(*v), omega_r)
     >>> U = PD().expression("roll")
-    >>> sorted(str(s) for s in ca.symvar(U))[:4]
-    ['Ixx', 'Iyy', 'Izz', 'Jr']
+    >>> sorted(str(s) for s in ca.symvar(U))[:4]      # the exact model: the full inertia tensor
+    ['Ixx', 'Ixy', 'Ixz', 'Iyy']
     """
 
     law_channels: ClassVar[tuple[Channel, ...]] = LAW_CHANNELS

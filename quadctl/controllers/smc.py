@@ -167,7 +167,7 @@ class SlidingMode(DerivedLaw):
     >>> "Ixx" in smc.describe()
     True
     >>> sorted(str(s) for s in __import__("casadi").symvar(smc.expression("yaw")))[:3]
-    ['Ixx', 'Iyy', 'Izz']
+    ['Ixx', 'Ixy', 'Ixz']
     >>> m = smc.design_model()
     >>> U = smc.function()(m.hover_state(4.0), np.c_[[0, 0, 0, 4, 0, 0], np.zeros((6, 4))],
     ...                    smc.gains.to_vector(), m.params.to_vector(), 0.0)

@@ -758,8 +758,8 @@ class ClosedLoop:
         >>> x0 = np.r_[sc.initial_state(), np.zeros(4)]
         >>> resp = ct.input_output_response(sys, t, cl.reference_inputs(t).T, x0,
         ...                                 solve_ivp_kwargs={"rtol": 1e-8, "atol": 1e-10})
-        >>> r = qc.simulate(cl.model, cl.controller, sc)
-        >>> bool(abs(resp.outputs[0, -1] - r["phi"][-1]) < 1e-4)
+        >>> r = qc.simulate(cl.model, cl.controller, sc)     # RK4 at 1 ms, across rotor clipping
+        >>> bool(abs(resp.outputs[0, -1] - r["phi"][-1]) < 1e-3)
         True
         """
         if not isinstance(disturbances, bool):

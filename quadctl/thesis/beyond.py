@@ -43,11 +43,10 @@ from ..channels import ATTITUDE_ALTITUDE, channel
 from ..controllers.backstepping import Backstepping
 from ..controllers.pid import PID
 from ..controllers.smc import SlidingMode
-from ..model import QuadrotorModel
 from ..params import QuadrotorParams
 from ..simulation import evaluate_cost
 from ..tables import Table
-from .scenarios import REALISTIC_OMEGA_MAX, study_scenario
+from .scenarios import REALISTIC_OMEGA_MAX, study_scenario, thesis_model
 from .study import Block, Section, StudyConfig, _reading_options
 
 __all__ = ["section_beyond", "BeyondSection", "BeyondBudget", "BUDGETS", "UNCERTAINTY",
@@ -132,7 +131,7 @@ def _laws(readings):
 
 def _model(voltage, params=None):
     """The plant: every rotor clipped to its limits (none by default), or voltage-driven."""
-    return QuadrotorModel(params, actuation="voltage" if voltage else "wrench")
+    return thesis_model(params, actuation="voltage" if voltage else "wrench")
 
 
 def _space(ctrl, law):
@@ -278,7 +277,7 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
         "a tilted vehicle asks for (more than twice the weight beyond 45° of combined "
         "tilt) uses up the rotors and leaves no torque to level it; kept torques level it "
         "first.")
-    zi = QuadrotorModel().state_names.index("z")
+    zi = thesis_model().state_names.index("z")
     offsets = {law: float(np.median(np.abs(mc.final_state[:, zi] - 4.0)))
                for law, mc in campaigns.items()}
     text += (" Under uncertainty the laws believe the nominal 650 g: a lighter or heavier "

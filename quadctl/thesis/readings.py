@@ -61,7 +61,7 @@ from ..simulation import simulate, simulate_batch
 from ..stepresponse import stepinfo
 from ..tables import Table
 from .published import CHANNEL_TABLES
-from .scenarios import study_scenario
+from .scenarios import study_scenario, thesis_model
 
 __all__ = [
     "LAWS", "READING_SPACE", "Reading", "ReadingScore", "AS_PRINTED", "QUADCTL_VARIANTS",
@@ -202,8 +202,8 @@ class Reading:
         four-step backstepping) or the voltage-driven motors (five-step
         backstepping)."""
         if self.law == "backstepping" and self.as_dict.get("level") == "voltage":
-            return QuadrotorModel(actuation="voltage")
-        return QuadrotorModel(ideal_actuators=True)
+            return thesis_model(actuation="voltage")
+        return thesis_model(ideal_actuators=True)
 
     def scenario(self, **disturbances):
         """The scenario of the law's tables (Tables 5.1-5.4: 15 degrees; 5.6-5.9:

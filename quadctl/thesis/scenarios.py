@@ -29,14 +29,50 @@ per controller.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 from ..params import QuadrotorParams
 from ..scenarios import Disturbance, Scenario
 
-__all__ = ["Z_FORCE", "ROLL_TORQUE", "PULSE", "REALISTIC_OMEGA_MAX", "study_scenario"]
+__all__ = ["Z_FORCE", "ROLL_TORQUE", "PULSE", "REALISTIC_OMEGA_MAX", "THESIS_PARAMS",
+           "thesis_model", "study_scenario"]
 
-_P = QuadrotorParams()
+THESIS_PARAMS = QuadrotorParams(omega_max=math.inf)
+"""Table 3.1 as the thesis simulates it: ideal rotors (no speed limit; quadctl's
+default airframe has one)."""
+
+
+def thesis_model(params=None, **options):
+    """The model the thesis simulates, pinned: ``fidelity="thesis"`` (Euler rates
+    taken as body rates, eqs 3.31-3.35), the "+" frame, no motor lag, no
+    aerodynamics, Table 3.1 with ideal rotors unless ``params`` says otherwise.
+
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        Default :data:`THESIS_PARAMS`.
+    **options
+        Other :class:`~quadctl.model.QuadrotorModel` options (``actuation``,
+        ``ideal_actuators``...).
+
+    Returns
+    -------
+    QuadrotorModel
+
+    Examples
+    --------
+    >>> thesis_model().fidelity, thesis_model().params.omega_max
+    ('thesis', inf)
+    """
+    from ..model import QuadrotorModel
+
+    options.setdefault("fidelity", "thesis")
+    options.setdefault("motor_lag", False)
+    return QuadrotorModel(THESIS_PARAMS if params is None else params, **options)
+
+
+_P = THESIS_PARAMS
 Z_FORCE = -0.25
 """Altitude disturbance [N] (downward; from Table 5.9, see the module docstring)."""
 ROLL_TORQUE = 0.001
@@ -79,7 +115,7 @@ def study_scenario(angle_deg: float, *, z_dist_at=None, roll_dist_at=None, mass=
     """
     p = params
     if mass is not None:
-        p = (p or QuadrotorParams()).replace(mass=mass)
+        p = (p or THESIS_PARAMS).replace(mass=mass)
     fz = Z_FORCE if z_force is None else float(z_force)
     tx = ROLL_TORQUE if roll_torque is None else float(roll_torque)
     dz = Disturbance("fz", fz if z_dist_at is not None else 0.0,

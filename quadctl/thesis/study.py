@@ -45,7 +45,6 @@ import numpy as np
 from .._progress import Progress
 from ..channels import ANGLE_CHANNELS, ATTITUDE_ALTITUDE, channel, state_names
 from ..controllers.pid import PID, PIDGains
-from ..model import QuadrotorModel
 from ..params import QuadrotorParams
 from ..simulation import simulate, simulate_batch
 from ..stepresponse import stepinfo
@@ -57,7 +56,8 @@ from .readings import (AS_PRINTED, FLOORS, QUADCTL_VARIANTS, REPRODUCTION, SSE_T
                        chosen, distance, rank_readings, ranking_table)
 from .records import (ChannelEntry, Finding, GainSetCost, MassRun, Measure, RotorDemand,
                       RunOutcome, TableDistance)
-from .scenarios import PULSE, REALISTIC_OMEGA_MAX, ROLL_TORQUE, Z_FORCE, study_scenario
+from .scenarios import (PULSE, REALISTIC_OMEGA_MAX, ROLL_TORQUE, THESIS_PARAMS, Z_FORCE,
+                        study_scenario, thesis_model)
 
 __all__ = [
     "StudyConfig", "Block", "Section", "PIDSection", "LawSection", "ComparisonSection",
@@ -592,7 +592,7 @@ def section_pid(config: StudyConfig | None = None, *, progress=None,
     """
     cfg = config or StudyConfig()
     log = Progress.of(progress, "quadctl reproduce")
-    model = QuadrotorModel(ideal_actuators=True)
+    model = thesis_model(ideal_actuators=True)
     sc = study_scenario(15)
     tables, figures, findings, drows = {}, {}, {}, []
     # 1. which reading of the thesis's PID reproduces Tables 5.1-5.4 best
@@ -692,7 +692,7 @@ def section_pid(config: StudyConfig | None = None, *, progress=None,
                               ("thesis", "trial_and_error", PID.preset("trial_and_error", **opts)),
                               ("quadctl", "apso", tuned["apso"].controller)):
         lab = f"{src} {PID_WORDS[method]}"
-        rs = simulate_batch(model, ctrl, sc, params=[QuadrotorParams(mass=m) for m in masses],
+        rs = simulate_batch(model, ctrl, sc, params=[THESIS_PARAMS.replace(mass=m) for m in masses],
                             labels=[f"{lab}, {1000 * m:.0f} g" for m in masses],
                             workers=cfg.jobs)
         for m, r in zip(masses, rs):
@@ -729,7 +729,7 @@ def section_pid(config: StudyConfig | None = None, *, progress=None,
     # limited to a thrust-to-weight ratio of 2 (each rotor clipped), and every gain
     # set's peak rotor demand against that limit
     limited = QuadrotorParams(omega_max=REALISTIC_OMEGA_MAX)
-    lim_model = QuadrotorModel(params=limited)
+    lim_model = thesis_model(limited)
     t0 = time.perf_counter()
     tuned["apso_limited"] = completed_tuning(tune(
         PID(**opts), PID_SPACE, tune_scenario(), cost="thesis", method="apso", model=lim_model,
@@ -1119,10 +1119,10 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
         for sname, mk in scen.items():
             for cname, (ctrl, level, law, variant) in ctrls.items():
                 if level == "voltage":
-                    model = QuadrotorModel(actuation="voltage",
+                    model = thesis_model(actuation="voltage",
                                            fidelity=opts.get("fidelity", "thesis"))
                 else:
-                    model = QuadrotorModel(**opts)
+                    model = thesis_model(**opts)
                 sc = mk(p)
                 r = simulate(model, ctrl, sc, label=cname)
                 all_runs[(act, sname, cname)] = r
@@ -1211,11 +1211,11 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str | None =
     opts = _reading_options(readings, gravity)
     smc_opts = {k: v for k, v in opts["smc"].items() if k != "sampling"}
     t = embedded_table({
-        "PID (Table 5.5)": (PID.preset("apso", **opts["pid"]), QuadrotorModel()),
-        "Sliding mode (Table 5.15)": (SlidingMode(**smc_opts), QuadrotorModel()),
-        "Backstepping, wrench level": (Backstepping(level="wrench"), QuadrotorModel()),
+        "PID (Table 5.5)": (PID.preset("apso", **opts["pid"]), thesis_model()),
+        "Sliding mode (Table 5.15)": (SlidingMode(**smc_opts), thesis_model()),
+        "Backstepping, wrench level": (Backstepping(level="wrench"), thesis_model()),
         "Backstepping, voltage level (Table 5.10)": (Backstepping(**opts["backstepping"]),
-                                                      QuadrotorModel(actuation="voltage")),
+                                                      thesis_model(actuation="voltage")),
     })
     return Section(
         key="embedded", title="Beyond the thesis: embedded cost of each law",
