@@ -1234,10 +1234,14 @@ def nonlinear_comparison(pid, model=None, scenario=None,
     Examples
     --------
     >>> import quadctl as qc
-    >>> c = nonlinear_comparison("apso", scenario=qc.Scenario.tilt(15, t_final=2.0),
-    ...                          channels=("roll",))
-    >>> c.rows[0].peak_deviation < 2.0        # deg: the linear model is close at 15 deg
+    >>> sc = qc.Scenario.tilt(15, t_final=2.0)
+    >>> ideal = qc.QuadrotorModel(qc.QuadrotorParams(omega_max=float("inf")))
+    >>> c = nonlinear_comparison("apso", model=ideal, scenario=sc, channels=("roll",))
+    >>> c.rows[0].peak_deviation < 0.1        # deg: unlimited rotors, the linear model is close
     True
+    >>> c = nonlinear_comparison("apso", scenario=sc, channels=("roll",))
+    >>> c.saturation_fraction > 0.1, c.rows[0].peak_deviation > 2.0   # thrust-to-weight 2
+    (True, True)
     """
     import control
 
