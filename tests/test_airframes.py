@@ -277,3 +277,28 @@ def test_input_response_rejects_bad_input_first():
         qc.input_response(m, [0.0, 0.1, 0.2], [[0, 0, 0, 0], [math.nan, 0, 0, 0], [0] * 4])
     with pytest.raises(ValueError, match="interpolation"):
         qc.input_response(m, [0.0, 0.1], np.zeros(4), interpolation="cubic")
+
+
+# -- a default campaign reports its saturation truthfully --------------------------------
+def test_default_montecarlo_reports_rotor_saturation_truthfully():
+    """The default airframe limits the rotors (thrust-to-weight 2): the APSO PID at
+    15 degrees asks for more than they give, so the peak is the limit itself and the
+    saturated fraction is not zero; with the thesis's ideal rotors the peak is far above
+    it and only the lower limit acts, once."""
+    from quadctl.campaigns import Uniform, montecarlo
+
+    sc = qc.Scenario.tilt(15, t_final=2.0)
+    model = qc.QuadrotorModel()
+    wmax = model.params.omega_max
+    assert model.params.thrust_to_weight == pytest.approx(2.0, rel=1e-12)
+    mc = montecarlo(model, qc.PID.preset("apso"), sc, n=6, rng=0,
+                    params={"mass": Uniform(0.55, 0.65)}, workers=1)
+    assert np.all(mc.peak_rotor_speed <= wmax * (1 + 1e-12))
+    assert np.all(mc.peak_rotor_speed >= wmax * (1 - 1e-9))         # it reaches the limit
+    assert np.all(mc.saturated_fraction > 0.0)
+    assert "saturated samples" in str(mc.summary())
+    ideal = qc.QuadrotorModel(qc.QuadrotorParams(omega_max=math.inf))
+    mi = montecarlo(ideal, qc.PID.preset("apso"), sc, n=6, rng=0,
+                    params={"mass": Uniform(0.55, 0.65)}, workers=1)
+    # (the first sample asks one rotor for a negative Omega^2: 1 of 2001 samples)
+    assert np.all(mi.peak_rotor_speed > 2 * wmax) and np.all(mi.saturated_fraction < 0.002)
