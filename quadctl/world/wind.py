@@ -111,20 +111,27 @@ def _vector3(value, name: str, labels: str = "x, y, z") -> tuple[float, ...]:
     return tuple(_v.real(x, f"{name}[{i}]") for i, x in enumerate(items))
 
 
+def _real_1d(value, name: str, unit: str) -> tuple[np.ndarray, bool]:
+    """A real scalar or 1-D array as a 1-D float array, and whether it was a scalar
+    (``TypeError``/``ValueError`` naming ``name`` otherwise, NaN and inf included)."""
+    if isinstance(value, (ca.SX, ca.MX, ca.DM)):
+        raise TypeError(f"{name} must be a float or a 1-D array [{unit}]; for a CasADi "
+                        "symbol use field.expression(t, numbers)")
+    raw = np.asarray(value)
+    if raw.dtype.kind not in "iuf":
+        raise TypeError(f"{name} must be a real number or a 1-D array [{unit}], got "
+                        f"{_describe(value)}")
+    if raw.ndim > 1:
+        raise ValueError(f"{name} must be a scalar or a 1-D array, got shape {raw.shape}")
+    out = np.atleast_1d(raw.astype(float))
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return out, raw.ndim == 0
+
+
 def _times(t) -> tuple[np.ndarray, bool]:
     """Times as a 1-D float array, and whether ``t`` was a scalar."""
-    if isinstance(t, (ca.SX, ca.MX, ca.DM)):
-        raise TypeError("t must be a float or a 1-D array of times [s]; for a CasADi "
-                        "symbol use field.expression(t, numbers)")
-    raw = np.asarray(t)
-    if raw.dtype.kind not in "iuf":
-        raise TypeError(f"t must be a time [s] or a 1-D array of times, got {_describe(t)}")
-    if raw.ndim > 1:
-        raise ValueError(f"t must be a time or a 1-D array of times, got shape {raw.shape}")
-    tt = np.atleast_1d(raw.astype(float))
-    if not np.all(np.isfinite(tt)):
-        raise ValueError(f"t must be finite, got {t!r}")
-    return tt, raw.ndim == 0
+    return _real_1d(t, "t", "s")
 
 
 def _seed(rng, name: str):
@@ -808,21 +815,16 @@ class DrydenWind(WindField):
         >>> [round(float(S * math.pi), 12) for S in w.psd(0.0)]   # 2 sigma^2 L/V, sigma^2 L/V
         [2.0, 1.0, 1.0]
         """
-        raw = np.asarray(omega)
-        if raw.dtype.kind not in "iuf":
-            raise TypeError(f"DrydenWind.psd: omega must be real, got {_describe(omega)}")
-        if raw.ndim > 1:
-            raise ValueError(f"DrydenWind.psd: omega must be a scalar or 1-D, got shape {raw.shape}")
-        w = np.atleast_1d(raw.astype(float))
-        if not np.all(np.isfinite(w)) or np.any(w < 0):
-            raise ValueError(f"DrydenWind.psd: omega must be finite and >= 0, got {omega!r}")
+        w, scalar = _real_1d(omega, "DrydenWind.psd: omega", "rad/s")
+        if np.any(w < 0):
+            raise ValueError(f"DrydenWind.psd: omega must be >= 0, got {omega!r}")
         V, L, s2 = self._V, self._scale, self._sigma ** 2
         x = w[:, None] * L[None, :] / V
         out = np.empty((w.size, 3))
         out[:, 0] = s2[0] * 2.0 * L[0] / (math.pi * V) / (1.0 + x[:, 0] ** 2)
         out[:, 1:] = (s2[1:] * L[1:] / (math.pi * V) * (1.0 + 3.0 * x[:, 1:] ** 2)
                       / (1.0 + x[:, 1:] ** 2) ** 2)
-        return out[0] if raw.ndim == 0 else out
+        return out[0] if scalar else out
 
     def structure_key(self) -> tuple:
         """What changes the shape of :meth:`expression`: the class and ``n_components``.
