@@ -226,7 +226,7 @@ def check_against_quadctl(tol=1e-4, verbose=True):
     assert math.isinf(p.omega_max)
     assert qc.PIDGains.names() == GAIN_NAMES
     assert np.array_equal(qc.PIDGains.preset("apso").to_vector(), APSO_GAINS)
-    r = qc.simulate(thesis_model(), qc.PID.preset("apso"), qc.Scenario.tilt(15))
+    r = qc.simulate(thesis_model(), qc.PID.preset("apso", loop_output="wrench"), qc.Scenario.tilt(15))
     qz = np.column_stack([r.x, r.xc])
     # 2. same discrete system
     Z, ok = rk4(make_rhs(APSO_GAINS), tilt_initial_state(), 1e-3, 10000)

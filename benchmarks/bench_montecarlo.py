@@ -97,7 +97,7 @@ def main(argv=None):
 
     from quadctl.thesis.scenarios import thesis_model
 
-    model, pid, sc = thesis_model(), qc.PID.preset("apso"), qc.Scenario.tilt(15)  # = baseline
+    model, pid, sc = thesis_model(), qc.PID.preset("apso", loop_output="wrench"), qc.Scenario.tilt(15)  # = baseline
     specs = campaign_specs()
     kw = dict(params=specs, metrics=METRICS, rotor=False)
 

@@ -2,7 +2,7 @@
 and python-control.  Not a test; prints one Markdown table.
 
 The closed loop (the goals in benchmarks/README.md): Table 5.5 APSO gains
-(``qc.PID.preset("apso")``), the thesis's model (``quadctl.thesis.thesis_model()``:
+(``qc.PID.preset("apso", loop_output="wrench")``), the thesis's model (``quadctl.thesis.thesis_model()``:
 the equations the numpy baseline writes), ``qc.Scenario.tilt(15)``, 10 s at
 1 ms; row (e) is the same loop on quadctl's default model
 (``qc.QuadrotorModel()``: exact rigid-body dynamics, rotors limited to a
@@ -65,7 +65,7 @@ def main(argv=None):
 
     from quadctl.thesis.scenarios import thesis_model
 
-    model, pid, sc = thesis_model(), qc.PID.preset("apso"), qc.Scenario.tilt(15)
+    model, pid, sc = thesis_model(), qc.PID.preset("apso", loop_output="wrench"), qc.Scenario.tilt(15)
     default_model = qc.QuadrotorModel()
     # quadctl compiles each rolled loop on first use (trajectory: simulate;
     # cost-only: evaluate_cost), so time both first calls; backend="c" waits

@@ -114,7 +114,7 @@ def run_qc(method, seed, workers=WORKERS, **kw):
     t, c = time.perf_counter(), time.process_time()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # gains on bounds: expected here
-        res = qc.tune(qc.PID(), SPACE, qc.Scenario.tilt(15), "thesis", name, popsize=POP,
+        res = qc.tune(qc.PID(loop_output="wrench"), SPACE, qc.Scenario.tilt(15), "thesis", name, popsize=POP,
                       maxiter=ITERS - 1, rng=seed, workers=workers, model=THESIS, **opts, **kw)
     CPU[id(res)] = time.process_time() - c
     return time.perf_counter() - t, res
@@ -151,13 +151,13 @@ def main(argv=None):
     # a one-iteration tune for everything a tuning builds once per process (the
     # specialized roll, the integrator check's Jacobian, the final simulation)
     t = time.perf_counter()
-    qc.evaluate_cost(THESIS, qc.PID(), qc.Scenario.tilt(15),
+    qc.evaluate_cost(THESIS, qc.PID(loop_output="wrench"), qc.Scenario.tilt(15),
                      gains=np.tile(B.APSO_GAINS, (POP, 1)), workers=WORKERS)
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # gains on bounds
-        qc.tune(qc.PID(), SPACE, qc.Scenario.tilt(15), "thesis", "pso", popsize=POP,
+        qc.tune(qc.PID(loop_output="wrench"), SPACE, qc.Scenario.tilt(15), "thesis", "pso", popsize=POP,
                 maxiter=1, rng=0, workers=WORKERS, validate=False, model=THESIS)
     t_warm = time.perf_counter() - t
 
@@ -274,7 +274,7 @@ def main(argv=None):
     sets += [(f"tuned {m} (seed 0)", qc_runs[m][0][1].gains.to_vector()) for m in VARIANTS]
     sets += [("tuned apso, integrator_check='off' (seed 0)", off_res.gains.to_vector())]
     G = np.array([g for _, g in sets])
-    c_qc = qc.evaluate_cost(THESIS, qc.PID(), qc.Scenario.tilt(15), gains=G,
+    c_qc = qc.evaluate_cost(THESIS, qc.PID(loop_output="wrench"), qc.Scenario.tilt(15), gains=G,
                             workers=WORKERS).cost
     print()
     print("Cost check: quadctl's in-loop RK4 cost vs the numpy baseline integrated "

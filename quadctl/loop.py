@@ -339,11 +339,16 @@ def loop_margins(L) -> LoopMargins:
 # ----------------------------------------------------------------------------
 # the PID's transfer function
 # ----------------------------------------------------------------------------
-def pid_tf(pid, channel: str):
+def pid_tf(pid, channel: str, params=None):
     """Transfer function ``C(s)`` of one loop of a PID, from the error to the loop's output.
 
     ``C(s) = Kp + Ki/s + Kd s`` (improper), or with the PID's
-    ``derivative_filter`` ``N``, ``Kp + Ki/s + Kd s N/(s + N)``.
+    ``derivative_filter`` ``N``, ``Kp + Ki/s + Kd s N/(s + N)``; times ``Kp`` of
+    ``1 + Ki/s + ...`` for ``form="ideal"``, times ``180/pi`` on an angle loop
+    with ``error_units="deg"``, and, for ``loop_output="acceleration"`` (the
+    default), times the conversion of the commanded acceleration into the
+    loop's input (``m``, ``Ixx / l``, ``Iyy / l``, ``Izz`` or ``Izz / l``), so
+    that ``C`` always ends in ``U1..U4``.
 
     Parameters
     ----------
@@ -351,6 +356,9 @@ def pid_tf(pid, channel: str):
         The controller (a gains set or preset name gives a default PID).
     channel : {"roll", "pitch", "yaw", "altitude"}
         Or the state names ``phi, theta, psi, z``.
+    params : QuadrotorParams, optional
+        What the controller believes (the conversion of an acceleration
+        output); default Table 3.1.
 
     Returns
     -------
@@ -375,8 +383,7 @@ def pid_tf(pid, channel: str):
 
     pid = _as_pid(pid)
     ch = _loop_channel(channel)
-    g = pid.gains
-    kp, ki, kd = (getattr(g, f"{ch}_{t}") for t in ("kp", "ki", "kd"))
+    kp, ki, kd = _loop_gains(pid, ch, params)
     state, inp = LOOP_CHANNELS[ch]
     N = pid.derivative_filter
     if N is None:
@@ -391,12 +398,41 @@ def pid_tf(pid, channel: str):
     return control.tf(num, den, inputs=[f"e_{state}"], outputs=[inp], name=f"C_{ch}")
 
 
-def _pi_part(pid, ch):
+def _loop_gains(pid, ch, params=None):
+    """``(Kp, Ki, Kd)`` of one loop from its error [rad or m] to its input ``U``: the
+    ideal form's ``Kp`` multiplied in, the degree reading's ``180/pi`` and an
+    acceleration output's conversion (``m``, ``Ixx/l``, ``Iyy/l``, ``Izz`` or ``Izz/l``
+    of ``params``, default Table 3.1)."""
+    g = pid.gains
+    kp, ki, kd = (getattr(g, f"{ch}_{t}") for t in ("kp", "ki", "kd"))
+    if pid.form == "ideal":
+        ki, kd = kp * ki, kp * kd
+    scale = _output_scale(pid, ch, params)
+    return scale * kp, scale * ki, scale * kd
+
+
+def _output_scale(pid, ch, params=None) -> float:
+    """What a loop's output is multiplied by on its way to ``U``: ``180/pi`` for an angle
+    loop with ``error_units="deg"``, times an acceleration output's conversion
+    (``m``, ``Ixx/l``, ``Iyy/l``, ``Izz`` or ``Izz/l`` of ``params``, default Table 3.1)."""
+    scale = 1.0
+    if pid.error_units == "deg" and ch != "altitude":
+        scale *= 180.0 / np.pi
+    if pid.loop_output == "acceleration":
+        from .params import QuadrotorParams
+
+        P = params if params is not None else QuadrotorParams()
+        scale *= {"roll": P.Ixx / P.arm_length, "pitch": P.Iyy / P.arm_length,
+                  "yaw": P.Izz if pid.b3 == "1/Izz" else P.Izz / P.arm_length,
+                  "altitude": P.mass}[ch]
+    return scale
+
+
+def _pi_part(pid, ch, params=None):
     """The part of C that acts on the reference when the derivative is on the measurement."""
     import control
 
-    g = pid.gains
-    kp, ki = getattr(g, f"{ch}_kp"), getattr(g, f"{ch}_ki")
+    kp, ki, _ = _loop_gains(pid, ch, params)
     return control.tf([kp, ki], [1.0, 0.0])
 
 
@@ -415,24 +451,24 @@ def _step_metrics(sys, *, recovery: bool = False):
             "quadctl.stepresponse.stepinfo")
 
 
-def _derivative_part(pid, ch):
+def _derivative_part(pid, ch, params=None):
     """The derivative part ``C_D`` of a loop's PID: ``Kd s``, or ``Kd N s / (s + N)``."""
     import control
 
-    kd = getattr(pid.gains, f"{ch}_kd")
+    kd = _loop_gains(pid, ch, params)[2]
     N = pid.derivative_filter
     if N is None:
         return control.tf([kd, 0.0], [1.0])
     return control.tf([kd * N, 0.0], [1.0, N])
 
 
-def _recovery_tf(pid, ch, G, L):
+def _recovery_tf(pid, ch, G, L, params=None):
     """``(1 + G C_D) / (1 + L)``: its unit step is the recovery from a unit offset at rest
     with zero reference (plant ``b / s^2`` at rest, controller states at zero, the
     derivative filter at its steady value)."""
     import control
 
-    num = 1 + G * _derivative_part(pid, ch)
+    num = 1 + G * _derivative_part(pid, ch, params)
     return control.minreal(num * control.feedback(1, L), tol=1e-9, verbose=False)
 
 
@@ -930,13 +966,13 @@ def loop_report(pid, model=None, channels=_chan.ATTITUDE_ALTITUDE, *, params=Non
     out = []
     for ch in chans:
         state, inp = LOOP_CHANNELS[ch]
-        C = pid_tf(pid, ch)
+        C = pid_tf(pid, ch, params=params)
         G = channel_tf(model, ch, params=params)
         L = control.tf(C * G, inputs=[f"e_{state}"], outputs=[state], name=f"L_{ch}")
         T = control.tf(control.feedback(L, 1), inputs=[f"ref_{state}"], outputs=[state],
                        name=f"T_{ch}")
         if pid.derivative == "measurement":
-            Tr = control.minreal(_pi_part(pid, ch) * G * control.feedback(1, L), tol=1e-9,
+            Tr = control.minreal(_pi_part(pid, ch, params) * G * control.feedback(1, L), tol=1e-9,
                                  verbose=False)
             T_ref = control.tf(Tr, inputs=[f"ref_{state}"], outputs=[state], name=f"Tref_{ch}")
         else:
@@ -948,7 +984,7 @@ def loop_report(pid, model=None, channels=_chan.ATTITUDE_ALTITUDE, *, params=Non
             bw = float(control.bandwidth(T))
         except Exception:  # bandwidth undefined (zero or infinite DC gain)
             bw = math.nan
-        R = control.tf(_recovery_tf(pid, ch, G, L), inputs=[f"{state}_0"], outputs=[state],
+        R = control.tf(_recovery_tf(pid, ch, G, L, params), inputs=[f"{state}_0"], outputs=[state],
                        name=f"R_{ch}")
         if stable:
             rise, settle, over, src = _step_metrics(T_ref)

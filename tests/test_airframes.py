@@ -302,3 +302,41 @@ def test_default_montecarlo_reports_rotor_saturation_truthfully():
                     params={"mass": Uniform(0.55, 0.65)}, workers=1)
     # (the first sample asks one rotor for a negative Omega^2: 1 of 2001 samples)
     assert np.all(mi.peak_rotor_speed > 2 * wmax) and np.all(mi.saturated_fraction < 0.002)
+
+
+# -- the laws with their defaults fly every preset ----------------------------------------
+def _fly_eight(preset, law):
+    from quadctl.controllers.position import PositionController
+    from quadctl.tracking import tracking_metrics
+
+    model = qc.QuadrotorModel(Airframe.preset(preset))     # exact, limited rotors, motor lag
+    inner = {"PID": qc.PID, "SlidingMode": qc.SlidingMode,
+             "Backstepping": lambda: qc.Backstepping(level="wrench")}[law]()
+    tr = qc.figure_eight(2.0, 1.0, 8.0)
+    r = qc.simulate(model, PositionController(inner), tr.scenario())
+    return model, r, tracking_metrics(r, tr)
+
+
+def test_the_default_pid_flies_a_crazyflie():
+    """qc.PID()'s gains are per unit of acceleration (loop_output="acceleration"), so
+    they fly a 27 g airframe with a 72 ms motor lag; the wrench-output reading of eqs
+    4.7-4.10, sized for 650 g, does not."""
+    model, r, tm = _fly_eight("crazyflie", "PID")
+    assert not r.diverged and max(tm.rmse.values()) < 0.02
+    assert r.omega.max() <= model.params.omega_max
+    from quadctl.controllers.position import PositionController
+
+    tr = qc.figure_eight(2.0, 1.0, 8.0)
+    wrench = qc.simulate(model, PositionController(qc.PID(loop_output="wrench")),
+                         tr.scenario())
+    assert wrench.diverged
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("law", ["PID", "SlidingMode", "Backstepping"])
+@pytest.mark.parametrize("preset", sorted(PRESETS))
+def test_every_law_flies_the_figure_eight_on_every_preset(preset, law):
+    model, r, tm = _fly_eight(preset, law)
+    assert not r.diverged
+    assert max(tm.rmse.values()) < 0.02                      # m, per axis
+    assert r.omega.max() <= model.params.omega_max * (1 + 1e-12)

@@ -20,7 +20,7 @@ def test_pid_counts_by_hand():
     altitude adds + m g (1 add), cos(phi) cos(theta) (2 cos, 1 mul), the 0.2 floor
     (1 fmax) and the division (1 div); the integrators' update xi + dt e (1 mul,
     1 add per loop): 21 add/sub, 17 mul, 1 div, 2 trig, 1 select."""
-    c = embedded_cost(qc.PID(), qc.QuadrotorModel(), measure=False)
+    c = embedded_cost(qc.PID(loop_output="wrench"), qc.QuadrotorModel(), measure=False)
     assert c.ops == {"add/sub": 21, "mul": 17, "div": 1, "sqrt": 0, "trig": 2,
                      "exp/log/pow": 0, "compare/select": 1, "other": 0}
     assert c.flops == 42

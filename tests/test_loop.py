@@ -49,7 +49,8 @@ DEG = math.pi / 180
 @pytest.fixture(scope="module")
 def reports():
     # the thesis's model and ideal rotors: the oracle here is the thesis's linear loops
-    return {n: loop_report(qc.PID.preset(n), thesis_model()) for n in PRESETS}
+    return {n: loop_report(qc.PID.preset(n, loop_output="wrench"), thesis_model())
+            for n in PRESETS}
 
 
 def gains(name, ch):
@@ -206,7 +207,8 @@ def test_step_metrics_against_a_fine_uniform_grid(reports):
 
 def test_derivative_filter_and_measurement_derivative():
     N = 50.0
-    pid = qc.PID.preset("apso", derivative_filter=N, derivative="measurement")
+    pid = qc.PID.preset("apso", derivative_filter=N, derivative="measurement",
+                        loop_output="wrench")
     kp, ki, kd = gains("apso", "roll")
     w = np.array([0.1, 5.0, 80.0, 3000.0])
     s = 1j * w
@@ -227,7 +229,8 @@ def test_report_other_params_and_model(reports):
     heavy = P.replace(mass=0.8)
     c = loop_report("apso", channels=("z",), params=heavy)["altitude"]
     np.testing.assert_allclose(np.ravel(c.G(1j)), -1 / 0.8, rtol=1e-10)
-    assert loop_report("apso", qc.QuadrotorModel(ideal_actuators=True),
+    assert loop_report(qc.PID.preset("apso", loop_output="wrench"),
+                       qc.QuadrotorModel(ideal_actuators=True),
                        channels=("phi",))["roll"].phase_margin == pytest.approx(
         reports["apso"]["roll"].phase_margin, rel=1e-12)
 
@@ -260,7 +263,8 @@ def test_recovery_metrics_are_the_hand_built_loop_from_an_offset(reports, ch, N)
     if N is None:   # the preset itself: the module's report of it
         c = reports[name][ch]
     else:
-        c = loop_report(qc.PID.preset(name, derivative_filter=N), channels=(ch,))[ch]
+        c = loop_report(qc.PID.preset(name, derivative_filter=N, loop_output="wrench"),
+                        channels=(ch,))[ch]
     sys3, x0 = _hand_built_recovery(name, ch, N)
     slow = min(-p.real for p in np.linalg.eigvals(sys3.A))
     t = np.linspace(0.0, min(12.0 / slow, 60.0), 300001)
@@ -493,3 +497,22 @@ def test_bad_input():
     with pytest.raises(ValueError, match="equilibrium"):
         nonlinear_comparison("apso", scenario=qc.Scenario.tilt(15, t_final=1.0).replace(
             references={"phi": 0.2, "theta": 0.0, "psi": 0.0, "z": 4.0}), channels=("roll",))
+
+
+def test_an_acceleration_output_is_the_wrench_output_with_scaled_gains():
+    """loop_output="acceleration" multiplies each loop by its conversion to U (m,
+    Ixx/l, Iyy/l, Izz): the same loop as the wrench output with the gains scaled."""
+    p = P.replace(mass=0.7, Ixx=8e-3)
+    acc = qc.PID.preset("apso", loop_output="acceleration")
+    k = {"roll": p.Ixx / p.arm_length, "pitch": p.Iyy / p.arm_length, "yaw": p.Izz,
+         "altitude": p.mass}
+    scaled = qc.PIDGains(**{f"{c}_{t}": getattr(acc.gains, f"{c}_{t}") * k[c]
+                            for c in k for t in ("kp", "ki", "kd")})
+    wrench = qc.PID(scaled, loop_output="wrench")
+    for ch in k:
+        a, b = pid_tf(acc, ch, params=p), pid_tf(wrench, ch)
+        np.testing.assert_allclose(a.num[0][0], b.num[0][0], rtol=1e-12)
+        np.testing.assert_allclose(a.den[0][0], b.den[0][0], rtol=1e-12)
+    ra, rw = loop_report(acc, params=p), loop_report(wrench, params=p)
+    for ch in k:
+        assert ra[ch].phase_margin == pytest.approx(rw[ch].phase_margin, rel=1e-9)

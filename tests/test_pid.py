@@ -27,7 +27,7 @@ LOOPS = (("roll", 0, 1), ("pitch", 2, 2), ("yaw", 4, 3), ("altitude", 6, 0))
 MODEL = QuadrotorModel()
 
 
-def hand_law(x, xc, R, g: PIDGains, P: QuadrotorParams, *, loop_output="wrench", b3="1/Izz",
+def hand_law(x, xc, R, g: PIDGains, P: QuadrotorParams, *, loop_output="acceleration", b3="1/Izz",
              gravity="tilt", derivative="error", form="parallel", error_units="rad",
              xf=None):
     """Eqs 4.7-4.10 in negative feedback, with one reading's change typed by hand."""
@@ -79,8 +79,8 @@ def law_output(ctrl, x, xc, R, gains, P):
 
 
 READINGS = [
-    {},                                              # quadctl's PID (wrench output, tilt)
-    {"loop_output": "acceleration"},
+    {},                                              # quadctl's PID (acceleration output, tilt)
+    {"loop_output": "wrench"},                       # eqs 4.7-4.10 as printed
     {"loop_output": "acceleration", "b3": "l/Izz"},
     {"gravity": "constant"},
     {"gravity": "none"},
@@ -157,7 +157,9 @@ def test_structure_key_has_every_option():
     base = PID()
     seen = {base.structure_key()}
     for name, values in READING_OPTIONS.items():
-        for v in values[1:]:
+        for v in values:
+            if getattr(base, name) == v:
+                continue
             opts = {name: v}
             if name == "b3":
                 opts["loop_output"] = "acceleration"
@@ -176,7 +178,7 @@ def test_reading_validation():
         with pytest.raises(ValueError, match=name):
             PID(**{name: "nonsense"})
     with pytest.raises(ValueError, match="b3"):
-        PID(b3="l/Izz")                      # meaningless with the wrench output
+        PID(loop_output="wrench", b3="l/Izz")   # meaningless with the wrench output
     with pytest.raises(ValueError, match="filter_start"):
         PID(filter_start="zero")             # no filter, no filter state
     combos = list(itertools.product(*READING_OPTIONS.values()))

@@ -18,10 +18,11 @@ BUDGET = dict(popsize=12, maxiter=10, rng=0)
 
 
 def roll_loop(g):
-    """L = C G for the roll loop from first principles: C = kp + ki/s + kd s, and at
-    hover phi'' = (l / Ixx) U2."""
+    """L = C G for the roll loop from first principles: C = kp + ki/s + kd s of the
+    default PID, whose output is the commanded acceleration (U2 = (Ixx / l) v), and at
+    hover phi'' = (l / Ixx) U2 = v."""
     C = control.tf([g.roll_kd, g.roll_kp, g.roll_ki], [1.0, 0.0])
-    G = control.tf([P.arm_length / P.Ixx], [1.0, 0.0, 0.0])
+    G = control.tf([1.0], [1.0, 0.0, 0.0])
     return C * G
 
 

@@ -48,7 +48,7 @@ def _ivp_reference(model, controller, scenario, t_eval):
 
 def _rk4_run(actuation):
     model = thesis_model(actuation=actuation)   # the model tests/data/make_references.py writes
-    pid = qc.PID(GENTLE)
+    pid = qc.PID(GENTLE, loop_output="wrench")   # eqs 4.7-4.10 as printed, as the reference
     sc = qc.Scenario.tilt(15, t_final=5.0)
     r = qc.simulate(model, pid, sc)
     assert not r.diverged

@@ -23,20 +23,20 @@ SC = qc.Scenario.tilt(15, t_final=10.0)
 def test_apso_beats_table_5_5_apso_gains_on_eq_5_1():
     """Tuning the four loops with APSO (no seeding with the thesis's gains) gives an
     eq 5.1 cost no worse than Table 5.5's APSO gains on the same scenario."""
-    thesis = qc.evaluate_cost(MODEL, qc.PID(), SC, gains=qc.PIDGains.preset("apso")).cost[0]
-    res = qc.tune(qc.PID(), PID_SPACE, SC, cost="thesis", method="apso", model=MODEL,
+    thesis = qc.evaluate_cost(MODEL, qc.PID(loop_output="wrench"), SC, gains=qc.PIDGains.preset("apso")).cost[0]
+    res = qc.tune(qc.PID(loop_output="wrench"), PID_SPACE, SC, cost="thesis", method="apso", model=MODEL,
                   popsize=30, maxiter=60, rng=0)
     assert np.isfinite(res.cost) and res.cost <= thesis
     # the reported cost is the cost of the returned gains
-    again = qc.evaluate_cost(MODEL, qc.PID(), SC, gains=res.gains).cost[0]
+    again = qc.evaluate_cost(MODEL, qc.PID(loop_output="wrench"), SC, gains=res.gains).cost[0]
     assert again == pytest.approx(res.cost, rel=1e-12)
 
 
 def test_small_tuning_improves_and_is_reproducible():
     space = {"roll_kp": (1, 100), "roll_kd": (1, 50, "log")}
     sc = qc.Scenario.tilt(15, t_final=3.0)
-    a = qc.tune(qc.PID(), space, sc, method="apso", model=MODEL, popsize=8, maxiter=6, rng=3)
-    b = qc.tune(qc.PID(), space, sc, method="apso", model=MODEL, popsize=8, maxiter=6, rng=3)
+    a = qc.tune(qc.PID(loop_output="wrench"), space, sc, method="apso", model=MODEL, popsize=8, maxiter=6, rng=3)
+    b = qc.tune(qc.PID(loop_output="wrench"), space, sc, method="apso", model=MODEL, popsize=8, maxiter=6, rng=3)
     assert a.cost == b.cost and a.gains == b.gains
     np.testing.assert_array_equal(a.history.best, b.history.best)
     assert np.all(np.diff(a.history.best) <= 0)  # gbest never gets worse
@@ -56,10 +56,10 @@ def test_small_tuning_improves_and_is_reproducible():
 def test_other_methods_through_same_interface(method):
     space = {"altitude_kp": (1, 100), "altitude_kd": (1, 60)}
     sc = qc.Scenario.tilt(15, t_final=3.0)
-    start = qc.evaluate_cost(MODEL, qc.PID(), sc).cost[0]
-    res = qc.tune(qc.PID(), space, sc, method=method, model=MODEL, popsize=8, maxiter=5, rng=0)
+    start = qc.evaluate_cost(MODEL, qc.PID(loop_output="wrench"), sc).cost[0]
+    res = qc.tune(qc.PID(loop_output="wrench"), space, sc, method=method, model=MODEL, popsize=8, maxiter=5, rng=0)
     assert res.method == method and np.isfinite(res.cost)
-    assert res.cost <= qc.evaluate_cost(MODEL, qc.PID(), sc, gains=res.gains).cost[0] + 1e-15
+    assert res.cost <= qc.evaluate_cost(MODEL, qc.PID(loop_output="wrench"), sc, gains=res.gains).cost[0] + 1e-15
     assert start > 0
 
 
@@ -76,7 +76,7 @@ def test_custom_optimizer_callable():
         return qc.OptimizeResult(x=X[i], fun=f[i], nit=maxiter, nfev=len(X), success=True,
                                  message="random search")
 
-    res = qc.tune(qc.PID(), {"yaw_kp": (0.1, 50)}, qc.Scenario.tilt(15, t_final=2.0),
+    res = qc.tune(qc.PID(loop_output="wrench"), {"yaw_kp": (0.1, 50)}, qc.Scenario.tilt(15, t_final=2.0),
                   method=random_search, model=MODEL, popsize=5, maxiter=2, rng=0)
     assert calls["n"] == 10 and res.method == "random_search"
 
@@ -84,9 +84,9 @@ def test_custom_optimizer_callable():
 def test_robust_tuning_over_masses():
     p = qc.QuadrotorParams()
     scs = [qc.Scenario.tilt(15, t_final=2.0, params=p.replace(mass=m)) for m in (0.65, 0.55)]
-    res = qc.tune(qc.PID(), {"altitude_kp": (1, 100)}, scs, method="pso", model=MODEL,
+    res = qc.tune(qc.PID(loop_output="wrench"), {"altitude_kp": (1, 100)}, scs, method="pso", model=MODEL,
                   popsize=6, maxiter=3, rng=0)
-    total = sum(qc.evaluate_cost(MODEL, qc.PID(), s, gains=res.gains).cost[0] for s in scs)
+    total = sum(qc.evaluate_cost(MODEL, qc.PID(loop_output="wrench"), s, gains=res.gains).cost[0] for s in scs)
     assert res.cost == pytest.approx(total, rel=1e-12)
     assert res.n_simulations == 2 * 6 * 4
 
@@ -99,35 +99,35 @@ def test_callback_can_stop():
         if intermediate_result.nit >= 2:
             raise StopIteration
 
-    res = qc.tune(qc.PID(), {"roll_kp": (1, 100)}, qc.Scenario.tilt(15, t_final=1.0),
+    res = qc.tune(qc.PID(loop_output="wrench"), {"roll_kp": (1, 100)}, qc.Scenario.tilt(15, t_final=1.0),
                   method="pso", model=MODEL, popsize=4, maxiter=50, rng=0, callback=cb)
     assert max(seen) == 2 and not res.success
 
 
 def test_diverging_candidates_cost_inf_not_nan():
     # negative gains are allowed by the space but destabilize: they must rank last
-    res = qc.tune(qc.PID(), {"roll_kp": (-100, 100)}, qc.Scenario.tilt(15, t_final=2.0),
+    res = qc.tune(qc.PID(loop_output="wrench"), {"roll_kp": (-100, 100)}, qc.Scenario.tilt(15, t_final=2.0),
                   method="pso", model=MODEL, popsize=10, maxiter=3, rng=1)
     assert res.gains.roll_kp > 0 and np.isfinite(res.cost)
 
 
 def test_bad_space_and_arguments():
     with pytest.raises(ValueError, match="unknown gains"):
-        qc.tune(qc.PID(), {"roll_kx": (0, 1)})
+        qc.tune(qc.PID(loop_output="wrench"), {"roll_kx": (0, 1)})
     with pytest.raises(ValueError, match="low must be < high"):
-        qc.tune(qc.PID(), {"roll_kp": (5, 1)})
+        qc.tune(qc.PID(loop_output="wrench"), {"roll_kp": (5, 1)})
     with pytest.raises(ValueError, match="finite"):
-        qc.tune(qc.PID(), {"roll_kp": (0, np.inf)})
+        qc.tune(qc.PID(loop_output="wrench"), {"roll_kp": (0, np.inf)})
     with pytest.raises(ValueError, match="positive"):
-        qc.tune(qc.PID(), {"roll_kp": (0, 1, "log")})
+        qc.tune(qc.PID(loop_output="wrench"), {"roll_kp": (0, 1, "log")})
     with pytest.raises(ValueError, match="method"):
-        qc.tune(qc.PID(), {"roll_kp": (0, 1)}, method="ga")
+        qc.tune(qc.PID(loop_output="wrench"), {"roll_kp": (0, 1)}, method="ga")
     with pytest.raises(ValueError, match="popsize"):
-        qc.tune(qc.PID(), {"roll_kp": (0, 1)}, popsize=1)
+        qc.tune(qc.PID(loop_output="wrench"), {"roll_kp": (0, 1)}, popsize=1)
     with pytest.raises(TypeError, match="controller"):
         qc.tune("pid", {"roll_kp": (0, 1)})
     with pytest.raises(TypeError, match="scenarios"):
-        qc.tune(qc.PID(), {"roll_kp": (0, 1)}, scenarios=[1, 2])
+        qc.tune(qc.PID(loop_output="wrench"), {"roll_kp": (0, 1)}, scenarios=[1, 2])
 
 
 def test_validation_reports_the_step_error():
@@ -179,7 +179,7 @@ def test_rk4_ratio_matches_the_rate_loop_poles():
     P = BASE.PARAMS
     rng = np.random.default_rng(0)
     G = qc.PIDGains.preset("apso").to_vector() * rng.uniform(0.2, 3.0, (6, 12))
-    rho = qc.tuning.rk4_ratio(qc.QuadrotorModel(), qc.PID(), qc.Scenario.tilt(15), G)
+    rho = qc.tuning.rk4_ratio(qc.QuadrotorModel(), qc.PID(loop_output="wrench"), qc.Scenario.tilt(15), G)
     for g, r in zip(G, rho):
         lam = np.concatenate([np.roots([I, a * g[i + 2], a * g[i], a * g[i + 1]])
                               for i, I, a in ((0, P["Ixx"], P["arm_length"]),
@@ -202,11 +202,11 @@ def test_tuned_gains_are_valid_for_the_integrator(seed):
     sc = qc.Scenario.tilt(15)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # gains on bounds
-        res = qc.tune(qc.PID(), SPACE12, sc, "thesis", "apso", popsize=12, maxiter=6, rng=seed,
+        res = qc.tune(qc.PID(loop_output="wrench"), SPACE12, sc, "thesis", "apso", popsize=12, maxiter=6, rng=seed,
                       model=thesis_model())          # the baseline's equations: the thesis's
     assert res.integrator["check"] == "reject" and res.integrator["valid"]
     assert res.integrator["rho"] <= qc.tuning.RK4_SAFETY
-    assert_in_rk4_region(thesis_model(), qc.PID(), sc, res.gains)
+    assert_in_rk4_region(thesis_model(), qc.PID(loop_output="wrench"), sc, res.gains)
     exact = BASE.cost_ivp(res.gains.to_vector(), rtol=1e-9, atol=1e-11)
     assert res.cost == pytest.approx(exact, rel=1e-3)
 
@@ -217,7 +217,7 @@ def test_integrator_check_rejects_and_penalizes():
     fast = qc.PIDGains.preset("apso").replace(roll_kd=120.0)  # dt |lambda| ~ 3.7 at 1 ms
     slow = qc.PIDGains.preset("apso")
     sc = qc.Scenario.tilt(15, t_final=2.0)
-    rho = qc.tuning.rk4_ratio(MODEL, qc.PID(), sc, [fast.to_vector(), slow.to_vector()])
+    rho = qc.tuning.rk4_ratio(MODEL, qc.PID(loop_output="wrench"), sc, [fast.to_vector(), slow.to_vector()])
     assert rho[0] > 0.9 >= rho[1]
     seen = {}
 
@@ -227,17 +227,18 @@ def test_integrator_check_rejects_and_penalizes():
         seen["f"] = f
         return qc.OptimizeResult(x=X[1], fun=f[1], success=True, message="grid")
 
-    cost = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=[fast, slow]).cost
+    cost = qc.evaluate_cost(MODEL, qc.PID(loop_output="wrench"), sc, gains=[fast, slow]).cost
     for mode, want in (("reject", math.inf), ("penalize", cost[0] * (rho[0] / 0.9) ** 4),
                        ("off", cost[0])):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            qc.tune(qc.PID(slow), {"roll_kd": (1.0, 200.0)}, sc, method=grid, model=MODEL,
+            qc.tune(qc.PID(slow, loop_output="wrench"), {"roll_kd": (1.0, 200.0)}, sc,
+                    method=grid, model=MODEL,
                     integrator_check=mode, popsize=2, maxiter=1)
         assert seen["f"][0] == pytest.approx(want, rel=1e-9)
         assert seen["f"][1] == pytest.approx(cost[1], rel=1e-12)
     with pytest.raises(ValueError, match="integrator_check"):
-        qc.tune(qc.PID(), {"roll_kp": (1, 2)}, integrator_check="maybe")
+        qc.tune(qc.PID(loop_output="wrench"), {"roll_kp": (1, 2)}, integrator_check="maybe")
 
 
 # -- guardrails ----------------------------------------------------------------------
@@ -247,7 +248,7 @@ def test_optimum_on_a_bound_warns_and_the_response_is_attached():
     the same as an independent simulation of the returned gains."""
     sc = qc.Scenario.tilt(15, t_final=3.0)
     with pytest.warns(RuntimeWarning, match=r"roll_kp = 100 \(high bound\)"):
-        res = qc.tune(qc.PID(), {"roll_kp": (1, 100), "roll_kd": (1, 50)}, sc, method="pso",
+        res = qc.tune(qc.PID(loop_output="wrench"), {"roll_kp": (1, 100), "roll_kd": (1, 50)}, sc, method="pso",
                       model=MODEL, popsize=8, maxiter=10, rng=0)
     assert ("roll_kp", "high") in res.on_bounds
     assert "ON BOUNDS: roll_kp (high)" in repr(res) and "overshoot up to" in repr(res)
@@ -266,7 +267,7 @@ def test_no_warning_inside_the_bounds():
     sc = qc.Scenario.tilt(15, t_final=2.0)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
-        res = qc.tune(qc.PID(), {"roll_kd": (0.5, 1000, "log")}, sc, method="pso", model=MODEL,
+        res = qc.tune(qc.PID(loop_output="wrench"), {"roll_kd": (0.5, 1000, "log")}, sc, method="pso", model=MODEL,
                       popsize=6, maxiter=3, rng=0, validate=False)
     assert res.on_bounds == ()
 
@@ -279,11 +280,11 @@ def test_stop_above_is_exact_below_the_bound_and_a_lower_bound_above():
     sc = qc.Scenario.tilt(15, t_final=2.0)
     rng = np.random.default_rng(3)
     G = qc.PIDGains.preset("apso").to_vector() * rng.uniform(0.3, 3.0, (16, 12))
-    full = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G, specialize=True, workers=2)
+    full = qc.evaluate_cost(MODEL, qc.PID(loop_output="wrench"), sc, gains=G, specialize=True, workers=2)
     fin = full.cost[np.isfinite(full.cost)]
     b = np.full(16, np.median(fin))
     b[0] = np.inf
-    part = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G, specialize=True, workers=2,
+    part = qc.evaluate_cost(MODEL, qc.PID(loop_output="wrench"), sc, gains=G, specialize=True, workers=2,
                             stop_above=b)
     below = full.cost <= b
     assert below.sum() >= 4 and (~below).sum() >= 4
@@ -293,7 +294,7 @@ def test_stop_above_is_exact_below_the_bound_and_a_lower_bound_above():
     assert np.all(part.cost[~below] <= full.cost[~below])
     assert part.cost[0] == full.cost[0]
     with pytest.raises(ValueError, match="stop_above"):
-        qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G, specialize=True, stop_above=[1.0])
+        qc.evaluate_cost(MODEL, qc.PID(loop_output="wrench"), sc, gains=G, specialize=True, stop_above=[1.0])
 
 
 @pytest.mark.parametrize("method,opts", [("pso", {}), ("apso", {}),
@@ -305,7 +306,7 @@ def test_early_stop_gives_the_same_tuning_bit_for_bit(method, opts):
     for es in (False, True):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            runs.append(qc.tune(qc.PID(), SPACE12, sc, "thesis", method, popsize=10, maxiter=8,
+            runs.append(qc.tune(qc.PID(loop_output="wrench"), SPACE12, sc, "thesis", method, popsize=10, maxiter=8,
                                 rng=4, early_stop=es, validate=False, **opts))
     a, b = runs
     assert np.array_equal(a.gains.to_vector(), b.gains.to_vector())
@@ -313,7 +314,7 @@ def test_early_stop_gives_the_same_tuning_bit_for_bit(method, opts):
     assert np.array_equal(a.optimizer_result.history.best, b.optimizer_result.history.best)
     assert np.array_equal(a.optimizer_result.pbest_energies, b.optimizer_result.pbest_energies)
     with pytest.raises(TypeError, match="early_stop"):
-        qc.tune(qc.PID(), {"roll_kp": (1, 2)}, early_stop="yes")
+        qc.tune(qc.PID(loop_output="wrench"), {"roll_kp": (1, 2)}, early_stop="yes")
 
 
 @pytest.mark.parametrize("method", ["pso", "apso"])
@@ -325,7 +326,7 @@ def test_the_study_tuning_calls_give_gains_inside_the_integrators_region(method)
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        res = qc.tune(qc.PID(), PID_SPACE, tune_scenario(), "thesis", method, model=MODEL,
+        res = qc.tune(qc.PID(loop_output="wrench"), PID_SPACE, tune_scenario(), "thesis", method, model=MODEL,
                       popsize=8, maxiter=4, rng=2019, validate=False, **_THESIS_OPTIONS[method])
     assert res.integrator["check"] == "reject" and res.integrator["valid"]
     assert_in_rk4_region(MODEL, res.controller, tune_scenario(), res.gains)
@@ -357,14 +358,14 @@ def test_a_runs_cost_does_not_depend_on_its_company_or_the_threads():
     sc = qc.Scenario.tilt(15, t_final=2.0)
     rng = np.random.default_rng(5)
     G = qc.PIDGains.preset("apso").to_vector() * rng.uniform(0.5, 2.0, (9, 12))
-    ref = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G, specialize=True, workers=2).cost
+    ref = qc.evaluate_cost(MODEL, qc.PID(loop_output="wrench"), sc, gains=G, specialize=True, workers=2).cost
     for i in (0, 4, 8):
-        alone = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G[i:i + 1], specialize=True).cost
+        alone = qc.evaluate_cost(MODEL, qc.PID(loop_output="wrench"), sc, gains=G[i:i + 1], specialize=True).cost
         assert alone[0] == ref[i]
-    one = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G, specialize=True, workers=1,
+    one = qc.evaluate_cost(MODEL, qc.PID(loop_output="wrench"), sc, gains=G, specialize=True, workers=1,
                            stop_above=np.where(np.arange(9) % 2, 0.0, np.inf)).cost
     assert np.array_equal(one[::2], ref[::2])
-    vm = qc.evaluate_cost(MODEL, qc.PID(), sc, gains=G, specialize=True, backend="vm",
+    vm = qc.evaluate_cost(MODEL, qc.PID(loop_output="wrench"), sc, gains=G, specialize=True, backend="vm",
                           stop_above=np.where(np.arange(9) % 2, 0.0, np.inf)).cost
     np.testing.assert_allclose(vm[::2], ref[::2], rtol=1e-12)
     assert np.all(vm[1::2] > 0.0)

@@ -146,10 +146,13 @@ class PID(Controller):
         Bandwidth ``N`` [rad/s] of a first-order filter on the derivative
         term (adds one state per loop).  ``None``: unfiltered (the rates are
         measured states).
-    loop_output : {"wrench", "acceleration"}
-        What the loop output is (module docstring): ``U`` itself (eqs
-        4.7-4.10 as printed) or a commanded acceleration converted to ``U``
-        through ``m``, ``Ixx / l``, ``Iyy / l`` and ``1 / b3``.
+    loop_output : {"acceleration", "wrench"}
+        What the loop output is (module docstring): a commanded acceleration
+        converted to ``U`` through ``m``, ``Ixx / l``, ``Iyy / l`` and
+        ``1 / b3`` (the default: the gains are per unit of acceleration, so
+        the same gains fly any airframe; the reading the reproduction uses),
+        or ``U`` itself (eqs 4.7-4.10 as printed: gains in N and N m per rad,
+        sized for the thesis's 650 g airframe, unstable on a 27 g Crazyflie).
     b3 : {"1/Izz", "l/Izz"}
         Yaw input gain used by ``loop_output="acceleration"``: eq 3.35's
         ``1/Izz`` or eq 3.45's ``l/Izz``.  Must be ``"1/Izz"`` for
@@ -184,7 +187,7 @@ class PID(Controller):
 
     def __init__(self, gains=None, *, gravity: str = "tilt", derivative: str = "error",
                  derivative_filter: float | None = None, output_limits: dict | None = None,
-                 loop_output: str = "wrench", b3: str = "1/Izz", form: str = "parallel",
+                 loop_output: str = "acceleration", b3: str = "1/Izz", form: str = "parallel",
                  error_units: str = "rad", filter_start: str = "steady"):
         super().__init__(gains)
         if gravity not in ("tilt", "constant", "none"):
