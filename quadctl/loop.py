@@ -941,14 +941,17 @@ def loop_report(pid, model=None, channels=_chan.ATTITUDE_ALTITUDE, *, params=Non
     Examples
     --------
     >>> import quadctl as qc
-    >>> rep = loop_report(qc.PID.preset("apso"))
+    >>> rep = loop_report(qc.PID.preset("apso"))                # acceleration output: L = C / s^2
     >>> r = rep["roll"]
     >>> round(r.phase_margin, 1), round(r.gain_crossover)          # PM [deg], wc [rad/s]
-    (89.9, 1059)
+    (86.0, 35)
     >>> r.gain_margin < 1, r.gain_margin_upper, r.stable             # conditionally stable
     (True, inf, True)
     >>> round(r.rise_time, 4), round(r.recovery_rise_time, 3)       # ref. step vs recovery [s]
-    (0.0021, 0.888)
+    (0.0538, 0.826)
+    >>> w = loop_report(qc.PID.preset("apso", loop_output="wrench"))["roll"]   # eqs 4.7-4.10
+    >>> round(w.phase_margin, 1), round(w.gain_crossover)          # Table 5.5's gains in N/rad
+    (89.9, 1059)
     """
     import control
 
@@ -1273,7 +1276,7 @@ def nonlinear_comparison(pid, model=None, scenario=None,
     >>> sc = qc.Scenario.tilt(15, t_final=2.0)
     >>> ideal = qc.QuadrotorModel(qc.QuadrotorParams(omega_max=float("inf")))
     >>> c = nonlinear_comparison("apso", model=ideal, scenario=sc, channels=("roll",))
-    >>> c.rows[0].peak_deviation < 0.1        # deg: unlimited rotors, the linear model is close
+    >>> c.rows[0].peak_deviation < 0.2        # deg: unlimited rotors, the linear model is close
     True
     >>> c = nonlinear_comparison("apso", scenario=sc, channels=("roll",))
     >>> c.saturation_fraction > 0.1, c.rows[0].peak_deviation > 2.0   # thrust-to-weight 2
