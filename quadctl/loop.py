@@ -373,9 +373,12 @@ def pid_tf(pid, channel: str, params=None):
     Examples
     --------
     >>> import quadctl as qc
-    >>> C = pid_tf(qc.PID.preset("trial_and_error"), "roll")
+    >>> C = pid_tf(qc.PID.preset("trial_and_error", loop_output="wrench"), "roll")
     >>> C.num[0][0].tolist(), C.den[0][0].tolist()      # (4.5 s^2 + 6 s + 1.1) / s
     ([4.5, 6.0, 1.1], [1.0, 0.0])
+    >>> C = pid_tf(qc.PID.preset("trial_and_error"), "roll")   # an acceleration: times Ixx / l
+    >>> [round(v, 6) for v in C.num[0][0].tolist()]
+    [0.146739, 0.195652, 0.03587]
     >>> pid_tf(qc.PID(derivative_filter=100.0), "yaw").den[0][0].tolist()
     [1.0, 100.0, 0.0]
     """
