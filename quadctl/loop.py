@@ -410,25 +410,8 @@ def _loop_gains(pid, ch, params=None):
     kp, ki, kd = (getattr(g, f"{ch}_{t}") for t in ("kp", "ki", "kd"))
     if pid.form == "ideal":
         ki, kd = kp * ki, kp * kd
-    scale = _output_scale(pid, ch, params)
+    scale = pid.input_gain(ch, params)
     return scale * kp, scale * ki, scale * kd
-
-
-def _output_scale(pid, ch, params=None) -> float:
-    """What a loop's output is multiplied by on its way to ``U``: ``180/pi`` for an angle
-    loop with ``error_units="deg"``, times an acceleration output's conversion
-    (``m``, ``Ixx/l``, ``Iyy/l``, ``Izz`` or ``Izz/l`` of ``params``, default Table 3.1)."""
-    scale = 1.0
-    if pid.error_units == "deg" and ch != "altitude":
-        scale *= 180.0 / np.pi
-    if pid.loop_output == "acceleration":
-        from .params import QuadrotorParams
-
-        P = params if params is not None else QuadrotorParams()
-        scale *= {"roll": P.Ixx / P.arm_length, "pitch": P.Iyy / P.arm_length,
-                  "yaw": P.Izz if pid.b3 == "1/Izz" else P.Izz / P.arm_length,
-                  "altitude": P.mass}[ch]
-    return scale
 
 
 def _pi_part(pid, ch, params=None):

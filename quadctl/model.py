@@ -598,29 +598,16 @@ class QuadrotorModel:
             1.0 where rotor ``i``'s command was clipped, else 0.0.
         """
         P = self.param_dict(p)
-        lo, hi = P["omega_min"], P["omega_max"]
         M = mixer_matrix(P["Kf"], P["Km"], self.layout)
         if self.motor_lag:
             # the command goes to the motors, the rotors turn at their state's speed
-            _, sat = self._commanded_speeds(u, P)
+            sat = self._rotor_command(u, p)[3]
             omega = ca.fmax(x[12:16], 0)
             return ca.mtimes(M, omega**2), omega, ca.if_else(sat, 1.0, 0.0)
-        if self.actuation == "wrench":
-            w2_cmd = ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"], self.layout), u)
-            # relative tolerance: round-off of the inverse mixer is not saturation
-            tol = 1e-9 * (P["mass"] * P["g"] / (4 * P["Kf"]))
-            sat = ca.logic_or(w2_cmd < lo**2 - tol, w2_cmd > hi**2 + tol)
+        if self.actuation in ("wrench", "rotor_speed"):
+            w2_cmd, w2, omega, sat = self._rotor_command(u, p)
             if self.ideal_actuators:
                 return u, ca.sign(w2_cmd) * _sqrt0(ca.fabs(w2_cmd)), ca.if_else(sat, 1.0, 0.0)
-            lo2, hi2 = lo**2, hi**2
-            if self.allocation == "priority":
-                w2_cmd = priority_rotor_squares(u, P["Kf"], P["Km"], lo, hi, w2_cmd, self.layout)
-            w2 = _clip_omega_sq(w2_cmd, lo2, hi2)
-            omega = _sqrt0(w2)
-        elif self.actuation == "rotor_speed":
-            omega = ca.fmin(ca.fmax(u, lo), hi)
-            sat = ca.logic_or(u < lo, u > hi)
-            w2 = omega**2
         else:
             # voltage level: the speed limits are those of the motor's voltage range
             # (the steady-state voltages of eq 3.24 at omega_min, omega_max), see
@@ -632,21 +619,39 @@ class QuadrotorModel:
         U = ca.mtimes(M, w2)
         return U, omega, ca.if_else(sat, 1.0, 0.0)
 
-    def _commanded_speeds(self, u, P):
-        """The rotor speeds a lagged motor is commanded to, and the saturation flags.
+    def _rotor_command(self, u, p):
+        """What a command asks of the rotors: ``(w2_cmd, w2, omega, sat)``.
 
-        At the wrench level the clipped (or priority-allocated) inverse mixer
-        of the command, at the rotor-speed level the command clipped to the
-        speed limits."""
+        At the wrench level ``w2_cmd`` is the inverse mixer of the command
+        (eq 3.27), ``w2`` its priority allocation (``allocation="priority"``)
+        clipped to ``[omega_min^2, omega_max^2]``, ``omega`` its square root;
+        at the rotor-speed level the command clipped to the speed limits
+        (``w2_cmd`` is ``None``).  ``sat`` flags the rotors asked for more
+        than their limits.  :meth:`actuate` applies it (or, with a motor lag,
+        :meth:`dynamics` drives the motors with ``omega``); the last call's
+        expressions are returned again for the same ``u`` and ``p``, so the
+        two share them instead of building the inverse mixer twice.
+        """
+        memo = self.__dict__.get("_command_memo")
+        if memo is not None and memo[0] is u and memo[1] is p:
+            return memo[2]
+        P = self.param_dict(p)
         lo, hi = P["omega_min"], P["omega_max"]
         if self.actuation == "rotor_speed":
-            return ca.fmin(ca.fmax(u, lo), hi), ca.logic_or(u < lo, u > hi)
-        w2_cmd = ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"], self.layout), u)
-        tol = 1e-9 * (P["mass"] * P["g"] / (4 * P["Kf"]))
-        sat = ca.logic_or(w2_cmd < lo**2 - tol, w2_cmd > hi**2 + tol)
-        if self.allocation == "priority":
-            w2_cmd = priority_rotor_squares(u, P["Kf"], P["Km"], lo, hi, w2_cmd, self.layout)
-        return _sqrt0(_clip_omega_sq(w2_cmd, lo**2, hi**2)), sat
+            omega = ca.fmin(ca.fmax(u, lo), hi)
+            out = (None, omega**2, omega, ca.logic_or(u < lo, u > hi))
+        else:
+            w2_cmd = ca.mtimes(_mixer_inverse_matrix(P["Kf"], P["Km"], self.layout), u)
+            # relative tolerance: round-off of the inverse mixer is not saturation
+            tol = 1e-9 * (P["mass"] * P["g"] / (4 * P["Kf"]))
+            sat = ca.logic_or(w2_cmd < lo**2 - tol, w2_cmd > hi**2 + tol)
+            w2a = w2_cmd
+            if self.allocation == "priority":
+                w2a = priority_rotor_squares(u, P["Kf"], P["Km"], lo, hi, w2_cmd, self.layout)
+            w2 = _clip_omega_sq(w2a, lo**2, hi**2)
+            out = (w2_cmd, w2, _sqrt0(w2), sat)
+        self._command_memo = (u, p, out)
+        return out
 
     def apply_input_limits(self, u, p):
         """The input the plant actually receives.
@@ -907,7 +912,7 @@ class QuadrotorModel:
         return ca.mtimes(self.euler_rate_matrix(x[0], x[2]), eta_d)
 
     def aerodynamic_wrench(self, x, omega, p, wind):
-        """Rotor drag, translational lift and parasitic drag, in body axes.
+        """Rotor drag, translational lift and parasitic drag: the force and the body moment.
 
         The model of RotorPy (Folk et al. 2023), after Kai et al. (2017) and
         Faessler et al. (2018): with ``v_a = R^T (r' - w)`` the air-relative
@@ -932,7 +937,8 @@ class QuadrotorModel:
         Returns
         -------
         force, moment : casadi.SX
-            Body-axis force [N] and moment [N m], shape (3, 1) each.
+            The force in inertial axes [N] (z up) and the body-axis moment
+            [N m], shape (3, 1) each.
         """
         P = self.param_dict(p)
         R = rotation_matrix(x[0], x[2], x[4])
@@ -950,7 +956,7 @@ class QuadrotorModel:
                             -omega[j] * P["k_z"] * vj[2] + P["k_h"] * (vj[0]**2 + vj[1]**2))
             force = force + fj
             moment = moment + ca.cross(r, fj)
-        return force, moment
+        return ca.mtimes(R, force), moment
 
     def translational_acceleration(self, x, U, p, force=0):
         """``(z'', x'', y'')`` in the z-up frame as a CasADi vector (eq 4.11 form).
@@ -1049,7 +1055,7 @@ class QuadrotorModel:
         force, torque = d[0:3], d[3:6]
         if self.aerodynamics:
             fa, ma = self.aerodynamic_wrench(x, omega, p, d[6:9])
-            force = force + ca.mtimes(rotation_matrix(x[0], x[2], x[4]), fa)
+            force = force + fa
             torque = torque + ma
         eta_dd = self.rotational_acceleration(x, U, omega_r, p, torque=torque)
         r_dd = self.translational_acceleration(x, U, p, force=force)
@@ -1062,7 +1068,7 @@ class QuadrotorModel:
             xdot = ca.vertcat(xdot, -r0 - r1 * W - r2 * W**2 + r3 * u)  # eq 3.24
         elif self.motor_lag:
             # first-order motors, Omega' = (Omega_cmd - Omega) / tau_m, rate-limited
-            cmd, _ = self._commanded_speeds(u, P)
+            cmd = self._rotor_command(u, p)[2]
             rate = ca.fmin(ca.fmax((cmd - x[12:16]) / P["tau_m"], -P["omega_rate_max"]),
                            P["omega_rate_max"])
             xdot = ca.vertcat(xdot, rate)

@@ -416,14 +416,14 @@ def pidtune(model=None, channels="roll", *, phase_margin=None, crossover=None,
     mname, opt = _method(method)
 
     from .linearization import channel_tf
-    from .loop import _output_scale, loop_margins, loop_report, pid_tf
+    from .loop import loop_margins, loop_report, pid_tf
 
     names = PIDGains.names()
     cols = [names.index(n) for n in space.names]
     base = pid.gains.to_vector()
     N = pid.derivative_filter
     # the plant as the gains see it: the loop output's conversion to U included
-    plants = {c: _poly(channel_tf(model, c) * _output_scale(pid, c, p)) for c in chs}
+    plants = {c: _poly(channel_tf(model, c) * pid.input_gain(c, p)) for c in chs}
     w = np.logspace(-3, 4, 1400)
     check = _RK4Check(model, pid, scenario)
     itae = get_cost("itae")

@@ -27,7 +27,6 @@ Presets (:meth:`Airframe.preset`), with their sources in ``docs/user_guide/airfr
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,10 +38,9 @@ __all__ = ["Airframe", "PRESETS"]
 
 
 def _thesis() -> tuple:
-    p = QuadrotorParams()
-    # thrust-to-weight 2: four rotors at omega_max lift twice the weight
-    wmax = math.sqrt(2.0 * p.mass * p.g / (4.0 * p.Kf))
-    return (p.replace(omega_max=wmax), RotorLayout.plus(),
+    # QuadrotorParams()'s omega_max: thrust-to-weight 2 (four rotors at omega_max
+    # lift twice the weight)
+    return (QuadrotorParams(), RotorLayout.plus(),
             "Sayed (2019), Table 3.1; omega_max for a thrust-to-weight ratio of 2 (quadctl's "
             "assumption; the thesis states no limit)")
 

@@ -257,6 +257,40 @@ class PID(Controller):
                 "form": self.form, "error_units": self.error_units,
                 "filter_start": self.filter_start}
 
+    def input_gain(self, channel: str, params=None) -> float:
+        """What one loop's output is multiplied by on its way to its input ``U``.
+
+        The degree reading's ``180/pi`` on an angle loop (``error_units="deg"``)
+        times an acceleration output's conversion (``m``, ``Ixx / l``, ``Iyy /
+        l``, ``Izz`` or ``Izz / l``, from ``params``); 1 for eqs 4.7-4.10 as
+        printed.  The loop analysis multiplies the loop by it.
+
+        Parameters
+        ----------
+        channel : {"roll", "pitch", "yaw", "altitude"}
+        params : QuadrotorParams, optional
+            What the controller believes (default Table 3.1).
+
+        Returns
+        -------
+        float
+
+        Examples
+        --------
+        >>> round(PID().input_gain("roll"), 6), PID(loop_output="wrench").input_gain("roll")
+        (0.032609, 1.0)
+        """
+        from ..params import QuadrotorParams
+
+        c = next((c for c in _LOOPS if c.name == channel), None)
+        if c is None:
+            raise ValueError(f"channel must be one of {[c.name for c in _LOOPS]}, got "
+                             f"{channel!r}")
+        p = QuadrotorParams() if params is None else params
+        unit = c.scale if (self.error_units == "deg" and c.is_angle) else 1.0
+        return unit * self._to_input(channel, 1.0, {n: getattr(p, n) for n in
+                                                   ("mass", "Ixx", "Iyy", "Izz", "arm_length")})
+
     def _to_input(self, ch, v, P):
         """The loop output ``v`` as the channel's input (``loop_output``)."""
         if self.loop_output == "wrench":
