@@ -38,6 +38,8 @@ __all__ = [
     "DISTURBANCE_NAMES",
     "ACTUATIONS",
     "FIDELITIES",
+    "ATTITUDES",
+    "QUATERNION_STATE_NAMES",
     "mixer_matrix",
     "priority_rotor_squares",
     "priority_wrench",
@@ -55,6 +57,13 @@ up; read by the aerodynamic terms, ``QuadrotorModel(aerodynamics=True)``)."""
 
 ACTUATIONS = ("wrench", "rotor_speed", "voltage")
 FIDELITIES = ("thesis", "exact")
+ATTITUDES = ("quaternion", "euler")
+
+QUATERNION_STATE_NAMES: tuple[str, ...] = (
+    "qw", "qx", "qy", "qz", "p", "q", "r", "z", "dz", "x", "dx", "y", "dy")
+"""The integrated rigid-body state of ``attitude="quaternion"``: the unit
+quaternion ``qw, qx, qy, qz`` (Hamilton, body to inertial), the body rates
+``p, q, r`` [rad/s], then the altitude, position and velocities of eq 3.25."""
 
 _INPUT_NAMES = {
     "wrench": ("U1", "U2", "U3", "U4"),
@@ -267,6 +276,65 @@ _SQRT_EPS = 1e-300
 _SQRT_EPS_ROOT = math.sqrt(_SQRT_EPS)
 
 
+def quaternion_from_euler(phi, theta, psi):
+    """The unit quaternion ``(qw, qx, qy, qz)`` of the ZYX Euler angles (eq 3.1's ``R``).
+
+    ``q = q_z(psi) (x) q_y(theta) (x) q_x(phi)`` (Hamilton product), so
+    :func:`rotation_from_quaternion` of it is :func:`rotation_matrix`
+    ``(phi, theta, psi)``.  CasADi in, CasADi out.
+    """
+    cr, sr = ca.cos(phi / 2), ca.sin(phi / 2)
+    cp, sp = ca.cos(theta / 2), ca.sin(theta / 2)
+    cy, sy = ca.cos(psi / 2), ca.sin(psi / 2)
+    return ca.vertcat(cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                      cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def rotation_from_quaternion(q):
+    """Body-to-inertial rotation of a quaternion ``(qw, qx, qy, qz)``, normalised
+    on the way (``R`` of ``q / |q|``), as a CasADi 3 x 3 matrix."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    k = 2 / ca.sumsqr(q)
+    return ca.vertcat(
+        ca.horzcat(1 - k * (y * y + z * z), k * (x * y - w * z), k * (x * z + w * y)),
+        ca.horzcat(k * (x * y + w * z), 1 - k * (x * x + z * z), k * (y * z - w * x)),
+        ca.horzcat(k * (x * z - w * y), k * (y * z + w * x), 1 - k * (x * x + y * y)))
+
+
+def euler_from_quaternion(q):
+    """ZYX Euler angles ``(phi, theta, psi)`` of a quaternion (not necessarily unit).
+
+    From ``R(q)``: ``phi = atan2(R32, R33)``, ``theta = atan2(-R31,
+    hypot(R11, R21))``, ``psi = atan2(R21, R11)`` (the two-argument forms,
+    which stay accurate near 90 degrees of pitch where ``asin`` does not).
+    """
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    r11, r21 = w * w + x * x - y * y - z * z, 2 * (x * y + w * z)
+    r31, r32, r33 = 2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z
+    return ca.atan2(r32, r33), ca.atan2(-r31, ca.sqrt(r11 * r11 + r21 * r21)), ca.atan2(r21, r11)
+
+
+def _body_acceleration(w, U, omega_r, P, torque):
+    """``omega'`` of the rigid body in body rates ``w`` [rad/s]: ``J w' + w x J w + w x
+    [0, 0, Jr Omega_r] = M`` with the full inertia tensor ``J`` and the moments ``M =
+    (l U2, l U3, U4) - diag(kr) w + torque`` (the rotational drag of eq 3.6 acts on
+    the body rates).  ``J``'s inverse depends on the parameters only: the compiled
+    loop computes it once per run."""
+    Ixx, Iyy, Izz, l = P["Ixx"], P["Iyy"], P["Izz"], P["arm_length"]
+    drag = ca.vertcat(P["kr_x"] * w[0], P["kr_y"] * w[1], P["kr_z"] * w[2])
+    M = ca.vertcat(l * U[1], l * U[2], U[3]) - drag + torque
+    J = ca.vertcat(ca.horzcat(Ixx, P["Ixy"], P["Ixz"]), ca.horzcat(P["Ixy"], Iyy, P["Iyz"]),
+                   ca.horzcat(P["Ixz"], P["Iyz"], Izz))
+    hr = ca.vertcat(0, 0, P["Jr"] * omega_r)
+    return ca.mtimes(ca.inv(J), M - ca.cross(w, ca.mtimes(J, w)) - ca.cross(w, hr))
+
+
+def _rotors(x):
+    """The rotor-speed states of a state vector: its last four entries."""
+    n = x.shape[0]
+    return x[n - 4:n]
+
+
 def _is_casadi(*values) -> bool:
     return any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in values)
 
@@ -349,13 +417,39 @@ class QuadrotorModel:
         that follow the commanded speeds with the first-order time constant
         ``params.tau_m`` (rate-limited by ``params.omega_rate_max``).
         Default: on where ``params.tau_m > 0``.
+    attitude : {"quaternion", "euler"}, optional
+        What the simulations integrate.  ``"quaternion"`` (the default of
+        the exact form): the unit quaternion and the body rates
+        (:data:`QUATERNION_STATE_NAMES`, see :meth:`integrated_dynamics`),
+        which have no singularity: a flip can be flown.  ``"euler"`` (the
+        thesis's form's only choice): the Euler angles and their rates of
+        eq 3.25, singular at 90 degrees of pitch.  Either way the *states*
+        of the model (:attr:`state_names`, :attr:`f`, :meth:`rhs`,
+        linearizations, the laws' input, the results' ``x``) are those of
+        eq 3.25; a quaternion model publishes its attitude as ZYX Euler
+        angles (:meth:`published_state`).  A run ends when the vehicle
+        tilts beyond 90 degrees (``|phi|`` or ``|theta|`` past pi/2: upside
+        down), unless the scenario bounds ``phi`` and ``theta`` otherwise
+        (``bounds={"phi": inf, "theta": inf}``: an Euler-angle model stays
+        bounded by its singularity).
 
     Attributes
     ----------
     params : QuadrotorParams
         The nominal parameters (default value of ``p``).
-    actuation, fidelity, ideal_actuators, allocation, layout, aerodynamics, motor_lag
+    actuation, fidelity, ideal_actuators, allocation, layout, aerodynamics, motor_lag, attitude
         The constructor options.
+    integrated_state_names : tuple of str
+        What a simulation integrates: :attr:`state_names` for
+        ``attitude="euler"``, :data:`QUATERNION_STATE_NAMES` (plus the rotor
+        speeds) for ``"quaternion"``.
+    n_integrated : int
+        Their number.
+    s : casadi.SX
+        Their symbols (:attr:`x` for an Euler-angle model).
+    f_integrated : casadi.Function
+        ``f_integrated(s, u, p, d) -> sdot`` (:attr:`f` for an Euler-angle
+        model).
     state_names : tuple of str
         :data:`STATE_NAMES` (eq 3.25), plus ``Omega1..Omega4`` [rad/s] at
         the voltage level or with a motor lag.
@@ -390,7 +484,7 @@ class QuadrotorModel:
     def __init__(self, params: QuadrotorParams | Airframe | None = None, actuation: str = "wrench",
                  fidelity: str = "exact", ideal_actuators: bool = False,
                  allocation: str = "clip", layout=None, aerodynamics: bool = False,
-                 motor_lag: bool | None = None):
+                 motor_lag: bool | None = None, attitude: str | None = None):
         if params is None:
             params = QuadrotorParams()
         if isinstance(params, Airframe):
@@ -412,6 +506,13 @@ class QuadrotorModel:
             raise ValueError(f"actuation must be one of {ACTUATIONS}, got {actuation!r}")
         if fidelity not in FIDELITIES:
             raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
+        if attitude is None:
+            attitude = "euler" if fidelity == "thesis" else "quaternion"
+        if attitude not in ATTITUDES:
+            raise ValueError(f"attitude must be one of {ATTITUDES}, got {attitude!r}")
+        if attitude == "quaternion" and fidelity == "thesis":
+            raise ValueError("attitude='quaternion' needs fidelity='exact': the thesis's form "
+                             "(eqs 3.31-3.35) is written in Euler angles and their rates")
         if not isinstance(ideal_actuators, bool):
             raise TypeError(f"ideal_actuators must be a bool, got {ideal_actuators!r}")
         if ideal_actuators and actuation != "wrench":
@@ -438,11 +539,15 @@ class QuadrotorModel:
         self.params = params
         self.actuation = actuation
         self.fidelity = fidelity
+        self.attitude = attitude
         self.param_names = PARAM_NAMES
         self.rigid_state_names = STATE_NAMES
         extra = (("Omega1", "Omega2", "Omega3", "Omega4")
                  if actuation == "voltage" or motor_lag else ())
         self.state_names = STATE_NAMES + extra
+        self.integrated_state_names = (
+            STATE_NAMES if attitude == "euler" else QUATERNION_STATE_NAMES) + extra
+        self.n_integrated = len(self.integrated_state_names)
         self.input_names = _INPUT_NAMES[actuation]
         self.input_units = _INPUT_UNITS[actuation]
         self.disturbance_names = DISTURBANCE_NAMES
@@ -458,6 +563,15 @@ class QuadrotorModel:
                              u=self.apply_input_limits(self.u, self.p))
         self.f = ca.Function("f", [self.x, self.u, self.p, self.d], [xdot],
                              ["x", "u", "p", "d"], ["xdot"])
+        if attitude == "euler":
+            self.s, self.f_integrated = self.x, self.f
+        else:
+            self.s = ca.SX.sym("s", self.n_integrated)
+            Us, omega_s, _ = self.actuate(self.s, self.u, self.p)
+            sdot = self.integrated_dynamics(self.s, Us, omega_s, self.p, self.d,
+                                            u=self.apply_input_limits(self.u, self.p))
+            self.f_integrated = ca.Function("f_integrated", [self.s, self.u, self.p, self.d],
+                                            [sdot], ["s", "u", "p", "d"], ["sdot"])
         self.actuator = ca.Function("actuator", [self.x, self.u, self.p], [U, omega, sat],
                                     ["x", "u", "p"], ["U", "omega", "saturated"])
         w2 = ca.SX.sym("omega_sq", 4)
@@ -602,7 +716,7 @@ class QuadrotorModel:
         if self.motor_lag:
             # the command goes to the motors, the rotors turn at their state's speed
             sat = self._rotor_command(u, p)[3]
-            omega = ca.fmax(x[12:16], 0)
+            omega = ca.fmax(_rotors(x), 0)
             return ca.mtimes(M, omega**2), omega, ca.if_else(sat, 1.0, 0.0)
         if self.actuation in ("wrench", "rotor_speed"):
             w2_cmd, w2, omega, sat = self._rotor_command(u, p)
@@ -614,7 +728,7 @@ class QuadrotorModel:
             # motor_voltage(); the rotor speeds are states
             v_lo, v_hi = self._voltage_limits(P)
             sat = ca.logic_or(u < v_lo, u > v_hi)
-            omega = ca.fmax(x[12:16], 0)
+            omega = ca.fmax(_rotors(x), 0)
             w2 = omega**2
         U = ca.mtimes(M, w2)
         return U, omega, ca.if_else(sat, 1.0, 0.0)
@@ -844,9 +958,9 @@ class QuadrotorModel:
         phi, dphi, theta, dtheta, psi, dpsi = (x[i] for i in range(6))
         tau = ca.vertcat(torque) if not isinstance(torque, (int, float)) else ca.SX.zeros(3)
         eta_d = ca.vertcat(dphi, dtheta, dpsi)
-        drag = ca.vertcat(P["kr_x"] * dphi, P["kr_y"] * dtheta, P["kr_z"] * dpsi)
-        M = ca.vertcat(l * U[1], l * U[2], U[3]) - drag + tau
         if self.fidelity == "thesis":
+            drag = ca.vertcat(P["kr_x"] * dphi, P["kr_y"] * dtheta, P["kr_z"] * dpsi)
+            M = ca.vertcat(l * U[1], l * U[2], U[3]) - drag + tau
             # eq 3.32 solved for the accelerations, in the a_i, b_i of eq 3.45
             # (written as products with parameter-only factors, which the compiled
             # loop computes once instead of at every step)
@@ -856,15 +970,10 @@ class QuadrotorModel:
                 M[1] * iIyy + ((Izz - Ixx) * iIyy) * dphi * dpsi + (Jr * iIyy) * dphi * omega_r,
                 M[2] * iIzz + ((Ixx - Iyy) * iIzz) * dphi * dtheta,
             )
-        # exact rigid body: omega = R_tau eta', J w' + w x J w + w x [0,0,Jr Or] = M,
-        # with the full inertia tensor (its inverse depends on the parameters only:
-        # the compiled loop computes it once per run)
+        # exact rigid body in body rates omega = R_tau eta' (see _body_acceleration)
         Rt = self.euler_rate_matrix(phi, theta)
         w = ca.mtimes(Rt, eta_d)
-        J = ca.vertcat(ca.horzcat(Ixx, P["Ixy"], P["Ixz"]), ca.horzcat(P["Ixy"], Iyy, P["Iyz"]),
-                       ca.horzcat(P["Ixz"], P["Iyz"], Izz))
-        hr = ca.vertcat(0, 0, Jr * omega_r)
-        wdot = ca.mtimes(ca.inv(J), M - ca.cross(w, ca.mtimes(J, w)) - ca.cross(w, hr))
+        wdot = _body_acceleration(w, U, omega_r, P, tau)
         # d/dt R_tau times eta', written out (the angles may be expressions, not symbols)
         sf, cf, st, ct = ca.sin(phi), ca.cos(phi), ca.sin(theta), ca.cos(theta)
         Rt_dot_v = ca.vertcat(
@@ -940,11 +1049,14 @@ class QuadrotorModel:
             The force in inertial axes [N] (z up) and the body-axis moment
             [N m], shape (3, 1) each.
         """
-        P = self.param_dict(p)
         R = rotation_matrix(x[0], x[2], x[4])
-        v_air = ca.vertcat(x[9], x[11], x[7]) - ca.vertcat(wind)
-        va = ca.mtimes(R.T, v_air)
-        w = self.body_rates(x)
+        return self._aerodynamics(R, ca.vertcat(x[9], x[11], x[7]), self.body_rates(x), omega,
+                                  self.param_dict(p), wind)
+
+    def _aerodynamics(self, R, v, w, omega, P, wind):
+        """:meth:`aerodynamic_wrench` from the rotation ``R``, the inertial velocity
+        ``v = (dx, dy, dz)`` and the body rates ``w``."""
+        va = ca.mtimes(R.T, v - ca.vertcat(wind))
         speed = _sqrt0(ca.sumsqr(va))
         force = -speed * ca.vertcat(P["cd_x"] * va[0], P["cd_y"] * va[1], P["cd_z"] * va[2])
         moment = ca.SX.zeros(3)
@@ -1061,18 +1173,200 @@ class QuadrotorModel:
         r_dd = self.translational_acceleration(x, U, p, force=force)
         xdot = ca.vertcat(x[1], eta_dd[0], x[3], eta_dd[1], x[5], eta_dd[2],
                           x[7], r_dd[0], x[9], r_dd[1], x[11], r_dd[2])
+        return self._with_rotors(xdot, x, u, p)
+
+    def _with_rotors(self, xdot, x, u, p):
+        """``xdot`` followed by the rotor-speed states' derivative, where there are any."""
+        if not self.rotor_states:
+            return xdot
         P = self.param_dict(p)
+        W = _rotors(x)
         if self.actuation == "voltage":
             r0, r1, r2, r3 = motor_coefficients_of(P)
-            W = x[12:16]
-            xdot = ca.vertcat(xdot, -r0 - r1 * W - r2 * W**2 + r3 * u)  # eq 3.24
-        elif self.motor_lag:
-            # first-order motors, Omega' = (Omega_cmd - Omega) / tau_m, rate-limited
-            cmd = self._rotor_command(u, p)[2]
-            rate = ca.fmin(ca.fmax((cmd - x[12:16]) / P["tau_m"], -P["omega_rate_max"]),
-                           P["omega_rate_max"])
-            xdot = ca.vertcat(xdot, rate)
-        return xdot
+            return ca.vertcat(xdot, -r0 - r1 * W - r2 * W**2 + r3 * u)  # eq 3.24
+        # first-order motors, Omega' = (Omega_cmd - Omega) / tau_m, rate-limited
+        cmd = self._rotor_command(u, p)[2]
+        rate = ca.fmin(ca.fmax((cmd - W) / P["tau_m"], -P["omega_rate_max"]),
+                       P["omega_rate_max"])
+        return ca.vertcat(xdot, rate)
+
+    def integrated_dynamics(self, s, U, omega, p, d=None, u=None):
+        """The derivative of the integrated state (:attr:`integrated_state_names`).
+
+        With ``attitude="euler"`` this is :meth:`dynamics`.  With
+        ``attitude="quaternion"`` the attitude is the unit quaternion ``q``
+        and the body rates ``w = (p, q, r)``: ``q' = q (x) (0, w) / 2 - 2
+        (|q|^2 - 1) q`` (the second term pulls ``|q|`` back to 1, as RotorPy
+        does), ``w'`` the rigid body of the exact form, and ``r'' = (U1/m) R
+        e3 - g e3 - Kt r'/m + f/m`` with ``R = R(q)``: the same physics as
+        the exact Euler-angle form, without its singularity at 90 degrees
+        of pitch.
+
+        Parameters
+        ----------
+        s : casadi.SX
+            Integrated state, shape ``(n_integrated,)``.
+        U, omega, p, d, u
+            As in :meth:`dynamics`.
+
+        Returns
+        -------
+        casadi.SX
+            Shape ``(n_integrated,)``.
+        """
+        if self.attitude == "euler":
+            return self.dynamics(s, U, omega, p, d, u=u)
+        if d is None:
+            d = ca.SX.zeros(self.nd)
+        if d.shape[0] == 6:
+            d = ca.vertcat(d, ca.SX.zeros(3))
+        P = self.param_dict(p)
+        q, w = s[0:4], s[4:7]
+        R = rotation_from_quaternion(q)
+        v = ca.vertcat(s[10], s[12], s[8])  # (dx, dy, dz)
+        force, torque = d[0:3], d[3:6]
+        if self.aerodynamics:
+            fa, ma = self._aerodynamics(R, v, w, omega, P, d[6:9])
+            force, torque = force + fa, torque + ma
+        wdot = _body_acceleration(w, U, self.omega_r(omega), P, torque)
+        qw, qx, qy, qz = q[0], q[1], q[2], q[3]
+        qdot = 0.5 * ca.vertcat(-qx * w[0] - qy * w[1] - qz * w[2],
+                                qw * w[0] + qy * w[2] - qz * w[1],
+                                qw * w[1] + qz * w[0] - qx * w[2],
+                                qw * w[2] + qx * w[1] - qy * w[0])
+        qdot = qdot - 2 * (ca.sumsqr(q) - 1) * q
+        im = 1 / P["mass"]
+        a = (U[0] * R[:, 2] - ca.vertcat(P["kt_x"] * v[0], P["kt_y"] * v[1], P["kt_z"] * v[2])
+             + force) * im - ca.vertcat(0, 0, P["g"])
+        sdot = ca.vertcat(qdot, wdot, s[8], a[2], s[10], a[0], s[12], a[1])
+        return self._with_rotors(sdot, s, u, p)
+
+    def published_state(self, s):
+        """The state of eq 3.25 (:attr:`state_names`) of an integrated state.
+
+        The identity with ``attitude="euler"``.  With ``"quaternion"``: the
+        ZYX Euler angles of ``R(q)`` (roll and yaw in ``(-pi, pi]``, pitch in
+        ``[-pi/2, pi/2]``) and the Euler rates ``R_tau^-1 w`` (eq 3.2), which
+        grow without bound as the pitch nears 90 degrees; the integrated
+        state has no such point.
+
+        Parameters
+        ----------
+        s : casadi.SX or array_like
+            Integrated state, shape ``(n_integrated,)``.
+
+        Returns
+        -------
+        casadi.SX
+            Shape ``(nx,)``.
+        """
+        if self.attitude == "euler":
+            return s
+        s = ca.vertcat(s) if isinstance(s, (ca.SX, ca.MX)) else ca.DM(np.asarray(s, float))
+        phi, theta, psi = euler_from_quaternion(s[0:4])
+        w = s[4:7]
+        sf, cf, ct = ca.sin(phi), ca.cos(phi), ca.cos(theta)
+        yaw_part = (w[1] * sf + w[2] * cf) / ct
+        eta_d = ca.vertcat(w[0] + yaw_part * ca.sin(theta), w[1] * cf - w[2] * sf, yaw_part)
+        out = ca.vertcat(phi, eta_d[0], theta, eta_d[1], psi, eta_d[2], s[7:13])
+        return ca.vertcat(out, s[13:]) if self.rotor_states else out
+
+    def integrated_state(self, x):
+        """The integrated state of a state of eq 3.25 (the inverse of :meth:`published_state`).
+
+        Parameters
+        ----------
+        x : casadi.SX or array_like
+            State, shape ``(nx,)``.
+
+        Returns
+        -------
+        casadi.SX or numpy.ndarray
+            Shape ``(n_integrated,)`` (numpy for a numeric ``x``).
+
+        Examples
+        --------
+        >>> m = QuadrotorModel()
+        >>> s = m.integrated_state(m.hover_state(z=3.0))
+        >>> dict(zip(m.integrated_state_names, s.round(12).tolist()))["qw"], float(s[7])
+        (1.0, 3.0)
+        """
+        if self.attitude == "euler":
+            return x
+        sym = isinstance(x, (ca.SX, ca.MX))
+        xv = ca.vertcat(x) if sym else ca.DM(np.asarray(x, float))
+        q = quaternion_from_euler(xv[0], xv[2], xv[4])
+        w = ca.mtimes(self.euler_rate_matrix(xv[0], xv[2]), ca.vertcat(xv[1], xv[3], xv[5]))
+        out = ca.vertcat(q, w, xv[6:])
+        return out if sym else np.asarray(ca.evalf(out)).ravel()
+
+    @cached_property
+    def euler_model(self) -> "QuadrotorModel":
+        """This model with ``attitude="euler"`` (itself if it is one): the same
+        dynamics in the states of eq 3.25, the chart of the linearizations.
+
+        Examples
+        --------
+        >>> m = QuadrotorModel()
+        >>> m.attitude, m.euler_model.attitude, m.euler_model.euler_model is m.euler_model
+        ('quaternion', 'euler', True)
+        """
+        if self.attitude == "euler":
+            return self
+        return QuadrotorModel(self.params, **dict(self.options(), attitude="euler"))
+
+    @cached_property
+    def _publish_fn(self) -> ca.Function:
+        return ca.Function("qc_publish", [self.s], [self.published_state(self.s)])
+
+    @cached_property
+    def _integrate_fn(self) -> ca.Function:
+        return ca.Function("qc_integrate", [self.x], [self.integrated_state(self.x)])
+
+    def to_published(self, S) -> np.ndarray:
+        """:meth:`published_state` of the rows of ``S``: ``(n, n_integrated) -> (n, nx)``.
+
+        Parameters
+        ----------
+        S : array_like
+            Integrated states, shape ``(n, n_integrated)`` or
+            ``(n_integrated,)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``S`` itself for an Euler-angle model.
+        """
+        S = np.asarray(S, dtype=float)
+        if self.attitude == "euler":
+            return S
+        rows = np.atleast_2d(S)
+        if not len(rows):
+            return np.zeros((0, self.nx))
+        out = np.asarray(self._publish_fn.map(len(rows))(rows.T)).T
+        return out if S.ndim == 2 else out[0]
+
+    def to_integrated(self, X) -> np.ndarray:
+        """:meth:`integrated_state` of the rows of ``X``: ``(n, nx) -> (n, n_integrated)``.
+
+        Parameters
+        ----------
+        X : array_like
+            States of eq 3.25, shape ``(n, nx)`` or ``(nx,)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``X`` itself for an Euler-angle model.
+        """
+        X = np.asarray(X, dtype=float)
+        if self.attitude == "euler":
+            return X
+        rows = np.atleast_2d(X)
+        if not len(rows):
+            return np.zeros((0, self.n_integrated))
+        out = np.asarray(self._integrate_fn.map(len(rows))(rows.T)).T
+        return out if X.ndim == 2 else out[0]
 
     # -- numeric helpers ----------------------------------------------------
     def _pvec(self, params):
@@ -1238,7 +1532,7 @@ class QuadrotorModel:
         return {"actuation": self.actuation, "fidelity": self.fidelity,
                 "ideal_actuators": self.ideal_actuators, "allocation": self.allocation,
                 "layout": self.layout, "aerodynamics": self.aerodynamics,
-                "motor_lag": self.motor_lag}
+                "motor_lag": self.motor_lag, "attitude": self.attitude}
 
     def structure_key(self) -> tuple:
         """What changes the model's expressions (its :meth:`options`; not its parameters).
@@ -1268,6 +1562,7 @@ class QuadrotorModel:
         ideal += f", layout={self.layout.name!r}" if self.layout != RotorLayout.plus() else ""
         ideal += ", aerodynamics=True" if self.aerodynamics else ""
         ideal += f", motor_lag=True (tau_m={self.params.tau_m:g} s)" if self.motor_lag else ""
+        ideal += f", attitude={self.attitude!r}" if self.fidelity == "exact" else ""
         return (f"QuadrotorModel(actuation={self.actuation!r}, fidelity={self.fidelity!r}{ideal}, "
                 f"mass={self.params.mass:g} kg, states={self.nx}, inputs={list(self.input_names)})")
 

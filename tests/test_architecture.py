@@ -325,14 +325,15 @@ def _model_option_values():
     with the defaults of the others (found by trying each option's documented values)."""
     import inspect
 
-    from quadctl.model import ACTUATIONS, FIDELITIES, QuadrotorModel
+    from quadctl.model import ACTUATIONS, ATTITUDES, FIDELITIES, QuadrotorModel
 
     from quadctl.airframes import RotorLayout
 
     candidates = {"actuation": ACTUATIONS, "fidelity": FIDELITIES,
                   "ideal_actuators": (False, True), "allocation": ("clip", "priority"),
                   "layout": (RotorLayout.plus(), RotorLayout.cross()),
-                  "aerodynamics": (False, True), "motor_lag": (False, True)}
+                  "aerodynamics": (False, True), "motor_lag": (False, True),
+                  "attitude": ATTITUDES}
     sig = inspect.signature(QuadrotorModel.__init__)
     options = [n for n in sig.parameters if n not in ("self", "params")]
     return options, candidates

@@ -310,8 +310,10 @@ def test_item_10_cost_evaluate_needs_no_np_trapezoid(tilt_run, monkeypatch):
 def first_step_divergence():
     """A run that leaves its bounds in its first step: roll 1.5 rad turning at 500 rad/s
     passes 90 deg within 1 ms (the ``quadctl simulate --angle 91`` of the report, now
-    that such a tilt is rejected at construction)."""
-    r = qc.simulate(MODEL, qc.PID(), Scenario(x0={"phi": 1.5, "dphi": 500.0}, t_final=1.0))
+    that such a tilt is rejected at construction), on the Euler-angle model, which
+    is singular there (the quaternion attitude of the default model is not)."""
+    r = qc.simulate(qc.QuadrotorModel(attitude="euler"), qc.PID(),
+                    Scenario(x0={"phi": 1.5, "dphi": 500.0}, t_final=1.0))
     assert r.diverged and r.t.size == 1
     return r
 

@@ -158,7 +158,7 @@ def _metric_roll(cl, idx: tuple, fields: tuple, rotor: bool) -> tuple:
     if hit is not None and hit[0] is st:
         return hit[1:]
     lay = st.state
-    pos = tuple(lay.entry(n) for n in idx)
+    pos = _channel_values(cl.model, st.z, lay, idx)
     ml, al = metric_layout(idx), acc_layout(idx, fields, rotor)
     mv = ca.SX.sym("m", ml.size)
     na = al.size
@@ -174,6 +174,19 @@ def _metric_roll(cl, idx: tuple, fields: tuple, rotor: bool) -> tuple:
     return roll, lay, na
 
 
+def _channel_values(model, z, lay, names) -> tuple:
+    """The states of eq 3.25 named ``names`` as expressions of the rolled state ``z``
+    (its entries themselves for an Euler-angle model; of the quaternion otherwise)."""
+    xb, kept = lay["x"], lay.entries("x")
+    if model.attitude == "euler":
+        return tuple(z[lay.entry(n)] for n in names)
+    full = ca.SX.zeros(model.n_integrated)
+    for i, n in enumerate(kept):
+        full[model.integrated_state_names.index(n)] = z[xb.start + i]
+    xp = model.published_state(full)
+    return tuple(xp[model.state_names.index(n)] for n in names)
+
+
 def _update(acc, z, y, mv, pos, fields, lay, ylay, channels):
     """The accumulators after one more sample (the state ``z``, outputs ``y``)."""
     F = {n: i for i, n in enumerate(fields)}
@@ -187,7 +200,7 @@ def _update(acc, z, y, mv, pos, fields, lay, ylay, channels):
 
         def A(name):
             return a[F[name]]
-        yv, y0, yf = z[j], Y0[c], YF[c]
+        yv, y0, yf = j, Y0[c], YF[c]
         change = yf - y0
         new = {}
         if "reached" in F:
@@ -354,6 +367,7 @@ def finish(out: dict, job: Job, layout) -> dict:
     zN, acc, y0, yf = out["zN"], out["acc"], out["y0"], out["yf"]
     N, dt = job.scenario.n_steps, job.scenario.dt
     lay = layout
+    final = job.model().to_published(lay.take(zN, "x"))  # the states of eq 3.25
     fields = fields_for(job.metrics)
     al = acc_layout(tuple(job.channels), fields, job.rotor)
     st, (lo, hi) = job.settling_threshold, job.rise_limits
@@ -399,7 +413,7 @@ def finish(out: dict, job: Job, layout) -> dict:
         if "peak" in col:
             m["Peak"] = col["peak"].copy()
             m["PeakTime"] = col["kpk"] * dt
-        m["SteadyStateError"] = yf[:, c] - zN[:, lay["x"].start + _channel(ch).index]
+        m["SteadyStateError"] = yf[:, c] - final[:, _channel(ch).index]
         for name in ("RiseTime", "SettlingTime", "SettlingMin", "SettlingMax", "Overshoot",
                      "Undershoot"):
             if name in m:
@@ -415,6 +429,6 @@ def finish(out: dict, job: Job, layout) -> dict:
         peak_w = satf = np.full(B, nan)
     return {"cost": cost, "diverged": div,
             "t_diverged": np.where(div, good * dt, nan),
-            "final_state": lay.take(zN, "x").copy(),
+            "final_state": np.array(final),
             "peak_rotor_speed": peak_w, "saturated_fraction": satf,
             "metrics": metrics}

@@ -61,6 +61,12 @@ _ORDERS = ORDERS
 _TILT = (_channel("roll").state, _channel("pitch").state)
 """The plant states whose ``|value|`` must stay below 90 degrees (the Euler singularity)."""
 
+
+def _tilt(model: QuadrotorModel) -> tuple:
+    """The integrated states the 90-degree rule reads: roll and pitch of an
+    Euler-angle model; the quaternion's attitude states otherwise."""
+    return _TILT if model.attitude == "euler" else ("qw", "qx", "qy", "qz")
+
 _OUTPUT_NAMES = {
     "wrench": tuple(f"wrench_{n}" for n in _INPUT_NAMES["wrench"]),
     "omega": tuple(f"{n}_actual" for n in _INPUT_NAMES["rotor_speed"]),
@@ -98,9 +104,12 @@ class _Structure:
 
     def _step(self, keep=None, outputs=True):
         sig = self.comp.signals
+        m = self.model
+        publish = None if m.attitude == "euler" else m.published_state
         return rk4_step(self.comp, hold=self.hold, checked=self._checked, dt=sig["dt"],
                         bounds=sig["bounds"], bounded="x",
-                        outputs=self._outputs if outputs else None, keep=keep)
+                        outputs=self._outputs if outputs else None, keep=keep,
+                        publish=publish)
 
     @cached_property
     def traj_step(self):
@@ -112,8 +121,13 @@ class _Structure:
         """The step of the states a cost, the law or a divergence check can see."""
         lay = self.comp.states
         x = lay["x"]
-        roots = {lay.entry("cost")} | {x.start + STATE_NAMES.index(n)
-                                       for n in (*_TILT, *self.bounded)}
+        m = self.model
+        names = m.integrated_state_names
+        bounded = {n if n in names else "qw" for n in self.bounded}   # an angle: the attitude
+        if "qw" in bounded:
+            bounded |= {"qx", "qy", "qz", "p", "q", "r"}
+        roots = {lay.entry("cost")} | {x.start + names.index(n)
+                                       for n in (*_tilt(m), *bounded)}
         return self._step(keep=needed_states(self.comp, roots), outputs=False)
 
     @cached_property
@@ -150,6 +164,7 @@ class _Field:
     """The closed-loop vector field with symbolic references and disturbance."""
 
     def __init__(self, model: QuadrotorModel, controller: Controller):
+        model = model.euler_model  # linearizations and equilibria in the states of eq 3.25
         R = ca.SX.sym("R", len(REF_CHANNELS), _ORDERS)
         d = ca.SX.sym("d", len(DISTURBANCE_NAMES))
         comp = Composition([Plant(model, controller.output), Law(controller, model)],
@@ -395,8 +410,11 @@ class ClosedLoop:
             Shape ``(ns,)``, laid out as :attr:`scenario_layout`: every
             reference's values (channels in ``REF_CHANNELS`` order), every
             disturbance's values, the step ``dt``, the absolute-value bound
-            of each state (``inf`` where unbounded, at most pi/2 for ``phi``
-            and ``theta``) and the cost's
+            of each state of eq 3.25 (``inf`` where unbounded; pi/2 for
+            ``phi`` and ``theta``, the tilt limit: at most that for an
+            Euler-angle model, which is singular there, while a quaternion
+            model takes the scenario's bound instead, ``inf`` to fly a
+            flip) and the cost's
             :meth:`~quadctl.costs.Cost.weight_vector`.
         """
         lay = self.scenario_layout
@@ -408,12 +426,15 @@ class ClosedLoop:
         if scenario.wind is not None:
             v[lay["wind"]] = scenario.wind.values()
         v[lay["dt"]] = scenario.dt
-        b = np.full(self.nx, math.inf)
+        names, euler = self.model.state_names, self.model.attitude == "euler"
+        b = np.full(len(names), math.inf)
         for n in _TILT:
-            b[STATE_NAMES.index(n)] = math.pi / 2
+            b[names.index(n)] = math.pi / 2
         for n, val in scenario.bounds.items():
-            i = STATE_NAMES.index(n)
-            b[i] = min(b[i], val)
+            i = names.index(n)
+            # the Euler angles' singularity bounds them; a quaternion's tilt limit is a
+            # default that a scenario's bound replaces (inf: fly a flip)
+            b[i] = min(b[i], val) if euler or n not in _TILT else val
         v[lay["bounds"]] = b
         v[lay["weights"]] = cost.weight_vector()
         return v
@@ -442,7 +463,7 @@ class ClosedLoop:
         R = np.asarray(self.ref_fn(0.0, S))
         ref0 = {c: tuple(R[i]) for i, c in enumerate(REF_CHANNELS)}
         Z0 = np.zeros((len(X0), lay.size))
-        Z0[:, lay["x"]] = X0
+        Z0[:, lay["x"]] = self.model.to_integrated(X0)
         if self.nc:
             Z0[:, lay["xc"]] = np.stack([self.controller.initial_state(x, ref0) for x in X0])
         Z0[:, lay.index("alive")] = 1.0
@@ -464,8 +485,8 @@ class ClosedLoop:
         zc = np.hstack([lay.take(Z0, b) for b in ("x", "xc", "q") if b in lay])
         with np.errstate(invalid="ignore"):
             ok = np.isfinite(zc).all(axis=1) & (np.abs(zc) < BIG).all(axis=1)
-            ok &= (np.abs(lay.take(Z0, "x")) - sl.take(np.asarray(S, float), "bounds")
-                   < 0).all(axis=1)
+            X0 = self.model.to_published(lay.take(Z0, "x"))
+            ok &= (np.abs(X0) - sl.take(np.asarray(S, float), "bounds") < 0).all(axis=1)
         return ok
 
     # -- the vector field ------------------------------------------------------

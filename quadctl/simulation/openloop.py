@@ -34,15 +34,16 @@ def _step_function(model: QuadrotorModel) -> ca.Function:
     key = model.structure_key()
     f = _STEPS.get(key)
     if f is None:
-        x = ca.SX.sym("x", model.nx)
+        x = ca.SX.sym("x", model.n_integrated)
         ua, ub = ca.SX.sym("ua", 4), ca.SX.sym("ub", 4)
         da, db = ca.SX.sym("da", model.nd), ca.SX.sym("db", model.nd)
         h, p = ca.SX.sym("h"), ca.SX.sym("p", model.np)
         um, dm = 0.5 * (ua + ub), 0.5 * (da + db)
-        k1 = model.f(x, ua, p, da)
-        k2 = model.f(x + 0.5 * h * k1, um, p, dm)
-        k3 = model.f(x + 0.5 * h * k2, um, p, dm)
-        k4 = model.f(x + h * k3, ub, p, db)
+        f = model.f_integrated
+        k1 = f(x, ua, p, da)
+        k2 = f(x + 0.5 * h * k1, um, p, dm)
+        k3 = f(x + 0.5 * h * k2, um, p, dm)
+        k4 = f(x + h * k3, ub, p, db)
         xn = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         f = _STEPS[key] = ca.Function("qc_open_step", [x, ua, ub, da, db, h, p], [xn])
     return f
@@ -164,13 +165,17 @@ def input_response(model: QuadrotorModel, T, U, x0=None, *, params=None, d=None,
         da = db = dv[k]
     N = k.size
     roll = step.mapaccum(N)
-    X = np.asarray(roll(xs, ua.T, ub.T, da.T, db.T, h[None, :], pv)).T   # (N, nx)
+    s0 = model.to_integrated(xs)
+    X = np.asarray(roll(s0, ua.T, ub.T, da.T, db.T, h[None, :], pv)).T   # (N, n_integrated)
     ends = np.cumsum(nsub) - 1
-    Xs = np.vstack([xs[None, :], X[ends]])
-    good = np.all(np.isfinite(Xs), axis=1) & np.all(np.abs(Xs) < 1e10, axis=1)
+    Ss = np.vstack([s0[None, :], X[ends]])
+    good = np.all(np.isfinite(Ss), axis=1) & np.all(np.abs(Ss) < 1e10, axis=1)
     last = n if good.all() else int(np.argmin(good))
     diverged = last < n
-    Xs, ts, us, ds = Xs[:last], t[:last], u[:last], dv[:last]
+    Ss, ts, us, ds = Ss[:last], t[:last], u[:last], dv[:last]
+    Xs = model.to_published(Ss)
+    if last and model.attitude != "euler":
+        Xs[0] = xs  # the initial state as given, not its round trip through the quaternion
     act = model.actuator.map(max(last, 1))
     if last:
         Ua, Om, Sa = (np.asarray(v).T for v in act(Xs.T, us.T, pv))

@@ -93,7 +93,7 @@ class Integration(Stage):
     writes = ("dt", "bounds")
 
     def __init__(self, model: QuadrotorModel):
-        self._states = tuple(model.state_names)
+        self._states = tuple(model.state_names)  # the bounds are on the states of eq 3.25
 
     def numbers(self):
         return (("s", "dt", 1), ("s", "bounds", self._states))
@@ -121,9 +121,11 @@ class Law(Stage):
         return (("k", "gains", self._gains), ("pc", "design", PARAM_NAMES))
 
     def build(self, t, x, signals, numbers):
-        ctrl = self.controller
-        law = ctrl.law(self.model, signals["x"], x, RefView(signals["R"]), numbers["gains"],
-                       numbers["design"])
+        ctrl, m = self.controller, self.model
+        xs = signals["x"]
+        if m.attitude != "euler":  # the law sees the states of eq 3.25, as symbols
+            xs = ca.SX.sym("x", m.nx)
+        law = ctrl.law(m, xs, x, RefView(signals["R"]), numbers["gains"], numbers["design"])
         u = ca.vec(law.u)
         if u.shape[0] != 4:
             raise ValueError(f"{type(ctrl).__name__}.law returned u of shape {u.shape}")
@@ -132,6 +134,8 @@ class Law(Stage):
         if xcd.shape[0] != nc:
             raise ValueError(f"{type(ctrl).__name__}.law returned xc_dot with "
                              f"{xcd.shape[0]} entries for {nc} states")
+        if m.attitude != "euler":
+            u, xcd = ca.substitute([u, xcd], [xs], [m.published_state(signals["x"])])
         return StageOutput(derivative=xcd, signals={"u": u})
 
 
@@ -147,7 +151,7 @@ class Plant(Stage):
 
     def __init__(self, model: QuadrotorModel, output: str):
         self.model, self.output = model, output
-        self.state_names = tuple(model.state_names)
+        self.state_names = tuple(model.integrated_state_names)
 
     def numbers(self):
         return (("p", "plant", PARAM_NAMES), ("pc", "design", PARAM_NAMES))
@@ -156,7 +160,8 @@ class Plant(Stage):
         m, p = self.model, numbers["plant"]
         u = m.adapt_command(signals["u"], self.output, numbers["design"])
         U, omega, sat = m.actuate(x, u, p)
-        xdot = m.dynamics(x, U, omega, p, signals["d"], u=m.apply_input_limits(u, p))
+        xdot = m.integrated_dynamics(x, U, omega, p, signals["d"],
+                                     u=m.apply_input_limits(u, p))
         return StageOutput(derivative=xdot, signals={"U": U, "omega": omega, "sat": sat})
 
 
@@ -177,7 +182,7 @@ class Running(Stage):
         return (("p", "plant", PARAM_NAMES), ("s", "weights", _WEIGHTS))
 
     def build(self, t, x, signals, numbers):
-        xs, R, U = signals["x"], signals["R"], signals["U"]
+        xs, R, U = self.model.published_state(signals["x"]), signals["R"], signals["U"]
         P = self.model.param_dict(numbers["plant"])
         e = ca.vertcat(*[R[REF_CHANNELS.index(c.state), 0] - xs[c.index] for c in _channels()])
         dU = U - ca.vertcat(P["mass"] * P["g"], 0, 0, 0)

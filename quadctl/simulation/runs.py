@@ -65,7 +65,7 @@ def _prepare(model, controller, scenario, gains, params, x0, cost, backend, work
     # every batched input has B rows
     Z0, K, P = (np.ascontiguousarray(np.broadcast_to(a, (B, a.shape[1])) if len(a) == 1 and B > 1
                                      else a) for a in (Z0, K, P))
-    return cl, B, Z0, K, P, PC, S, plist, w, labels, design
+    return cl, B, Z0, K, P, PC, S, plist, w, labels, design, xs
 
 
 def _workers(workers, B):
@@ -105,8 +105,11 @@ def _good_samples(alive, steps):
     return np.where(np.asarray(alive) < -0.5, steps, steps + 1)
 
 
-def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model, design, engine):
-    """Z: (N + 1, nz) rolled states and Y: (N + 1, ny) outputs at each sample."""
+def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model, design, engine,
+            x0):
+    """Z: (N + 1, nz) rolled states and Y: (N + 1, ny) outputs at each sample; x0 the
+    initial state as given (sample 0 of a quaternion model's published states is
+    that, not its round trip through the quaternion)."""
     zl, yl = cl.state_layout, cl.output_layout
     N = len(Z) - 1
     n = int(_good_samples(Z[-1, zl.index("alive")], Z[-1, zl.index("step")]))
@@ -123,8 +126,11 @@ def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model, des
     t = np.arange(n) * dt
     q = float(S[-1, zl.index("q")]) if n else math.nan
     xc = zl.take(S, "xc") if "xc" in zl else np.zeros((n, 0))
+    x = model.to_published(zl.take(S, "x"))
+    if n and model.attitude != "euler":
+        x[0] = x0
     return SimulationResult(
-        t=t, x=zl.take(S, "x"), xc=xc, u=yl.take(Yv, "u"), wrench=yl.take(Yv, "wrench"),
+        t=t, x=x, xc=xc, u=yl.take(Yv, "u"), wrench=yl.take(Yv, "wrench"),
         omega=yl.take(Yv, "omega"), saturated=yl.take(Yv, "saturated") > 0.5,
         references=yl.take(Yv, "references"), disturbance=yl.take(Yv, "disturbance"),
         cost=math.inf if diverged or not math.isfinite(q) else q,
@@ -210,12 +216,12 @@ def simulate(model: QuadrotorModel, controller: Controller, scenario=None, t_fin
         raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}{hint}")
     if not isinstance(label, str):
         raise TypeError(f"label must be a str, got {type(label).__name__} {label!r}")
-    cl, B, Z0, K, P, PC, S, plist, _, _, design = _prepare(
+    cl, B, Z0, K, P, PC, S, plist, _, _, design, xs = _prepare(
         model, controller, scenario, gains, params, None, cost, backend, design=design)
     Z, Y, engine = cl.traj_roll.run(Z0[:1], [K[:1], P[:1], PC, S], scenario.n_steps,
                                     backend=backend)
     return _unpack(cl, Z[0], Y[0], scenario, controller, plist[0], label, cl.cost.name, model,
-                   design, engine)
+                   design, engine, xs[0])
 
 
 def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None, *, gains=None,
@@ -261,14 +267,14 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
     2
     """
     scenario = as_scenario(scenario, None, None)
-    cl, B, Z0, K, P, PC, S, plist, w, labels, design = _prepare(
+    cl, B, Z0, K, P, PC, S, plist, w, labels, design, xs = _prepare(
         model, controller, scenario, gains, params, x0, cost, backend, workers, labels, design)
     Z, Y, engine = cl.traj_roll.run(Z0, [K, P, PC, S], scenario.n_steps, w, backend=backend)
     out = []
     for b in range(B):
         lab = labels[b] if labels is not None else f"run {b}"
         out.append(_unpack(cl, Z[b], Y[b], scenario, controller, plist[b % len(plist)], lab,
-                           cl.cost.name, model, design, engine))
+                           cl.cost.name, model, design, engine, xs[b % len(xs)]))
     return out
 
 
@@ -321,7 +327,7 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
     if not isinstance(specialize, (bool, np.bool_)):
         raise TypeError(f"specialize must be a bool, got {type(specialize).__name__} "
                         f"{specialize!r}")
-    cl, B, Z0, K, P, PC, S, plist, w, _, _ = _prepare(model, controller, scenario, gains, params,
+    cl, B, Z0, K, P, PC, S, plist, w, _, _, _ = _prepare(model, controller, scenario, gains, params,
                                                       x0, cost, backend, workers, design=design)
     if stop_above is not None:
         stop_above = np.asarray(stop_above, dtype=float)
@@ -347,8 +353,9 @@ def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, 
     div = (n <= N) & ~stopped
     q = ZR[:, lay.index("q")]
     c = np.where(div | ~np.isfinite(q), np.inf, q)
-    final = np.full((B, cl.nx), np.nan)
+    final = np.full((B, model.n_integrated), np.nan)
     kept = lay.entries("x")
-    final[:, [model.state_names.index(e) for e in kept]] = lay.take(ZR, "x")
+    final[:, [model.integrated_state_names.index(e) for e in kept]] = lay.take(ZR, "x")
+    final = model.to_published(final)
     return CostResult(cost=c, diverged=div, t_diverged=np.where(div, n * scenario.dt, np.nan),
                       final_state=final, backend=engine)

@@ -120,7 +120,7 @@ def needed_states(comp: Composition, roots: Sequence[int]) -> list:
 
 def rk4_step(comp: Composition, *, hold: bool, checked: Sequence, dt, bounds,
              bounded: str = "x", outputs: Sequence | None = None,
-             keep: Sequence[int] | None = None) -> Step:
+             keep: Sequence[int] | None = None, publish=None) -> Step:
     """The RK4 step of ``comp`` with the finiteness rule.
 
     Parameters
@@ -138,6 +138,10 @@ def rk4_step(comp: Composition, *, hold: bool, checked: Sequence, dt, bounds,
         Absolute-value bounds of the ``bounded`` block's states.
     bounded : str
         The state block the bounds are for.
+    publish : callable, optional
+        ``publish(block) -> values``: the bounds are for these values of the
+        ``bounded`` block (e.g. the Euler angles of a quaternion), not for
+        its entries.  The block's entries that are not kept are zero there.
     outputs : sequence of (str, casadi.SX, entries), optional
         The per-sample outputs: block name, expression, entry names.
     keep : sequence of int, optional
@@ -186,7 +190,10 @@ def rk4_step(comp: Composition, *, hold: bool, checked: Sequence, dt, bounds,
     bi = [keep[j] - blk.start for j in xi]
     sample_ok = finite(chk(tk, fz_k, held_k, *syms), k1)
     next_ok = ca.logic_and(finite(zn), ca.mmax(ca.fabs(zn)) < BIG)
-    if xi:
+    if publish is not None:
+        vals = publish(expand(zn)[blk.start:blk.stop])
+        next_ok = ca.logic_and(next_ok, ca.mmax(ca.fabs(vals) - bounds) < 0)
+    elif xi:
         next_ok = ca.logic_and(next_ok, ca.mmax(ca.fabs(zn[xi]) - bounds[bi]) < 0)
     ok = ca.logic_and(alive > 0.5, ca.logic_and(sample_ok, next_ok))
     dead = ca.if_else(alive > 0.5, ca.if_else(sample_ok, 0.0, -1.0), alive)
