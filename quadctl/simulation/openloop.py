@@ -189,4 +189,5 @@ def input_response(model: QuadrotorModel, T, U, x0=None, *, params=None, d=None,
         state_names=tuple(model.state_names), controller_state_names=(),
         input_names=tuple(model.input_names), params=params, label=label,
         scenario="input history", controller="open loop", cost_name="none",
-        design_params=None, backend="vm")
+        design_params=None, backend="vm",
+        quaternion=Ss[:, 0:4].copy() if model.attitude != "euler" else None)

@@ -30,13 +30,14 @@ import numpy as np
 from ..channels import channel as _channel
 from ..channels import state_names as _state_names
 from ..controllers.base import REF_CHANNELS
-from ..model import _INPUT_NAMES, DISTURBANCE_NAMES
+from ..model import _INPUT_NAMES, DISTURBANCE_NAMES, QUATERNION_STATE_NAMES
 from ..params import PARAM_NAMES, QuadrotorParams
 
 __all__ = ["SimulationResult", "CostResult"]
 
 _WRENCH = _INPUT_NAMES["wrench"]
 _ROTORS = _INPUT_NAMES["rotor_speed"]
+_QUATERNION = QUATERNION_STATE_NAMES[:4]
 
 
 def _state_of(name: str) -> str:
@@ -136,6 +137,13 @@ class SimulationResult:
         What computed the run: ``"c"`` (the compiled loop) or ``"vm"``
         (CasADi's virtual machine, e.g. while the compiled loop of a new
         structure was still building); the two give the same numbers.
+    quaternion : numpy.ndarray or None
+        The attitude the model integrated, a unit quaternion ``qw, qx, qy,
+        qz`` (body to inertial), shape ``(n, 4)`` (signals ``qw``... after
+        the states): a model with ``attitude="quaternion"``; ``None`` for
+        an Euler-angle model.  The Euler angles in :attr:`x` are read from
+        it (roll and yaw wrap at 180 degrees; ``numpy.unwrap`` them to plot
+        a flip).
 
     Examples
     --------
@@ -178,6 +186,7 @@ class SimulationResult:
     channels: tuple = _state_names()
     design_params: QuadrotorParams | None = None
     backend: str = ""
+    quaternion: np.ndarray | None = None
 
     @property
     def mismatch(self) -> dict:
@@ -212,7 +221,9 @@ class SimulationResult:
         """Signal name -> (array attribute, column or None), in :meth:`keys` order."""
         cols = {"t": ("t", None)}
         groups = (
-            ("x", self.state_names), ("xc", self.controller_state_names),
+            ("x", self.state_names),
+            ("quaternion", () if self.quaternion is None else _QUATERNION),
+            ("xc", self.controller_state_names),
             ("u", self.input_names), ("wrench", [f"wrench_{n}" for n in _WRENCH]),
             ("omega", [f"{n}_actual" for n in _ROTORS]),
             ("saturated", [f"saturated{i + 1}" for i in range(len(_ROTORS))]),

@@ -126,9 +126,12 @@ def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model, des
     t = np.arange(n) * dt
     q = float(S[-1, zl.index("q")]) if n else math.nan
     xc = zl.take(S, "xc") if "xc" in zl else np.zeros((n, 0))
-    x = model.to_published(zl.take(S, "x"))
-    if n and model.attitude != "euler":
-        x[0] = x0
+    xi = zl.take(S, "x")
+    x, quat = model.to_published(xi), None
+    if model.attitude != "euler":
+        quat = xi[:, 0:4].copy()
+        if n:
+            x[0] = x0
     return SimulationResult(
         t=t, x=x, xc=xc, u=yl.take(Yv, "u"), wrench=yl.take(Yv, "wrench"),
         omega=yl.take(Yv, "omega"), saturated=yl.take(Yv, "saturated") > 0.5,
@@ -138,7 +141,7 @@ def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model, des
         state_names=model.state_names, controller_state_names=tuple(controller.state_names),
         input_names=_INPUT_NAMES[controller.output], params=params, label=label,
         scenario=scenario.name, controller=type(controller).__name__, cost_name=cost_name,
-        design_params=design, backend=engine)
+        design_params=design, backend=engine, quaternion=quat)
 
 
 def simulate(model: QuadrotorModel, controller: Controller, scenario=None, t_final=None,
