@@ -40,6 +40,7 @@ __all__ = [
     "FIDELITIES",
     "ATTITUDES",
     "QUATERNION_STATE_NAMES",
+    "QUATERNION_NAMES",
     "mixer_matrix",
     "priority_rotor_squares",
     "priority_wrench",
@@ -59,8 +60,11 @@ ACTUATIONS = ("wrench", "rotor_speed", "voltage")
 FIDELITIES = ("thesis", "exact")
 ATTITUDES = ("quaternion", "euler")
 
-QUATERNION_STATE_NAMES: tuple[str, ...] = (
-    "qw", "qx", "qy", "qz", "p", "q", "r", "z", "dz", "x", "dx", "y", "dy")
+QUATERNION_NAMES: tuple[str, ...] = ("qw", "qx", "qy", "qz")
+"""The entries of the attitude quaternion (Hamilton convention, body to inertial)."""
+
+QUATERNION_STATE_NAMES: tuple[str, ...] = QUATERNION_NAMES + (
+    "p", "q", "r", "z", "dz", "x", "dx", "y", "dy")
 """The integrated rigid-body state of ``attitude="quaternion"``: the unit
 quaternion ``qw, qx, qy, qz`` (Hamilton, body to inertial), the body rates
 ``p, q, r`` [rad/s], then the altitude, position and velocities of eq 3.25."""
@@ -276,18 +280,47 @@ _SQRT_EPS = 1e-300
 _SQRT_EPS_ROOT = math.sqrt(_SQRT_EPS)
 
 
+def _atan2_sx(y, x):
+    """``atan2(y, x)`` as ``atan(y / x)`` and its quadrant: the same angle (to the
+    rounding of ``y / x``) at less than half the cost of the C library's ``atan2``,
+    which the compiled loop would evaluate three times at every RK4 stage."""
+    a = ca.atan(y / x)
+    sign_pi = ca.if_else(y >= 0, math.pi, -math.pi)
+    on_axis = ca.if_else(y > 0, math.pi / 2, ca.if_else(y < 0, -math.pi / 2, 0.0))
+    return ca.if_else(x > 0, a, ca.if_else(x < 0, a + sign_pi, on_axis))
+
+
+class _Lib:
+    """The elementary functions of CasADi or of numpy, for formulas written once."""
+
+    def __init__(self, sym: bool):
+        self.sin, self.cos = (ca.sin, ca.cos) if sym else (np.sin, np.cos)
+        self.atan2, self.sqrt = (ca.atan2, ca.sqrt) if sym else (np.arctan2, np.sqrt)
+
+
+def _lib(*values) -> _Lib:
+    return _Lib(any(isinstance(v, (ca.SX, ca.MX)) for v in values))
+
+
 def quaternion_from_euler(phi, theta, psi):
     """The unit quaternion ``(qw, qx, qy, qz)`` of the ZYX Euler angles (eq 3.1's ``R``).
 
     ``q = q_z(psi) (x) q_y(theta) (x) q_x(phi)`` (Hamilton product), so
     :func:`rotation_from_quaternion` of it is :func:`rotation_matrix`
-    ``(phi, theta, psi)``.  CasADi in, CasADi out.
+    ``(phi, theta, psi)``.  CasADi or numpy (arrays: elementwise), as
+    ``rotation_matrix``.
+
+    Returns
+    -------
+    tuple
+        ``(qw, qx, qy, qz)``.
     """
-    cr, sr = ca.cos(phi / 2), ca.sin(phi / 2)
-    cp, sp = ca.cos(theta / 2), ca.sin(theta / 2)
-    cy, sy = ca.cos(psi / 2), ca.sin(psi / 2)
-    return ca.vertcat(cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                      cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+    L = _lib(phi, theta, psi)
+    cr, sr = L.cos(phi / 2), L.sin(phi / 2)
+    cp, sp = L.cos(theta / 2), L.sin(theta / 2)
+    cy, sy = L.cos(psi / 2), L.sin(psi / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
 
 def rotation_from_quaternion(q):
@@ -301,17 +334,48 @@ def rotation_from_quaternion(q):
         ca.horzcat(k * (x * z - w * y), k * (y * z + w * x), 1 - k * (x * x + y * y)))
 
 
-def euler_from_quaternion(q):
+def euler_from_quaternion(qw, qx, qy, qz):
     """ZYX Euler angles ``(phi, theta, psi)`` of a quaternion (not necessarily unit).
 
     From ``R(q)``: ``phi = atan2(R32, R33)``, ``theta = atan2(-R31,
     hypot(R11, R21))``, ``psi = atan2(R21, R11)`` (the two-argument forms,
     which stay accurate near 90 degrees of pitch where ``asin`` does not).
+    CasADi or numpy (arrays: elementwise).
     """
-    w, x, y, z = q[0], q[1], q[2], q[3]
+    return _euler_state(qw, qx, qy, qz)[:3]
+
+
+def _rotation_entries(w, x, y, z):
+    """``n R11, n R21, n R31, n R32, n R33``, ``c = n cos(theta)`` and ``n = |q|^2`` of
+    a quaternion (``R`` the rotation of ``q / |q|``, :func:`rotation_from_quaternion`)."""
+    L = _lib(w, x, y, z)
     r11, r21 = w * w + x * x - y * y - z * z, 2 * (x * y + w * z)
     r31, r32, r33 = 2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z
-    return ca.atan2(r32, r33), ca.atan2(-r31, ca.sqrt(r11 * r11 + r21 * r21)), ca.atan2(r21, r11)
+    return r11, r21, r31, r32, r33, L.sqrt(r11 * r11 + r21 * r21), w * w + x * x + y * y + z * z
+
+
+def _euler_state(qw, qx, qy, qz, p=0.0, q=0.0, r=0.0):
+    """``(phi, theta, psi, phi', theta', psi')`` of a quaternion and the body rates.
+
+    The rates are ``R_tau^-1 (p, q, r)`` (eq 3.2 inverted) written in the
+    entries ``n R_ij`` of the unnormalised quaternion's rotation (``n =
+    |q|^2``): with ``c = n cos(theta)``, ``sin(phi) = n R32 / c``,
+    ``cos(phi) = n R33 / c`` and ``tan(theta) = -n R31 / c``, so no sine or
+    cosine is evaluated.  CasADi or numpy.
+    """
+    L = _lib(qw, qx, qy, qz)
+    r11, r21, r31, r32, r33, c, n = _rotation_entries(qw, qx, qy, qz)
+    a = q * r32 + r * r33            # c (q sin(phi) + r cos(phi))
+    c2 = c * c
+    return (L.atan2(r32, r33), L.atan2(-r31, c), L.atan2(r21, r11),
+            p - r31 * a / c2, (q * r33 - r * r32) / c, n * a / c2)
+
+
+def _body_rates(phi, theta, dphi, dtheta, dpsi):
+    """``(p, q, r) = R_tau eta'`` (eq 3.2), CasADi or numpy."""
+    L = _lib(phi, theta, dphi, dtheta, dpsi)
+    sf, cf, st, ct = L.sin(phi), L.cos(phi), L.sin(theta), L.cos(theta)
+    return dphi - st * dpsi, cf * dtheta + sf * ct * dpsi, -sf * dtheta + cf * ct * dpsi
 
 
 def _body_acceleration(w, U, omega_r, P, torque):
@@ -327,6 +391,32 @@ def _body_acceleration(w, U, omega_r, P, torque):
                    ca.horzcat(P["Ixz"], P["Iyz"], Izz))
     hr = ca.vertcat(0, 0, P["Jr"] * omega_r)
     return ca.mtimes(ca.inv(J), M - ca.cross(w, ca.mtimes(J, w)) - ca.cross(w, hr))
+
+
+def _evaluate_rewritten(fn, args, special):
+    """Evaluate the SX Function ``fn`` on the SX ``args`` instruction by instruction,
+    where a unary operation of ``special[(input, entry)]`` applied to that input entry
+    itself gives the expression given there instead."""
+    w, origin = {}, {}
+    outs = [ca.SX(fn.sparsity_out(j)) for j in range(fn.n_out())]
+    for k in range(fn.n_instructions()):
+        op, i, o = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
+        if op == ca.OP_INPUT:
+            w[o[0]], origin[o[0]] = args[i[0]][i[1]], (i[0], i[1])
+            continue
+        if op == ca.OP_OUTPUT:
+            outs[o[0]].nz[o[1]] = w[i[0]]
+            continue
+        if op == ca.OP_CONST:
+            val = ca.SX(fn.instruction_constant(k))
+        elif len(i) == 1:
+            rule = special.get(origin.get(i[0]), {})
+            val = rule[op] if op in rule else ca.SX.unary(op, w[i[0]])
+        else:
+            val = ca.SX.binary(op, w[i[0]], w[i[1]])
+        w[o[0]] = val
+        origin.pop(o[0], None)
+    return outs
 
 
 def _rotors(x):
@@ -1252,53 +1342,98 @@ class QuadrotorModel:
 
         Parameters
         ----------
-        s : casadi.SX or array_like
+        s : casadi.SX
             Integrated state, shape ``(n_integrated,)``.
 
         Returns
         -------
         casadi.SX
-            Shape ``(nx,)``.
+            Shape ``(nx,)``.  :meth:`to_published` does it for numbers.
         """
         if self.attitude == "euler":
             return s
-        s = ca.vertcat(s) if isinstance(s, (ca.SX, ca.MX)) else ca.DM(np.asarray(s, float))
-        phi, theta, psi = euler_from_quaternion(s[0:4])
-        w = s[4:7]
-        sf, cf, ct = ca.sin(phi), ca.cos(phi), ca.cos(theta)
-        yaw_part = (w[1] * sf + w[2] * cf) / ct
-        eta_d = ca.vertcat(w[0] + yaw_part * ca.sin(theta), w[1] * cf - w[2] * sf, yaw_part)
-        out = ca.vertcat(phi, eta_d[0], theta, eta_d[1], psi, eta_d[2], s[7:13])
-        return ca.vertcat(out, s[13:]) if self.rotor_states else out
+        phi, theta, psi, dphi, dtheta, dpsi = _euler_state(*(s[i] for i in range(7)))
+        n = s.shape[0]
+        return ca.vertcat(phi, dphi, theta, dtheta, psi, dpsi, s[7:n])
 
     def integrated_state(self, x):
         """The integrated state of a state of eq 3.25 (the inverse of :meth:`published_state`).
 
         Parameters
         ----------
-        x : casadi.SX or array_like
+        x : casadi.SX
             State, shape ``(nx,)``.
 
         Returns
         -------
-        casadi.SX or numpy.ndarray
-            Shape ``(n_integrated,)`` (numpy for a numeric ``x``).
-
-        Examples
-        --------
-        >>> m = QuadrotorModel()
-        >>> s = m.integrated_state(m.hover_state(z=3.0))
-        >>> dict(zip(m.integrated_state_names, s.round(12).tolist()))["qw"], float(s[7])
-        (1.0, 3.0)
+        casadi.SX
+            Shape ``(n_integrated,)``.  :meth:`to_integrated` does it for
+            numbers.
         """
         if self.attitude == "euler":
             return x
-        sym = isinstance(x, (ca.SX, ca.MX))
-        xv = ca.vertcat(x) if sym else ca.DM(np.asarray(x, float))
-        q = quaternion_from_euler(xv[0], xv[2], xv[4])
-        w = ca.mtimes(self.euler_rate_matrix(xv[0], xv[2]), ca.vertcat(xv[1], xv[3], xv[5]))
-        out = ca.vertcat(q, w, xv[6:])
-        return out if sym else np.asarray(ca.evalf(out)).ravel()
+        q = quaternion_from_euler(x[0], x[2], x[4])
+        w = _body_rates(x[0], x[2], x[1], x[3], x[5])
+        n = x.shape[0]
+        return ca.vertcat(*q, *w, x[6:n])
+
+    def substitute_published(self, exprs, x, s):
+        """``exprs`` with the integrated state ``s`` put in for the state symbols ``x``.
+
+        :meth:`published_state` replaces ``x``, and the sines and cosines of
+        the Euler angles that ``exprs`` evaluate (a law's tilt compensation,
+        the rotation in a derived law) are read from the quaternion's
+        rotation instead (``cos(phi) = R33 / cos(theta)``, ...), which the
+        compiled loop evaluates without a transcendental function.  The
+        identity of :func:`casadi.substitute` for an Euler-angle model.
+
+        Parameters
+        ----------
+        exprs : list of casadi.SX
+        x : casadi.SX
+            Symbols of the states of eq 3.25, shape ``(nx,)``.
+        s : casadi.SX
+            The integrated state (an expression), shape ``(n_integrated,)``.
+
+        Returns
+        -------
+        list of casadi.SX
+        """
+        if self.attitude == "euler":
+            return ca.substitute(list(exprs), [x], [s])
+        xp = self.published_state(s)
+        r11, r21, r31, r32, r33, c, n = _rotation_entries(s[0], s[1], s[2], s[3])
+        trig = {0: {ca.OP_COS: r33 / c, ca.OP_SIN: r32 / c},
+                2: {ca.OP_COS: c / n, ca.OP_SIN: -r31 / n},
+                4: {ca.OP_COS: r11 / c, ca.OP_SIN: r21 / c}}
+        exprs = [ca.SX(e) for e in exprs]
+        rest = [v for v in ca.symvar(ca.vertcat(*[ca.vec(e) for e in exprs]))
+                if not ca.depends_on(v, x)]
+        r = ca.vertcat(*rest) if rest else ca.SX(0, 1)
+        fn = ca.Function("qc_published_law", [x, r], exprs)
+        return _evaluate_rewritten(fn, [xp, r], {(0, i): t for i, t in trig.items()})
+
+    def tilt_within(self, s, cosines):
+        """Whether an integrated state's roll and pitch are within bounds, given as
+        the cosines of the bounds (``|phi| < b <=> cos(phi) > cos(b)`` for ``b`` in
+        ``(0, pi]``; ``-inf`` for a bound that cannot bind): the tilt test of a
+        quaternion model without an arctangent.
+
+        Parameters
+        ----------
+        s : casadi.SX
+            Integrated state (``attitude="quaternion"``).
+        cosines : casadi.SX
+            ``cos`` of the roll and the pitch bound, shape ``(2,)``.
+
+        Returns
+        -------
+        casadi.SX
+            1 where within.
+        """
+        r11, r21, r31, r32, r33, c, n = _rotation_entries(s[0], s[1], s[2], s[3])
+        return ca.logic_and(r33 > cosines[0] * ca.sqrt(r32 * r32 + r33 * r33),
+                            c > cosines[1] * n)
 
     @cached_property
     def euler_model(self) -> "QuadrotorModel":
@@ -1314,14 +1449,6 @@ class QuadrotorModel:
         if self.attitude == "euler":
             return self
         return QuadrotorModel(self.params, **dict(self.options(), attitude="euler"))
-
-    @cached_property
-    def _publish_fn(self) -> ca.Function:
-        return ca.Function("qc_publish", [self.s], [self.published_state(self.s)])
-
-    @cached_property
-    def _integrate_fn(self) -> ca.Function:
-        return ca.Function("qc_integrate", [self.x], [self.integrated_state(self.x)])
 
     def to_published(self, S) -> np.ndarray:
         """:meth:`published_state` of the rows of ``S``: ``(n, n_integrated) -> (n, nx)``.
@@ -1341,9 +1468,11 @@ class QuadrotorModel:
         if self.attitude == "euler":
             return S
         rows = np.atleast_2d(S)
-        if not len(rows):
-            return np.zeros((0, self.nx))
-        out = np.asarray(self._publish_fn.map(len(rows))(rows.T)).T
+        out = np.empty((len(rows), self.nx))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            e = _euler_state(*rows[:, 0:7].T)
+        out[:, [0, 2, 4, 1, 3, 5]] = np.column_stack(e)
+        out[:, 6:] = rows[:, 7:]
         return out if S.ndim == 2 else out[0]
 
     def to_integrated(self, X) -> np.ndarray:
@@ -1363,9 +1492,10 @@ class QuadrotorModel:
         if self.attitude == "euler":
             return X
         rows = np.atleast_2d(X)
-        if not len(rows):
-            return np.zeros((0, self.n_integrated))
-        out = np.asarray(self._integrate_fn.map(len(rows))(rows.T)).T
+        out = np.empty((len(rows), self.n_integrated))
+        out[:, 0:4] = np.column_stack(quaternion_from_euler(rows[:, 0], rows[:, 2], rows[:, 4]))
+        out[:, 4:7] = np.column_stack(_body_rates(*rows[:, [0, 2, 1, 3, 5]].T))
+        out[:, 7:] = rows[:, 6:]
         return out if X.ndim == 2 else out[0]
 
     # -- numeric helpers ----------------------------------------------------

@@ -481,8 +481,9 @@ class Scenario:
     bounds : dict, optional
         State name -> bound on its absolute value, in the state's unit
         (rad, rad/s, m, m/s); leaving it ends the run as diverged.
-        ``|phi|`` and ``|theta|`` are always bounded by 90 degrees (the
-        Euler model is singular there).
+        ``|phi|`` and ``|theta|`` are bounded by 90 degrees unless given
+        (a tilt past 90 degrees is upside down); on an Euler-angle model,
+        which is singular there, a bound on them can only be smaller.
     sample_and_hold : bool
         ``False`` (default): the control law is part of the continuous
         closed loop (evaluated at every RK4 stage).  ``True``: a digital

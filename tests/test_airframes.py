@@ -325,11 +325,13 @@ def test_the_default_pid_flies_a_crazyflie():
     assert not r.diverged and max(tm.rmse.values()) < 0.02
     assert r.omega.max() <= model.params.omega_max
     from quadctl.controllers.position import PositionController
+    from quadctl.tracking import tracking_metrics
 
     tr = qc.figure_eight(2.0, 1.0, 8.0)
     wrench = qc.simulate(model, PositionController(qc.PID(loop_output="wrench")),
                          tr.scenario())
-    assert wrench.diverged
+    # it tumbles (diverged past 90 degrees of tilt) or flies off the path by metres
+    assert wrench.diverged or max(tracking_metrics(wrench, tr).rmse.values()) > 1.0
 
 
 @pytest.mark.slow

@@ -48,7 +48,7 @@ def test_the_quaternion_dynamics_are_the_euler_angle_form_in_other_coordinates(b
         x = _random_state(mq, RNG)
         u = mq.hover_input() * 1.02
         d = RNG.normal(size=9) * 0.1
-        s = mq.integrated_state(x)
+        s = mq.to_integrated(x)
         sdot = np.asarray(mq.f_integrated(s, u, p, d)).ravel()
         xdot = np.asarray(me.f(x, u, p, d)).ravel()
         np.testing.assert_allclose(np.asarray(J(s)) @ sdot, xdot, rtol=1e-10,
@@ -75,9 +75,13 @@ def test_states_and_quaternions_round_trip_and_match_eq_3_1():
 def test_pitch_near_90_degrees_is_read_accurately():
     """atan2 forms: asin of 2(qw qy - qx qz) would lose half the digits near 90 deg."""
     for theta in (math.pi / 2 - 1e-7, math.pi / 2 - 1e-4, -math.pi / 2 + 1e-6):
-        q = quaternion_from_euler(ca.DM(0.3), ca.DM(theta), ca.DM(-0.2))
-        phi, th, psi = (float(v) for v in euler_from_quaternion(q))
+        q = quaternion_from_euler(0.3, theta, -0.2)
+        phi, th, psi = euler_from_quaternion(*q)
         assert th == pytest.approx(theta, abs=1e-13)
+        assert (phi, psi) == pytest.approx((0.3, -0.2), abs=1e-6)
+        # the CasADi forms are the same formulas
+        qs = quaternion_from_euler(ca.SX(0.3), ca.SX(theta), ca.SX(-0.2))
+        assert float(ca.evalf(euler_from_quaternion(*qs)[1])) == th
 
 
 def _flip(axis, attitude="quaternion", T1=0.25):
@@ -173,3 +177,57 @@ def test_attitude_option_is_checked():
         qc.QuadrotorModel(fidelity="thesis", attitude="quaternion")
     assert qc.QuadrotorModel(fidelity="thesis").attitude == "euler"
     assert "attitude='quaternion'" in repr(qc.QuadrotorModel())
+
+
+@pytest.mark.parametrize("name, bound", [("phi", 0.35), ("theta", 0.3), ("dphi", 1.0)])
+def test_a_bound_on_a_published_state_ends_the_run_where_it_is_crossed(name, bound):
+    """The bounds read the states of eq 3.25 (roll and pitch through their cosines):
+    the run ends at the first sample of the unbounded run beyond the bound, and the
+    cost-only path agrees."""
+    m = qc.QuadrotorModel()
+    bad = qc.PID(qc.PIDGains().replace(roll_kp=-50.0, pitch_kp=-50.0))
+    sc = qc.Scenario(x0={"phi": 0.1, "theta": 0.05, "z": 3.0},
+                     references={"roll": 0.0, "pitch": 0.0}, t_final=2.0)
+    free = qc.simulate(m, bad, sc.replace(bounds={"phi": math.inf, "theta": math.inf}))
+    first = free.t[np.argmax(np.abs(free[name]) >= bound)]
+    assert np.abs(free[name]).max() > bound
+    r = qc.simulate(m, bad, sc.replace(bounds={name: bound}))
+    assert r.diverged and r.t_diverged == pytest.approx(first)
+    c = qc.evaluate_cost(m, bad, sc.replace(bounds={name: bound}))
+    assert c.t_diverged[0] == pytest.approx(first)
+
+
+@pytest.mark.parametrize("law", [qc.PID(), qc.SlidingMode(), qc.Backstepping(level="wrench")],
+                         ids=["PID", "SlidingMode", "Backstepping"])
+def test_a_law_on_the_quaternion_reads_its_trigonometry_from_the_rotation(law):
+    """substitute_published replaces sin/cos of the published angles by entries of R(q)
+    (cos(atan2(y, x)) = x / hypot(x, y)): the law's command is the plain substitution's."""
+    from quadctl.controllers.base import RefView
+    from quadctl.simulation.parts import ORDERS
+
+    m = qc.QuadrotorModel()
+    xs = ca.SX.sym("x", m.nx)
+    xc = ca.SX.sym("xc", law.n_states)
+    R = ca.SX.sym("R", 6, ORDERS)
+    k = ca.SX.sym("k", len(law.gains_type.names()))
+    pc = ca.SX.sym("pc", m.np)
+    out = law.law(m, xs, xc, RefView(R), k, pc)
+    u = ca.vec(out.u)
+    s = ca.SX.sym("s", m.n_integrated)
+    plain = ca.substitute(u, xs, m.published_state(s))
+    fast = m.substitute_published([u], xs, s)[0]
+    args = [s, xc, R, k, pc]
+    f_plain, f_fast = (ca.Function("f", args, [e]) for e in (plain, fast))
+
+    def trig(f):
+        return sum(f.instruction_id(i) in (ca.OP_SIN, ca.OP_COS) for i in range(f.n_instructions()))
+    assert trig(f_fast) == 0 < trig(f_plain)
+    gains = law.gains.to_vector() if hasattr(law.gains, "to_vector") else np.asarray(
+        [getattr(law.gains, n) for n in law.gains_type.names()], float)
+    for _ in range(5):
+        x = _random_state(m, RNG, scale=0.4)
+        x[6] = 3.0
+        vals = [m.to_integrated(x), np.zeros(law.n_states), RNG.normal(size=(6, ORDERS)) * 0.1,
+                gains, m.params.to_vector()]
+        a, b = (np.asarray(f(*vals)).ravel() for f in (f_plain, f_fast))
+        np.testing.assert_allclose(b, a, rtol=1e-11, atol=1e-11 * np.abs(a).max())

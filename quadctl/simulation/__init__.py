@@ -25,8 +25,10 @@ hold, at every actuation level): sample ``k`` (time ``k dt``) is bad if its
 state (with the controller's states and the running cost), its command,
 its reference values, its disturbance or the vector field there has a NaN
 or infinite entry, or if its state has ``|phi|`` or ``|theta|`` at or
-beyond 90 degrees, an entry beyond ``1e10`` or an entry outside the
-scenario's ``bounds``.  The first bad sample ends the run: the result keeps
+beyond 90 degrees (a tilt past 90 degrees, upside down: the Euler angles'
+singularity, and a loss of control for a quaternion model, where the
+scenario's bounds on ``phi`` and ``theta`` replace this limit), an entry
+beyond ``1e10`` or an entry outside the scenario's ``bounds``.  The first bad sample ends the run: the result keeps
 the good samples before it (none if sample 0 is bad), ``diverged`` is
 true, ``t_diverged`` is that sample's time and the cost is ``inf`` -- never
 NaN.  (The last sample, which no step follows, is tested once after the

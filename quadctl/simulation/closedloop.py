@@ -98,6 +98,9 @@ class _Structure:
             (b, e, _OUTPUT_NAMES[b]) for b, e in (
                 ("wrench", sig["U"]), ("omega", sig["omega"]), ("saturated", sig["sat"]),
                 ("references", sig["R"][:, 0]), ("disturbance", sig["d"]))]
+        if model.attitude != "euler":  # the states of eq 3.25, as the law read them
+            self._outputs.append(("state", model.published_state(sig["x"]),
+                                  model.state_names))
         self._checked = [sig["u"], sig["R"][:, 0], sig["d"]]
         self._lock = threading.RLock()
         self._special: dict = {}
@@ -105,7 +108,13 @@ class _Structure:
     def _step(self, keep=None, outputs=True):
         sig = self.comp.signals
         m = self.model
-        publish = None if m.attitude == "euler" else m.published_state
+        publish = None
+        if m.attitude != "euler":
+            # the bounds of the published states that can bind; roll and pitch by
+            # their cosines (|phi| < b <=> cos(phi) > cos(b), see scenario_vector)
+            entries = [m.state_names.index(n) for n in self.bounded if n not in _TILT]
+            cosines = sig["tilt_cosines"]
+            publish = (m.published_state, entries, lambda s: m.tilt_within(s, cosines))
         return rk4_step(self.comp, hold=self.hold, checked=self._checked, dt=sig["dt"],
                         bounds=sig["bounds"], bounded="x",
                         outputs=self._outputs if outputs else None, keep=keep,
@@ -315,7 +324,9 @@ class ClosedLoop:
     @property
     def output_layout(self) -> Layout:
         """The outputs ``y`` of a sample: ``u`` (the law's command), ``wrench``,
-        ``omega``, ``saturated``, ``references`` (values) and ``disturbance``."""
+        ``omega``, ``saturated``, ``references`` (values) and ``disturbance``;
+        for a quaternion model also ``state``, the states of eq 3.25 (the
+        rolled state ``x`` holds the integrated ones)."""
         return self.structure.traj_step.outputs
 
     @property
@@ -436,6 +447,10 @@ class ClosedLoop:
             # default that a scenario's bound replaces (inf: fly a flip)
             b[i] = min(b[i], val) if euler or n not in _TILT else val
         v[lay["bounds"]] = b
+        if "tilt_cosines" in lay:   # |phi| < b <=> cos(phi) > cos(b) for b in (0, pi]
+            for i, (n, top) in enumerate(((_TILT[0], math.pi), (_TILT[1], math.pi / 2))):
+                bn = b[names.index(n)]
+                v[lay["tilt_cosines"].start + i] = math.cos(bn) if bn <= top else -math.inf
         v[lay["weights"]] = cost.weight_vector()
         return v
 

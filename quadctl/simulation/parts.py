@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from ..channels import channel as _channel
 from ..channels import channels as _channels
 from ..controllers.base import REF_CHANNELS, Controller, RefView
 from ..costs import Cost
@@ -39,6 +40,9 @@ __all__ = ["Signals", "Integration", "Law", "Plant", "Running", "ORDERS"]
 
 _WEIGHTS = ("w_phi", "w_theta", "w_psi", "w_z", "effort")
 """The entries of a cost's :meth:`~quadctl.costs.Cost.weight_vector`."""
+
+_TILT = (_channel("roll").state, _channel("pitch").state)
+"""The states of the tilt limit (roll and pitch)."""
 
 ORDERS = RefView.ORDERS
 """Orders of the references handed to the laws (the value and four derivatives)."""
@@ -94,12 +98,21 @@ class Integration(Stage):
 
     def __init__(self, model: QuadrotorModel):
         self._states = tuple(model.state_names)  # the bounds are on the states of eq 3.25
+        self._cosines = model.attitude != "euler"
+        if self._cosines:
+            self.writes = ("dt", "bounds", "tilt_cosines")
 
     def numbers(self):
-        return (("s", "dt", 1), ("s", "bounds", self._states))
+        out = (("s", "dt", 1), ("s", "bounds", self._states))
+        if self._cosines:  # cos of the roll and pitch bounds: the tilt test without atan2
+            out += (("s", "tilt_cosines", _TILT),)
+        return out
 
     def build(self, t, x, signals, numbers):
-        return StageOutput(signals={"dt": numbers["dt"], "bounds": numbers["bounds"]})
+        out = {"dt": numbers["dt"], "bounds": numbers["bounds"]}
+        if self._cosines:
+            out["tilt_cosines"] = numbers["tilt_cosines"]
+        return StageOutput(signals=out)
 
 
 class Law(Stage):
@@ -135,7 +148,7 @@ class Law(Stage):
             raise ValueError(f"{type(ctrl).__name__}.law returned xc_dot with "
                              f"{xcd.shape[0]} entries for {nc} states")
         if m.attitude != "euler":
-            u, xcd = ca.substitute([u, xcd], [xs], [m.published_state(signals["x"])])
+            u, xcd = m.substitute_published([u, xcd], xs, signals["x"])
         return StageOutput(derivative=xcd, signals={"u": u})
 
 

@@ -30,14 +30,14 @@ import numpy as np
 from ..channels import channel as _channel
 from ..channels import state_names as _state_names
 from ..controllers.base import REF_CHANNELS
-from ..model import _INPUT_NAMES, DISTURBANCE_NAMES, QUATERNION_STATE_NAMES
+from ..model import _INPUT_NAMES, DISTURBANCE_NAMES, QUATERNION_NAMES
 from ..params import PARAM_NAMES, QuadrotorParams
 
 __all__ = ["SimulationResult", "CostResult"]
 
 _WRENCH = _INPUT_NAMES["wrench"]
 _ROTORS = _INPUT_NAMES["rotor_speed"]
-_QUATERNION = QUATERNION_STATE_NAMES[:4]
+_QUATERNION = QUATERNION_NAMES
 
 
 def _state_of(name: str) -> str:

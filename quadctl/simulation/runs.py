@@ -16,7 +16,7 @@ import numpy as np
 from .._validate import count
 from ..controllers.base import Controller
 from ..costs import get_cost
-from ..model import _INPUT_NAMES, QuadrotorModel
+from ..model import _INPUT_NAMES, QUATERNION_NAMES, QuadrotorModel
 from ..params import QuadrotorParams
 from ._args import (_check_params_for, as_scenario, check_model_controller, gain_matrix,
                     initial_states, param_list)
@@ -126,10 +126,10 @@ def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model, des
     t = np.arange(n) * dt
     q = float(S[-1, zl.index("q")]) if n else math.nan
     xc = zl.take(S, "xc") if "xc" in zl else np.zeros((n, 0))
-    xi = zl.take(S, "x")
-    x, quat = model.to_published(xi), None
-    if model.attitude != "euler":
-        quat = xi[:, 0:4].copy()
+    x, quat = zl.take(S, "x"), None
+    if model.attitude != "euler":  # the states of eq 3.25 are outputs of the loop
+        quat = S[:, [zl.entry(n) for n in QUATERNION_NAMES]]
+        x = yl.take(Yv, "state")   # a view of this run's own outputs
         if n:
             x[0] = x0
     return SimulationResult(

@@ -138,10 +138,12 @@ def rk4_step(comp: Composition, *, hold: bool, checked: Sequence, dt, bounds,
         Absolute-value bounds of the ``bounded`` block's states.
     bounded : str
         The state block the bounds are for.
-    publish : callable, optional
-        ``publish(block) -> values``: the bounds are for these values of the
-        ``bounded`` block (e.g. the Euler angles of a quaternion), not for
-        its entries.  The block's entries that are not kept are zero there.
+    publish : (callable, sequence of int, callable), optional
+        ``(publish, entries, tilt)``: the bounds are for the values
+        ``publish(block)[entries]`` of the ``bounded`` block (e.g. the Euler
+        angles of a quaternion), not for its entries (``bounds`` has one
+        entry per value of ``publish``), and ``tilt(block)`` must be true.
+        The block's entries that are not kept are zero there.
     outputs : sequence of (str, casadi.SX, entries), optional
         The per-sample outputs: block name, expression, entry names.
     keep : sequence of int, optional
@@ -191,8 +193,13 @@ def rk4_step(comp: Composition, *, hold: bool, checked: Sequence, dt, bounds,
     sample_ok = finite(chk(tk, fz_k, held_k, *syms), k1)
     next_ok = ca.logic_and(finite(zn), ca.mmax(ca.fabs(zn)) < BIG)
     if publish is not None:
-        vals = publish(expand(zn)[blk.start:blk.stop])
-        next_ok = ca.logic_and(next_ok, ca.mmax(ca.fabs(vals) - bounds) < 0)
+        fn, entries, tilt = publish
+        entries = list(entries)
+        zb = expand(zn)[blk.start:blk.stop]
+        next_ok = ca.logic_and(next_ok, tilt(zb))
+        if entries:
+            vals = fn(zb)[entries]
+            next_ok = ca.logic_and(next_ok, ca.mmax(ca.fabs(vals) - bounds[entries]) < 0)
     elif xi:
         next_ok = ca.logic_and(next_ok, ca.mmax(ca.fabs(zn[xi]) - bounds[bi]) < 0)
     ok = ca.logic_and(alive > 0.5, ca.logic_and(sample_ok, next_ok))
