@@ -280,16 +280,6 @@ _SQRT_EPS = 1e-300
 _SQRT_EPS_ROOT = math.sqrt(_SQRT_EPS)
 
 
-def _atan2_sx(y, x):
-    """``atan2(y, x)`` as ``atan(y / x)`` and its quadrant: the same angle (to the
-    rounding of ``y / x``) at less than half the cost of the C library's ``atan2``,
-    which the compiled loop would evaluate three times at every RK4 stage."""
-    a = ca.atan(y / x)
-    sign_pi = ca.if_else(y >= 0, math.pi, -math.pi)
-    on_axis = ca.if_else(y > 0, math.pi / 2, ca.if_else(y < 0, -math.pi / 2, 0.0))
-    return ca.if_else(x > 0, a, ca.if_else(x < 0, a + sign_pi, on_axis))
-
-
 class _Lib:
     """The elementary functions of CasADi or of numpy, for formulas written once."""
 
