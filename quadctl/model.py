@@ -41,6 +41,9 @@ __all__ = [
     "ATTITUDES",
     "QUATERNION_STATE_NAMES",
     "QUATERNION_NAMES",
+    "quaternion_from_euler",
+    "euler_from_quaternion",
+    "rotation_from_quaternion",
     "mixer_matrix",
     "priority_rotor_squares",
     "priority_wrench",
@@ -304,6 +307,12 @@ def quaternion_from_euler(phi, theta, psi):
     -------
     tuple
         ``(qw, qx, qy, qz)``.
+
+    Examples
+    --------
+    >>> import math
+    >>> [round(float(v), 6) for v in quaternion_from_euler(math.pi, 0.0, 0.0)]   # upside down
+    [0.0, 1.0, 0.0, 0.0]
     """
     L = _lib(phi, theta, psi)
     cr, sr = L.cos(phi / 2), L.sin(phi / 2)
@@ -331,6 +340,12 @@ def euler_from_quaternion(qw, qx, qy, qz):
     hypot(R11, R21))``, ``psi = atan2(R21, R11)`` (the two-argument forms,
     which stay accurate near 90 degrees of pitch where ``asin`` does not).
     CasADi or numpy (arrays: elementwise).
+
+    Examples
+    --------
+    >>> q = quaternion_from_euler(0.3, 1.5707, -0.2)        # 0.0001 rad short of 90 deg
+    >>> [round(float(a), 9) for a in euler_from_quaternion(*q)]
+    [0.3, 1.5707, -0.2]
     """
     return _euler_state(qw, qx, qy, qz)[:3]
 
