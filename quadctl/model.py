@@ -1469,16 +1469,24 @@ class QuadrotorModel:
         numpy.ndarray
             ``S`` itself for an Euler-angle model.
         """
-        S = np.asarray(S, dtype=float)
+        def fill(rows, out):
+            with np.errstate(invalid="ignore", divide="ignore"):
+                e = _euler_state(*rows[:, 0:7].T)
+            out[:, [0, 2, 4, 1, 3, 5]] = np.column_stack(e)
+            out[:, 6:] = rows[:, 7:]
+
+        return self._rows(S, self.nx, fill)
+
+    def _rows(self, A, width, fill):
+        """``fill(rows, out)`` on the rows of ``A`` into ``(n, width)``; ``A`` itself
+        (as floats) for an Euler-angle model, one row for one row."""
+        A = np.asarray(A, dtype=float)
         if self.attitude == "euler":
-            return S
-        rows = np.atleast_2d(S)
-        out = np.empty((len(rows), self.nx))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            e = _euler_state(*rows[:, 0:7].T)
-        out[:, [0, 2, 4, 1, 3, 5]] = np.column_stack(e)
-        out[:, 6:] = rows[:, 7:]
-        return out if S.ndim == 2 else out[0]
+            return A
+        rows = np.atleast_2d(A)
+        out = np.empty((len(rows), width))
+        fill(rows, out)
+        return out if A.ndim == 2 else out[0]
 
     def to_integrated(self, X) -> np.ndarray:
         """:meth:`integrated_state` of the rows of ``X``: ``(n, nx) -> (n, n_integrated)``.
@@ -1493,15 +1501,13 @@ class QuadrotorModel:
         numpy.ndarray
             ``X`` itself for an Euler-angle model.
         """
-        X = np.asarray(X, dtype=float)
-        if self.attitude == "euler":
-            return X
-        rows = np.atleast_2d(X)
-        out = np.empty((len(rows), self.n_integrated))
-        out[:, 0:4] = np.column_stack(quaternion_from_euler(rows[:, 0], rows[:, 2], rows[:, 4]))
-        out[:, 4:7] = np.column_stack(_body_rates(*rows[:, [0, 2, 1, 3, 5]].T))
-        out[:, 7:] = rows[:, 6:]
-        return out if X.ndim == 2 else out[0]
+        def fill(rows, out):
+            out[:, 0:4] = np.column_stack(quaternion_from_euler(rows[:, 0], rows[:, 2],
+                                                                rows[:, 4]))
+            out[:, 4:7] = np.column_stack(_body_rates(*rows[:, [0, 2, 1, 3, 5]].T))
+            out[:, 7:] = rows[:, 6:]
+
+        return self._rows(X, self.n_integrated, fill)
 
     # -- numeric helpers ----------------------------------------------------
     def _pvec(self, params):
