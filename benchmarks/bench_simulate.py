@@ -5,7 +5,7 @@ The closed loop (the goals in benchmarks/README.md): Table 5.5 APSO gains
 (``qc.PID.preset("apso", loop_output="wrench")``), the thesis's model (``quadctl.thesis.thesis_model()``:
 the equations the numpy baseline writes), ``qc.Scenario.tilt(15)``, 10 s at
 1 ms; row (e) is the same loop on quadctl's default model
-(``qc.QuadrotorModel()``: exact rigid-body dynamics, rotors limited to a
+(``qc.QuadrotorModel()``: exact rigid-body dynamics integrated in a quaternion, rotors limited to a
 thrust-to-weight ratio of 2).  Every row is measured in the same process, interleaved: each
 round runs every row once (``(b)`` and the VM row ``--inner`` times), rounds
 are repeated ``--rounds`` times and the table gives the median and the min.
@@ -127,7 +127,7 @@ def main(argv=None):
                lambda: qc.evaluate_cost(model, pid, sc, gains=G, workers=1)),
         "vm": ("`qc.simulate(backend=\"vm\")`, CasADi VM (reference)", 1,
                lambda: qc.simulate(model, pid, sc, backend="vm")),
-        "e": ("(e) `qc.simulate` on the default model (exact dynamics, limited rotors), "
+        "e": ("(e) `qc.simulate` on the default model (exact dynamics, quaternion, limited rotors), "
               "compiled C", 1, lambda: qc.simulate(default_model, pid, sc)),
     }
     times = {k: [] for k in rows}
