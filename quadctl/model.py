@@ -472,8 +472,9 @@ class QuadrotorModel:
         voltages of eq 3.24 at ``omega_min`` and ``omega_max``).
     ideal_actuators : bool
         Wrench level only.  ``True`` applies the commanded wrench exactly,
-        even where it needs a negative ``Omega^2`` (the thesis's simulations
-        apply ``U`` directly and never look at the rotors); the infeasible
+        even where it needs a negative ``Omega^2`` (the thesis states no rotor
+        limit, and its PID runs command ``U`` without a word on the rotors);
+        the infeasible
         rotors are still flagged in ``saturated``, and the rotor speeds
         reported (and used in the gyroscopic term) are
         ``sign(Omega^2) sqrt(|Omega^2|)``.  ``False`` (default) clips to the

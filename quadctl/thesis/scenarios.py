@@ -2,15 +2,19 @@
 
 The thesis applies "external disturbances" on the altitude at 5 s and on the
 roll angle at 7 s (section 5.3) and on the altitude at 7 s (section 5.2)
-without giving their size or shape.  quadctl uses short rectangular pulses
-of 0.2 s, the same for every controller, sized from what the thesis's tables
-say (:func:`quadctl.thesis.readings.estimate_disturbances` re-measures both):
+without giving their size, shape or direction (and the caption of Figure
+5.12, the 55-degree run, says "Without Disturbances").  What follows is
+quadctl's assumption: short rectangular pulses of 0.2 s at those times, the
+same for every controller, on the 15-degree runs (that the tables follow
+those runs, and not the 55-degree ones, is an assumption too), sized from
+what the thesis's tables say
+(:func:`quadctl.thesis.readings.estimate_disturbances` re-measures both):
 
 * altitude: a downward force of 0.25 N (3.9 % of the nominal weight).
   Table 5.9 gives the backstepping altitude a settling time of 7.42 s with
   the pulse at 7 s: the pulse took the altitude out of its 2 % band and it
   came back 0.42 s after the onset.  Eqs 4.34-4.40 with Table 5.10's gains
-  do that for a pulse of 0.247 N.
+  do that for a pulse of 0.247 N; the round 0.25 N used gives 7.65 s.
 * roll: a body torque of 0.001 N m (a 0.0043 N push at the arm's end).
   Table 5.11 gives the sliding-mode roll a settling time of 2.69 s although
   the roll pulse comes at 7 s, so the pulse never took the roll out of its

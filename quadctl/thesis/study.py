@@ -1243,16 +1243,20 @@ WHY = {
                      "matches, but in eq 4.40 the last step couples z5 to z4 through G^T, "
                      "whose altitude entry (cos cos / m) is 50 times smaller than the yaw's "
                      "(1/Izz): the altitude's rise then depends on the unpublished A5 (0.5 s "
-                     "to 3.1 s for A5 from 3 to 30; the angles' change by under 1 %) and on "
-                     "the 0 V floor that clips the law's negative voltages in the first "
-                     "0.36 s; its settling is set by the 7 s pulse, whose size is estimated "
-                     "from this very entry"),
-    "smc": ("the closed loop is exactly the reaching law s' = -k1 sw(s) - k2 s, so each "
-            "entry is fixed by Table 5.15's gains, the initial error and the units: with "
+                     "to 3.1 s for A5 from 3 to 30; the angles' change by under 1 %) and, "
+                     "under quadctl's reading of a supply that cannot reverse the motors "
+                     "(the thesis states no supply limit), on the 0 V floor that clips the "
+                     "law's negative voltages in the first 0.36 s; its settling is set by "
+                     "the 7 s pulse, an assumed one whose size is estimated from this very "
+                     "entry"),
+    "smc": ("the closed loop is exactly the reaching law s' = -k1 sw(s) - k2 s, so for "
+            "the sign law each entry is fixed by Table 5.15's gains, the initial error (15 "
+            "deg here; which run the tables follow is not stated) and the units: with "
             "the angle laws in degrees (the reading used) the roll and pitch come close, "
             "but the yaw then rises about 1.5 times slower than Table 5.13 and the altitude "
-            "(metres, which no reading touches) settles in 6.1 s against 5.6 s; no "
-            "switching or sampling reading moves any entry"),
+            "(metres, which no reading touches) settles in 6.1 s against 5.6 s; with the "
+            "0.05 boundary layer no switching or sampling reading moves any entry by more "
+            "than 0.01"),
 }
 """Why each section's numbers differ from the thesis's (the distance summary's last column)."""
 
