@@ -471,14 +471,16 @@ class QuadrotorModel:
         speed limits act as the supply's voltage range (the steady-state
         voltages of eq 3.24 at ``omega_min`` and ``omega_max``).
     ideal_actuators : bool
-        Wrench level only.  ``True`` applies the commanded wrench exactly,
-        even where it needs a negative ``Omega^2`` (the thesis states no rotor
-        limit, and its PID runs command ``U`` without a word on the rotors);
-        the infeasible
-        rotors are still flagged in ``saturated``, and the rotor speeds
-        reported (and used in the gyroscopic term) are
-        ``sign(Omega^2) sqrt(|Omega^2|)``.  ``False`` (default) clips to the
-        feasible set.
+        Wrench and voltage levels.  ``True`` applies the command exactly.  At
+        the wrench level even where it needs a negative ``Omega^2`` (the
+        thesis states no rotor limit, and its PID runs command ``U`` without
+        a word on the rotors): the infeasible rotors are still flagged in
+        ``saturated``, and the rotor speeds reported (and used in the
+        gyroscopic term) are ``sign(Omega^2) sqrt(|Omega^2|)``.  At the
+        voltage level the motor voltages are not clipped to the supply's
+        range (eq 3.24 states none): a negative voltage brakes a motor, and
+        the voltages outside the range are flagged.  ``False`` (default)
+        clips to the feasible set.
     allocation : {"clip", "priority"}
         Wrench level only: how an infeasible command is made feasible.
         ``"clip"`` (default) clips each rotor's ``Omega^2`` to the speed
@@ -611,9 +613,10 @@ class QuadrotorModel:
                              "(eqs 3.31-3.35) is written in Euler angles and their rates")
         if not isinstance(ideal_actuators, bool):
             raise TypeError(f"ideal_actuators must be a bool, got {ideal_actuators!r}")
-        if ideal_actuators and actuation != "wrench":
-            raise ValueError("ideal_actuators=True is only meaningful with actuation='wrench', "
-                             f"got actuation={actuation!r}")
+        if ideal_actuators and actuation == "rotor_speed":
+            raise ValueError("ideal_actuators=True is for actuation='wrench' (the wrench "
+                             "applied exactly) or 'voltage' (an unbounded supply), got "
+                             "actuation='rotor_speed'")
         if allocation not in ("clip", "priority"):
             raise ValueError(f"allocation must be 'clip' or 'priority', got {allocation!r}")
         if allocation != "clip" and (actuation != "wrench" or ideal_actuators):
@@ -868,9 +871,9 @@ class QuadrotorModel:
 
         At the voltage level, the commanded voltages clipped to the
         supply's range (the steady-state voltages of eq 3.24 at
-        ``omega_min`` and ``omega_max``, see :meth:`actuate`); the identity
-        otherwise (the wrench and rotor-speed levels clip inside
-        :meth:`actuate`).  This is the ``u`` that :meth:`dynamics` feeds to
+        ``omega_min`` and ``omega_max``, see :meth:`actuate`; not clipped
+        with ``ideal_actuators=True``); the identity otherwise (the wrench
+        and rotor-speed levels clip inside :meth:`actuate`).  This is the ``u`` that :meth:`dynamics` feeds to
         the motor law.
 
         Parameters
@@ -895,7 +898,7 @@ class QuadrotorModel:
         >>> np.array(v).ravel().tolist()
         [0.0, 0.0, 5.0, 6.0]
         """
-        if self.actuation != "voltage":
+        if self.actuation != "voltage" or self.ideal_actuators:
             return u
         v_lo, v_hi = self._voltage_limits(self.param_dict(p))
         return ca.fmin(ca.fmax(u, v_lo), v_hi)

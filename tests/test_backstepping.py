@@ -413,3 +413,39 @@ def test_expression_and_describe():
     assert "Omega1" in {str(s) for s in ca.symvar(bv.expression("v1"))}
     text = bv.describe()
     assert "J = dw/dOmega" in text and "v1 = " in text
+
+
+# Tables 5.6-5.9, backstepping column: settling and rise times [s] of roll, pitch, yaw, altitude
+TABLES_5_6_TO_5_9 = {"phi": (3.88, 2.19), "theta": (3.88, 2.19), "psi": (7.80, 4.39),
+                     "z": (7.42, 3.98)}
+
+
+def test_an_unbounded_supply_and_unit_a5_reproduce_tables_5_6_to_5_9():
+    """Eqs 4.34-4.40 with Table 5.10's gains, A5 = I (the thesis gives none), from 15
+    degrees, undisturbed, on motors whose supply eq 3.24 leaves unbounded
+    (``ideal_actuators=True``): every settling and rise time within 3 % of the
+    published ones.  The supply brakes the motors (negative voltages) at the start;
+    no rotor turns backwards."""
+    from quadctl.thesis.scenarios import study_scenario
+
+    a5 = {f"a5_{i}": 1.0 for i in range(1, 5)}
+    law = Backstepping(gains=BacksteppingGains().replace(**a5), level="voltage")
+    model = thesis_model(actuation="voltage", ideal_actuators=True)
+    r = simulate(model, law, study_scenario(15))
+    assert not r.diverged
+    info = r.stepinfo()
+    for ch, (settling, rise) in TABLES_5_6_TO_5_9.items():
+        assert info[ch].SettlingTime == pytest.approx(settling, rel=0.03), ch
+        assert info[ch].RiseTime == pytest.approx(rise, rel=0.03), ch
+    assert r.u.min() < 0 < r.omega.min()                  # braking, never reversing
+    assert r.saturated.any()                              # the 0 V floor is flagged, not applied
+    clipped = simulate(thesis_model(actuation="voltage"), law, study_scenario(15))
+    assert clipped.stepinfo("z").RiseTime < 0.5 * TABLES_5_6_TO_5_9["z"][1]   # the floor's
+
+
+def test_ideal_actuators_at_the_voltage_level_apply_the_voltages():
+    m = thesis_model(actuation="voltage", ideal_actuators=True)
+    v = np.array([-5.0, 0.0, 5.0, 1e4])
+    assert np.asarray(m.apply_input_limits(v, m.params.to_vector())).ravel().tolist() == v.tolist()
+    with pytest.raises(ValueError, match="rotor_speed"):
+        QuadrotorModel(actuation="rotor_speed", ideal_actuators=True)

@@ -263,7 +263,7 @@ def test_bad_model_options():
     with pytest.raises(ValueError, match="fidelity"):
         qc.QuadrotorModel(fidelity="approx")
     with pytest.raises(ValueError, match="ideal_actuators"):
-        qc.QuadrotorModel(actuation="voltage", ideal_actuators=True)
+        qc.QuadrotorModel(actuation="rotor_speed", ideal_actuators=True)
     with pytest.raises(TypeError, match="params"):
         qc.QuadrotorModel(params={"mass": 1})
 
