@@ -71,6 +71,35 @@ def _describe(value) -> str:
     return f"{type(value).__name__} {value!r}"
 
 
+def is_real(value) -> bool:
+    """Whether ``value`` is a real scalar: a Python or numpy integer or float (or a
+    0-d real array), not a bool.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> is_real(np.float32(1.5)), is_real(np.int64(2)), is_real(True), is_real("1")
+    (True, True, False, False)
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def is_int(value) -> bool:
+    """Whether ``value`` is an integer scalar: Python or numpy, not a bool.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> is_int(np.int64(3)), is_int(3.0), is_int(False)
+    (True, False, False)
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+
+
 def real(value, name: str, *, minimum=None, maximum=None, strict: bool = False,
          allow_inf: bool = False, allow_nan: bool = False) -> float:
     """A real scalar as a Python float.

@@ -58,6 +58,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ._validate import is_real
 from . import _compile
 from .controllers.base import REF_CHANNELS, Controller, RefView
 
@@ -110,8 +111,7 @@ def step_function(controller: Controller, model=None, *, gains=None, params=None
         model = QuadrotorModel(actuation="voltage" if controller.output == "voltage" else "wrench")
     if not isinstance(model, QuadrotorModel):
         raise TypeError(f"model must be a QuadrotorModel, got {type(model).__name__}")
-    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (
-            math.isfinite(dt) and dt > 0):
+    if not is_real(dt) or not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive sample period [s], got {dt!r}")
     if not (isinstance(name, str) and _NAME.match(name)):
         raise ValueError(f"name must be a C identifier, got {name!r}")

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ._validate import is_int
 from . import _compile
 from .channels import channel
 from .ccode import step_function
@@ -125,8 +126,9 @@ def embedded_cost(controller: Controller, model, *, gains=None, params=None,
     """
     if not isinstance(controller, Controller):
         raise TypeError(f"controller must be a quadctl Controller, got {type(controller).__name__}")
-    if not (isinstance(repeat, int) and repeat >= 1):
+    if not (is_int(repeat) and repeat >= 1):
         raise ValueError(f"repeat must be a positive int, got {repeat!r}")
+    repeat = int(repeat)
     f = _law(controller, model, gains or controller.gains, params or model.params)
     ops = dict.fromkeys(OP_KINDS, 0)
     for i in range(f.n_instructions()):

@@ -22,6 +22,7 @@ import re
 
 import casadi as ca
 
+from ._validate import is_int
 from . import channels as _channels
 
 __all__ = ["to_latex", "symbol_latex", "shared_subexpressions", "MIN_SHARED_LENGTH"]
@@ -285,9 +286,9 @@ def _scalar(expr):
 
 
 def _min_length(v):
-    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+    if not is_int(v) or v < 1:
         raise ValueError(f"min_length must be a positive int, got {v!r}")
-    return v
+    return int(v)
 
 
 def to_latex(expr, lhs=None, *, shared: bool = True,

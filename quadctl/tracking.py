@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._validate import is_int, is_real
 from . import channels as _channels
 from .tables import Table
 
@@ -148,8 +149,9 @@ def tracking_metrics(result, trajectory=None, *, tolerance: float = 0.1,
     ValueError
         If ``tolerance`` is not positive or no sample lies after ``t_from``.
     """
-    if not (isinstance(tolerance, (int, float)) and tolerance > 0):
+    if not (is_real(tolerance) and tolerance > 0):
         raise ValueError(f"tolerance must be a positive distance [m], got {tolerance!r}")
+    tolerance = float(tolerance)
     t, e = tracking_error(result)
     keep = t >= t_from - 1e-12
     if not keep.any():
@@ -372,8 +374,9 @@ def animate(results, path, trajectory=None, *, fps: int = 20, speed: float = 1.0
         writer = animation.FFMpegWriter(fps=fps)
     else:
         raise ValueError(f"path must end in .gif or .mp4, got {path.name!r}")
-    if not (isinstance(fps, int) and fps > 0):
+    if not (is_int(fps) and fps > 0):
         raise ValueError(f"fps must be a positive int, got {fps!r}")
+    fps = int(fps)
     runs = _results(results)
     fig = plot_trajectory_3d(runs, trajectory, title=title)
     ax = fig.axes[0]

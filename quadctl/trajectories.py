@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ._validate import is_int
 from . import channels as _channels
 from .params import QuadrotorParams
 from .scenarios import Constant, Reference, Scenario, _num
@@ -913,8 +914,9 @@ def _periodic_args(period, laps, warmup):
     period = _num("period", period)
     if not period > 0:
         raise ValueError(f"period must be positive, got {period!r}")
-    if isinstance(laps, bool) or not isinstance(laps, int) or laps < 1:
+    if not is_int(laps) or laps < 1:
         raise ValueError(f"laps must be a positive int, got {laps!r}")
+    laps = int(laps)
     warmup = _num("warmup", warmup)
     if warmup < 0:
         raise ValueError(f"warmup must be >= 0, got {warmup!r}")

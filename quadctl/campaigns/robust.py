@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import is_real
 from ..optimize import apso, differential_evolution, pso
 from ..simulation import closed_loop
 from . import _engine
@@ -35,8 +36,7 @@ def _reducer(objective):
         return lambda C: C.mean(axis=1)
     if objective == "max":
         return lambda C: C.max(axis=1)
-    if isinstance(objective, (int, float)) and not isinstance(objective, bool) \
-            and 0.0 < float(objective) < 100.0:
+    if is_real(objective) and 0.0 < float(objective) < 100.0:
         q = float(objective)
 
         def pct(C):

@@ -36,6 +36,7 @@ Examples
 from __future__ import annotations
 
 import os
+from .._validate import is_int
 
 __all__ = ["chunks", "local_threads", "run_tasks", "is_distributed"]
 
@@ -54,8 +55,9 @@ def chunks(n: int, chunk_size: int) -> list:
     -------
     list of slice
     """
-    if not isinstance(chunk_size, int) or isinstance(chunk_size, bool) or chunk_size < 1:
+    if not is_int(chunk_size) or chunk_size < 1:
         raise ValueError(f"chunk_size must be a positive int, got {chunk_size!r}")
+    chunk_size = int(chunk_size)
     return [slice(i, min(i + chunk_size, n)) for i in range(0, n, chunk_size)]
 
 

@@ -83,6 +83,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .._validate import is_real
 from .base import Gains, RefView, gain
 from .derived import (DerivedLaw, is_identically_zero, params_vector,
                       reference_row, reference_samples, state_samples, time_derivative,
@@ -240,8 +241,7 @@ class Backstepping(DerivedLaw):
                              f"got actuation={self.model.actuation!r}")
         self.level = level
         self.output = level
-        if isinstance(rotor_guard, bool) or not isinstance(rotor_guard, (int, float)) or not (
-                0 < rotor_guard <= 1.0):
+        if not is_real(rotor_guard) or not (0 < rotor_guard <= 1.0):
             raise ValueError(f"rotor_guard must be in (0, 1], got {rotor_guard!r}")
         self.rotor_guard = float(rotor_guard)
 

@@ -88,6 +88,7 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 
+from .._validate import is_int, is_real
 from ..channels import ANGLE_CHANNELS, ATTITUDE_ALTITUDE, POSITION_CHANNELS, Channel
 from ..channels import channel as _channel
 from ..channels import channels as _channels
@@ -937,12 +938,11 @@ class DerivedLaw(Controller):
             raise ValueError(f"saturation must be one of {SATURATIONS}, got {saturation!r}")
         self.saturation = saturation
         self.model = _check_model(model)
-        if isinstance(omega_r_iterations, bool) or not isinstance(omega_r_iterations, int) \
-                or omega_r_iterations < 0:
+        if not is_int(omega_r_iterations) or omega_r_iterations < 0:
             raise ValueError(f"omega_r_iterations must be a non-negative int, got "
                              f"{omega_r_iterations!r}")
-        self.omega_r_iterations = omega_r_iterations
-        if isinstance(tilt_guard, bool) or not isinstance(tilt_guard, (int, float)) or not (
+        self.omega_r_iterations = int(omega_r_iterations)
+        if not is_real(tilt_guard) or not (
                 0 < tilt_guard <= 1 and math.isfinite(tilt_guard)):
             raise ValueError(f"tilt_guard must be in (0, 1], got {tilt_guard!r}")
         self.tilt_guard = float(tilt_guard)

@@ -52,6 +52,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .._validate import is_real
 from ..channels import ATTITUDE_ALTITUDE, channels
 from .base import Controller, ControlLaw, Gains, channel_gains, gain
 
@@ -202,7 +203,7 @@ class PID(Controller):
             raise ValueError(f"b3={b3!r} only applies to loop_output='acceleration' (with "
                              "loop_output='wrench' the PID output is U4 itself)")
         if derivative_filter is not None:
-            if not (isinstance(derivative_filter, (int, float)) and np.isfinite(derivative_filter)
+            if not (is_real(derivative_filter) and np.isfinite(derivative_filter)
                     and derivative_filter > 0):
                 raise ValueError(f"derivative_filter must be a positive bandwidth [rad/s] or None, "
                                  f"got {derivative_filter!r}")

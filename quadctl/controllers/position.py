@@ -82,6 +82,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .._validate import is_real
 from ..channels import ANGLE_CHANNELS
 from ..channels import channel as _channel
 from .base import REF_CHANNELS, Controller, ControlLaw, Gains, RefView, gain
@@ -217,7 +218,7 @@ def position_gains_type(inner_type: type) -> type:
 
 
 def _positive(name, v, hi=math.inf):
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v < hi):
+    if not is_real(v) or not (0 < v < hi):
         raise ValueError(f"{name} must be a number in (0, {hi:g}), got {v!r}")
     return float(v)
 

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from .._validate import is_real
 from .base import Gains, channel_gains, gain
 from .derived import LAW_CHANNELS, DerivedLaw, LyapunovTrace
 
@@ -202,7 +203,7 @@ class SlidingMode(DerivedLaw):
         else:
             layer = {c: boundary_layer for c in CHANNELS}
         for c, v in layer.items():
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+            if not is_real(v) or not (
                     math.isfinite(v) and v > 0):
                 raise ValueError(f"boundary_layer[{c!r}] must be a positive float, got {v!r}")
         self.boundary_layer = {c: float(v) for c, v in layer.items()}
