@@ -1,9 +1,13 @@
-"""Output folders checked before any work: creatable, a folder, writable.
+"""Output folders checked before any work, and files replaced only where we wrote them.
 
 The command line and the reproduction report write their results into a
 folder the user names.  :func:`writable_folder` checks it *before* the
 (possibly long) computation starts, so a typo or a read-only location fails
 in the first second, not after the run.
+
+A :class:`Manifest` (``.quadctl-manifest.json`` in the folder) lists the
+files quadctl wrote there with their SHA-256: a later run replaces those
+(and says so), never a file the user put there or edited since.
 
 Examples
 --------
@@ -16,11 +20,121 @@ True
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["writable_folder"]
+__all__ = ["writable_folder", "Manifest", "MANIFEST", "check_replaceable"]
+
+MANIFEST = ".quadctl-manifest.json"
+"""The name of a folder's manifest of the files quadctl wrote there."""
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+class Manifest:
+    """The files quadctl wrote in a folder (``.quadctl-manifest.json``), with their hashes.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     m = Manifest(d)
+    ...     p = pathlib.Path(d) / "a.csv"
+    ...     _ = p.write_text("1,2")
+    ...     m.record(p)
+    ...     mine = m.ours([p])
+    ...     _ = p.write_text("1,2,3")                      # edited by the user
+    ...     mine, Manifest(d).ours([p])
+    ([...a.csv')], [])
+    """
+
+    def __init__(self, folder):
+        self.folder = Path(folder)
+        self.path = self.folder / MANIFEST
+        try:
+            data = json.loads(self.path.read_text(encoding="utf-8"))
+            self.files = {str(k): str(v) for k, v in data.get("files", {}).items()}
+        except (OSError, ValueError, AttributeError):
+            self.files = {}
+
+    def _key(self, path) -> str:
+        return Path(path).resolve().relative_to(self.folder.resolve()).as_posix()
+
+    def record(self, *paths) -> None:
+        """Note files just written (their current content) and save the manifest."""
+        for p in paths:
+            self.files[self._key(p)] = _digest(Path(p))
+        tmp = self.path.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"written_by": "quadctl", "files": self.files}, indent=1,
+                                  sort_keys=True), encoding="utf-8")
+        os.replace(tmp, self.path)
+
+    def ours(self, paths) -> list:
+        """Those of ``paths`` that exist and that quadctl wrote, unchanged since."""
+        out = []
+        for p in paths:
+            p = Path(p)
+            if not p.is_file():
+                continue
+            try:
+                key = self._key(p)
+            except ValueError:
+                continue
+            if self.files.get(key) == _digest(p):
+                out.append(p)
+        return out
+
+    def forget(self, *paths) -> None:
+        """Drop files (removed by the caller) from the manifest and save it."""
+        for p in paths:
+            self.files.pop(self._key(p), None)
+        self.record()
+
+
+def check_replaceable(paths, name: str, overwrite: bool = False) -> list:
+    """The existing files among ``paths``, checked before any work: each must be one
+    that quadctl wrote and that is unchanged since (its folder's :class:`Manifest`),
+    unless ``overwrite``.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files that will be replaced.
+
+    Raises
+    ------
+    FileExistsError
+        A file quadctl did not write, or one edited since (the message lists them
+        and names ``name``).
+    IsADirectoryError
+        One of ``paths`` is a folder.
+    """
+    paths = [Path(p) for p in paths]
+    for p in paths:
+        if p.is_dir():
+            raise IsADirectoryError(f"{name}: {p} is a folder, not a file")
+    existing = [p for p in paths if p.exists() or p.is_symlink()]
+    if overwrite or not existing:
+        return existing
+    mine = set()
+    for folder in {p.parent for p in existing}:
+        mine.update(Manifest(folder).ours([p for p in existing if p.parent == folder]))
+    foreign = [p for p in existing if p not in mine]
+    if foreign:
+        raise FileExistsError(
+            f"{name}: {', '.join(str(p) for p in foreign)} exist and were not written by "
+            f"quadctl (or were edited since): move them, choose another folder, or replace "
+            f"them anyway (overwrite=True, --overwrite)")
+    return existing
 
 
 def writable_folder(path, name: str = "out") -> Path:

@@ -58,6 +58,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ._files import Manifest, check_replaceable
 from ._validate import is_real
 from . import _compile
 from .controllers.base import REF_CHANNELS, Controller, RefView
@@ -153,6 +154,8 @@ class GeneratedCode:
         The law's class name.
     function : casadi.Function
         The Function the code computes (:func:`step_function`).
+    replaced : tuple of pathlib.Path
+        The files of an earlier :func:`codegen` that this one replaced.
     """
 
     source: Path
@@ -166,6 +169,7 @@ class GeneratedCode:
     dt: float
     controller: str
     function: ca.Function
+    replaced: tuple = ()
 
     @property
     def files(self) -> tuple:
@@ -281,7 +285,7 @@ CASADI_SYMBOL_EXPORT int {name}_step(const casadi_real *x, const casadi_real *xc
 
 def codegen(controller: Controller, path, *, model=None, name: str | None = None,
             precision: str = "double", gains=None, params=None,
-            dt: float = 1e-3) -> GeneratedCode:
+            dt: float = 1e-3, overwrite: bool = False) -> GeneratedCode:
     """Write the standalone C source and header of a control law.
 
     Parameters
@@ -304,6 +308,12 @@ def codegen(controller: Controller, path, *, model=None, name: str | None = None
         Parameters the law believes; default the model's.
     dt : float
         Sample period of the controller-state update [s].
+    overwrite : bool
+        Replace ``<name>.c`` / ``<name>.h`` even where quadctl did not write
+        them (or they were edited since).  By default only the files of an
+        earlier :func:`codegen` in that folder, unchanged since (its
+        manifest ``.quadctl-manifest.json``), are replaced
+        (:attr:`GeneratedCode.replaced`).
 
     Returns
     -------
@@ -313,6 +323,9 @@ def codegen(controller: Controller, path, *, model=None, name: str | None = None
     ------
     ValueError
         For an unknown precision or a name that is not a C identifier.
+    FileExistsError
+        ``<name>.c`` or ``<name>.h`` exists, quadctl did not write it (or it
+        was edited since) and ``overwrite`` is false: before any work.
 
     Examples
     --------
@@ -324,9 +337,17 @@ def codegen(controller: Controller, path, *, model=None, name: str | None = None
     """
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {list(PRECISIONS)}, got {precision!r}")
+    if not isinstance(overwrite, (bool, np.bool_)):
+        raise TypeError(f"overwrite must be a bool, got {overwrite!r}")
     name = name if name is not None else type(controller).__name__.lower()
-    f = step_function(controller, model, gains=gains, params=params, dt=dt, name=name)
+    if not (isinstance(name, str) and _NAME.match(name)):
+        raise ValueError(f"name must be a C identifier, got {name!r}")
     folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise NotADirectoryError(f"path: {folder} is a file, not a folder")
+    replaced = check_replaceable([folder / f"{name}.c", folder / f"{name}.h"], "codegen",
+                                 overwrite=bool(overwrite))
+    f = step_function(controller, model, gains=gains, params=params, dt=dt, name=name)
     folder.mkdir(parents=True, exist_ok=True)
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": True,
                                          "casadi_real": PRECISIONS[precision]})
@@ -359,6 +380,8 @@ def codegen(controller: Controller, path, *, model=None, name: str | None = None
     src, hdr = folder / f"{name}.c", folder / f"{name}.h"
     src.write_text(c_text)
     hdr.write_text(h_text)
+    Manifest(folder).record(src, hdr)
     return GeneratedCode(source=src, header=hdr, name=name, precision=precision, nx=nx,
                          nxc=nxc, nref=nref, nu=nu, dt=float(dt),
-                         controller=type(controller).__name__, function=f)
+                         controller=type(controller).__name__, function=f,
+                         replaced=tuple(replaced))

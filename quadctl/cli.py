@@ -421,7 +421,7 @@ def _cmd_reproduce(a):
     from .thesis.report import prepare_out, reproduce
 
     try:
-        out = prepare_out(a.out, overwrite=a.overwrite)
+        out = prepare_out(a.out, overwrite=a.overwrite, say=_say)
     except (ValueError, TypeError, OSError) as exc:
         a.parser.error(str(exc))
     study = reproduce(out=out, quick=a.quick, jobs=a.jobs, progress=not a.quiet, seed=a.seed,
@@ -454,9 +454,12 @@ def _cmd_codegen(a):
         from ._files import writable_folder
 
         out = writable_folder(a.out, "--out")
-        code = codegen(ctrl, out, model=model, name=cname, precision=a.precision, dt=a.dt)
+        code = codegen(ctrl, out, model=model, name=cname, precision=a.precision, dt=a.dt,
+                       overwrite=a.overwrite)
     except (ValueError, TypeError, OSError) as exc:
         parser.error(str(exc))
+    if code.replaced:
+        _say(f"quadctl codegen: replaced {', '.join(str(p) for p in code.replaced)}")
     print(f"quadctl codegen: wrote {code.source} and {code.header}: "
           f"int {code.name}_step(x[{code.nx}], xc[{code.nxc}], ref[{code.nref}], "
           f"u[{code.nu}], xc_next[{code.nxc}]), {code.precision} precision, dt = {code.dt:g} s")
@@ -601,6 +604,9 @@ def _parser():
     c.add_argument("--name", default=None,
                    help="prefix of the files and C symbols (default: from the controller)")
     c.add_argument("--out", default="codegen", metavar="DIR", help="output folder")
+    c.add_argument("--overwrite", action="store_true",
+                   help="replace <name>.c / <name>.h even where quadctl did not write them "
+                        "(by default only an earlier codegen's unchanged files are replaced)")
     return p
 
 

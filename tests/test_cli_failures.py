@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -433,30 +434,58 @@ def test_reproduce_out_not_creatable(capsys, monkeypatch):
 
 def test_earlier_report_refused_unless_overwrite_and_runs_never_mix(tmp_path, capsys,
                                                                     monkeypatch):
+    """--overwrite replaces what an earlier run wrote (its manifest) and nothing else: a
+    file of the report's kinds that quadctl did not write there, or edited since, makes
+    the folder refused (before any work), naming it; other files are left alone."""
     out = tmp_path / "r"
-    (out / "tables").mkdir(parents=True)
-    (out / "figures").mkdir()
-    (out / "report.md").write_text("# an earlier run\n")
-    (out / "tables" / "table_5_9.csv").write_text("old")
-    (out / "tables" / "README.txt").write_text("mine too")      # keeps tables/ non-empty
-    (out / "figures" / "old.png").write_bytes(b"old")
-    (out / "notes.txt").write_text("mine")
     called = _toys(monkeypatch)
+    assert main(["reproduce", "--quick", "--quiet", "--out", str(out)]) == 0
+    capsys.readouterr()
+    earlier = sorted(p.relative_to(out) for p in out.rglob("*.csv"))
+    assert earlier and (out / ".quadctl-manifest.json").is_file()
+    (out / "tables" / "README.txt").write_text("mine too")
+    (out / "notes.txt").write_text("mine")
+    called.clear()
     line = _usage_error(capsys, ["reproduce", "--quick", "--out", str(out)])
     assert "earlier report" in line and "--overwrite" in line and called == []
-    assert (out / "report.md").read_text() == "# an earlier run\n"       # untouched
+    # a table of the user's in tables/: refused, named, nothing removed
+    (out / "tables" / "mine.csv").write_text("1,2")
+    line = _usage_error(capsys, ["reproduce", "--quick", "--out", str(out), "--overwrite"])
+    assert "tables/mine.csv" in line and "not write" in line and called == []
+    assert sorted(p.relative_to(out) for p in out.rglob("*.csv")) == sorted(
+        earlier + [Path("tables/mine.csv")])
+    (out / "tables" / "mine.csv").unlink()
+    # one of ours, edited since: refused too
+    edited = out / earlier[0]
+    edited.write_text(edited.read_text() + "\nmy note\n")
+    line = _usage_error(capsys, ["reproduce", "--quick", "--out", str(out), "--overwrite"])
+    assert str(earlier[0]) in line and called == []
+    edited.unlink()
 
     def ctrl_c(config, *, progress=None, **kw):
         raise KeyboardInterrupt
 
     _toys(monkeypatch, smc=ctrl_c)
     assert main(["reproduce", "--quick", "--quiet", "--out", str(out), "--overwrite"]) == 130
+    assert "removed the" in capsys.readouterr().err
     assert (out / "tables" / "pid_table.csv").exists()
-    assert not (out / "tables" / "table_5_9.csv").exists()     # no old table next to the new
-    assert not (out / "figures").exists() or not list((out / "figures").glob("old.png"))
     assert (out / "notes.txt").read_text() == "mine"           # not ours: left alone
     assert (out / "tables" / "README.txt").read_text() == "mine too"
     assert "INTERRUPTED" in (out / "report.md").read_text().splitlines()[0]
+
+
+def test_an_earlier_report_without_a_manifest_is_not_removed(tmp_path):
+    """Files that no manifest lists (a report written by hand, or by a quadctl without
+    manifests) are never deleted by overwrite."""
+    from quadctl.thesis.report import prepare_out
+
+    out = tmp_path / "r"
+    (out / "tables").mkdir(parents=True)
+    (out / "report.md").write_text("# an earlier run\n")
+    (out / "tables" / "table_5_9.csv").write_text("old")
+    with pytest.raises(FileExistsError, match="table_5_9.csv"):
+        prepare_out(out, overwrite=True)
+    assert (out / "tables" / "table_5_9.csv").read_text() == "old"
 
 
 def test_empty_report_folders_are_not_an_earlier_report(tmp_path, monkeypatch):
@@ -467,3 +496,14 @@ def test_empty_report_folders_are_not_an_earlier_report(tmp_path, monkeypatch):
     assert prepare_out(tmp_path) == tmp_path
     with pytest.raises(TypeError, match="overwrite"):
         prepare_out(tmp_path, overwrite="yes")
+
+
+def test_cli_codegen_keeps_a_users_file(tmp_path, capsys):
+    (tmp_path / "pid_apso.c").write_text("/* mine */")
+    line = _usage_error(capsys, ["codegen", "--out", str(tmp_path), "--name", "pid_apso"])
+    assert "pid_apso.c" in line and "--overwrite" in line
+    assert (tmp_path / "pid_apso.c").read_text() == "/* mine */"
+    assert main(["codegen", "--out", str(tmp_path), "--name", "pid_apso", "--overwrite"]) == 0
+    capsys.readouterr()
+    assert main(["codegen", "--out", str(tmp_path), "--name", "pid_apso"]) == 0
+    assert "replaced" in capsys.readouterr().err

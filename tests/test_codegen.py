@@ -152,3 +152,25 @@ def test_step_function_builds_in_gains_and_parameters():
 def test_bad_arguments(kw, err, tmp_path):
     with pytest.raises(err):
         codegen(qc.PID(), tmp_path, **kw)
+
+
+def test_codegen_replaces_only_its_own_unedited_files(tmp_path):
+    """A second codegen into the folder replaces the first one's files (and says so);
+    a user's pid.c, or one edited since, is refused before any work unless overwrite."""
+    import quadctl as qc
+
+    first = qc.codegen(qc.PID(), tmp_path, name="pid")
+    assert first.replaced == ()
+    again = qc.codegen(qc.PID(), tmp_path, name="pid")
+    assert set(again.replaced) == {tmp_path / "pid.c", tmp_path / "pid.h"}
+    edited = (tmp_path / "pid.c").read_text() + "\n/* my change */\n"
+    (tmp_path / "pid.c").write_text(edited)
+    with pytest.raises(FileExistsError, match="pid.c"):
+        qc.codegen(qc.PID(), tmp_path, name="pid")
+    assert (tmp_path / "pid.c").read_text() == edited          # untouched
+    (tmp_path / "user.h").write_text("/* mine */")
+    with pytest.raises(FileExistsError, match="user.h"):
+        qc.codegen(qc.PID(), tmp_path, name="user")
+    forced = qc.codegen(qc.PID(), tmp_path, name="pid", overwrite=True)
+    assert tmp_path / "pid.c" in forced.replaced
+    assert "my change" not in (tmp_path / "pid.c").read_text()

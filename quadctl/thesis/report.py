@@ -44,7 +44,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .._files import writable_folder
+from .._files import MANIFEST, Manifest, writable_folder
 from .._progress import Progress
 from .findings import summary_table, thesis_claims
 from .published import TABLES
@@ -204,10 +204,12 @@ def write_section(section: Section, out) -> dict:
         Figure name -> path of its PNG.
     """
     out = Path(out)
+    manifest = Manifest(out)
     if section.tables:
         (out / "tables").mkdir(parents=True, exist_ok=True)
     for name, table in section.tables.items():
         table.to_csv(out / "tables" / f"{slug(name)}.csv")
+        manifest.record(out / "tables" / f"{slug(name)}.csv")
     paths = {}
     if section.figures:
         import matplotlib.pyplot as plt  # only to release pyplot-managed figures
@@ -217,6 +219,7 @@ def write_section(section: Section, out) -> dict:
             path = out / "figures" / f"{slug(name)}.png"
             fig.savefig(path, dpi=110)
             plt.close(fig)
+            manifest.record(path)
             paths[name] = path
     return paths
 
@@ -428,6 +431,7 @@ def write_report(study: Study) -> Path:
     text = render_markdown(study.sections, title=title, preamble=_preamble(study))
     (out / "report.md").write_text(text, encoding="utf-8")
     (out / "report.html").write_text(render_html(text, out, title=title), encoding="utf-8")
+    Manifest(out).record(out / "report.md", out / "report.html")
     return out / "report.md"
 
 
@@ -444,20 +448,26 @@ def _earlier_report(out: Path) -> list:
     return found
 
 
-def prepare_out(out, *, overwrite: bool = False) -> Path:
+def prepare_out(out, *, overwrite: bool = False, say=None) -> Path:
     """Check the report folder before any work; with ``overwrite``, clear an earlier report.
 
     The folder is created if needed and must be writable.  If it holds an
     earlier report (any of :data:`REPORT_FILES`; an empty ``tables`` or
     ``figures`` folder does not count), it is refused unless
-    ``overwrite=True``; then the earlier ``report.md``, ``report.html``,
-    ``tables/*.csv`` and ``figures/*.png`` are removed (other files are left
-    alone), so the new run's files never stand next to the old run's.
+    ``overwrite=True``; then the files of the earlier run (``report.md``,
+    ``report.html``, ``tables/*.csv``, ``figures/*.png`` as the folder's
+    manifest ``.quadctl-manifest.json`` lists them, unchanged since) are
+    removed, so the new run's files never stand next to the old run's.  A
+    file of those kinds that quadctl did not write there, or that was
+    edited since, is never removed: the folder is refused, naming it.
+    Other files are left alone.
 
     Parameters
     ----------
     out : str or pathlib.Path
     overwrite : bool
+    say : callable, optional
+        Told what was removed (one line).
 
     Returns
     -------
@@ -495,15 +505,30 @@ def prepare_out(out, *, overwrite: bool = False) -> Path:
                               "choose another folder or overwrite it (--overwrite), which "
                               "removes the earlier report first")
     if found:
-        for name in ("report.md", "report.html"):
-            if (out / name).is_file() or (out / name).is_symlink():
-                (out / name).unlink()
+        files = [out / n for n in ("report.md", "report.html")
+                 if (out / n).is_file() or (out / n).is_symlink()]
         for sub, pattern in (("tables", "*.csv"), ("figures", "*.png")):
             if (out / sub).is_dir():
-                for f in (out / sub).glob(pattern):
-                    f.unlink()
-                if not any((out / sub).iterdir()):
-                    (out / sub).rmdir()
+                files += sorted((out / sub).glob(pattern))
+        manifest = Manifest(out)
+        mine = set(manifest.ours(files))
+        foreign = [f for f in files if f not in mine]
+        if foreign:
+            shown = ", ".join(str(f.relative_to(out)) for f in foreign[:8])
+            more = f" and {len(foreign) - 8} more" if len(foreign) > 8 else ""
+            raise FileExistsError(
+                f"out: {out} holds files that an earlier quadctl run did not write there, or "
+                f"that were edited since ({shown}{more}; its manifest {MANIFEST} lists what "
+                f"quadctl wrote): --overwrite replaces only quadctl's own files, so move "
+                f"those or choose another folder")
+        for f in files:
+            f.unlink()
+        manifest.forget(*files)
+        for sub in ("tables", "figures"):
+            if (out / sub).is_dir() and not any((out / sub).iterdir()):
+                (out / sub).rmdir()
+        if say is not None and files:
+            say(f"--overwrite: removed the {len(files)} files of the earlier report in {out}")
     return out
 
 
