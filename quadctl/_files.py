@@ -26,10 +26,32 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["writable_folder", "Manifest", "MANIFEST", "check_replaceable"]
+__all__ = ["writable_folder", "writable_file", "Manifest", "MANIFEST", "check_replaceable"]
 
 MANIFEST = ".quadctl-manifest.json"
 """The name of a folder's manifest of the files quadctl wrote there."""
+
+
+def writable_file(path, name: str) -> Path:
+    """Check, before any work, that a file can be written at ``path``: not a folder,
+    in a folder that exists (or can be created) and is writable.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     writable_file(d, "--save")                    # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    IsADirectoryError: --save: ... is a folder, not a file
+    """
+    if not isinstance(path, (str, os.PathLike)) or (isinstance(path, str) and not path.strip()):
+        raise TypeError(f"{name} must be a file path, got {path!r}")
+    p = Path(path).expanduser()
+    if p.is_dir():
+        raise IsADirectoryError(f"{name}: {p} is a folder, not a file")
+    writable_folder(p.parent if str(p.parent) else ".", name)
+    return p
 
 
 def _digest(path: Path) -> str:

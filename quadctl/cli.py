@@ -308,9 +308,9 @@ def _cmd_simulate(a):
 
             out = writable_folder(a.out, "--out")
         if a.plot is not None:
-            from ._files import writable_folder
+            from ._files import writable_file
 
-            writable_folder(a.plot.parent if str(a.plot.parent) else ".", "--plot")
+            writable_file(a.plot, "--plot")
     except (ValueError, TypeError, OSError) as exc:
         parser.error(str(exc))
     if file_data is not None:
@@ -390,9 +390,9 @@ def _cmd_tune(a):
         scenario = _scenario(a)
         model = _model(a.controller, a.actuators == "ideal")
         if a.save is not None:
-            from ._files import writable_folder
+            from ._files import writable_file
 
-            writable_folder(a.save.parent if str(a.save.parent) else ".", "--save")
+            writable_file(a.save, "--save")
     except (ValueError, TypeError, OSError) as exc:
         parser.error(str(exc))
     try:

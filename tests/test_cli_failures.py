@@ -507,3 +507,14 @@ def test_cli_codegen_keeps_a_users_file(tmp_path, capsys):
     capsys.readouterr()
     assert main(["codegen", "--out", str(tmp_path), "--name", "pid_apso"]) == 0
     assert "replaced" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [
+    ["tune", "--gain", "roll_kp=1:10", "--maxiter", "1", "--popsize", "2", "--save", "{dir}"],
+    ["simulate", "--plot", "{dir}/x.png"],
+])
+def test_an_output_file_that_is_a_folder_is_refused_before_any_work(tmp_path, capsys, argv):
+    (tmp_path / "x.png").mkdir()
+    argv = [a.replace("{dir}", str(tmp_path)) for a in argv]
+    line = _usage_error(capsys, argv)
+    assert "is a folder, not a file" in line
