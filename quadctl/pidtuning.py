@@ -49,6 +49,7 @@ from . import channels as _chan
 from .controllers.pid import PID, PIDGains
 from .costs import get_cost
 from .model import QuadrotorModel
+from .optimize._common import STATUS_INTERRUPTED as _STATUS_INTERRUPTED
 from .scenarios import Scenario
 from .simulation import simulate, simulate_batch
 from .tables import Table
@@ -152,6 +153,14 @@ class PIDTuneResult:
         0.1 % of the log-scale width), as :attr:`quadctl.TuningResult.on_bounds`;
         the table's notes list them (an integral gain on its lower bound
         means the specs did not need integral action).
+    interrupted : bool
+        The search was stopped by Ctrl-C (``KeyboardInterrupt``): the gains
+        are the best found before, not the result of the full search; repr,
+        table and :attr:`met` say so.
+    feasible : bool
+        Some candidate was acceptable (a finite objective and gains valid
+        for the integrator).  ``False``: every candidate was rejected, the
+        gains returned are not a tuning result, and :attr:`met` is false.
     """
 
     pid: PID
@@ -169,6 +178,8 @@ class PIDTuneResult:
     scenario: Scenario = None
     space: GainSpace = field(default=None)
     on_bounds: tuple = ()
+    interrupted: bool = False
+    feasible: bool = True
 
     @property
     def gains(self) -> PIDGains:
@@ -177,8 +188,26 @@ class PIDTuneResult:
 
     @property
     def met(self) -> bool:
-        """Whether every spec is met."""
-        return all(s.met for s in self.specs)
+        """Whether every spec is met, by a feasible candidate whose recovery did not
+        diverge, in a search that ran to its end."""
+        return (all(s.met for s in self.specs) and self.feasible and not self.interrupted
+                and not getattr(self.response, "diverged", False))
+
+    def _verdict(self, short: bool = False) -> str:
+        head = ""
+        if self.interrupted:
+            head = "INTERRUPTED (best so far): "
+        if not self.feasible:
+            return head + ("no feasible candidate: every candidate was rejected (a "
+                           "diverging recovery, a non-finite objective or gains outside the "
+                           "integrator's stability region): widen or move the bounds")
+        if getattr(self.response, "diverged", False):
+            return head + f"the recovery diverged at t = {self.response.t_diverged:.3g} s"
+        if all(s.met for s in self.specs):
+            return head + "all specs met"
+        if short:
+            return head + f"{len(self.missed)} spec(s) missed"
+        return head + "MISSED: " + "; ".join(s.describe() for s in self.missed)
 
     @property
     def missed(self) -> tuple:
@@ -200,7 +229,7 @@ class PIDTuneResult:
                          "met" if s.met else f"MISSED by {s.miss:.3g}"])
         g = ", ".join(f"{n}={getattr(self.gains, n):.4g}" for n in self.space.names)
         notes = [f"gains: {g}"]
-        verdict = "all specs met" if self.met else f"{len(self.missed)} spec(s) missed"
+        verdict = self._verdict(short=True)
         if self.on_bounds:
             notes.append("on a bound of the search: " + ", ".join(
                 f"{n} ({w})" for n, w in self.on_bounds))
@@ -214,10 +243,8 @@ class PIDTuneResult:
                      caption=f"pidtune ({self.method}): {verdict}", notes=notes)
 
     def __repr__(self):
-        head = "all specs met" if self.met else "MISSED: " + "; ".join(
-            s.describe() for s in self.missed)
         g = ", ".join(f"{n}={getattr(self.gains, n):.4g}" for n in self.space.names)
-        return f"<PIDTuneResult {'/'.join(self.channels)}: {head}; {g}>"
+        return f"<PIDTuneResult {'/'.join(self.channels)}: {self._verdict()}; {g}>"
 
     def _repr_html_(self):
         return self.table().to_html()
@@ -339,7 +366,9 @@ def pidtune(model=None, channels="roll", *, phase_margin=None, crossover=None,
     workers : int, optional
         Threads for the batch simulations.
     **options
-        Passed to the optimizer.
+        Passed to the optimizer (``callback`` included: a Ctrl-C, or a
+        callback that raises ``KeyboardInterrupt``, ends the search with
+        :attr:`PIDTuneResult.interrupted` set and the best gains so far).
 
     Returns
     -------
@@ -479,6 +508,8 @@ def pidtune(model=None, channels="roll", *, phase_margin=None, crossover=None,
                     ach.setdefault(("all", "omega_max"), np.full(B, np.nan))[b] = v
         return obj, viol, ach
 
+    best = {"f": math.inf, "x": None}   # the best acceptable candidate seen
+
     def fitness(X):
         X = np.atleast_2d(X)
         G = np.tile(base, (X.shape[0], 1))
@@ -489,13 +520,37 @@ def pidtune(model=None, channels="roll", *, phase_margin=None, crossover=None,
         rho = check(G)
         f = np.where(viol > 0, _BIG * (1.0 + viol), obj)
         f[~(rho <= RK4_SAFETY) | ~np.isfinite(obj)] = np.inf
+        i = int(np.argmin(f))
+        if f[i] < best["f"]:
+            best["f"], best["x"] = float(f[i]), np.array(X[i], dtype=float)
         return f
 
     t0 = time.perf_counter()
-    res = opt(fitness, space.optimizer_bounds(), popsize=popsize, maxiter=maxiter, rng=rng,
-              callback=None, vectorized=True, **options)
+    interrupted, res = False, None
+    callback = options.pop("callback", None)
+    try:
+        res = opt(fitness, space.optimizer_bounds(), popsize=popsize, maxiter=maxiter, rng=rng,
+                  callback=callback, vectorized=True, **options)
+    except KeyboardInterrupt:  # an optimizer that does not catch it itself
+        interrupted = True
     wall = time.perf_counter() - t0
-    x = np.asarray(res.x, dtype=float)
+    interrupted = interrupted or getattr(res, "status", None) == _STATUS_INTERRUPTED
+    feasible = best["x"] is not None
+    if interrupted:
+        if not feasible:
+            raise KeyboardInterrupt(f"pidtune ({mname}) was interrupted before any candidate "
+                                    f"was acceptable ({n_sims[0]} simulations done): no gains "
+                                    "to return")
+        warnings.warn(f"pidtune ({mname}) was interrupted (Ctrl-C) after {n_sims[0]} "
+                      "simulations: returning the best gains so far; PIDTuneResult.interrupted "
+                      "is True", RuntimeWarning, stacklevel=2)
+        if res is None:
+            from scipy.optimize import OptimizeResult
+
+            res = OptimizeResult(x=best["x"].copy(), fun=best["f"], success=False,
+                                 status=_STATUS_INTERRUPTED, message="interrupted",
+                                 nfev=n_sims[0])
+    x = np.asarray(best["x"] if feasible else res.x, dtype=float)
     gvec = base.copy()
     gvec[cols] = space.to_gains(x[None, :])[0]
     gains = PIDGains.from_vector(gvec)
@@ -544,10 +599,10 @@ def pidtune(model=None, channels="roll", *, phase_margin=None, crossover=None,
         integrator={"check": "reject", "rho": rho, "h_lambda": hl,
                     "valid": bool(rho <= RK4_SAFETY)},
         optimizer_result=res, method=mname, wall_time=wall, n_simulations=n_sims[0],
-        scenario=scenario, space=space, on_bounds=on_bounds)
-    if not out.met:
-        warnings.warn("pidtune: " + "; ".join(s.describe() for s in out.missed),
-                      RuntimeWarning, stacklevel=2)
+        scenario=scenario, space=space, on_bounds=on_bounds, interrupted=interrupted,
+        feasible=feasible)
+    if not out.met and not interrupted:
+        warnings.warn(f"pidtune: {out._verdict()}", RuntimeWarning, stacklevel=2)
     return out
 
 

@@ -110,3 +110,31 @@ def test_bad_arguments():
         pidtune(MODEL, "roll", overshoot=5, bounds={"kx": (1, 2)})
     with pytest.raises(TypeError, match="model"):
         pidtune("quad", "roll", overshoot=5)
+
+
+def test_an_interrupted_pidtune_says_so():
+    """Ctrl-C at the third iteration: the best gains so far, flagged in the result, its
+    repr and table, with a warning; never "all specs met"."""
+    calls = {"n": 0}
+
+    def stop_at_3(intermediate_result):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+
+    with pytest.warns(RuntimeWarning, match="interrupted"):
+        res = pidtune(MODEL, "roll", phase_margin=60, overshoot=5, popsize=6, maxiter=200,
+                      rng=0, callback=stop_at_3)
+    assert res.interrupted and not res.met
+    assert "INTERRUPTED" in repr(res) and "INTERRUPTED" in res.table().caption
+    assert res.optimizer_result.nit < 200
+
+
+def test_a_pidtune_whose_every_candidate_is_rejected_is_not_a_result():
+    """Derivative gains from 1e4 to 1e5: every recovery diverges, no candidate is
+    acceptable; the result says so and meets nothing, whatever its margins."""
+    with pytest.warns(RuntimeWarning, match="no feasible candidate"):
+        res = pidtune(MODEL, "roll", phase_margin=60, bounds={"kd": (1e4, 1e5)}, popsize=4,
+                      maxiter=2, rng=0)
+    assert not res.feasible and not res.met
+    assert "no feasible candidate" in repr(res)
