@@ -399,9 +399,8 @@ def _cmd_tune(a):
         res = tune(ctrl, space, scenario, cost=cost, method=a.method, popsize=a.popsize,
                    maxiter=a.maxiter, rng=a.seed, progress=not a.quiet, model=model,
                    workers=a.jobs)
-    except KeyboardInterrupt:
-        _say("quadctl tune: interrupted (Ctrl-C) before any candidate had a finite cost: "
-             "no gains to show")
+    except KeyboardInterrupt as exc:  # tune returns what it found; this is before that
+        _say(f"quadctl tune: {str(exc) or 'interrupted (Ctrl-C)'}")
         return 130
     print(repr(res))
     print(res.table())

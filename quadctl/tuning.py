@@ -824,14 +824,23 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
     validation = {}
     if validate and not r0.diverged and not interrupted:
         fine = scenarios[0].replace(dt=scenarios[0].dt / 4)
-        c_fine = float(evaluate_cost(model, tuned, fine, cost=cost, backend="vm").cost[0])
-        rel = abs(c_fine - r0.cost) / max(abs(c_fine), 1e-300)
-        validation = {"cost": r0.cost, "cost_fine": c_fine, "dt_fine": fine.dt, "rel_diff": rel}
-        if not rel <= float(validate):
-            warnings.warn(f"tune: the best gains' cost is {r0.cost:.6g} at dt = {scenarios[0].dt:g} "
-                          f"but {c_fine:.6g} at dt/4 ({100 * rel:.2g} % apart): the step is too "
-                          "coarse for these gains; narrow the bounds of the fast (derivative) "
-                          "gains or use a smaller dt", RuntimeWarning, stacklevel=2)
+        try:
+            c_fine = float(evaluate_cost(model, tuned, fine, cost=cost, backend="vm").cost[0])
+        except KeyboardInterrupt:   # the search is complete: keep its result, unvalidated
+            interrupted = True
+            warnings.warn(f"tune ({mname}) was interrupted (Ctrl-C) while validating the best "
+                          "gains at dt/4: the search finished, the validation did not; "
+                          "TuningResult.interrupted is True", RuntimeWarning, stacklevel=2)
+        else:
+            rel = abs(c_fine - r0.cost) / max(abs(c_fine), 1e-300)
+            validation = {"cost": r0.cost, "cost_fine": c_fine, "dt_fine": fine.dt,
+                          "rel_diff": rel}
+            if not rel <= float(validate):
+                warnings.warn(f"tune: the best gains' cost is {r0.cost:.6g} at dt = "
+                              f"{scenarios[0].dt:g} but {c_fine:.6g} at dt/4 ({100 * rel:.2g} % "
+                              "apart): the step is too coarse for these gains; narrow the "
+                              "bounds of the fast (derivative) gains or use a smaller dt",
+                              RuntimeWarning, stacklevel=2)
     return TuningResult(gains=gains, controller=tuned, cost=fun, optimizer_result=res,
                         stepinfo=info, space=space, method=mname, wall_time=wall,
                         n_simulations=n_sims[0], scenarios=tuple(scenarios),

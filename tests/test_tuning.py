@@ -387,3 +387,35 @@ def test_the_rk4_radius_table_is_the_grid_search_it_replaces():
         assert rad[i] == r[max(first - 1, 0)], (i, th[i])
     # on the negative real axis, RK4's region reaches -2.785 (the real root of R(z) = -1)
     assert abs(rad[-1] - 2.785) < 1e-3
+
+
+def test_ctrl_c_during_the_validation_keeps_the_search_result(monkeypatch):
+    """A KeyboardInterrupt after the search (while the best gains are re-simulated at
+    dt/4) returns the search's gains, marked interrupted, instead of losing them."""
+    import quadctl.tuning as T
+
+    real = T.evaluate_cost
+
+    def stop_on_the_vm(*a, **kw):
+        if kw.get("backend") == "vm":
+            raise KeyboardInterrupt
+        return real(*a, **kw)
+
+    monkeypatch.setattr(T, "evaluate_cost", stop_on_the_vm)
+    with pytest.warns(RuntimeWarning, match="while validating"):
+        res = qc.tune(qc.PID(loop_output="wrench"), {"roll_kp": (1, 20)},
+                      qc.Scenario.tilt(15, t_final=1.0), method="pso", model=MODEL, popsize=4,
+                      maxiter=2, rng=0)
+    assert res.interrupted and res.validation == {} and np.isfinite(res.cost)
+
+
+def test_cli_tune_interrupted_says_what_tune_said(monkeypatch, capsys):
+    import quadctl.tuning as T
+    from quadctl.cli import main
+
+    def interrupted(*a, **kw):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(T, "tune", interrupted)
+    assert main(["tune", "--gain", "roll_kp=1:10", "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted (Ctrl-C)" in err and "finite cost" not in err
