@@ -250,3 +250,24 @@ def test_robust_objective_reduces_the_per_sample_costs_of_each_candidate():
         rel=1e-12)
     with pytest.raises(ValueError, match="objective"):
         robust_objective(sample, space, objective="median")
+
+
+def test_an_interrupted_robust_tuning_says_so():
+    """Ctrl-C (a callback raising KeyboardInterrupt) at the second iteration: the best
+    gains so far, flagged in the result and its repr, with a warning."""
+    from quadctl.campaigns import robust_tune
+
+    sample = montecarlo(MODEL, PID, qc.Scenario.tilt(15, t_final=0.5), n=3, rng=0, workers=1,
+                        params={"mass": Uniform(0.55, 0.65)}, metrics=(), rotor=False)
+    calls = {"n": 0}
+
+    def stop(intermediate_result):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+
+    with pytest.warns(RuntimeWarning, match="interrupted"):
+        t = robust_tune(sample, {"altitude_kp": (50, 150)}, popsize=4, maxiter=50, rng=0,
+                        workers=1, callback=stop)
+    assert t.interrupted and t.feasible and "INTERRUPTED" in repr(t)
+    assert t.result.nit < 50

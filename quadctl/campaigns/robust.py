@@ -13,12 +13,14 @@ case (``"max"``) or a percentile (a number ``q`` in (0, 100)).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from .._validate import is_real
 from ..optimize import apso, differential_evolution, pso
+from ..optimize._common import STATUS_INTERRUPTED
 from ..simulation import closed_loop
 from . import _engine
 from .monte_carlo import MonteCarloResult
@@ -144,6 +146,12 @@ class RobustTuning:
     objective : str, float or callable
     result : OptimizeResult
         The optimizer's result (history included).
+    interrupted : bool
+        The search was stopped by Ctrl-C: :attr:`gains` are the best found
+        before, not the result of the full search (the repr says so).
+    feasible : bool
+        Some candidate had a finite objective; ``False``: every one diverged
+        on some sample, and :attr:`gains` are not a tuning result.
     """
 
     gains: object
@@ -153,10 +161,14 @@ class RobustTuning:
     initial_costs: np.ndarray
     objective: object
     result: object
+    interrupted: bool = False
+    feasible: bool = True
 
     def __repr__(self):
-        return (f"<RobustTuning objective {self.objective!r}: {self.initial_value:.4g} -> "
-                f"{self.value:.4g} over {len(self.costs)} samples>")
+        what = "INTERRUPTED (best so far), " if self.interrupted else ""
+        what += "no feasible candidate, " if not self.feasible else ""
+        return (f"<RobustTuning {what}objective {self.objective!r}: {self.initial_value:.4g} "
+                f"-> {self.value:.4g} over {len(self.costs)} samples>")
 
 
 def robust_tune(sample: MonteCarloResult, space, *, objective="mean", method="apso",
@@ -208,12 +220,28 @@ def robust_tune(sample: MonteCarloResult, space, *, objective="mean", method="ap
     controller = sample._context["controller"]
     x_init = space.from_gains([[getattr(controller.gains, n) for n in space.names]])
     init_costs = f.costs(x_init)[0]
-    res = opt(f, space.optimizer_bounds(), popsize=popsize, maxiter=maxiter, rng=rng,
-              vectorized=True, **options)
+    try:
+        res = opt(f, space.optimizer_bounds(), popsize=popsize, maxiter=maxiter, rng=rng,
+                  vectorized=True, **options)
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt("robust_tune was interrupted (Ctrl-C) inside an optimizer "
+                                "that does not return what it found: no gains to return") \
+            from None
+    interrupted = getattr(res, "status", None) == STATUS_INTERRUPTED
+    feasible = bool(np.isfinite(getattr(res, "fun", np.inf)))
+    if interrupted:
+        warnings.warn(f"robust_tune was interrupted (Ctrl-C) after {getattr(res, 'nit', 0)} "
+                      "iterations: returning the best gains so far; RobustTuning.interrupted "
+                      "is True", RuntimeWarning, stacklevel=2)
+    elif not feasible:
+        warnings.warn("robust_tune: no candidate had a finite objective (each diverged on "
+                      "some sample): the returned gains are not a tuning result",
+                      RuntimeWarning, stacklevel=2)
     g = space.to_gains(np.atleast_2d(res.x))[0]
     gains = controller.gains.replace(**{n: float(v) for n, v in zip(space.names, g)})
     best_costs = f.costs(np.atleast_2d(res.x))[0]
     red = _reducer(objective)
     return RobustTuning(gains=gains, value=float(red(best_costs[None, :])[0]), costs=best_costs,
                         initial_value=float(red(init_costs[None, :])[0]),
-                        initial_costs=init_costs, objective=objective, result=res)
+                        initial_costs=init_costs, objective=objective, result=res,
+                        interrupted=interrupted, feasible=feasible)
