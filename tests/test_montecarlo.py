@@ -271,3 +271,29 @@ def test_an_interrupted_robust_tuning_says_so():
                         workers=1, callback=stop)
     assert t.interrupted and t.feasible and "INTERRUPTED" in repr(t)
     assert t.result.nit < 50
+
+
+def _half_map(fn, items):
+    items = list(items)
+    return list(map(fn, items[: len(items) // 2]))
+
+
+def _reversed_map(fn, items):
+    return list(map(fn, list(items)))[::-1]
+
+
+def test_a_map_that_drops_chunks_is_refused():
+    """workers= a map returning fewer results than chunks: an error naming the count, not
+    a result whose arrays are shorter than its sample count."""
+    with pytest.raises(RuntimeError, match="returned 1 results for 2 tasks"):
+        montecarlo(MODEL, PID, qc.Scenario.tilt(15, t_final=0.2), n=8, rng=0, chunk_size=4,
+                   workers=_half_map, params={"mass": Uniform(0.55, 0.65)})
+
+
+def test_a_map_that_reorders_chunks_gives_each_sample_its_own_cost():
+    kw = dict(n=8, rng=0, chunk_size=2, params={"mass": Uniform(0.55, 0.65)})
+    sc = qc.Scenario.tilt(15, t_final=0.5)
+    base = montecarlo(MODEL, PID, sc, workers=1, **kw)
+    shuffled = montecarlo(MODEL, PID, sc, workers=_reversed_map, **kw)
+    np.testing.assert_array_equal(shuffled.cost, base.cost)
+    np.testing.assert_array_equal(shuffled.samples["mass"], base.samples["mass"])

@@ -94,8 +94,30 @@ def local_threads(workers) -> int | None:
 
 
 def _star(args):
-    fn, rest = args[0], args[1:]
-    return fn(*rest)
+    i, fn, rest = args[0], args[1], args[2:]
+    return i, fn(*rest)
+
+
+def _in_order(pairs, n: int, workers) -> list:
+    """The results of ``(index, result)`` pairs in task order; every task exactly once."""
+    try:
+        pairs = list(pairs)
+        got = [int(i) for i, _ in pairs]
+    except (TypeError, ValueError):
+        raise RuntimeError(f"workers ({type(workers).__name__}) returned something other than "
+                           f"the tasks' results (each an (index, result) pair)") from None
+    if sorted(got) != list(range(n)):
+        missing = sorted(set(range(n)) - set(got))
+        extra = sorted(i for i in set(got) if got.count(i) > 1 or not 0 <= i < n)
+        raise RuntimeError(
+            f"workers ({type(workers).__name__}) returned {len(got)} results for {n} tasks"
+            + (f"; missing tasks {missing[:10]}" if missing else "")
+            + (f"; tasks returned twice or unknown {extra[:10]}" if extra else "")
+            + ": a map must return one result per task")
+    out = [None] * n
+    for i, r in pairs:
+        out[int(i)] = r
+    return out
 
 
 def run_tasks(fn, tasks: list, workers=None) -> list:
@@ -114,14 +136,21 @@ def run_tasks(fn, tasks: list, workers=None) -> list:
     Returns
     -------
     list
+
+    Raises
+    ------
+    RuntimeError
+        ``workers`` returned another number of results than tasks, or a
+        task's result twice (each result carries its task's index, so a
+        map that returns them out of order is put back in order).
     """
     threads = local_threads(workers)
     if threads is not None:
         return [fn(*t) for t in tasks]
+    packed = [(i, fn, *t) for i, t in enumerate(tasks)]
     if is_distributed(workers):
-        futures = [workers.submit(fn, *t) for t in tasks]
-        return list(workers.gather(futures))
-    packed = [(fn, *t) for t in tasks]
+        futures = [workers.submit(_star, p) for p in packed]
+        return _in_order(workers.gather(futures), len(tasks), workers)
     if hasattr(workers, "map"):
-        return list(workers.map(_star, packed))
-    return list(workers(_star, packed))
+        return _in_order(workers.map(_star, packed), len(tasks), workers)
+    return _in_order(workers(_star, packed), len(tasks), workers)
