@@ -649,6 +649,11 @@ class Trajectory:
         if not isinstance(P, QuadrotorParams):
             raise TypeError(f"params must be a QuadrotorParams or None, got {type(P).__name__}")
         tilt_max = _num("tilt_max", tilt_max)
+        if not 0 < tilt_max < math.pi / 2:
+            raise ValueError(f"tilt_max must be in (0, pi/2) rad, got {tilt_max!r}")
+        if not is_int(samples_per_second) or samples_per_second < 1:
+            raise ValueError(f"samples_per_second must be a positive int, got "
+                             f"{samples_per_second!r}")
         checks = []
         limit = 4 * P.Kf * P.omega_max**2 if math.isfinite(P.omega_max) else math.inf
         drag = np.array([P.kt_x, P.kt_y, P.kt_z])

@@ -297,3 +297,28 @@ def test_a_map_that_reorders_chunks_gives_each_sample_its_own_cost():
     shuffled = montecarlo(MODEL, PID, sc, workers=_reversed_map, **kw)
     np.testing.assert_array_equal(shuffled.cost, base.cost)
     np.testing.assert_array_equal(shuffled.samples["mass"], base.samples["mass"])
+
+
+def test_every_drawn_airframe_passes_the_checks_across_fields():
+    """omega_min drawn above omega_max in some samples: refused before any run, naming a
+    sample and its draws, as QuadrotorParams refuses the combination."""
+    limits = MODEL.params.omega_max
+    with pytest.raises(ValueError, match=r"sample \d+ \(omega_min=.*omega_max"):
+        montecarlo(MODEL, PID, SHORT, n=20, rng=0, workers=1,
+                   params={"omega_min": Uniform(0.5 * limits, 1.5 * limits)})
+
+
+def test_two_laws_with_the_same_printed_label_are_refused():
+    from quadctl.campaigns import region_of_attraction
+
+    with pytest.raises(ValueError, match="both '1'"):
+        region_of_attraction({1: PID, "1": PID}, roll=[0.0], pitch=[0.0])
+
+
+@pytest.mark.parametrize("kw, match", [({"samples_per_second": 0}, "samples_per_second"),
+                                       ({"samples_per_second": 2.5}, "samples_per_second"),
+                                       ({"tilt_max": 0.0}, "tilt_max"),
+                                       ({"tilt_max": 2.0}, "tilt_max")])
+def test_feasibility_checks_its_arguments(kw, match):
+    with pytest.raises(ValueError, match=match):
+        qc.figure_eight().feasibility(**kw)

@@ -606,10 +606,14 @@ def _inputs(model, controller, scenario, cl, cost, n, rng, params, x0, disturban
         v = _draw(spec, rng, n, getattr(base, k), f"params[{k!r}]")
         P[:, PARAM_NAMES.index(k)] = v
         samples[k] = v
-    for k in pspec:  # each drawn value in range (QuadrotorParams' own checks)
-        j = PARAM_NAMES.index(k)
-        for v in (P[:, j].min(), P[:, j].max()):
-            base.replace(**{k: float(v)})
+    if len(pspec) > 0:  # each sample an airframe (QuadrotorParams' checks, across fields too)
+        for b in range(n):
+            try:
+                QuadrotorParams.from_vector(P[b])
+            except ValueError as exc:
+                drawn = ", ".join(f"{k}={P[b, PARAM_NAMES.index(k)]:.6g}" for k in pspec)
+                raise ValueError(f"params: sample {b} ({drawn}) is not an airframe: {exc}") \
+                    from None
     xspec = _mapping(x0, "x0")
     x_nom = scenario.initial_state()
     X0 = np.tile(x_nom, (n, 1))

@@ -288,7 +288,13 @@ def region_of_attraction(laws, roll=None, pitch=None, *, others=None, scenario=N
     """
     if not isinstance(laws, Mapping) or not laws:
         raise TypeError("laws must be a non-empty mapping label -> law")
-    entries = {str(k): _law(k, v) for k, v in laws.items()}
+    entries = {}
+    for k, v in laws.items():
+        if str(k) in entries:
+            first = next(j for j in laws if str(j) == str(k))
+            raise ValueError(f"laws: the labels {first!r} and {k!r} are both {str(k)!r} in the "
+                             f"results; give every law its own label")
+        entries[str(k)] = _law(k, v)
     roll = _angles(np.arange(0.0, 86.0, 5.0) if roll is None else roll, "roll")
     pitch = roll.copy() if pitch is None else _angles(pitch, "pitch")
     template = default_template() if scenario is None else scenario
