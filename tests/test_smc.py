@@ -550,3 +550,25 @@ def test_degree_reading_follows_the_reaching_law_in_degrees(ideal):
     expected = (s0 - k1 / k2) * np.exp(-k2 * r.t) + k1 / k2
     assert s[0] == pytest.approx(s0, rel=1e-9)
     assert np.max(np.abs(s - expected)) < 1e-3 * abs(s0)
+
+
+def test_priority_saturation_on_unlimited_rotors_is_said_to_do_nothing():
+    """saturation='priority' with a design of unlimited rotors changes nothing: simulate,
+    and a campaign, say so; with the default limited rotors they do not."""
+    import warnings
+
+    import quadctl as qc
+    from quadctl.thesis.scenarios import THESIS_PARAMS
+
+    law = qc.SlidingMode(saturation="priority")
+    sc = qc.Scenario.tilt(15, t_final=0.05)
+    unlimited = qc.QuadrotorModel(THESIS_PARAMS)
+    with pytest.warns(RuntimeWarning, match="changes nothing"):
+        qc.simulate(unlimited, law, sc)
+    with pytest.warns(RuntimeWarning, match="changes nothing"):
+        qc.simulate(qc.QuadrotorModel(), qc.PositionController(law), sc, design=THESIS_PARAMS)
+    with pytest.warns(RuntimeWarning, match="changes nothing"):
+        qc.montecarlo(unlimited, law, sc, n=2, rng=0, workers=1, metrics=(), rotor=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        qc.simulate(qc.QuadrotorModel(), law, sc)        # limited rotors: the option acts

@@ -30,7 +30,8 @@ from ..model import STATE_NAMES, QuadrotorModel
 from ..params import PARAM_NAMES, QuadrotorParams
 from ..scenarios import Scenario
 from ..simulation import closed_loop
-from ..simulation._args import as_scenario, check_model_controller, gain_matrix
+from ..simulation._args import (as_scenario, check_model_controller, gain_matrix,
+                                warn_idle_options)
 from ..tables import Table
 from . import _engine
 from .workers import chunks, local_threads, run_tasks
@@ -773,6 +774,7 @@ def montecarlo(model: QuadrotorModel, controller, scenario=None, n: int = 1000, 
     (8, 1.0, (8,))
     """
     check_model_controller(model, controller)
+    warn_idle_options(controller, model.params)
     scenario = as_scenario(scenario, None, None)
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n must be a positive int, got {n!r}")

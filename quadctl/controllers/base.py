@@ -635,6 +635,22 @@ class Controller(abc.ABC):
         """
         return np.zeros(len(self.state_names))
 
+    def idle_options(self, params) -> tuple:
+        """The options of this law that change nothing for a law that believes ``params``
+        (a sentence each; :func:`~quadctl.simulate` and the campaigns warn of them).
+
+        Parameters
+        ----------
+        params : QuadrotorParams
+            What the law believes (its design parameters).
+
+        Returns
+        -------
+        tuple of str
+            Empty by default.
+        """
+        return ()
+
     def structure_key(self) -> tuple:
         """Everything that changes the law's *structure* (not its gains).
 

@@ -895,7 +895,13 @@ class DerivedLaw(Controller):
         ``None``: the law as derived.  ``"priority"``: the law's wrench is
         made feasible for the rotor-speed limits of the parameters it
         believes, with attitude priority (:func:`feasible_wrench`; module
-        docstring, step 5); unchanged wherever nothing saturates.
+        docstring, step 5); unchanged wherever nothing saturates.  The
+        parameters it believes are the design parameters of the run: the
+        simulated model's ``params`` (``QuadrotorParams()`` limits the
+        rotors to a thrust-to-weight ratio of 2), or ``simulate(...,
+        design=...)``; the law's own ``model=`` only gives the structure
+        it is derived on.  With ``omega_max = inf`` the option does
+        nothing, and :func:`~quadctl.simulate` and the campaigns warn.
 
     Attributes
     ----------
@@ -1130,6 +1136,27 @@ class DerivedLaw(Controller):
                                  f"{model.nx}; use design and plant models of the same actuation")
             return self.model
         return model if model is not None else self.default_design_model()
+
+    def idle_options(self, params) -> tuple:
+        """``saturation="priority"`` changes nothing for rotors the law believes
+        unlimited (``omega_max = inf``, ``omega_min = 0``): say so.
+
+        Parameters
+        ----------
+        params : QuadrotorParams
+            The parameters the law believes.
+
+        Returns
+        -------
+        tuple of str
+        """
+        if self.saturation == "priority" and not math.isfinite(params.omega_max) \
+                and params.omega_min == 0:
+            return (f"{type(self).__name__}(saturation='priority') changes nothing here: the "
+                    f"parameters the law believes have omega_max = inf (no rotor limit to "
+                    f"respect); give it limited rotors (simulate(..., design=...) or the "
+                    f"model's params) or drop the option",)
+        return ()
 
     def structure_key(self):
         """Everything that changes the law's structure (options, design model).

@@ -305,6 +305,20 @@ class PositionController(Controller):
         super().__init__(gains)
 
     # -- the contract ------------------------------------------------------------
+    def idle_options(self, params) -> tuple:
+        """The inner law's (:meth:`Controller.idle_options`).
+
+        Parameters
+        ----------
+        params : QuadrotorParams
+            The parameters the law believes.
+
+        Returns
+        -------
+        tuple of str
+        """
+        return self.inner.idle_options(params)
+
     def structure_key(self):
         """The inner law's structure and the loop's options.
 

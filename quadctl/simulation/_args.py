@@ -37,6 +37,15 @@ def as_scenario(scenario, t_final=None, dt=None) -> Scenario:
     raise TypeError(f"scenario must be a Scenario or an initial state, got {type(scenario).__name__}")
 
 
+def warn_idle_options(controller, params, stacklevel: int = 3) -> None:
+    """A ``RuntimeWarning`` for each option of the law that does nothing when it
+    believes ``params`` (:meth:`~quadctl.controllers.base.Controller.idle_options`)."""
+    import warnings
+
+    for note in controller.idle_options(params):
+        warnings.warn(note, RuntimeWarning, stacklevel=stacklevel)
+
+
 def check_model_controller(model, controller) -> None:
     """``TypeError`` unless ``model`` is a QuadrotorModel and ``controller`` a Controller."""
     if not isinstance(model, QuadrotorModel):

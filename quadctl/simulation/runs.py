@@ -19,7 +19,7 @@ from ..costs import get_cost
 from ..model import _INPUT_NAMES, QUATERNION_NAMES, QuadrotorModel
 from ..params import QuadrotorParams
 from ._args import (_check_params_for, as_scenario, check_model_controller, gain_matrix,
-                    initial_states, param_list)
+                    initial_states, param_list, warn_idle_options)
 from .closedloop import closed_loop
 from .results import CostResult, SimulationResult
 
@@ -49,6 +49,7 @@ def _prepare(model, controller, scenario, gains, params, x0, cost, backend, work
     K = gain_matrix(controller, gains)
     plist = param_list(model, scenario, params)
     design = _design(model, design)
+    warn_idle_options(controller, design, stacklevel=4)
     xs = initial_states(model, scenario, x0, plist)
     sizes = {len(K), len(plist), len(xs)} - {1}
     if len(sizes) > 1:
