@@ -109,8 +109,12 @@ class SpecResult:
         if self.met:
             return f"{self.channel} {self.spec} {tgt}: met ({self.achieved:.4g} {self.unit})"
         if not math.isfinite(self.achieved):
-            return (f"{self.channel} {self.spec} {tgt}: MISSED (achieved {self.achieved}: "
-                    f"{'not settled within the run' if self.spec == 'settling_time' else 'none'})")
+            why = {"settling_time": "not settled within the run",
+                   "overshoot": "the channel never moved in the recovery, so nothing was "
+                                "measured"}.get(self.spec, "none")
+            if self.spec == "overshoot" and self.achieved == math.inf:
+                why = "the recovery diverged"
+            return f"{self.channel} {self.spec} {tgt}: MISSED (achieved {self.achieved}: {why})"
         return (f"{self.channel} {self.spec} {tgt}: MISSED, closest {self.achieved:.4g} "
                 f"{self.unit} (misses by {self.miss:.3g} {self.unit})")
 
@@ -489,8 +493,8 @@ def pidtune(model=None, channels="roll", *, phase_margin=None, crossover=None,
                     si = r.stepinfo(states[c])
                     if "overshoot" in specs_in:
                         t, v = specs_in["overshoot"], float(si.Overshoot)
-                        v = 0.0 if not math.isfinite(v) else v
-                        viol[b] += max(0.0, (v - t) / max(t, 1.0))
+                        # NaN: the channel did not move, nothing measured: not met
+                        viol[b] += max(0.0, (v - t) / max(t, 1.0)) if math.isfinite(v) else 1.0
                         ach.setdefault((c, "overshoot"), np.full(B, np.nan))[b] = v
                     if "settling_time" in specs_in:
                         t, v = specs_in["settling_time"], float(si.SettlingTime)
@@ -577,7 +581,8 @@ def pidtune(model=None, channels="roll", *, phase_margin=None, crossover=None,
                                         crossover_tol))
             elif spec == "overshoot":
                 a = float(ach[(c, spec)][0]) if not r0.diverged else math.inf
-                miss = max(0.0, a - t)
+                # NaN: the channel never moved, so no overshoot was measured, none met
+                miss = max(0.0, a - t) if math.isfinite(a) else math.inf
                 specs.append(SpecResult(spec, c, "<=", t, a, "%", miss == 0.0, miss))
             elif spec == "settling_time":
                 a = float(ach[(c, spec)][0]) if not r0.diverged else math.nan

@@ -223,13 +223,21 @@ def tracking_table(results, trajectory=None, *, tolerance: float = 0.1, t_from: 
     units += ["s"] * nwp
     rows, notes = [], []
     for label, r in runs.items():
+        if r.diverged and len(r.t) < 2:   # nothing flown: no error to measure
+            rows.append([label] + [f"unstable (t = {r.t_diverged:.3g} s)"] * (5 + nwp))
+            notes.append(f"{label}: diverged at t = {r.t_diverged:g} s, before a second "
+                         "sample")
+            continue
         m = tracking_metrics(r, trajectory, tolerance=tolerance, t_from=t_from)
+        if m.diverged:            # the errors up to the divergence are no tracking result
+            rows.append([label] + [f"unstable (t = {r.t_diverged:.3g} s)"] * (5 + nwp))
+            notes.append(f"{label}: diverged at t = {r.t_diverged:g} s (largest 3-D error "
+                         f"before that: {k * m.max_error_3d:.4g} {unit})")
+            continue
         row = [label] + [k * m.rmse[a] for a in _AXIS_NAMES] + [k * m.rmse_3d,
                                                                  k * m.max_error_3d]
         row += list(m.arrivals)
         rows.append(row)
-        if m.diverged:
-            notes.append(f"{label}: diverged at t = {r.t_diverged:g} s (metrics up to then)")
     caption = f"Position error p_r - p from t = {t_from:g} s"
     if nwp:
         caption += f"; waypoints reached within {tolerance:g} m"

@@ -138,3 +138,15 @@ def test_a_pidtune_whose_every_candidate_is_rejected_is_not_a_result():
                       maxiter=2, rng=0)
     assert not res.feasible and not res.met
     assert "no feasible candidate" in repr(res)
+
+
+def test_an_overshoot_spec_on_a_channel_that_never_moves_is_not_met():
+    """The recovery starts the yaw at its reference: stepinfo's overshoot is NaN (no
+    change to measure), which is not 0 % and meets no spec."""
+    sc = qc.Scenario(x0={"phi": 0.26, "z": 3.0}, references={"roll": 0.0, "yaw": 0.0},
+                     t_final=1.0)
+    with pytest.warns(RuntimeWarning):
+        res = pidtune(MODEL, "yaw", overshoot=5, scenario=sc, popsize=4, maxiter=1, rng=0)
+    spec = next(s for s in res.specs if s.spec == "overshoot")
+    assert math.isnan(spec.achieved) and not spec.met and not res.met
+    assert "never moved" in spec.describe()

@@ -112,3 +112,17 @@ def test_bad_arguments(hold_offset):
         tracking.tracking_metrics(hold_offset, t_from=5.0)
     with pytest.raises(TypeError):
         tracking.tracking_table(42)
+
+
+def test_a_diverged_run_is_unstable_in_the_tracking_table_not_a_number():
+    """A run that diverged (here at its first step: roll 1.5 rad turning at 500 rad/s on
+    the Euler-angle model) shows "unstable (t = ...)" in every cell, as compare does."""
+    tr = qc.hover((0.0, 0.0, 1.0), 1.0)
+    ok = qc.simulate(qc.QuadrotorModel(), PositionController(qc.PID()), tr.scenario())
+    bad = qc.simulate(qc.QuadrotorModel(attitude="euler"), PositionController(qc.PID()),
+                      tr.scenario().replace(x0={"phi": 1.5, "dphi": 500.0, "z": 1.0}))
+    assert bad.diverged
+    tab = tracking.tracking_table({"ok": ok, "bad": bad}, tr)
+    assert all(isinstance(v, float) for v in tab.rows[0][1:])
+    assert all(str(v).startswith("unstable (t = ") for v in tab.rows[1][1:])
+    assert "unstable" in tab.to_markdown()
