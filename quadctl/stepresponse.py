@@ -94,8 +94,10 @@ class StepInfo:
     signal, `unit` (rad for the attitude channels of a quadctl simulation,
     m for altitude; the repr adds degrees for angles).
 
-    The first ten characteristics are MATLAB's (same names, same
-    definitions).  The four after them (`MaxError`, `MaxErrorTime`,
+    The first nine characteristics are MATLAB's (same names, same
+    definitions); `SteadyStateError` is quadctl's (MATLAB's ``stepinfo``
+    has no such field: reference minus the last sample, the thesis's fourth
+    table row).  The four after them (`MaxError`, `MaxErrorTime`,
     `MaxExcursion`, `MaxExcursionTime`) are quadctl's, for recoveries
     (:attr:`is_recovery`): on a return from an initial offset to 0, MATLAB's
     `Peak` is the largest ``|y - yinit|`` -- the offset plus the deepest

@@ -41,7 +41,7 @@ from . import channels as _channels
 from .stepresponse import StepInfo, stepinfo
 from .stepresponse import _canonical, _check_options, _is_simresult, _pct
 
-__all__ = ["Table", "compare", "APPROX_ZERO"]
+__all__ = ["Table", "Tables", "compare", "APPROX_ZERO"]
 
 _NAN = float("nan")
 
@@ -582,6 +582,10 @@ _METRIC_LABELS = {
     "PeakTime": ("Peak time", "time"),
     "SettlingMin": ("Settling min", "value"),
     "SettlingMax": ("Settling max", "value"),
+    "MaxError": ("Max error", "value"),
+    "MaxErrorTime": ("Max error time", "time"),
+    "MaxExcursion": ("Max excursion", "value"),
+    "MaxExcursionTime": ("Max excursion time", "time"),
 }
 
 
@@ -680,6 +684,49 @@ def _cell(info: StepInfo | None, metric: str, ch: str, label: str, notes: list[s
     return value * factor
 
 
+class Tables(dict):
+    """A dict of name -> :class:`Table` that prints as its tables, one after the other.
+
+    What :func:`compare` returns for several channels: ``print`` (or a notebook)
+    shows every table in Markdown (HTML), ``to_markdown``, ``to_html`` and
+    ``to_latex`` join the tables' own.
+
+    Examples
+    --------
+    >>> t = Tables(a=Table(["x"], [[1.0]], title="A"), b=Table(["x"], [[2.0]], title="B"))
+    >>> print(t)
+    **A**
+    <BLANKLINE>
+    | x |
+    | --- |
+    | 1.00 |
+    <BLANKLINE>
+    **B**
+    <BLANKLINE>
+    | x |
+    | --- |
+    | 2.00 |
+    """
+
+    def to_markdown(self) -> str:
+        """The tables' Markdown, separated by blank lines."""
+        return "\n\n".join(t.to_markdown() for t in self.values())
+
+    def to_html(self) -> str:
+        """The tables' HTML, one after the other."""
+        return "\n".join(t.to_html() for t in self.values())
+
+    def to_latex(self) -> str:
+        """The tables' LaTeX, one after the other."""
+        return "\n\n".join(t.to_latex() for t in self.values())
+
+    def __str__(self) -> str:
+        return self.to_markdown()
+
+    def _repr_html_(self) -> str:
+        return self.to_html()
+
+
 def compare(
     results,
     channels=None,
@@ -726,10 +773,10 @@ def compare(
 
     Returns
     -------
-    Table or dict of str to Table
+    Table or Tables
         ``layout="wide"`` and `channels` a single name: one :class:`Table`.
-        ``layout="wide"`` otherwise: a dict ``channel -> Table`` (even for a
-        one-element list).  ``layout="long"``: one :class:`Table`.
+        ``layout="wide"`` otherwise: a :class:`Tables`, a dict ``channel ->
+        Table`` (even for a one-element list) that prints as its tables.  ``layout="long"``: one :class:`Table`.
 
         A run that diverged shows ``"unstable (t = 3.21 s)"`` in every one of
         its cells, never a number; a characteristic that does not exist
@@ -792,7 +839,7 @@ def compare(
             fmt=fmt,
         )
 
-    out: dict[str, Table] = {}
+    out = Tables()
     for ch in order:
         head, name = _channel_titles(ch)
         rows, notes = [], []

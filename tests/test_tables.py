@@ -288,3 +288,24 @@ def test_without_empty_columns():
     assert t.without_empty_columns().without_empty_columns() == d
     full = Table(["a", "b"], [[1, 2]])
     assert full.without_empty_columns() is full
+
+
+def test_compare_takes_every_stepinfo_metric_and_prints_its_tables():
+    """Every numeric field of StepInfo is a metric of compare (MaxError included), and
+    the tables of several channels print as tables, not as a dict of reprs."""
+    import dataclasses
+
+    import quadctl as qc
+    from quadctl.thesis.scenarios import thesis_model
+
+    r = qc.simulate(thesis_model(), qc.PID(loop_output="wrench"),
+                    qc.Scenario.tilt(15, t_final=3.0))
+    numeric = [f.name for f in dataclasses.fields(qc.StepInfo)
+               if f.name[0].isupper() and isinstance(getattr(r.stepinfo("phi"), f.name), float)]
+    t = qc.compare({"a": r}, channels="phi", metrics=tuple(numeric))
+    assert len(t.rows) == len(numeric)
+    row = dict((row[0], row[1]) for row in t.rows)
+    assert row["Max error (deg)"] == pytest.approx(15.0)        # the initial offset
+    both = qc.compare({"a": r}, channels=["phi", "theta"])
+    text = str(both)
+    assert "Roll angle" in text and "Pitch angle" in text and "Table(" not in text
