@@ -562,7 +562,8 @@ class Scenario:
         for c in _REF_STATES:
             refs.setdefault(c, Constant(x0[STATE_NAMES.index(c)]))
         object.__setattr__(self, "references", {c: refs[c] for c in _REF_STATES})
-        dist = tuple(self.disturbances)
+        dist = self.disturbances
+        dist = (dist,) if isinstance(dist, Disturbance) else tuple(dist)   # one is a sequence of one
         for d in dist:
             if not isinstance(d, Disturbance):
                 raise TypeError(f"Scenario.disturbances must hold Disturbance objects, got {d!r}")

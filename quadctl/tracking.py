@@ -152,6 +152,16 @@ def tracking_metrics(result, trajectory=None, *, tolerance: float = 0.1,
     if not (is_real(tolerance) and tolerance > 0):
         raise ValueError(f"tolerance must be a positive distance [m], got {tolerance!r}")
     tolerance = float(tolerance)
+    if not (is_real(t_from) and math.isfinite(t_from)):
+        raise ValueError(f"t_from must be a finite time [s], got {t_from!r}")
+    from .trajectories import Trajectory
+
+    if isinstance(result, (dict, list, tuple)) or not hasattr(result, "reference"):
+        raise TypeError(f"result must be one SimulationResult (tracking_table takes several), "
+                        f"got {type(result).__name__}")
+    if trajectory is not None and not isinstance(trajectory, Trajectory):
+        raise TypeError(f"trajectory must be a Trajectory (e.g. qc.figure_eight()) or None, "
+                        f"got {type(trajectory).__name__} {trajectory!r}")
     t, e = tracking_error(result)
     keep = t >= t_from - 1e-12
     if not keep.any():

@@ -56,7 +56,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ._validate import is_int
+from ._validate import is_int, is_real
 from . import channels as _channels
 from .params import QuadrotorParams
 from .scenarios import Constant, Reference, Scenario, _num
@@ -904,6 +904,10 @@ def steps(points, *, hold: float = 3.0, rise: float = 1.0, yaw: float = 0.0,
     (5.0, [0.0, 0.0, 1.0], [1.0, 0.0, 1.0])
     """
     pts = list(points)
+    if not (is_real(rise) and math.isfinite(rise) and rise > 0):
+        raise ValueError(f"rise must be a positive time [s], got {rise!r}")
+    if not (is_real(hold) and math.isfinite(hold) and hold >= 0):
+        raise ValueError(f"hold must be a time >= 0 [s], got {hold!r}")
     return waypoints(pts, durations=[rise] * (len(pts) - 1), dwell=hold, start=hold,
                      yaw=yaw, name=name)
 

@@ -15,7 +15,7 @@ import pytest
 
 import quadctl as qc
 from quadctl.airframes import PRESETS, Airframe, RotorLayout
-from quadctl.model import mixer_matrix, priority_rotor_squares, rotation_matrix
+from quadctl.model import mixer_matrix, priority_rotor_squares
 from quadctl.world import ConstantWind
 
 RNG = np.random.default_rng(23)

@@ -714,3 +714,49 @@ def test_omega_max_below_the_hover_speed_is_said():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         qc.QuadrotorParams(omega_max=1.1 * hover)
+
+
+# ---------------------------------------------------------------------------
+# the argument checks of the second pass: a message naming the argument
+# ---------------------------------------------------------------------------
+def _eight_run():
+    from quadctl.controllers.position import PositionController
+
+    tr = qc.hover((0.0, 0.0, 1.0), 0.3)
+    return tr, qc.simulate(qc.QuadrotorModel(), PositionController(qc.PID()), tr.scenario())
+
+
+@pytest.mark.parametrize("call, error, match", [
+    (lambda tr, r: qc.steps([(0, 0, 1), (1, 0, 1)], rise=0), ValueError, "rise"),
+    (lambda tr, r: qc.steps([(0, 0, 1), (1, 0, 1)], hold=-1), ValueError, "hold"),
+    (lambda tr, r: qc.tracking_metrics(r, tr, t_from=float("nan")), ValueError, "t_from"),
+    (lambda tr, r: qc.tracking_metrics({"a": r}, tr), TypeError, "tracking_table"),
+    (lambda tr, r: qc.tracking_metrics(r, "eight"), TypeError, "trajectory"),
+    (lambda tr, r: qc.PID(output_limits=[1, 2, 3]), TypeError, "output_limits"),
+    (lambda tr, r: qc.PID(output_limits={"roll": 5.0}), TypeError, r"output_limits\['roll'\]"),
+])
+def test_second_pass_argument_checks_name_the_argument(call, error, match):
+    tr, r = _eight_run()
+    with pytest.raises(error, match=match):
+        call(tr, r)
+
+
+def test_one_disturbance_is_a_sequence_of_one():
+    d = qc.Disturbance("fz", -0.5, start=1.0, duration=0.2)
+    assert qc.Scenario(disturbances=d).disturbances == (d,)
+
+
+def test_an_optimizer_callback_may_take_xk_as_scipy_allows():
+    """scipy passes ``xk`` to a callback whose parameter is not named
+    intermediate_result; a True return stops (as scipy's differential_evolution)."""
+    seen = []
+
+    def cb(xk):
+        seen.append(np.array(xk))
+        return len(seen) >= 2
+
+    for opt in (qc.pso, qc.apso, qc.differential_evolution):
+        seen.clear()
+        res = opt(lambda x: float(np.sum(x**2)), [(-1, 1)] * 2, popsize=5, maxiter=20, rng=0,
+                  callback=cb)
+        assert len(seen) == 2 and seen[0].shape == (2,) and res.nit == 2

@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import quadctl as qc  # noqa: E402
-from quadctl.thesis.scenarios import THESIS_PARAMS, thesis_model  # noqa: E402
+from quadctl.thesis.scenarios import thesis_model  # noqa: E402
 from quadctl.loop import (LoopMargins, LoopReport, loop_margins, loop_report,  # noqa: E402
                           nonlinear_comparison, pid_tf)
 

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import quadctl as qc
-from quadctl.thesis.scenarios import THESIS_PARAMS, thesis_model
+from quadctl.thesis.scenarios import thesis_model
 from quadctl.model import mixer_matrix, rotation_matrix
 
 

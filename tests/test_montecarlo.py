@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 import quadctl as qc
-from quadctl.thesis.scenarios import THESIS_PARAMS, thesis_model
 from quadctl.campaigns import METRICS, MonteCarloResult, Normal, Uniform, montecarlo
 from quadctl.campaigns import wilson_interval
 

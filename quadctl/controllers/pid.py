@@ -212,11 +212,18 @@ class PID(Controller):
             raise ValueError(f"filter_start={filter_start!r} needs a derivative_filter "
                              "(without one there is no filter state)")
         limits = {}
+        if output_limits is not None and not isinstance(output_limits, dict):
+            raise TypeError(f"output_limits must be a dict channel -> (low, high), e.g. "
+                            f"{{'altitude': (0.0, 15.0)}}, got {output_limits!r}")
         for ch, lim in (output_limits or {}).items():
             if ch not in ATTITUDE_ALTITUDE:
                 raise ValueError(f"output_limits: unknown channel {ch!r}; channels are "
                                  f"{ATTITUDE_ALTITUDE}")
-            lo, hi = (float(v) for v in lim)
+            try:
+                lo, hi = (float(v) for v in lim)
+            except (TypeError, ValueError):
+                raise TypeError(f"output_limits[{ch!r}] must be a pair (low, high), got "
+                                f"{lim!r}") from None
             if not lo < hi:
                 raise ValueError(f"output_limits[{ch!r}] must have low < high, got {lim!r}")
             limits[ch] = (lo, hi)

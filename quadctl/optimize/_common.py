@@ -414,12 +414,33 @@ def stagnation_message(ftol, patience):
             f"(relative) over the last patience={patience} iterations")
 
 
+def _wants_result(callback) -> bool:
+    """scipy's rule: a callback whose signature is one parameter named
+    ``intermediate_result`` gets the OptimizeResult; any other gets ``xk``."""
+    import inspect
+
+    try:
+        params = list(inspect.signature(callback).parameters.values())
+    except (TypeError, ValueError):
+        return True
+    names = [p.name for p in params]
+    kinds = {p.kind for p in params}
+    return names == ["intermediate_result"] or "intermediate_result" in names or (
+        inspect.Parameter.VAR_KEYWORD in kinds and not names[:1] == ["xk"])
+
+
 def call_callback(callback, intermediate):
-    """Call the user callback; True if it asked to stop (StopIteration)."""
+    """Call the user callback as scipy does (``callback(intermediate_result=res)``, or
+    ``callback(xk)`` for a callback of another signature); True if it asked to stop
+    (StopIteration, or a ``True`` return of an ``xk`` callback, as scipy's
+    ``differential_evolution``)."""
     if callback is None:
         return False
     try:
-        callback(intermediate_result=intermediate)
+        if _wants_result(callback):
+            callback(intermediate_result=intermediate)
+        else:
+            return bool(callback(intermediate.x))
     except StopIteration:
         return True
     return False
