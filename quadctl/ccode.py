@@ -9,11 +9,11 @@ any C89/C99 compiler (``cc -c law.c``).
 The C interface (``<name>.h``)::
 
     /* one control step, sample period dt (built in)                   */
-    int <name>_step(const casadi_real *x,    /* plant state, NX          */
-                    const casadi_real *xc,   /* controller state, NXC    */
-                    const casadi_real *ref,  /* references, NREF         */
-                    casadi_real *u,          /* command, 4               */
-                    casadi_real *xc_next);   /* next controller state    */
+    int <name>_step(const <name>_real *x,    /* plant state, NX          */
+                    const <name>_real *xc,   /* controller state, NXC    */
+                    const <name>_real *ref,  /* references, NREF         */
+                    <name>_real *u,          /* command, 4               */
+                    <name>_real *xc_next);   /* next controller state    */
 
 * ``x``: the model's state in the order of eq 3.25 (``phi, dphi, theta,
   dtheta, psi, dpsi, z, dz, x, dx, y, dy``, then ``Omega1..4`` at the
@@ -34,7 +34,11 @@ The C interface (``<name>.h``)::
 not reentrant).  CasADi's own entry point ``<name>_eval(arg, res, iw, w,
 mem)`` with ``<name>_eval_work`` is also exported, for callers that manage
 memory themselves.  ``precision="single"`` generates the same code with
-``casadi_real`` defined as ``float``.
+``<name>_real`` defined as ``float``.  Each file has its own real type
+``<name>_real`` and its own helper symbols (CasADi's ``casadi_*`` renamed
+``<name>_*``), so laws of different precisions build into one firmware;
+``casadi_real`` is defined as the first included header's ``<name>_real``,
+for code written against the single-law interface.
 
 Examples
 --------
@@ -69,6 +73,13 @@ PRECISIONS = {"double": "double", "single": "float"}
 """``precision`` -> the C type of ``casadi_real``."""
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_CASADI_NAME = re.compile(r"\bcasadi_(?!int\b)([A-Za-z0-9_]+)")
+
+
+def _own_names(text: str, name: str) -> str:
+    """Generated C with CasADi's ``casadi_*`` identifiers (the real type, the helper
+    functions, the sparsity patterns) renamed ``<name>_*`` (``casadi_int`` kept)."""
+    return _CASADI_NAME.sub(lambda m: f"{name}_{m.group(1)}", text)
 
 
 def step_function(controller: Controller, model=None, *, gains=None, params=None,
@@ -377,6 +388,15 @@ def codegen(controller: Controller, path, *, model=None, name: str | None = None
         c_text = c_text.replace(marker, body + "\n" + marker, 1)
     else:  # pragma: no cover
         c_text += body
+    # one firmware, several laws: each file its own real type and its own helper
+    # symbols (CasADi names them casadi_*, and guards casadi_real with #ifndef, so the
+    # first header included would set every file's type); casadi_real stays an alias
+    c_text, h_text = (_own_names(t, name) for t in (c_text, h_text))
+    alias = (f"#ifndef casadi_real\n#define casadi_real {name}_real\n#endif\n")
+    if marker in h_text:
+        h_text = h_text.replace(marker, alias + marker, 1)
+    else:  # pragma: no cover
+        h_text += alias
     src, hdr = folder / f"{name}.c", folder / f"{name}.h"
     src.write_text(c_text)
     hdr.write_text(h_text)

@@ -73,7 +73,7 @@ def test_codegen_writes_the_c_files(tmp_path, capsys):
                  "--dt", "0.002", "--out", str(out)]) == 0
     h = (out / "smc.h").read_text()
     assert "int smc_step(" in h and "#define SMC_NXC 3" in h and "dt = 0.002 s" in h
-    assert "#define casadi_real float" in (out / "smc.c").read_text()
+    assert "#define smc_real float" in (out / "smc.c").read_text()
     assert "smc_step" in capsys.readouterr().out
 
 

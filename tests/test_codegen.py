@@ -127,14 +127,14 @@ int main(void) {
 def test_the_header_documents_the_signature(tmp_path):
     code = codegen(qc.PID(), tmp_path, name="pid", dt=0.01)
     h = code.header.read_text()
-    assert "int pid_step(const casadi_real *x, const casadi_real *xc, const casadi_real *ref, " \
-           "casadi_real *u, casadi_real *xc_next);" in h
+    assert "int pid_step(const pid_real *x, const pid_real *xc, const pid_real *ref, " \
+           "pid_real *u, pid_real *xc_next);" in h
     for macro, value in (("PID_NX", 12), ("PID_NXC", 4), ("PID_NU", 4),
                          ("PID_NREF", len(REF_CHANNELS) * RefView.ORDERS)):
         assert f"#define {macro} {value}" in h
     assert "dt = 0.01 s" in h and "xc_next = xc + dt * xc_dot" in h
-    assert "#define casadi_real float" in codegen(qc.PID(), tmp_path, name="pidf",
-                                                  precision="single").source.read_text()
+    assert "#define pidf_real float" in codegen(qc.PID(), tmp_path, name="pidf",
+                                                precision="single").source.read_text()
 
 
 def test_step_function_builds_in_gains_and_parameters():
@@ -174,3 +174,45 @@ def test_codegen_replaces_only_its_own_unedited_files(tmp_path):
     forced = qc.codegen(qc.PID(), tmp_path, name="pid", overwrite=True)
     assert tmp_path / "pid.c" in forced.replaced
     assert "my change" not in (tmp_path / "pid.c").read_text()
+
+
+def test_two_laws_of_two_precisions_build_into_one_program(tmp_path):
+    """A double-precision PID and a single-precision sliding mode, both headers in one
+    translation unit and both sources linked into one program: each keeps its own real
+    type (CasADi's ``#ifndef casadi_real`` would give both the first header's) and its
+    own helper symbols, and each returns what its law computes."""
+    pid = codegen(qc.PID(), tmp_path, name="pid", precision="double")
+    smc = codegen(qc.SlidingMode(), tmp_path, name="smc", precision="single")
+    assert "casadi_fmax" not in pid.source.read_text() + smc.source.read_text()
+    main = tmp_path / "main.c"
+    main.write_text("""
+#include <stdio.h>
+#include "pid.h"
+#include "smc.h"
+int main(void) {
+  pid_real x[PID_NX] = {0}, ref[PID_NREF] = {0}, u[PID_NU], xc[PID_NXC + 1] = {0};
+  pid_real xn[PID_NXC + 1];
+  smc_real xs[SMC_NX] = {0}, refs[SMC_NREF] = {0}, us[SMC_NU], xcs[1] = {0}, xns[1];
+  x[0] = 0.2; x[6] = 3.0; ref[3] = 4.0;           /* 0.2 rad of roll, climb 3 -> 4 m */
+  xs[0] = 0.2f; xs[6] = 3.0f; refs[3] = 4.0f;
+  if (pid_step(x, xc, ref, u, xn) || smc_step(xs, xcs, refs, us, xns)) return 1;
+  printf("%d %d\\n", (int) sizeof(pid_real), (int) sizeof(smc_real));
+  printf("%.17g %.17g %.17g %.17g\\n", u[0], u[1], u[2], u[3]);
+  printf("%.9g %.9g %.9g %.9g\\n", us[0], us[1], us[2], us[3]);
+  return 0;
+}
+""")
+    exe = tmp_path / "both"
+    subprocess.run(["cc", "-std=c99", "-O1", "-Wall", "-Werror", "-o", str(exe), str(main),
+                    str(pid.source), str(smc.source), "-lm"], check=True, capture_output=True)
+    lines = subprocess.run([str(exe)], check=True, capture_output=True,
+                           text=True).stdout.splitlines()
+    assert lines[0].split() == ["8", "4"]
+    x = np.zeros(12)
+    x[0], x[6] = 0.2, 3.0
+    R = np.zeros((len(REF_CHANNELS), RefView.ORDERS))
+    R[3, 0] = 4.0
+    for code, line, tol in ((pid, lines[1], 1e-13), (smc, lines[2], SINGLE_TOL)):
+        got = np.array([float(v) for v in line.split()])
+        want = np.array(code.function(x, np.zeros(max(code.nxc, 0)), R)[0]).ravel()
+        assert _rel(got, want) <= tol, (code.name, got, want)
