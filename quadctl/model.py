@@ -436,8 +436,9 @@ def _is_casadi(*values) -> bool:
 
 def rotation_matrix(phi, theta, psi):
     """Body-to-inertial rotation of eq 3.1 (ZYX Euler angles), CasADi or numpy."""
-    sym = any(isinstance(v, (ca.SX, ca.MX)) for v in (phi, theta, psi))
-    c, s = (ca.cos, ca.sin) if sym else (np.cos, np.sin)
+    L = _lib(phi, theta, psi)
+    sym = L.sin is ca.sin
+    c, s = L.cos, L.sin
     cf, sf, ct, st, cp, sp = c(phi), s(phi), c(theta), s(theta), c(psi), s(psi)
     rows = [
         [cp * ct, cp * sf * st - sp * cf, sp * sf + cp * cf * st],
@@ -1440,9 +1441,9 @@ class QuadrotorModel:
         casadi.SX
             1 where within.
         """
+        # c = |q|^2 cos(theta) = hypot(n R32, n R33), so cos(phi) = r33 / c
         r11, r21, r31, r32, r33, c, n = _rotation_entries(s[0], s[1], s[2], s[3])
-        return ca.logic_and(r33 > cosines[0] * ca.sqrt(r32 * r32 + r33 * r33),
-                            c > cosines[1] * n)
+        return ca.logic_and(r33 > cosines[0] * c, c > cosines[1] * n)
 
     @cached_property
     def euler_model(self) -> "QuadrotorModel":
