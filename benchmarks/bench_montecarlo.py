@@ -61,8 +61,7 @@ def loadavg():
 def campaign_specs():
     from quadctl.campaigns import Normal, Uniform
 
-    return {"mass": Uniform(0.55, 0.65), "Ixx": Normal(0.0, 0.05, relative=True),
-            "Iyy": Normal(0.0, 0.05, relative=True), "Izz": Normal(0.0, 0.05, relative=True)}
+    return {"mass": Uniform(0.55, 0.65), "inertia": Normal(0.0, 0.05, relative=True)}
 
 
 def ivp_sample(gains, params, z0):
@@ -115,7 +114,7 @@ def main(argv=None):
     worst = 0.0
     for b in range(args.ivp):
         p = dict(B.PARAMS)
-        for k in specs:
+        for k in ("mass", "Ixx", "Iyy", "Izz"):      # "inertia" draws the three moments
             p[k] = float(mc_small.samples[k][b])
         cost, _ = ivp_sample(B.APSO_GAINS, p, X0)
         worst = max(worst, abs(cost - mc_small.cost[b]) / abs(mc_small.cost[b]))

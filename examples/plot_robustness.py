@@ -31,13 +31,14 @@ laws = {"PID (APSO)": (wrench, qc.PID.preset("apso")),
 # %%
 # Mass and inertia uncertainty
 # ----------------------------
-# The mass uniform in 550-650 g (the thesis's range), each inertia normal
-# with a 10 % standard deviation, the thesis's 15-degree scenario.  The same
+# The mass uniform in 550-650 g (the thesis's range), the inertia tensor
+# drawn as one (``"inertia"``: the mass's spread along each body axis normal
+# with a 10 % standard deviation, so that every sample is a rigid body), the
+# thesis's 15-degree scenario.  The same
 # seed gives the same samples for every law.  A run succeeds when it does
 # not diverge and every channel ends within its settling band (2 % of the
 # change, at least 0.01 rad or m) of its reference.
-uncertainty = {"mass": Uniform(0.55, 0.65), "Ixx": Normal(0, 0.1, relative=True),
-               "Iyy": Normal(0, 0.1, relative=True), "Izz": Normal(0, 0.1, relative=True)}
+uncertainty = {"mass": Uniform(0.55, 0.65), "inertia": Normal(0, 0.1, relative=True)}
 scenario = qc.Scenario.tilt(15)
 campaigns = {label: montecarlo(model, law, scenario, n=100, params=uncertainty, rng=2019,
                                label=label)

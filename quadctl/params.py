@@ -74,7 +74,11 @@ class QuadrotorParams:
         Total mass ``m`` [kg].  Table 3.1: 0.650.
     Ixx, Iyy, Izz : float
         Principal moments of inertia about the body axes [kg m^2].
-        Table 3.1: 7.5e-3, 7.5e-3, 1.3e-2.
+        Table 3.1: 7.5e-3, 7.5e-3, 1.3e-2.  With the products of inertia
+        they must be the inertia of a rigid body: a positive definite tensor
+        whose principal moments obey the triangle inequality (the largest at
+        most the sum of the other two, ``Izz <= Ixx + Iyy`` for a diagonal
+        tensor; equality for a flat body).  Otherwise a ``ValueError``.
     arm_length : float
         Distance ``l`` from the centre of mass to each rotor axis [m].
         Table 3.1: 0.23.
@@ -213,6 +217,14 @@ class QuadrotorParams:
                 f"QuadrotorParams: the inertia tensor [[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], "
                 f"[Ixz, Iyz, Izz]] = {J.tolist()} is not positive definite (eigenvalues "
                 f"{eig.tolist()})")
+        tol = 1e-12 * eig[2]  # a planar body sits on the bound: Izz = Ixx + Iyy
+        if eig[2] > eig[0] + eig[1] + tol:
+            raise ValueError(
+                f"QuadrotorParams: the principal moments of inertia {eig.tolist()} [kg m^2] "
+                f"violate the triangle inequality (the largest, {eig[2]:.6g}, exceeds the sum "
+                f"of the other two, {eig[0] + eig[1]:.6g}): no rigid body has them (for a "
+                f"diagonal tensor: each of Ixx, Iyy, Izz at most the sum of the other two; "
+                f"here Ixx={self.Ixx!r}, Iyy={self.Iyy!r}, Izz={self.Izz!r})")
         if self.omega_max <= self.omega_min:
             raise ValueError(
                 f"QuadrotorParams.omega_max must exceed omega_min, got omega_max="

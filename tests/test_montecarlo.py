@@ -74,11 +74,12 @@ def test_samples_follow_their_specs(campaign):
     assert np.all((mc.samples["mass"] >= 0.55) & (mc.samples["mass"] < 0.65))
     assert np.all(np.abs(mc.samples["x0.phi"]) <= 0.4)
     big = montecarlo(MODEL, PID, qc.Scenario.tilt(15, t_final=0.01), n=4000, rng=0,
-                     params={"Ixx": Normal(0.0, 0.1, relative=True)}, metrics=(), rotor=False)
+                     params={"Ixx": Normal(0.0, 0.05, relative=True)}, metrics=(), rotor=False)
+    # (5 % so that no draw reaches Ixx < Izz - Iyy, 27 % down: no rigid body)
     ixx = big.samples["Ixx"]
     nominal = MODEL.params.Ixx
     assert ixx.mean() == pytest.approx(nominal, rel=0.01)
-    assert ixx.std() == pytest.approx(0.1 * nominal, rel=0.05)
+    assert ixx.std() == pytest.approx(0.05 * nominal, rel=0.05)
 
 
 def test_a_law_stable_over_the_whole_sample_reports_100_percent(campaign):
@@ -305,6 +306,50 @@ def test_every_drawn_airframe_passes_the_checks_across_fields():
     with pytest.raises(ValueError, match=r"sample \d+ \(omega_min=.*omega_max"):
         montecarlo(MODEL, PID, SHORT, n=20, rng=0, workers=1,
                    params={"omega_min": Uniform(0.5 * limits, 1.5 * limits)})
+
+
+def test_independent_inertia_draws_that_break_the_triangle_inequality_are_refused():
+    """Ixx, Iyy -10 % and Izz +10 % drawn one by one: 1.43e-2 > 1.35e-2, no rigid body."""
+    with pytest.raises(ValueError, match=r"sample \d+ .*triangle inequality"):
+        montecarlo(MODEL, PID, SHORT, n=400, rng=0, workers=1,
+                   params={k: Uniform(-0.1, 0.1, relative=True) for k in ("Ixx", "Iyy", "Izz")})
+
+
+def test_the_inertia_key_draws_rigid_bodies():
+    """J = tr(S) I - S with the mass's second moment S scaled along each axis: the
+    closed form for a diagonal tensor (S_x = (Iyy + Izz - Ixx) / 2, ...), every sample
+    within the triangle inequality, and the draws' order fixed by the seed."""
+    from quadctl.campaigns.monte_carlo import _inertia_draws
+
+    base = MODEL.params
+    rng = np.random.default_rng(5)
+    out = _inertia_draws(Uniform(-0.3, 0.3, relative=True), rng, 2000, base)
+    f = np.random.default_rng(5).uniform(-0.3, 0.3, (3, 2000)) + 1.0
+    Sx = (base.Iyy + base.Izz - base.Ixx) / 2
+    Sy = (base.Ixx + base.Izz - base.Iyy) / 2
+    Sz = (base.Ixx + base.Iyy - base.Izz) / 2
+    np.testing.assert_allclose(out["Ixx"], f[1] * Sy + f[2] * Sz, rtol=1e-14)
+    np.testing.assert_allclose(out["Iyy"], f[0] * Sx + f[2] * Sz, rtol=1e-14)
+    np.testing.assert_allclose(out["Izz"], f[0] * Sx + f[1] * Sy, rtol=1e-14)
+    assert set(out) == {"Ixx", "Iyy", "Izz"}        # no products for a diagonal tensor
+    assert np.all(out["Izz"] <= out["Ixx"] + out["Iyy"])
+    # with products of inertia: every sample positive definite and within the bound
+    tilted = base.replace(Ixy=1.0e-3, Ixz=-5.0e-4)
+    out = _inertia_draws(Normal(0.0, 0.2, relative=True), np.random.default_rng(1), 500, tilted)
+    for b in range(500):
+        J = tilted.replace(**{k: float(v[b]) for k, v in out.items()})
+        eig = np.linalg.eigvalsh(J.inertia)
+        assert eig[0] > 0 and eig[2] <= eig[0] + eig[1] * (1 + 1e-12)
+    mc = montecarlo(MODEL, PID, SHORT, n=4, rng=2, workers=1, metrics=(), rotor=False,
+                    params={"mass": Uniform(0.55, 0.65), "inertia": Uniform(-0.1, 0.1,
+                                                                             relative=True)})
+    assert {"mass", "Ixx", "Iyy", "Izz"} <= set(mc.samples)
+    with pytest.raises(ValueError, match="'inertia' draws the whole inertia tensor"):
+        montecarlo(MODEL, PID, SHORT, n=4, rng=2, workers=1,
+                   params={"inertia": Uniform(-0.1, 0.1, relative=True), "Izz": 0.01})
+    with pytest.raises(ValueError, match="must be > 0"):
+        montecarlo(MODEL, PID, SHORT, n=50, rng=2, workers=1,
+                   params={"inertia": Normal(0.0, 2.0, relative=True)})
 
 
 def test_two_laws_with_the_same_printed_label_are_refused():

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import quadctl as qc
-from quadctl.params import PARAM_NAMES
+from quadctl.params import PARAM_NAMES, QuadrotorParams
 
 
 def test_table_3_1_defaults():
@@ -97,3 +97,23 @@ def test_motor_coefficients_are_eq_3_24_on_floats_and_symbols():
         {n: sym[i] for i, n in enumerate(PARAM_NAMES)}))])
     np.testing.assert_allclose(np.asarray(f(p.to_vector())).ravel(), [r0, r1, r2, r3],
                                rtol=1e-15)
+
+
+# -- the inertia of a rigid body (issue: Izz > Ixx + Iyy was accepted) -------
+@pytest.mark.parametrize("J", [
+    dict(Ixx=7.5e-3, Iyy=7.5e-3, Izz=1.6e-2),           # Izz > Ixx + Iyy
+    dict(Ixx=2.1e-2, Iyy=7.5e-3, Izz=1.3e-2),           # Ixx > Iyy + Izz
+    # diagonal entries that pass, a product that tilts the principal axes past the bound:
+    # [[a, c, 0], [c, a, 0], [0, 0, b]] has eigenvalues a - c, a + c, b: 0.5e-3, 14.5e-3, 13e-3
+    dict(Ixx=7.5e-3, Iyy=7.5e-3, Izz=1.3e-2, Ixy=7.0e-3),
+])
+def test_inertia_violating_the_triangle_inequality_is_refused(J):
+    with pytest.raises(ValueError, match="triangle inequality"):
+        QuadrotorParams(**J)
+
+
+def test_flat_body_sits_on_the_bound():
+    # a flat plate has Izz = Ixx + Iyy exactly; floating-point sums must not refuse it
+    a, b = 0.1, 0.2
+    QuadrotorParams(Ixx=a, Iyy=b, Izz=a + b)
+    QuadrotorParams(Ixx=7.5e-3, Iyy=7.5e-3, Izz=1.3e-2, Ixy=1.0e-3)  # eigenvalues 6.5e-3, 8.5e-3, 1.3e-2

@@ -179,6 +179,40 @@ def _draw(spec, rng, n, nominal, name) -> np.ndarray:
     return a.copy()
 
 
+INERTIA = "inertia"
+"""The ``params`` key that draws the inertia tensor as one (see :func:`montecarlo`)."""
+
+_INERTIA_FIELDS = ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
+
+
+def _inertia_draws(spec, rng, n, base) -> dict:
+    """Inertia tensors of ``n`` rigid bodies whose mass spreads along each body axis by a
+    drawn factor.
+
+    The inertia is ``J = tr(S) I - S`` with ``S = int r r^T dm`` the second moment of the
+    mass, positive semi-definite for any body (which is the triangle inequality of ``J``'s
+    principal moments).  Each sample scales ``S`` by ``D S D`` with ``D = diag(sqrt(f_x),
+    sqrt(f_y), sqrt(f_z))``: a congruence, so every sample is a rigid body.  The factors
+    are three independent draws of ``spec`` (x, then y, then z), relative specs about 1.
+    """
+    f = np.stack([_draw(spec, rng, n, 1.0, f"params[{INERTIA!r}]") for _ in range(3)],
+                 axis=1)
+    if not np.all(f > 0):
+        b = int(np.argmin(f.min(axis=1)))
+        raise ValueError(f"params[{INERTIA!r}]: the factors that scale the mass's second "
+                         f"moments must be > 0; sample {b} draws {f[b].tolist()}")
+    J = base.inertia
+    S = 0.5 * np.trace(J) * np.eye(3) - J
+    d = np.sqrt(f)
+    Sb = S[None, :, :] * d[:, :, None] * d[:, None, :]
+    Jb = np.trace(Sb, axis1=1, axis2=2)[:, None, None] * np.eye(3) - Sb
+    out = {"Ixx": Jb[:, 0, 0], "Iyy": Jb[:, 1, 1], "Izz": Jb[:, 2, 2]}
+    for name, (i, j) in (("Ixy", (0, 1)), ("Ixz", (0, 2)), ("Iyz", (1, 2))):
+        if J[i, j] != 0.0:
+            out[name] = Jb[:, i, j]
+    return out
+
+
 def _mapping(value, name):
     if value is None:
         return {}
@@ -627,10 +661,20 @@ def _inputs(model, controller, scenario, cl, cost, n, rng, params, x0, disturban
     base = (scenario.params or model.params)
     pspec = _mapping(params, "params")
     for k in pspec:
-        if k not in PARAM_NAMES:
-            raise ValueError(f"params: unknown parameter {k!r}; parameters are {PARAM_NAMES}")
+        if k not in PARAM_NAMES and k != INERTIA:
+            raise ValueError(f"params: unknown parameter {k!r}; parameters are {PARAM_NAMES} "
+                             f"(or {INERTIA!r}, the inertia tensor drawn as one)")
+    both = sorted(set(pspec) & set(_INERTIA_FIELDS)) if INERTIA in pspec else []
+    if both:
+        raise ValueError(f"params: {INERTIA!r} draws the whole inertia tensor; it cannot be "
+                         f"given with {both}")
     P = np.tile(base.to_vector(), (n, 1))
     for k, spec in pspec.items():
+        if k == INERTIA:
+            for name, v in _inertia_draws(spec, rng, n, base).items():
+                P[:, PARAM_NAMES.index(name)] = v
+                samples[name] = v
+            continue
         v = _draw(spec, rng, n, getattr(base, k), f"params[{k!r}]")
         P[:, PARAM_NAMES.index(k)] = v
         samples[k] = v
@@ -748,6 +792,17 @@ def montecarlo(model: QuadrotorModel, controller, scenario=None, n: int = 1000, 
         Plant parameter name (:data:`~quadctl.params.PARAM_NAMES`) ->
         :class:`Uniform`, :class:`Normal`, a number or ``n`` values;
         relative specs scale the scenario's (else the model's) value.
+        Every sample must be an airframe (:class:`~quadctl.QuadrotorParams`'
+        checks, across fields too: a sample whose inertias violate the
+        triangle inequality is refused, naming it, before any run).  Drawn
+        one by one, ``Ixx``, ``Iyy`` and ``Izz`` of +-10 % can do that (the
+        thesis's 7.5e-3, 7.5e-3, 1.3e-2 leave 13 % of slack); the key
+        ``"inertia"`` draws the tensor as one instead: the mass's second
+        moment ``S = int r r^T dm`` (``J = tr(S) I - S``) is scaled along
+        body x, y and z by three independent draws of the spec (relative
+        specs about 1), ``S -> D S D`` with ``D = diag(sqrt f)``, so every
+        sample is a rigid body; the drawn ``Ixx, Iyy, Izz`` (and non-zero
+        products) are the samples' columns.
     x0 : mapping, optional
         State name or channel alias (``"phi"``, ``"roll"``, ``"dz"``) ->
         spec of the initial value (SI units, rad for angles); relative

@@ -6,7 +6,8 @@ for the three laws as the study reads them (:mod:`quadctl.thesis.readings`):
 
 * the **success rate under uncertainty**: a Monte-Carlo campaign
   (:func:`~quadctl.campaigns.montecarlo`) over plant masses uniform in
-  550-650 g and each inertia uniform within +-10 % of Table 3.1 on the
+  550-650 g and the inertia tensor of a mass spread +-10 % along each body
+  axis (every sample a rigid body, :data:`UNCERTAINTY`) on the
   15-degree scenario, with its 95 % Wilson interval (rotor speeds
   unlimited, as the thesis simulates);
 * the **largest recoverable tilt** (:func:`~quadctl.campaigns.region_of_attraction`):
@@ -52,10 +53,13 @@ from .study import Block, Section, StudyConfig, _reading_options
 __all__ = ["section_beyond", "BeyondSection", "BeyondBudget", "BUDGETS", "UNCERTAINTY",
            "LAWS", "ACTUATORS"]
 
-UNCERTAINTY = {"mass": Uniform(0.55, 0.65), "Ixx": Uniform(-0.1, 0.1, relative=True),
-               "Iyy": Uniform(-0.1, 0.1, relative=True), "Izz": Uniform(-0.1, 0.1, relative=True)}
+UNCERTAINTY = {"mass": Uniform(0.55, 0.65), "inertia": Uniform(-0.1, 0.1, relative=True)}
 """The plant uncertainty of the campaign and of the robust tuning: mass
-550-650 g (the thesis's range), each inertia within +-10 %."""
+550-650 g (the thesis's range) and the inertia tensor of a mass spread
++-10 % along each body axis (``"inertia"`` of
+:func:`~quadctl.campaigns.montecarlo`: ``Ixx``, ``Iyy``, ``Izz`` each
+within +-10 %, every sample a rigid body; drawn one by one they would
+break the triangle inequality in about 2 % of the samples)."""
 
 LAWS = ("PID", "Sliding mode", "Backstepping")
 """The laws of the section, in the order of its rows."""
@@ -252,8 +256,8 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
          *[f"largest tilt, {a} (deg)" for a in ACTUATORS],
          "mean cost, thesis gains", "mean cost, robust gains", "success, robust gains (%)"],
         rows, title="Beyond the thesis: which law works where",
-        caption=(f"Success: {budget.mc_samples} plants (mass 550-650 g, each inertia within "
-                 f"+-10 %), the 15° scenario (15 s), rotor speeds unlimited; a run succeeds when "
+        caption=(f"Success: {budget.mc_samples} plants (mass 550-650 g, the mass's spread "
+                 f"along each body axis +-10 %: Ixx, Iyy, Izz within +-10 %), the 15° scenario (15 s), rotor speeds unlimited; a run succeeds when "
                  f"it does not diverge and every channel ends in its 2 % band; 95 % Wilson "
                  f"interval. Largest tilt: every initial roll and pitch up to the angle on "
                  f"the grid ({_grid(budget.roa_angles)}) recovers (yaw 0, hover at 3 m commanded "
