@@ -4,8 +4,15 @@
 ``quadctl simulate`` runs the tilt scenario with one controller, prints its
 step metrics and can save the run (CSV) and its figure (PNG);
 ``quadctl tune`` tunes a controller's gains and can save them as JSON for
-``quadctl simulate --gains``; ``quadctl codegen`` writes the standalone C
-source and header of a law (optionally inside the position loop).
+``quadctl simulate --gains``; ``quadctl gains`` prints and saves the gains of
+a preset or a gains file; ``quadctl codegen`` writes the standalone C source
+and header of a law (optionally inside the position loop).
+
+The controller names are Python's: ``backstepping`` is ``qc.Backstepping()``
+(the voltage level, on the DC-motor model), ``backstepping-wrench`` its
+wrench level; ``--actuators`` defaults to ``limited`` in every command, as
+``qc.QuadrotorModel()`` does, and ``--roll``, ``--pitch``, ``--yaw`` set
+one axis of the tilt (``Scenario.tilt((roll, pitch, yaw))``).
 
 Every option is checked by argparse before any work starts (a bad value is
 a one-line error naming the option and the value, exit status 2).  Exit
@@ -13,9 +20,10 @@ status: 0 done, 1 a section of the reproduction failed, 2 a bad argument,
 130 interrupted (Ctrl-C) -- an interrupted ``tune`` prints the best gains so
 far, an interrupted ``reproduce`` writes a report marked INTERRUPTED.
 
-Gains files (``tune --save``, ``simulate --gains``) are JSON objects::
+Gains files (written by ``tune --save``, ``gains --save`` and ``simulate
+--out``; read by ``--gains``) are JSON objects::
 
-    {"controller": "pid:apso", "gains": {"roll_kp": 84.6, ...}, ...}
+    {"format": "quadctl-gains/2", "controller": "pid:apso", "gains": {"roll_kp": 84.6, ...}, ...}
 
 ``controller`` is a name ``--controller`` accepts; ``gains`` maps gain names
 of that controller to numbers (missing gains keep the controller's
@@ -34,12 +42,19 @@ from pathlib import Path
 
 __all__ = ["main", "GAINS_FORMAT"]
 
-GAINS_FORMAT = "quadctl-gains/1"
-"""Value of the ``"format"`` key of the gains files ``quadctl tune --save`` writes."""
+GAINS_FORMAT = "quadctl-gains/2"
+"""Value of the ``"format"`` key of the gains files ``quadctl tune --save`` and
+``quadctl gains --save`` write.  Format 2 names the backstepping levels as Python
+does (``backstepping`` = ``qc.Backstepping()``, the voltage level;
+``backstepping-wrench``); in format 1 files ``backstepping`` was the wrench level,
+and they are read so."""
 
-_LAWS = ("smc", "backstepping", "backstepping-voltage")
+_LAWS = ("smc", "backstepping", "backstepping-wrench")
 _ALIASES = {"pid": "pid:apso", "sliding-mode": "smc", "sliding": "smc", "slidingmode": "smc",
-            "sliding-mode-control": "smc", "sm": "smc", "backstepping-wrench": "backstepping"}
+            "sliding-mode-control": "smc", "sm": "smc", "backstepping-voltage": "backstepping"}
+_FORMAT1_NAMES = {"backstepping": "backstepping-wrench", "backstepping-wrench": "backstepping-wrench",
+                  "backstepping-voltage": "backstepping"}
+"""Controller names of ``quadctl-gains/1`` files -> today's names."""
 _PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 
@@ -81,6 +96,14 @@ def _angle(text):
         raise argparse.ArgumentTypeError(
             f"must be strictly between -90 and 90 degrees (the Euler-angle model is singular "
             f"at 90), got {text!r}")
+    return v
+
+
+def _yaw(text):
+    v = _finite(text)
+    if not abs(v) < 180.0:
+        raise argparse.ArgumentTypeError(f"must be strictly between -180 and 180 degrees, "
+                                         f"got {text!r}")
     return v
 
 
@@ -170,29 +193,38 @@ def _controller(name):
     if name == "smc":
         return SlidingMode()
     if name == "backstepping":
+        return Backstepping(level="voltage")            # = qc.Backstepping()
+    if name == "backstepping-wrench":
         return Backstepping(level="wrench")
-    if name == "backstepping-voltage":
-        return Backstepping(level="voltage")
     raise ValueError(f"unknown controller {name!r}; choose from {list(_controller_names())}")
 
 
 def _model(name, ideal, params=None):
     from .model import QuadrotorModel
 
-    if name == "backstepping-voltage":
+    if name == "backstepping":
         return QuadrotorModel(params, actuation="voltage")
     return QuadrotorModel(params, ideal_actuators=ideal)
 
 
 def _actuators(name, ideal):
-    return "voltage" if name == "backstepping-voltage" else ("ideal" if ideal else "limited")
+    return "voltage" if name == "backstepping" else ("ideal" if ideal else "limited")
+
+
+def _angles(a):
+    """``Scenario.tilt``'s angle of ``--angle`` and ``--roll/--pitch/--yaw``: one number,
+    or ``(roll, pitch, yaw)`` where an axis is given on its own."""
+    axes = (a.roll, a.pitch, a.yaw)
+    if all(v is None for v in axes):
+        return a.angle
+    return tuple(a.angle if v is None else v for v in axes)
 
 
 def _scenario(a, params=None):
     from .scenarios import Scenario
 
     try:
-        return Scenario.tilt(a.angle, t_final=a.t_final, params=params)
+        return Scenario.tilt(_angles(a), t_final=a.t_final, params=params)
     except ValueError as exc:  # --angle is checked by argparse; what is left is the horizon
         raise ValueError(f"argument --t-final: {exc}") from None
 
@@ -218,6 +250,12 @@ def _read_gains(path):
         raise ValueError(f'{path} must hold a JSON object {{"controller": ..., "gains": '
                          f'{{name: number, ...}}}}')
     name = data.get("controller")
+    fmt = data.get("format", "quadctl-gains/1")
+    if fmt not in ("quadctl-gains/1", GAINS_FORMAT):
+        raise ValueError(f"{path}: 'format' must be quadctl-gains/1 or {GAINS_FORMAT}, "
+                         f"got {fmt!r}")
+    if fmt == "quadctl-gains/1" and isinstance(name, str):
+        name = _FORMAT1_NAMES.get(_norm(name), name)  # format 1's "backstepping": the wrench
     if not isinstance(name, str) or _controller_name(name) not in _controller_names():
         raise ValueError(f"{path}: 'controller' must be one of {list(_controller_names())}, "
                          f"got {name!r}")
@@ -262,9 +300,23 @@ def _gains_file_data(ctrl_name, res, a):
             "gains": {k: float(v) for k, v in res.gains.to_dict().items()},
             "tuned": list(res.space.names), "cost": a.cost, "cost_value": float(res.cost),
             "method": res.method, "interrupted": bool(res.interrupted),
-            "scenario": {"angle_deg": a.angle, "t_final": a.t_final},
+            "scenario": {"angle_deg": _angles(a), "t_final": a.t_final},
             "actuators": _actuators(ctrl_name, a.actuators == "ideal"),
             "quadctl": _version()}
+
+
+def _gains_of(name, ctrl, a, *, source):
+    """A gains file's contents for controller ``name`` as ``ctrl`` has them."""
+    data = {"format": GAINS_FORMAT, "controller": name,
+            "gains": {k: float(v) for k, v in ctrl.gains.to_dict().items()},
+            "source": source, "quadctl": _version()}
+    if getattr(a, "actuators", None) is not None:
+        data["actuators"] = _actuators(name, a.actuators == "ideal")
+    return data
+
+
+def _write_gains(path, data):
+    Path(path).write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
 
 
 def _write_csv(result, path):
@@ -301,7 +353,7 @@ def _cmd_simulate(a):
     try:
         name, ctrl, file_data = _controller_of_args(a)
         plant = None if a.mass is None else QuadrotorParams().replace(mass=a.mass)
-        model = _model(name, a.ideal)
+        model = _model(name, a.actuators == "ideal")
         scenario = _scenario(a, params=plant)
         if a.out is not None:
             from ._files import writable_folder
@@ -318,12 +370,12 @@ def _cmd_simulate(a):
             _say(f"quadctl simulate: note: the gains in {a.gains} are the best found by an "
                  "interrupted tuning")
         acts = file_data.get("actuators")
-        mine = _actuators(name, a.ideal)
+        mine = _actuators(name, a.actuators == "ideal")
         if isinstance(acts, str) and acts != mine:
             _say(f"quadctl simulate: note: the gains in {a.gains} were tuned with {acts} "
                  f"actuators; simulating with {mine} actuators"
-                 + (" (add --ideal)" if acts == "ideal" else ""))
-    note = _hover_note(plant, a.ideal or name == "backstepping-voltage")
+                 + (" (add --actuators ideal)" if acts == "ideal" else ""))
+    note = _hover_note(plant, a.actuators == "ideal" or name == "backstepping")
     if note:
         _say(note)
     from .simulation import simulate
@@ -344,11 +396,14 @@ def _cmd_simulate(a):
 
         fig = plot_response({label: r}, title=f"{label}: {scenario.name}")
     if a.out is not None:
-        written = [out / "response.csv", out / "metrics.csv", out / "response.png"]
+        written = [out / "response.csv", out / "metrics.csv", out / "gains.json",
+                   out / "response.png"]
         existed = [p.name for p in written if p.exists()]
         _write_csv(r, written[0])
-        compare({label: r}, layout="long").to_csv(written[1])
-        fig.savefig(written[2], dpi=110)
+        compare({label: r}, layout="long").to_csv(written[1], raw=True)  # numbers, every digit
+        _write_gains(written[2], _gains_of(name, ctrl, a, source=(
+            "preset" if file_data is None else f"gains file {a.gains}")))
+        fig.savefig(written[3], dpi=110)
         _say(f"quadctl simulate: wrote {', '.join(str(p) for p in written)}"
              + (f" (replacing the earlier {', '.join(existed)})" if existed else ""))
     if a.plot is not None:
@@ -405,14 +460,37 @@ def _cmd_tune(a):
     print(repr(res))
     print(res.table())
     if a.save is not None:
-        a.save.write_text(json.dumps(_gains_file_data(a.controller, res, a), indent=2,
-                                     allow_nan=False) + "\n", encoding="utf-8")
+        _write_gains(a.save, _gains_file_data(a.controller, res, a))
         _say(f"quadctl tune: wrote {'the best-so-far ' if res.interrupted else ''}gains to "
              f"{a.save} (read them with: quadctl simulate --gains {a.save})")
     if res.interrupted:
         _say(f"quadctl tune: INTERRUPTED (Ctrl-C) after {res.n_simulations} simulations: the "
              "gains above are the best so far, not the result of the full run")
         return 130
+    return 0
+
+
+def _cmd_gains(a):
+    from .tables import Table
+
+    parser = a.parser
+    try:
+        name, ctrl, file_data = _controller_of_args(a)
+        if a.save is not None:
+            from ._files import writable_file
+
+            writable_file(a.save, "--save")
+    except (ValueError, TypeError, OSError) as exc:
+        parser.error(str(exc))
+    gains = ctrl.gains.to_dict()
+    source = "preset" if file_data is None else f"gains file {a.gains}"
+    print(Table(["gain", "value"], [[k, float(v)] for k, v in gains.items()],
+                title=f"{name} ({type(ctrl).__name__}), gains of the {source}").to_markdown())
+    if a.save is not None:
+        existed = a.save.exists()
+        _write_gains(a.save, _gains_of(name, ctrl, a, source=source))
+        _say(f"quadctl gains: wrote {a.save}" + (" (replacing it)" if existed else "")
+             + f" (read them with: quadctl simulate --gains {a.save})")
     return 0
 
 
@@ -475,7 +553,28 @@ def _cmd_codegen(a):
 _JOBS = dict(type=_integer(1), default=None,
              help="threads for batch simulations (default: all cores)")
 _QUIET = dict(action="store_true", help="no progress output")
-_ANGLE = dict(type=_angle, default=15.0, help="initial roll/pitch/yaw [deg], |angle| < 90")
+_ANGLE = dict(type=_angle, default=15.0,
+              help="initial roll, pitch and yaw [deg], |angle| < 90 (--roll, --pitch, --yaw "
+                   "set one axis)")
+_ACTUATORS = dict(choices=("ideal", "limited"), default="limited",
+                  help="rotor speeds within the airframe's limits (limited, as "
+                       "qc.QuadrotorModel() in Python) or the wrench applied unclipped (ideal, "
+                       "the thesis's simulations); backstepping is the voltage level either way")
+
+
+def _tilt_options(p):
+    """``--angle`` and the per-axis ``--roll``, ``--pitch``, ``--yaw``."""
+    p.add_argument("--angle", **_ANGLE)
+    for axis, kind in (("roll", _angle), ("pitch", _angle), ("yaw", _yaw)):
+        p.add_argument(f"--{axis}", type=kind, default=None, metavar="DEG",
+                       help=f"initial {axis} [deg] (default: --angle)")
+
+
+def _actuator_options(p):
+    """``--actuators ideal|limited`` and its shorthand ``--ideal``."""
+    p.add_argument("--actuators", **_ACTUATORS)
+    p.add_argument("--ideal", dest="actuators", action="store_const", const="ideal",
+                   help="the same as --actuators ideal")
 _GAINS = dict(type=Path, default=None, metavar="JSON",
               help="gains file written by 'quadctl tune --save'")
 
@@ -538,7 +637,7 @@ def _parser():
                    help="control law (pid:<preset> = the PID with the thesis's Table 5.5 "
                         "gains; default: pid:apso, or the controller of --gains)")
     s.add_argument("--gains", **_GAINS)
-    s.add_argument("--angle", **_ANGLE)
+    _tilt_options(s)
     s.add_argument("--t-final", type=_positive, default=10.0, help="horizon [s]")
     s.add_argument("--mass", type=_positive, default=None, metavar="KG",
                    help="mass of the simulated quadrotor [kg] (default: the thesis's 0.65); "
@@ -546,12 +645,12 @@ def _parser():
     s.add_argument("--mass-known", action="store_true",
                    help="give the controller the --mass too (its model and gravity "
                         "compensation use it: simulate(..., design=...) in Python)")
-    s.add_argument("--ideal", action="store_true",
-                   help="apply the wrench unclipped (no rotor-speed limits)")
+    _actuator_options(s)
     s.add_argument("--out", default=None, metavar="DIR",
                    help="write response.csv (every signal over time), metrics.csv (the step "
-                        "metrics) and response.png into DIR (created if needed; same-named "
-                        "files are replaced, and the command says so)")
+                        "metrics, as numbers with every digit), gains.json (the gains flown, "
+                        "a gains file for --gains) and response.png into DIR (created if "
+                        "needed; same-named files are replaced, and the command says so)")
     s.add_argument("--plot", type=_plot_path, default=None, metavar="FILE",
                    help="save the response figure to FILE (.png, .pdf or .svg)")
 
@@ -574,11 +673,9 @@ def _parser():
     t.add_argument("--cost", choices=("thesis", *COST_KINDS), default="thesis",
                    help="cost: 'thesis' = eq 5.1, or an integral criterion")
     t.add_argument("--method", default="apso", choices=("apso", "pso", "de"), help="optimizer")
-    t.add_argument("--angle", **_ANGLE)
+    _tilt_options(t)
     t.add_argument("--t-final", type=_positive, default=10.0, help="horizon of the cost [s]")
-    t.add_argument("--actuators", choices=("ideal", "limited"), default="ideal",
-                   help="tune with the wrench applied unclipped (as the study does) or with "
-                        "rotor-speed limits")
+    _actuator_options(t)
     t.add_argument("--popsize", type=_integer(2), default=30, help="swarm/population size")
     t.add_argument("--maxiter", type=_integer(1), default=100, help="iterations")
     t.add_argument("--seed", type=_integer(0), default=0, help="random seed")
@@ -586,6 +683,20 @@ def _parser():
     t.add_argument("--save", type=Path, default=None, metavar="JSON",
                    help="write the tuned gains to this JSON file")
     t.add_argument("--quiet", **_QUIET)
+
+    g = _command(
+        sub, "gains", _cmd_gains,
+        help="print a controller's gains (a preset or a gains file); save them as JSON",
+        description="Print the gains of a controller as --controller has them by default "
+                    "(the thesis's presets), or of a gains file, and write them (--save) as a "
+                    "gains file that 'quadctl simulate --gains' and 'quadctl codegen --gains' "
+                    "read, to edit by hand or to keep with a paper.\n\n"
+                    f"Controller aliases: {aliases}.")
+    g.add_argument("--controller", type=_controller_name, choices=names, default=None,
+                   help="control law (default: pid:apso, or the controller of --gains)")
+    g.add_argument("--gains", **_GAINS)
+    g.add_argument("--save", type=Path, default=None, metavar="JSON",
+                   help="write the gains to this JSON file")
 
     c = _command(
         sub, "codegen", _cmd_codegen,

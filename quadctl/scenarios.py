@@ -627,8 +627,10 @@ class Scenario:
 
         Parameters
         ----------
-        angle_deg : float
-            Initial roll, pitch and yaw [deg] (15 and 55 in chapter 5).
+        angle_deg : float or sequence of 3 floats
+            Initial roll, pitch and yaw [deg] (15 and 55 in chapter 5), or
+            the three separately, ``(roll, pitch, yaw)`` (roll and pitch
+            strictly within +-90, yaw within +-180).
         z0, z_ref : float
             Initial and desired altitude [m].
         disturbances, params, t_final, dt, name
@@ -644,20 +646,37 @@ class Scenario:
         >>> s = Scenario.tilt(55, t_final=1.0)
         >>> s.name, s.n_steps, round(float(s.initial_state()[2]), 4)
         ('tilt 55 deg', 1000, 0.9599)
+        >>> Scenario.tilt((10, 0, 0)).name                # roll only
+        'tilt roll 10, pitch 0, yaw 0 deg'
         """
-        angle_deg = _num("Scenario.tilt: angle_deg", angle_deg)
+        per_axis = isinstance(angle_deg, (tuple, list, np.ndarray))
+        if per_axis:
+            if len(angle_deg) != 3:
+                raise ValueError(f"Scenario.tilt: angle_deg must be a number or three "
+                                 f"(roll, pitch, yaw) [deg], got {len(angle_deg)} values")
+            angles = tuple(_num(f"Scenario.tilt: angle_deg[{i}] ({n})", v)
+                           for i, (n, v) in enumerate(zip(("roll", "pitch", "yaw"), angle_deg)))
+        else:
+            angles = (_num("Scenario.tilt: angle_deg", angle_deg),) * 3
         z0 = _num("Scenario.tilt: z0", z0)
         z_ref = _num("Scenario.tilt: z_ref", z_ref)
         if name is not None and not isinstance(name, str):
             raise TypeError(f"Scenario.tilt: name must be a str or None, got {name!r}")
-        if not abs(angle_deg) < 90.0:
-            raise ValueError(f"Scenario.tilt: angle_deg must be strictly between -90 and 90 "
-                             f"(the Euler-angle model is singular at 90 deg), got {angle_deg!r}")
-        a = _deg(angle_deg)
-        return cls(x0={"phi": a, "theta": a, "psi": a, "z": z0},
+        for n, v in zip(("roll", "pitch", "yaw"), angles):
+            if not abs(v) < (90.0 if n != "yaw" or not per_axis else 180.0):
+                what = "angle_deg" if not per_axis else f"angle_deg ({n})"
+                lim = 180 if per_axis and n == "yaw" else 90
+                why = ("" if lim == 180 else
+                       " (the Euler-angle model is singular at 90 deg)")
+                raise ValueError(f"Scenario.tilt: {what} must be strictly between -{lim} and "
+                                 f"{lim}{why}, got {v!r}")
+        r, p, y = (_deg(v) for v in angles)
+        label = (f"tilt {angles[0]:g} deg" if not per_axis else
+                 f"tilt roll {angles[0]:g}, pitch {angles[1]:g}, yaw {angles[2]:g} deg")
+        return cls(x0={"phi": r, "theta": p, "psi": y, "z": z0},
                    references={"phi": 0.0, "theta": 0.0, "psi": 0.0, "z": z_ref},
                    disturbances=disturbances, params=params, t_final=t_final, dt=dt,
-                   name=name or f"tilt {angle_deg:g} deg")
+                   name=name or label)
 
     def replace(self, **changes) -> "Scenario":
         """Copy with some fields changed.

@@ -89,6 +89,19 @@ def _check_approx_zero(value, header):
 # ---------------------------------------------------------------------------
 
 
+def _raw_cell(value):
+    """A cell of :meth:`Table.to_csv` with ``raw=True``: numbers in full, the rest as text."""
+    if value is None:
+        return "nan"
+    if isinstance(value, (bool, np.bool_)):
+        return str(bool(value))
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    return str(value)
+
+
 def _fmt_sig(x: float, sig: int = 3) -> str:
     """`sig` significant digits, fixed-point for 1e-3 <= |x| < 1e5."""
     if x == 0:
@@ -400,13 +413,19 @@ class Table:
     def __str__(self) -> str:
         return self.to_markdown()
 
-    def to_csv(self, path=None) -> str:
+    def to_csv(self, path=None, *, raw: bool = False) -> str:
         """Comma-separated values: the headings, then the displayed cells.
 
         Parameters
         ----------
         path : str or path-like, optional
             If given, the CSV is also written there (UTF-8).
+        raw : bool
+            Write the numbers themselves (``repr`` of each float: every
+            digit, ``nan`` for a missing entry, ``inf``) instead of the
+            displayed cells (3 significant figures, ``≈ 0``, ``n/a``...),
+            for reading back into numpy or pandas.  Default ``False``: the
+            table as it reads.
 
         Returns
         -------
@@ -417,11 +436,16 @@ class Table:
         --------
         >>> Table(["x", "y"], [["a, b", 2.0]]).to_csv().splitlines()
         ['x,y', '"a, b",2.00']
+        >>> Table(["x", "y"], [["a", 2 / 3], ["b", float("nan")]]).to_csv(raw=True).splitlines()
+        ['x,y', 'a,0.6666666666666666', 'b,nan']
         """
+        if not isinstance(raw, (bool, np.bool_)):
+            raise TypeError(f"Table.to_csv: raw must be a bool, got {raw!r}")
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(self.headings)
-        w.writerows(self.cells)
+        w.writerows(self.cells if not raw else
+                    [[_raw_cell(v) for v in r] for r in self.rows])
         text = buf.getvalue()
         if path is not None:
             with open(path, "w", encoding="utf-8", newline="") as fh:

@@ -74,7 +74,7 @@ def test_angle_limit_is_the_euler_singularity_not_a_crash_after_printing(capsys)
 
 def test_controller_choices_are_listed_and_aliases_accepted(capsys):
     line = _usage_error(capsys, ["simulate", "--controller", "lqr"])
-    for name in ("pid:apso", "pid:trial_and_error", "smc", "backstepping-voltage"):
+    for name in ("pid:apso", "pid:trial_and_error", "smc", "backstepping", "backstepping-wrench"):
         assert name in line
     assert main(["simulate", "--controller", "sliding-mode", "--t-final", "0.2"]) == 0
     out = capsys.readouterr().out
@@ -194,7 +194,7 @@ def test_tune_save_then_simulate_gains(tmp_path, capsys):
     g = tmp_path / "gains.json"
     assert main(["tune", "--gain", "roll_kp=10:100:log", "--gain", "roll_kd=5:40",
                  "--method", "pso", "--popsize", "4", "--maxiter", "2", "--t-final", "1",
-                 "--quiet", "--save", str(g)]) == 0
+                 "--actuators", "ideal", "--quiet", "--save", str(g)]) == 0
     data = json.loads(g.read_text(encoding="utf-8"))
     assert data["controller"] == "pid:apso" and data["interrupted"] is False
     assert data["tuned"] == ["roll_kp", "roll_kd"] and data["cost"] == "thesis"
