@@ -298,15 +298,19 @@ def feasibility_table(feasibility):
                  title=f"Feasibility of {feasibility.trajectory}")
 
 
+_PATH_STYLES = ("-", "--", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 1)))
+
+
 def _style_paths(ax, runs, trajectory, t_ref):
-    ref_drawn = False
-    for label, r in runs.items():
-        if not ref_drawn:
-            pr = (np.stack([r.reference(c) for c in _AXIS_NAMES], axis=1) if trajectory is None
-                  else trajectory(t_ref if t_ref is not None else r.t))
-            ax.plot(pr[:, 0], pr[:, 1], pr[:, 2], "k:", lw=1.2, label="reference")
-            ref_drawn = True
-        ax.plot(r["x"], r["y"], r["z"], lw=1.4, label=label)
+    for r in list(runs.values())[:1]:
+        pr = (np.stack([r.reference(c) for c in _AXIS_NAMES], axis=1) if trajectory is None
+              else trajectory(t_ref if t_ref is not None else r.t))
+        ax.plot(pr[:, 0], pr[:, 1], pr[:, 2], "k:", lw=1.2, label="reference")
+    for i, (label, r) in enumerate(runs.items()):
+        # paths that coincide (laws that track alike) stay apart: a wide solid line under
+        # narrower dashed ones
+        ax.plot(r["x"], r["y"], r["z"], lw=max(0.9, 2.2 - 0.45 * i),
+                ls=_PATH_STYLES[i % len(_PATH_STYLES)], label=label)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
@@ -343,16 +347,21 @@ def plot_trajectory_3d(results, trajectory=None, ax=None, *, title=None):
     import matplotlib.pyplot as plt
 
     runs = _results(results)
-    if ax is None:
-        fig = plt.figure(figsize=(6.4, 5.2))
-        ax = fig.add_subplot(projection="3d")
+    own = ax is None
+    if own:
+        fig = plt.figure(figsize=(6.4, 5.6))
+        ax = fig.add_axes((0.02, 0.14, 0.96, 0.8), projection="3d")
     else:
         fig = ax.figure
     _style_paths(ax, runs, trajectory, None)
     if trajectory is not None and trajectory.waypoints:
         w = np.array([wp[1:] for wp in trajectory.waypoints])
         ax.scatter(w[:, 0], w[:, 1], w[:, 2], color="k", marker="o", s=18, label="waypoints")
-    ax.legend(loc="upper left", fontsize=8)
+    # below the axes, never over the paths (a 3-D axes has no free corner to find)
+    handles, labels = ax.get_legend_handles_labels()
+    (fig.legend if own else ax.legend)(handles, labels, loc="lower center", fontsize=8,
+                                       ncol=min(4, len(labels)), frameon=False,
+                                       **({} if own else {"bbox_to_anchor": (0.5, -0.12)}))
     if title:
         ax.set_title(title)
     return fig
@@ -431,8 +440,41 @@ def animate(results, path, trajectory=None, *, fps: int = 20, speed: float = 1.0
         stamp.set_text(f"t = {times[i]:.1f} s")
         return list(dots.values()) + [stamp]
 
-    anim = animation.FuncAnimation(fig, draw, frames=frames, interval=1000 / fps, blit=False)
-    anim.save(str(path), writer=writer, dpi=dpi)
-    plt.close(fig)
+    try:
+        if suffix == ".gif":
+            _save_gif(fig, ax, draw, frames, fps, dpi, path)
+        else:
+            anim = animation.FuncAnimation(fig, draw, frames=frames, interval=1000 / fps,
+                                           blit=False)
+            anim.save(str(path), writer=writer, dpi=dpi)
+    finally:
+        plt.close(fig)
     return path
+
+
+def _save_gif(fig, ax, draw, frames, fps, dpi, path):
+    """The GIF's frames by blitting: the paths, axes and legend are drawn once, each frame
+    redraws only the moving dots and the clock over that background (a full redraw of
+    the 3-D paths per frame is what made a 20 s flight take a minute)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    fig.set_dpi(dpi)
+    canvas = FigureCanvasAgg(fig)
+    moving = draw(0)
+    for a in moving:
+        a.set_animated(True)        # left out of the background
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images, palette = [], None
+    for i in range(frames):
+        canvas.restore_region(background)
+        for a in draw(i):
+            ax.draw_artist(a)
+        frame = Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+        if palette is None:         # one palette, of the first frame: the dots are the
+            palette = frame.quantize(colors=255, method=Image.Quantize.MEDIANCUT)  # paths'
+        images.append(frame.quantize(palette=palette, dither=Image.Dither.NONE))  # colours
+    images[0].save(path, save_all=True, append_images=images[1:],
+                   duration=round(1000 / fps), loop=0)
 

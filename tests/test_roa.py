@@ -86,6 +86,14 @@ def test_table_heatmap_and_other_states(roa):
     assert tab.rows[0][1] == 40.0
     fig = roa.heatmap()
     assert len([a for a in fig.axes if a.get_visible()]) == 2
+    # the colours are named: one figure legend, its patches the colour map's colours
+    (legend,) = fig.legends
+    from matplotlib.colors import to_hex
+
+    got = {t.get_text(): to_hex(h.get_facecolor()) for t, h in
+           zip(legend.get_texts(), legend.legend_handles)}
+    assert got == {"recovered": "#2ca02c", "not settled (none diverged)": "#ffbf00",
+                   "diverged": "#d62728"}
     r2 = region_of_attraction({"PID": PID}, roll=[0, 20], pitch=[0], scenario=SHORT,
                               others={"dpsi": [0.0, 1.0]}, workers=1)
     assert r2.recovered["PID"].shape == (1, 2, 2)

@@ -94,6 +94,13 @@ def test_plot_and_animation(mission, tmp_path):
     fig = tracking.plot_trajectory_3d(runs, tr, title="mission")
     ax = fig.axes[0]
     assert len(ax.lines) == 1 + len(runs)
+    # the legend is below the axes, never over the paths; coinciding paths stay apart
+    fig.canvas.draw()
+    (legend,) = fig.legends
+    lb, ab = legend.get_window_extent(), ax.get_window_extent()
+    assert lb.y1 <= ab.y0 + 1e-9
+    styles = [(line.get_linestyle(), line.get_linewidth()) for line in ax.lines[1:]]
+    assert len(set(styles)) == len(styles)
     out = tracking.animate(runs, tmp_path / "mission.gif", tr, fps=2, speed=4.0, dpi=40)
     assert out.read_bytes()[:6] == b"GIF89a"
     from matplotlib import animation
@@ -106,6 +113,38 @@ def test_plot_and_animation(mission, tmp_path):
             tracking.animate(runs, tmp_path / "mission.mp4", tr)
     with pytest.raises(ValueError, match=".gif or .mp4"):
         tracking.animate(runs, tmp_path / "mission.avi", tr)
+
+
+def test_gif_frames_are_the_full_redraw(mission, tmp_path):
+    """Frames blitted over a background drawn once equal matplotlib's full redraw of the
+    same scene (the dots at the sample of the frame's time), up to the GIF palette."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    tr, runs = mission
+    fps, speed, dpi = 2, 4.0, 40
+    out = tracking.animate(runs, tmp_path / "m.gif", tr, fps=fps, speed=speed, dpi=dpi)
+    gif = Image.open(out)
+    t_end = max(float(r.t[-1]) for r in runs.values())
+    frames = max(2, int(t_end / speed * fps) + 1)
+    assert gif.n_frames == frames and gif.info["duration"] == 500
+    k = frames // 2
+    tk = np.linspace(0.0, t_end, frames)[k]
+    gif.seek(k)
+    got = np.asarray(gif.convert("RGB"), dtype=int)
+    fig = tracking.plot_trajectory_3d(runs, tr)
+    ax = fig.axes[0]
+    for r, line in zip(runs.values(), ax.lines[1:]):
+        j = min(int(np.searchsorted(r.t, tk)), len(r.t) - 1)
+        ax.plot([r["x"][j]], [r["y"][j]], [r["z"][j]], "o", ms=6, color=line.get_color())
+    ax.text2D(0.02, 0.95, f"t = {tk:.1f} s", transform=ax.transAxes)
+    fig.set_dpi(dpi)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    want = np.asarray(canvas.buffer_rgba())[..., :3].astype(int)
+    assert got.shape == want.shape
+    off = np.abs(got - want).max(axis=2) > 60
+    assert off.mean() < 0.01, off.mean()
 
 
 @pytest.mark.parametrize("kw, exc, words", [

@@ -169,6 +169,10 @@ class RegionOfAttraction:
     def heatmap(self, labels=None, axes=None):
         """One panel per law: recovered (green), not settled (amber), diverged (red).
 
+        A cell is green when every run on it (every value of the other swept
+        initial states, :attr:`others`) recovers, red when one diverges,
+        amber otherwise; the figure's legend says so.
+
         Parameters
         ----------
         labels : sequence of str, optional
@@ -208,7 +212,12 @@ class RegionOfAttraction:
                          fontsize="small")
             ax.set_xlabel("initial roll [deg]")
             ax.set_ylabel("initial pitch [deg]")
-        fig.tight_layout()
+        from matplotlib.patches import Patch
+
+        meaning = ("diverged", "not settled (none diverged)", "recovered")
+        fig.legend(handles=[Patch(color=c, label=m) for c, m in zip(cmap.colors, meaning)][::-1],
+                   loc="lower center", ncol=3, fontsize="small", frameon=False)
+        fig.tight_layout(rect=(0, 0.08, 1, 1))
         return fig
 
     def __repr__(self):
