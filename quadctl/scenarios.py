@@ -655,14 +655,14 @@ class Scenario:
                 raise ValueError(f"Scenario.tilt: angle_deg must be a number or three "
                                  f"(roll, pitch, yaw) [deg], got {len(angle_deg)} values")
             angles = tuple(_num(f"Scenario.tilt: angle_deg[{i}] ({n})", v)
-                           for i, (n, v) in enumerate(zip(("roll", "pitch", "yaw"), angle_deg)))
+                           for i, (n, v) in enumerate(zip(_channels.ANGLE_CHANNELS, angle_deg)))
         else:
             angles = (_num("Scenario.tilt: angle_deg", angle_deg),) * 3
         z0 = _num("Scenario.tilt: z0", z0)
         z_ref = _num("Scenario.tilt: z_ref", z_ref)
         if name is not None and not isinstance(name, str):
             raise TypeError(f"Scenario.tilt: name must be a str or None, got {name!r}")
-        for n, v in zip(("roll", "pitch", "yaw"), angles):
+        for n, v in zip(_channels.ANGLE_CHANNELS, angles):
             if not abs(v) < (90.0 if n != "yaw" or not per_axis else 180.0):
                 what = "angle_deg" if not per_axis else f"angle_deg ({n})"
                 lim = 180 if per_axis and n == "yaw" else 90

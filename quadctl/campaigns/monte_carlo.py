@@ -206,7 +206,7 @@ def _inertia_draws(spec, rng, n, base) -> dict:
     d = np.sqrt(f)
     Sb = S[None, :, :] * d[:, :, None] * d[:, None, :]
     Jb = np.trace(Sb, axis1=1, axis2=2)[:, None, None] * np.eye(3) - Sb
-    out = {"Ixx": Jb[:, 0, 0], "Iyy": Jb[:, 1, 1], "Izz": Jb[:, 2, 2]}
+    out = dict(zip(("Ixx", "Iyy", "Izz"), np.diagonal(Jb, axis1=1, axis2=2).T))
     for name, (i, j) in (("Ixy", (0, 1)), ("Ixz", (0, 2)), ("Iyz", (1, 2))):
         if J[i, j] != 0.0:
             out[name] = Jb[:, i, j]
