@@ -68,7 +68,9 @@ class FeedbackLinearizing(DerivedLaw):
 def _random_params(rng):
     P = THESIS_PARAMS
     scale = {n: rng.uniform(0.8, 1.2) for n in ("mass", "Ixx", "Iyy", "Izz", "arm_length", "Jr")}
-    return P.replace(**{n: getattr(P, n) * s for n, s in scale.items()},
+    v = {n: getattr(P, n) * s for n, s in scale.items()}
+    v["Izz"] = min(v["Izz"], v["Ixx"] + v["Iyy"])   # a rigid body (the triangle inequality)
+    return P.replace(**v,
                      kr_x=rng.uniform(0, 1e-3), kr_y=rng.uniform(0, 1e-3),
                      kr_z=rng.uniform(0, 1e-3), kt_z=rng.uniform(0, 0.2))
 

@@ -66,8 +66,9 @@ def random_case(rng):
     R[3, 0] += 4.0
     gains = PIDGains(**{n: float(v) for n, v in
                         zip(PIDGains.names(), rng.uniform(0.5, 50.0, len(PIDGains.names())))})
-    P = QuadrotorParams(mass=rng.uniform(0.4, 1.0), Ixx=rng.uniform(5e-3, 1e-2),
-                        Iyy=rng.uniform(5e-3, 1e-2), Izz=rng.uniform(1e-2, 2e-2),
+    ixx, iyy = rng.uniform(5e-3, 1e-2), rng.uniform(5e-3, 1e-2)
+    P = QuadrotorParams(mass=rng.uniform(0.4, 1.0), Ixx=ixx, Iyy=iyy,
+                        Izz=rng.uniform(0.5, 1.0) * (ixx + iyy),   # a rigid body
                         arm_length=rng.uniform(0.15, 0.3))
     return x, xc, R, gains, P
 

@@ -29,7 +29,7 @@ Examples
 >>> BUDGETS["quick"].roa_angles
 (0.0, 30.0, 60.0, 80.0)
 >>> sorted(UNCERTAINTY)
-['Ixx', 'Iyy', 'Izz', 'mass']
+['inertia', 'mass']
 """
 
 from __future__ import annotations
