@@ -46,6 +46,54 @@ wrench output):
    the gyroscopic term is then consistent).  Its ``U2, U3, U4`` are applied;
    ``U1`` is the outer loop's.
 
+Who flies the altitude (``altitude=``).  The steps above are the default,
+``altitude="outer"``: the outer loop computes ``U1`` for every inner law, so
+all laws fly z alike (the ``z_*`` gains).  With ``altitude="inner"`` the inner
+law's own altitude channel flies it:
+
+* **Its thrust first.**  The inner law is built on its own reference
+  symbols, and its ``U1`` must not depend on the roll and pitch rows it is
+  about to receive, which are computed from that thrust; building the loop
+  checks this structurally (``ca.depends_on``) and raises a ``ValueError``
+  naming the law otherwise (a law that saturates its wrench jointly,
+  ``saturation="priority"``, is such a law).  Its altitude row is the
+  trajectory's own, ``z_r`` and its four derivatives; ``U1`` is applied as
+  the law computes it.
+* **The vertical force** of step 2 is then the one that thrust gives:
+  ``F_z = max(U1|_{phi = theta = 0}, min_thrust m g)``, the inner law's
+  thrust evaluated at level attitude (the rest of the state as it is).  For
+  an altitude channel that compensates the tilt (``SlidingMode``,
+  ``Backstepping``, ``PID(gravity="tilt")``, the defaults) that is exactly
+  ``U1 cos phi cos theta``, the vertical force the applied thrust gives
+  (inside their tilt guards), and in the outer mode ``U1 cos phi cos theta =
+  F_z`` too.  With the actual angles instead, ``phi_d`` would depend on the
+  angles, ``phi_d'`` on the body rates and ``phi_d''`` on the angular
+  acceleration, the inner law's own output.  The horizontal force, the tilt
+  limit and steps 3-4 are unchanged; ``thrust_guard`` is unused.
+* **The derivatives** ``phi_d', phi_d''`` are taken along the flow with the
+  thrust applied, the inner law's: ``p''`` under its ``U1``, and, since
+  ``F_z`` reads the inner law's states (a PID's altitude integrator), those
+  states flow with the inner law's own ``xc'``.  Building the loop checks
+  that this needs neither the angular acceleration (an altitude channel
+  reading the body rates) nor the attitude rows (inner states driven by
+  them); a ``ValueError`` names the law otherwise.
+* **The outer z axis is idle.**  ``z_kp, z_ki, z_kd`` change nothing (the
+  simulator warns, through :meth:`PositionController.idle_options`, when
+  they differ from their defaults).  The states keep their names: ``int_z``
+  still integrates ``z_r - z`` (a record of the integrated altitude error,
+  not fed back), so results of both options have the same columns.
+* **Caveats.**  ``phi_d`` now moves with the inner law's thrust, so the
+  attitude asked for inherits the altitude channel's bandwidth: a
+  discontinuous altitude channel (``SlidingMode(switching="sign")``) makes
+  ``phi_d`` jump (use ``"tanh"`` or ``"saturation"``), and an error in the
+  believed vertical acceleration (a mass the law does not know) enters
+  ``phi_d'`` multiplied by the channel's gains (the Table 5.15 sliding mode
+  has ``c = 600`` 1/s).  With exact knowledge the loop is exact either way.
+
+:attr:`PositionController.altitude_source` (``"outer loop"``, ``"inner law
+(SlidingMode)"``) is recorded in each result, and
+:func:`~quadctl.tracking.tracking_table` states it in its notes.
+
 With exact inner tracking (sliding mode and backstepping reach ``phi =
 phi_d`` with the feedforward above), ``p'' = a_d`` and the position error
 obeys ``e''' + Kd e'' + Kp e' + Ki e = 0``: the default gains put its three
@@ -70,6 +118,15 @@ Examples
 >>> r = qc.simulate(qc.QuadrotorModel(), ctrl, sc)        # a 0.5 m step in x
 >>> abs(float(r["x"][-1]) - 0.5) < 0.01, abs(float(r["z"][-1]) - 1.0) < 1e-6
 (True, True)
+
+The inner law's altitude channel instead (here the sliding surface ``s = c e +
+e'`` of the z error):
+
+>>> inner = PositionController(qc.SlidingMode(switching="tanh"), altitude="inner")
+>>> up = qc.Scenario(x0={"z": 1.0}, references={"z": 1.2}, t_final=2.0)
+>>> r = qc.simulate(qc.QuadrotorModel(ideal_actuators=True), inner, up)
+>>> r.altitude_source, bool(abs(float(r["z"][-1]) - 1.2) < 0.12)
+('inner law (SlidingMode)', True)
 """
 
 from __future__ import annotations
@@ -88,12 +145,18 @@ from ..channels import channel as _channel
 from .base import REF_CHANNELS, Controller, ControlLaw, Gains, RefView, gain
 from .derived import reference_matrix, reference_row
 
-__all__ = ["PositionController", "PositionGains", "position_gains_type", "AXES"]
+__all__ = ["PositionController", "PositionGains", "position_gains_type", "AXES",
+           "ALTITUDE_SOURCES"]
 
 AXES = tuple(_channel(n) for n in "xy") + (_channel("altitude"),)
 """The position channels in the order of the outer loop's vectors: x, y, z."""
 
 _ROLL, _PITCH, _YAW = (_channel(n) for n in ANGLE_CHANNELS)
+_ALT = _channel("altitude")
+
+ALTITUDE_SOURCES = ("outer", "inner")
+"""Who flies z in a :class:`PositionController` (its ``altitude`` option): the outer
+loop (``U1`` from the ``z_*`` gains) or the inner law's own altitude channel."""
 
 
 @dataclass(frozen=True)
@@ -132,6 +195,10 @@ class PositionGains(Gains):
     z_kp: float = gain(12.0, "z position error gain [1/s^2]")
     z_ki: float = gain(8.0, "z integrated position error gain [1/s^3]")
     z_kd: float = gain(6.0, "z velocity error gain [1/s]")
+
+
+_Z_GAINS = tuple(f"{_ALT.state}_{t}" for t in ("kp", "ki", "kd"))
+"""The outer gains of the z axis (unused with ``altitude="inner"``)."""
 
 
 def _flow_derivative(expr, z, zdot, R):
@@ -247,6 +314,16 @@ class PositionController(Controller):
     thrust_guard : float
         Lower bound of ``cos phi cos theta`` in ``U1 = F_z / (cos phi cos
         theta)``.  Default 0.2 (inactive below 78.5 degrees of tilt).
+        Unused with ``altitude="inner"``.
+    altitude : {"outer", "inner"}
+        Who flies z.  ``"outer"`` (default): the outer loop's ``U1`` from
+        the ``z_*`` gains (the inner law's altitude channel is handed the
+        flown altitude, so it asks for the same thrust).  ``"inner"``: the
+        inner law's own altitude channel, given the trajectory's z reference
+        row; its ``U1`` is applied, and the outer ``z_*`` gains do nothing
+        (a warning says so when they were changed; module docstring,
+        *Who flies the altitude*).  A structural option: the two compile
+        different loops.
 
     Attributes
     ----------
@@ -254,14 +331,20 @@ class PositionController(Controller):
         The inner (attitude and thrust) law; the controller's gains class is
         ``position_gains_type(type(inner.gains))``.
     state_names : tuple of str
-        ``int_x, int_y, int_z`` then the inner law's states.
+        ``int_x, int_y, int_z`` then the inner law's states (the same names
+        for both ``altitude`` options).
+    altitude : str
+        ``"outer"`` or ``"inner"``, as given.
 
     Raises
     ------
     TypeError
         If ``inner`` is not a Controller.
     ValueError
-        If the inner law does not output the wrench, or an option is out of range.
+        If the inner law does not output the wrench, or an option is out of
+        range.  With ``altitude="inner"``, when the loop is built: if the
+        inner law's ``U1`` reads the roll or pitch reference rows (the
+        message names the law).
 
     Examples
     --------
@@ -269,6 +352,9 @@ class PositionController(Controller):
     >>> pc = PositionController(qc.PID.preset("pso"), {"x_kp": 9.0})
     >>> pc.gains.x_kp, pc.gains.roll_kp, pc.n_states
     (9.0, 25.75, 7)
+    >>> PositionController(qc.SlidingMode(switching="tanh"), altitude="inner")
+    ...                                                    # doctest: +ELLIPSIS
+    PositionController(SlidingMode(switching='tanh', ...), tilt_max=35 deg, altitude='inner')
     >>> PositionController(qc.Backstepping())
     Traceback (most recent call last):
     ...
@@ -278,7 +364,7 @@ class PositionController(Controller):
     output = "wrench"
 
     def __init__(self, inner, gains=None, *, tilt_max: float = math.radians(35.0),
-                 min_thrust: float = 0.2, thrust_guard: float = 0.2):
+                 min_thrust: float = 0.2, thrust_guard: float = 0.2, altitude: str = "outer"):
         if not isinstance(inner, Controller):
             raise TypeError(f"inner must be a quadctl Controller, got {type(inner).__name__}")
         if inner.output != "wrench":
@@ -290,6 +376,11 @@ class PositionController(Controller):
         self.tilt_max = _positive("tilt_max", tilt_max, math.pi / 2)
         self.min_thrust = _positive("min_thrust", min_thrust, 1.0)
         self.thrust_guard = _positive("thrust_guard", thrust_guard, 1.0)
+        if not isinstance(altitude, str) or altitude not in ALTITUDE_SOURCES:
+            raise ValueError(f"altitude must be one of {ALTITUDE_SOURCES} (who flies z: the "
+                             f"outer loop or the inner law's own altitude channel), got "
+                             f"{altitude!r}")
+        self.altitude = altitude
         self.state_names = tuple(f"int_{c.state}" for c in AXES) + tuple(inner.state_names)
         inner_values = inner.gains.to_dict()
         if gains is None:
@@ -306,7 +397,9 @@ class PositionController(Controller):
 
     # -- the contract ------------------------------------------------------------
     def idle_options(self, params) -> tuple:
-        """The inner law's (:meth:`Controller.idle_options`).
+        """The inner law's (:meth:`Controller.idle_options`), and the outer ``z_*`` gains
+        when they were changed from their defaults but ``altitude="inner"`` leaves
+        them unused.
 
         Parameters
         ----------
@@ -316,8 +409,44 @@ class PositionController(Controller):
         Returns
         -------
         tuple of str
+
+        Examples
+        --------
+        >>> import quadctl as qc
+        >>> pc = PositionController(qc.PID(), {"z_kp": 20.0}, altitude="inner")
+        >>> print(pc.idle_options(qc.QuadrotorParams())[0])      # doctest: +ELLIPSIS
+        PositionController(altitude='inner'): the outer gains z_kp = 20 change nothing: ...
+        >>> PositionController(qc.PID(), altitude="inner").idle_options(qc.QuadrotorParams())
+        ()
         """
-        return self.inner.idle_options(params)
+        notes = tuple(self.inner.idle_options(params))
+        if self.altitude == "inner":
+            default = PositionGains()
+            changed = [f"{n} = {getattr(self.gains, n):g}" for n in _Z_GAINS
+                       if getattr(self.gains, n) != getattr(default, n)]
+            if changed:
+                notes += ((f"PositionController(altitude='inner'): the outer gains "
+                           f"{', '.join(changed)} change nothing: the inner law "
+                           f"{type(self.inner).__name__}'s own altitude channel flies z (tune "
+                           f"its altitude gains instead, or use altitude='outer')"),)
+        return notes
+
+    @property
+    def altitude_source(self) -> str:
+        """Who flies the altitude (:attr:`Controller.altitude_source`): ``"outer loop"``
+        or ``"inner law (<its class>)"``.
+
+        Examples
+        --------
+        >>> import quadctl as qc
+        >>> PositionController(qc.SlidingMode()).altitude_source
+        'outer loop'
+        >>> PositionController(qc.SlidingMode(), altitude="inner").altitude_source
+        'inner law (SlidingMode)'
+        """
+        if self.altitude == "inner":
+            return f"inner law ({type(self.inner).__name__})"
+        return "outer loop"
 
     def structure_key(self):
         """The inner law's structure and the loop's options.
@@ -334,9 +463,13 @@ class PositionController(Controller):
         True
         >>> a == PositionController(qc.SlidingMode()).structure_key()
         False
+        >>> a == PositionController(qc.PID(), altitude="inner").structure_key()
+        False
         """
-        return (type(self).__module__, type(self).__qualname__, self.inner.structure_key(),
-                self.tilt_max, self.min_thrust, self.thrust_guard)
+        key = (type(self).__module__, type(self).__qualname__, self.inner.structure_key(),
+               self.tilt_max, self.min_thrust, self.thrust_guard)
+        # the default's key is the key from before the option: its compiled loops still serve
+        return key if self.altitude == "outer" else key + (("altitude", self.altitude),)
 
     def initial_state(self, x0, ref0) -> np.ndarray:
         """Integrators at zero, then the inner law's initial state.
@@ -403,6 +536,15 @@ class PositionController(Controller):
             ``"xc_dot"``, ``"attitude"`` (the 2 x 3 matrix of ``phi_d,
             theta_d`` and their first two derivatives), ``"U1"``, ``"F"``,
             ``"signals"``.
+
+        Raises
+        ------
+        ValueError
+            If the inner law uses reference derivatives the loop cannot give;
+            with ``altitude="inner"``, if its ``U1`` depends on the roll or
+            pitch reference rows, or if differentiating the attitude asked
+            for along the flow would need the angular acceleration (the
+            message names the law).
         """
         nx, na = model.nx, len(AXES)
         n_outer = len(PositionGains.names())
@@ -413,6 +555,8 @@ class PositionController(Controller):
         K = self.gains_type.symbols(k)
         P = model.param_dict(pc)
         m, g = P["mass"], P["g"]
+        inner_name = type(self.inner).__name__
+        by_inner = self.altitude == "inner"
 
         pos = ca.vertcat(*[xs[c.index] for c in AXES])
         vel = ca.vertcat(*[xs[c.rate_index] for c in AXES])
@@ -423,7 +567,37 @@ class PositionController(Controller):
         a_d = r[2] + gv["kd"] * (r[1] - vel) + gv["kp"] * e + gv["ki"] * xi
         drag = ca.vertcat(*[P[f"kt_{c.state}"] * xs[c.rate_index] for c in AXES])
         F = m * a_d + drag
-        Fz = ca.fmax(F[2] + m * g, self.min_thrust * m * g)
+
+        # the inner law, in its own reference symbols (its attitude rows substituted below)
+        Rin = ca.SX.sym("R_inner", len(REF_CHANNELS), RefView.ORDERS)
+        law = self.inner.law(model, xs, xcin, RefView(Rin), k[n_outer:], pc)
+        u_in = ca.vec(law.u)
+        xcd_in = ca.vec(law.xc_dot) if self.inner.n_states else ca.SX(0, 1)
+        att_rows = [reference_row(_ROLL), reference_row(_PITCH)]
+        att_ref = ca.vertcat(*[Rin[i, o] for i in att_rows for o in range(RefView.ORDERS)])
+        pending = None
+        if by_inner:
+            # step 0: the inner law's thrust, from the trajectory's own altitude row; it must
+            # not read the roll/pitch rows, which are computed from it
+            if ca.depends_on(u_in[0], att_ref):
+                bad = [f"{REF_CHANNELS[i]} order {o}" for i in att_rows
+                       for o in range(RefView.ORDERS) if ca.depends_on(u_in[0], Rin[i, o])]
+                raise ValueError(f"altitude='inner': the inner law {inner_name}'s thrust U1 "
+                                 f"depends on the roll/pitch reference rows ({', '.join(bad)}), "
+                                 f"which the position loop computes from that thrust; use "
+                                 f"altitude='outer' or a law whose altitude channel reads only "
+                                 f"the state and the z reference")
+            U1 = ca.substitute(u_in[0], ca.vec(Rin), ca.vec(Rs))
+            # the vertical force that thrust gives: U1 at level attitude (module docstring)
+            level = ca.substitute(U1, ca.vertcat(xs[_ROLL.index], xs[_PITCH.index]),
+                                  ca.DM.zeros(2))
+            Fz = ca.fmax(level, self.min_thrust * m * g)
+            # the inner states' flow, with the attitude rows still unknown
+            pending = ca.SX.sym("pending", att_ref.numel())
+            xcd_flow = ca.substitute(ca.substitute(xcd_in, att_ref, pending),
+                                     ca.vec(Rin), ca.vec(Rs))
+        else:
+            Fz = ca.fmax(F[2] + m * g, self.min_thrust * m * g)
         lim2 = (Fz * math.tan(self.tilt_max)) ** 2
         scale = ca.sqrt(lim2 / ca.fmax(F[0] ** 2 + F[1] ** 2, lim2))     # 1 inside the limit
         Fx, Fy = scale * F[0], scale * F[1]
@@ -432,10 +606,12 @@ class PositionController(Controller):
         a2 = Fx * ca.sin(psi_r) - Fy * ca.cos(psi_r)
         theta_d = ca.atan2(a1, Fz)
         phi_d = ca.atan2(a2, ca.sqrt(a1 ** 2 + Fz ** 2))
-        tilt = ca.fmax(ca.cos(xs[_ROLL.index]) * ca.cos(xs[_PITCH.index]), self.thrust_guard)
-        U1 = Fz / tilt
+        if not by_inner:
+            tilt = ca.fmax(ca.cos(xs[_ROLL.index]) * ca.cos(xs[_PITCH.index]),
+                           self.thrust_guard)
+            U1 = Fz / tilt
 
-        # the flow along which the desired attitude is differentiated
+        # the flow along which the desired attitude is differentiated (under the U1 applied)
         unknown = []
         flow = [None] * nx
         for c in (_ROLL, _PITCH, _YAW):
@@ -446,7 +622,7 @@ class PositionController(Controller):
         acc = model.translational_acceleration(xs, ca.vertcat(U1, 0, 0, 0), pc)  # z, x, y
         for c in AXES:
             flow[c.index] = xs[c.rate_index]
-        acc_of = {_channel("altitude").state: acc[0], _channel("x").state: acc[1],
+        acc_of = {_ALT.state: acc[0], _channel("x").state: acc[1],
                   _channel("y").state: acc[2]}
         for c in AXES:
             flow[c.rate_index] = acc_of[c.state]
@@ -455,28 +631,40 @@ class PositionController(Controller):
                 s = ca.SX.sym(f"dx{i}")
                 flow[i] = s
                 unknown.append(s)
-        zs = ca.vertcat(xs, xi)
-        zflow = ca.vertcat(*flow, e)
+        if by_inner:                    # phi_d reads the inner law's states through its U1
+            zs = ca.vertcat(xs, xi, xcin)
+            zflow = ca.vertcat(*flow, e, xcd_flow)
+            unknown.append(pending)
+        else:
+            zs = ca.vertcat(xs, xi)
+            zflow = ca.vertcat(*flow, e)
         att = ca.vertcat(phi_d, theta_d)
         att1 = _flow_derivative(att, zs, zflow, Rs)
         att2 = _flow_derivative(att1, zs, zflow, Rs)
         unk = ca.vertcat(*unknown)
-        if ca.depends_on(att2, unk):  # pragma: no cover - guarded by the structure above
-            raise ValueError("the desired attitude's second derivative needs the angular "
-                             "acceleration: the outer law must not depend on the body rates")
-        az = acc[0]
-        az1 = _flow_derivative(az, zs, zflow, Rs)
+        if ca.depends_on(att2, unk):
+            if by_inner:
+                raise ValueError(f"altitude='inner': the second derivative of the attitude "
+                                 f"asked for needs the angular acceleration or the attitude "
+                                 f"references themselves: the inner law {inner_name}'s thrust "
+                                 f"U1 (at level attitude) depends on the body rates, or on "
+                                 f"states of its own that evolve with the roll/pitch "
+                                 f"references; use altitude='outer'")
+            raise ValueError(  # pragma: no cover - guarded by the structure above
+                "the desired attitude's second derivative needs the angular "
+                "acceleration: the outer law must not depend on the body rates")
 
-        # the inner law, in its own reference symbols, then the attitude substituted
-        Rin = ca.SX.sym("R_inner", len(REF_CHANNELS), RefView.ORDERS)
+        # the inner law's reference: the attitude asked for in its roll and pitch rows; its
+        # altitude row the flown altitude (outer) or the trajectory's (inner)
         Rin_val = ca.SX(Rs)
         avail = np.zeros(Rs.shape, dtype=bool)
         avail[:, :] = True
-        for j, (c, cols) in enumerate(((_ROLL, (phi_d, att1[0], att2[0])),
-                                       (_PITCH, (theta_d, att1[1], att2[1])),
-                                       (_channel("altitude"),
-                                        (xs[_channel("altitude").index],
-                                         xs[_channel("altitude").rate_index], az, az1)))):
+        replaced = [(_ROLL, (phi_d, att1[0], att2[0])), (_PITCH, (theta_d, att1[1], att2[1]))]
+        if not by_inner:
+            az = acc[0]
+            az1 = _flow_derivative(az, zs, zflow, Rs)
+            replaced.append((_ALT, (xs[_ALT.index], xs[_ALT.rate_index], az, az1)))
+        for c, cols in replaced:
             i = reference_row(c)
             for o in range(RefView.ORDERS):
                 if o < len(cols):
@@ -484,16 +672,13 @@ class PositionController(Controller):
                 else:
                     Rin_val[i, o] = 0
                     avail[i, o] = False
-        law = self.inner.law(model, xs, xcin, RefView(Rin), k[n_outer:], pc)
-        u_in = ca.vec(law.u)
         missing = [Rin[i, o] for i, o in zip(*np.nonzero(~avail))]
         if missing and ca.depends_on(u_in, ca.vertcat(*missing)):
             bad = [f"{REF_CHANNELS[i]} order {o}" for i, o in zip(*np.nonzero(~avail))
                    if ca.depends_on(u_in, Rin[i, o])]
-            raise ValueError(f"the inner law {type(self.inner).__name__} uses reference "
+            raise ValueError(f"the inner law {inner_name} uses reference "
                              f"derivatives the position loop cannot give ({', '.join(bad)}): "
                              f"they need the angular acceleration, i.e. the law's own command")
-        xcd_in = ca.vec(law.xc_dot) if self.inner.n_states else ca.SX(0, 1)
         sub_in = [u_in, xcd_in] + [ca.vec(v) for v in law.signals.values()]
         sub_out = ca.substitute(sub_in, [ca.vec(Rin)], [ca.vec(Rin_val)])
         u = ca.vertcat(U1, sub_out[0][1:4])
@@ -519,7 +704,9 @@ class PositionController(Controller):
         casadi.Function
             ``attitude(x, xi, R, k, pc) -> (A, U1)`` with ``A`` the 2 x 3
             matrix ``[[phi_d, phi_d', phi_d''], [theta_d, theta_d',
-            theta_d'']]`` [rad, rad/s, rad/s^2] and ``U1`` [N].
+            theta_d'']]`` [rad, rad/s, rad/s^2] and ``U1`` [N].  With
+            ``altitude="inner"`` the thrust is the inner law's, which may read
+            its own states: ``attitude(x, xi, R, k, pc, xc_inner)``.
 
         Examples
         --------
@@ -540,11 +727,16 @@ class PositionController(Controller):
         k = ca.SX.sym("k", len(self.gains_type.names()))
         pc = ca.SX.sym("pc", model.np)
         parts = self.derive(model, pc, k)
-        return ca.Function("attitude", [parts["x"], parts["xi"], parts["R"], k, pc],
-                           [parts["attitude"], parts["U1"]],
-                           ["x", "xi", "R", "k", "pc"], ["A", "U1"])
+        ins = [parts["x"], parts["xi"], parts["R"], k, pc]
+        names = ["x", "xi", "R", "k", "pc"]
+        if self.altitude == "inner":
+            ins.append(parts["xc_inner"])
+            names.append("xc_inner")
+        return ca.Function("attitude", ins, [parts["attitude"], parts["U1"]], names,
+                           ["A", "U1"])
 
     def __repr__(self):
+        alt = "" if self.altitude == "outer" else f", altitude={self.altitude!r}"
         return (f"PositionController({self.inner!r}, tilt_max={math.degrees(self.tilt_max):g} "
-                f"deg)")
+                f"deg{alt})")
 
