@@ -111,6 +111,11 @@ class TrackingMetrics:
         [s].
     diverged : bool
         Whether the run diverged (its metrics then cover the samples it has).
+    altitude_source : str
+        Who flew the altitude (:attr:`SimulationResult.altitude_source
+        <quadctl.simulation.SimulationResult.altitude_source>`): for a
+        :class:`~quadctl.controllers.position.PositionController` run
+        ``"outer loop"`` or ``"inner law (<class>)"``; empty otherwise.
     """
 
     label: str
@@ -123,6 +128,7 @@ class TrackingMetrics:
     tolerance: float = 0.1
     t_from: float = 0.0
     diverged: bool = False
+    altitude_source: str = ""
 
 
 def tracking_metrics(result, trajectory=None, *, tolerance: float = 0.1,
@@ -186,7 +192,8 @@ def tracking_metrics(result, trajectory=None, *, tolerance: float = 0.1,
                            rmse_3d=float(np.sqrt(np.mean(norm ** 2))),
                            max_error_3d=float(norm.max()), arrivals=tuple(arrivals),
                            lateness=tuple(late), tolerance=float(tolerance),
-                           t_from=float(t_from), diverged=bool(result.diverged))
+                           t_from=float(t_from), diverged=bool(result.diverged),
+                           altitude_source=getattr(result, "altitude_source", ""))
 
 
 def tracking_table(results, trajectory=None, *, tolerance: float = 0.1, t_from: float = 0.0,
@@ -212,7 +219,11 @@ def tracking_table(results, trajectory=None, *, tolerance: float = 0.1, t_from: 
         the control activity (:mod:`quadctl.activity`: % of samples with a
         rotor at its limit, and the most sign changes per second of a
         wrench input) and the waypoint arrival times.  A run that
-        saturated or chattered is named in the notes.
+        saturated or chattered is named in the notes, and so is who flew
+        the altitude of each position-loop run (``"PID: altitude: outer
+        loop sets U1"``, ``"SMC: altitude: inner law (SlidingMode) sets
+        U1"``: the ``altitude`` option of
+        :class:`~quadctl.controllers.position.PositionController`).
 
     Examples
     --------
@@ -221,8 +232,9 @@ def tracking_table(results, trajectory=None, *, tolerance: float = 0.1, t_from: 
     >>> from quadctl.trajectories import hover
     >>> sc = hover((0.0, 0.0, 1.0), 1.0).scenario()
     >>> r = qc.simulate(qc.QuadrotorModel(), PositionController(qc.PID()), sc)
-    >>> tracking_table({"PID": r}).header[:3]
-    ('law', 'RMSE x', 'RMSE y')
+    >>> tab = tracking_table({"PID": r})
+    >>> tab.header[:3], tab.notes
+    (('law', 'RMSE x', 'RMSE y'), ('PID: altitude: outer loop sets U1',))
     """
     scale = {"mm": 1000.0, "m": 1.0}
     if unit not in scale:
@@ -239,6 +251,9 @@ def tracking_table(results, trajectory=None, *, tolerance: float = 0.1, t_from: 
     units += ["s"] * nwp
     rows, notes = [], []
     for label, r in runs.items():
+        source = getattr(r, "altitude_source", "")
+        if source:
+            notes.append(f"{label}: altitude: {source} sets U1")
         if r.diverged and len(r.t) < 2:   # nothing flown: no error to measure
             rows.append([label] + [f"unstable (t = {r.t_diverged:.3g} s)"] * (7 + nwp))
             notes.append(f"{label}: diverged at t = {r.t_diverged:g} s, before a second "

@@ -702,6 +702,22 @@ class Controller(abc.ABC):
                  and not isinstance(getattr(cls, k, None), functools.cached_property)}
         return (type(self).__module__, type(self).__qualname__, _value_key(state, self))
 
+    @property
+    def altitude_source(self) -> str:
+        """Which part of a composite law flies the altitude, for results and tables.
+
+        Empty for a law that flies its altitude itself (nothing to say);
+        :class:`~quadctl.controllers.position.PositionController` says
+        ``"outer loop"`` or ``"inner law (<class>)"`` (its ``altitude``
+        option).  Recorded as :attr:`SimulationResult.altitude_source
+        <quadctl.simulation.SimulationResult.altitude_source>`.
+
+        Returns
+        -------
+        str
+        """
+        return ""
+
     # -- conveniences -------------------------------------------------------
     @property
     def n_states(self) -> int:

@@ -121,6 +121,12 @@ class SimulationResult:
         The scenario's name.
     controller : str
         The controller's class name.
+    altitude_source : str
+        Which part of the controller flew the altitude, as its
+        :attr:`~quadctl.controllers.base.Controller.altitude_source` says: for a
+        :class:`~quadctl.controllers.position.PositionController`, ``"outer
+        loop"`` or ``"inner law (SlidingMode)"``...; empty for a law that flies
+        it itself.  :func:`~quadctl.tracking.tracking_table` states it.
     cost_name : str
         The name of the :class:`~quadctl.costs.Cost` in :attr:`cost`.
     channels : tuple of str
@@ -209,6 +215,7 @@ class SimulationResult:
     measurements: dict | None = None
     estimate: np.ndarray | None = None
     estimator: dict | None = None
+    altitude_source: str = ""
 
     @property
     def mismatch(self) -> dict:

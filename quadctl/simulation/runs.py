@@ -144,7 +144,7 @@ def _unpack(cl, Z, Y, scenario, controller, params, label, cost_name, model, des
         input_names=_INPUT_NAMES[controller.output], params=params, label=label,
         scenario=scenario.name, controller=type(controller).__name__, cost_name=cost_name,
         design_params=design, backend=engine, quaternion=quat, control=scenario.control,
-        **_sensing(yl, Yv, scenario))
+        altitude_source=controller.altitude_source, **_sensing(yl, Yv, scenario))
 
 
 def _sensing(yl, Yv, scenario) -> dict:
