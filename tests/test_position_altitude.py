@@ -247,3 +247,37 @@ def test_codegen_of_the_inner_altitude_loop(tmp_path):
         want = np.array(f(x, np.zeros(3), R, ctrl.gains.to_vector(),
                           m.params.to_vector())[0]).ravel()
         np.testing.assert_allclose(np.asarray(u).ravel(), want, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.slow                       # two figure-eight flights and a twice-differentiated loop
+@pytest.mark.parametrize("law", ["PID", "SMC"])
+def test_inner_attitude_derivatives_are_the_time_derivatives_along_the_flight(law):
+    """With the inner law's thrust, phi_d' and phi_d'' (symbolic, along the flow under
+    that thrust, the inner states flowing too) against central differences of phi_d
+    and phi_d' along a simulated figure-eight (ideal actuators; the sliding mode with
+    smooth switching, as a chattering thrust has no central difference)."""
+    from quadctl.controllers.base import REF_CHANNELS, RefView
+    from quadctl.controllers.position import AXES
+
+    tr = figure_eight(warmup=2.0)
+    inner = qc.PID() if law == "PID" else qc.SlidingMode(switching="tanh")
+    ctrl = PositionController(inner, altitude="inner")
+    r = qc.simulate(MODEL, ctrl, tr.scenario(t_final=3.5, dt=1e-3))
+    f = ctrl.attitude_function(MODEL)
+    k, p = ctrl.gains.to_vector(), P.to_vector()
+
+    def ref(t):
+        R = np.zeros((len(REF_CHANNELS), RefView.ORDERS))
+        for o in range(RefView.ORDERS):
+            for c, v in zip(AXES, tr(np.array([t]), o)[0]):
+                R[REF_CHANNELS.index(c.state), o] = v
+        return R
+
+    h = 1e-3
+    for i in range(500, 3500, 500):
+        A = [np.array(f(r.x[j], r.xc[j, :3], ref(r.t[j]), k, p, r.xc[j, 3:])[0])
+             for j in (i - 1, i, i + 1)]
+        d1 = (A[2][:, 0] - A[0][:, 0]) / (2 * h)
+        d2 = (A[2][:, 1] - A[0][:, 1]) / (2 * h)
+        np.testing.assert_allclose(A[1][:, 1], d1, atol=2e-4 + 1e-3 * np.abs(d1).max())
+        np.testing.assert_allclose(A[1][:, 2], d2, atol=5e-3 + 1e-2 * np.abs(d2).max())
