@@ -257,7 +257,7 @@ def test_reference_evaluation_checks_order_and_time():
 
 @pytest.mark.parametrize("weights, exc, match", [
     ({"rol": 1.0}, ValueError, r"Cost.weights: unknown key 'rol'; valid keys are \['roll'"),
-    ({"x": 1.0}, ValueError, r"unknown key 'x'"),        # a channel, but not one a cost weighs
+    ({"dx": 1.0}, ValueError, r"unknown key 'dx'"),      # a state, but not a channel
     ({"roll": -1.0}, ValueError, r"Cost.weights\['roll'\] must be >= 0"),
     ({"roll": math.nan}, ValueError, r"Cost.weights\['roll'\]"),
     ({"roll": math.inf}, ValueError, r"Cost.weights\['roll'\] must be finite"),
@@ -277,7 +277,7 @@ def test_cost_effort_and_kind_are_checked():
     with pytest.raises(ValueError, match=r"Cost.kind must be one of \['ise'"):
         qc.Cost("isee")
     c = qc.Cost(weights={"roll": np.float32(1.0), "altitude": np.int64(2)}, effort=np.float64(0))
-    assert c.weight_vector().tolist() == [1.0, 0.0, 0.0, 2.0, 0.0]
+    assert c.weight_vector().tolist() == [1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0]
 
 
 @pytest.fixture(scope="module")

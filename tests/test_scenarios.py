@@ -48,8 +48,9 @@ def test_cost_weights_by_any_name():
     by_state = qc.Cost("ise", weights={"phi": 1.0, "z": 2.0})
     by_alias = qc.Cost("ise", weights={"roll": 1.0, "height": 2.0})
     assert by_state.weights == by_alias.weights
-    assert by_alias.weight_vector().tolist() == [1.0, 0.0, 0.0, 2.0, 0.0]
-    with pytest.raises(ValueError, match="'x'"):
-        qc.Cost("ise", weights={"x": 1.0})
+    assert by_alias.weight_vector().tolist() == [1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0]
+    assert qc.Cost("ise", weights={"x": 1.0}).weight_vector().tolist() == [0, 0, 0, 0, 1, 0, 0]
+    with pytest.raises(ValueError, match="'dx'"):
+        qc.Cost("ise", weights={"dx": 1.0})
     with pytest.raises(ValueError, match="'bogus'"):
         qc.Cost("ise", weights={"bogus": 1.0})

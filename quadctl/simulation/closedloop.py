@@ -84,7 +84,7 @@ class _Structure:
 
     def __init__(self, model: QuadrotorModel, controller: Controller, scenario: Scenario,
                  cost: Cost):
-        self.model, self.controller, self.cost_kind = model, controller, cost.kind
+        self.model, self.controller, self.cost_key = model, controller, cost.structure_key()
         self.hold = bool(scenario.sample_and_hold)
         self.bounded = tuple(sorted(scenario.bounds))
         # in the order of the state vector [x, xc, q] and of the scenario numbers
@@ -268,8 +268,10 @@ class ClosedLoop:
         operating reference.  Without one, only the vector field
         (:attr:`field`, :meth:`linearize`, :meth:`as_iosystem`) is available.
     cost : Cost or str, optional
-        Running cost of the rolls (default ``"thesis"``, eq 5.1 integrated);
-        only its kind shapes the code, the weights are in ``s``.
+        Running cost of the rolls (default ``"thesis"``, eq 5.1 integrated); only its
+        :meth:`~quadctl.costs.Cost.structure_key` (its kind, and whether it
+        weighs ``x`` or ``y`` at all) shapes the code, the weights are in
+        ``s``.
     backend : {"auto", "c", "vm"}
         ``"auto"``: compiled C where a compiler works (built in the
         background; meanwhile, small runs go to CasADi's VM), else CasADi's
@@ -310,7 +312,7 @@ class ClosedLoop:
         self._structure = None
         if scenario is not None:
             key = (model.structure_key(), controller.structure_key(), scenario.structure_key(),
-                   self.cost.kind)
+                   self.cost.structure_key())
             with _CACHE_LOCK:
                 st = _CACHE.get(key)
                 if st is None:
@@ -446,7 +448,9 @@ class ClosedLoop:
         scenario : Scenario
             Must have this loop's structure (:meth:`Scenario.structure_key`).
         cost : Cost
-            Must be of this loop's kind; its weights are used.
+            Must have this loop's cost structure
+            (:meth:`~quadctl.costs.Cost.structure_key`); its weights are
+            used.
 
         Returns
         -------
@@ -461,6 +465,12 @@ class ClosedLoop:
             flip) and the cost's
             :meth:`~quadctl.costs.Cost.weight_vector`.
         """
+        if not isinstance(cost, Cost):
+            raise TypeError(f"cost must be a Cost, got {type(cost).__name__}")
+        if cost.structure_key() != self.structure.cost_key:
+            raise ValueError(f"cost {cost.name!r} has the structure {cost.structure_key()} "
+                             f"(kind, weighs x or y) but this closed loop was built for "
+                             f"{self.structure.cost_key}: build the loop with this cost")
         lay = self.scenario_layout
         v = np.zeros(lay.size)
         for c in REF_CHANNELS:
@@ -875,7 +885,8 @@ def closed_loop(model, controller, scenario=None, cost=None, backend="auto") -> 
     :meth:`~quadctl.model.QuadrotorModel.structure_key`, the controller's
     :meth:`~quadctl.controllers.base.Controller.structure_key`, the
     scenario's :meth:`~quadctl.scenarios.Scenario.structure_key`, the
-    cost's kind and the backend.  Gains, plant parameters, setpoints,
+    cost's :meth:`~quadctl.costs.Cost.structure_key` (its kind, and whether
+    it weighs ``x`` or ``y`` at all) and the backend.  Gains, plant parameters, setpoints,
     disturbance sizes, cost weights, the step ``dt`` and the horizon are
     numbers of the compiled loop, so any of them reuses it.
 
@@ -891,7 +902,7 @@ def closed_loop(model, controller, scenario=None, cost=None, backend="auto") -> 
         offers its vector field, linearization and python-control system.
     cost : Cost or str, optional
         Running cost (default ``"thesis"``, eq 5.1 integrated); only its
-        kind shapes the code.
+        :meth:`~quadctl.costs.Cost.structure_key` shapes the code.
     backend : {"auto", "c", "vm"}
         Compiled C (cached on disk), or CasADi's VM.
 

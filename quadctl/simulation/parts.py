@@ -42,7 +42,7 @@ from ..channels import channel as _channel
 from ..channels import POSITION_CHANNELS as _POSITION
 from ..channels import channels as _channels
 from ..controllers.base import REF_CHANNELS, Controller, RefView
-from ..costs import Cost
+from ..costs import COST_STATES, Cost
 from ..digital import DigitalLoop
 from ..model import DISTURBANCE_NAMES, QuadrotorModel
 from ..params import PARAM_NAMES
@@ -70,7 +70,7 @@ def _fires(sample, steps, offset=0):
     """1 at the samples ``k`` with ``k + offset`` a multiple of ``steps``."""
     return ca.fmod(sample + offset, steps) == 0
 
-_WEIGHTS = ("w_phi", "w_theta", "w_psi", "w_z", "effort")
+_WEIGHTS = tuple(f"w_{c}" for c in COST_STATES) + ("effort",)
 """The entries of a cost's :meth:`~quadctl.costs.Cost.weight_vector`."""
 
 _TILT = (_channel("roll").state, _channel("pitch").state)
@@ -255,7 +255,10 @@ class Running(Stage):
     def build(self, t, x, signals, numbers):
         xs, R, U = self.model.published_state(signals["x"]), signals["R"], signals["U"]
         P = self.model.param_dict(numbers["plant"])
-        e = ca.vertcat(*[R[REF_CHANNELS.index(c.state), 0] - xs[c.index] for c in _channels()])
+        # the errors the cost reads: x and y only if it weighs them (else they stay
+        # prunable from the cost path)
+        e = ca.vertcat(*[R[REF_CHANNELS.index(c.state), 0] - xs[c.index]
+                         for c in _channels(self.cost.error_states)])
         dU = U - ca.vertcat(P["mass"] * P["g"], 0, 0, 0)
         return StageOutput(derivative=self.cost.integrand(t, e, dU, numbers["weights"]))
 
