@@ -489,7 +489,7 @@ def _command(sub, name, func, **kwargs):
 
 
 def _parser():
-    from .costs import COST_KINDS
+    from .costs import COST_KINDS, COST_NAMES
 
     names = _controller_names()
     aliases = ", ".join(f"{k} = {v}" for k, v in _ALIASES.items())
@@ -571,8 +571,9 @@ def _parser():
                    metavar="NAME=LO:HI[:log]",
                    help="a gain to tune and its bounds (repeat for several; ':log' searches "
                         "log10 of the gain)")
-    t.add_argument("--cost", choices=("thesis", *COST_KINDS), default="thesis",
-                   help="cost: 'thesis' = eq 5.1, or an integral criterion")
+    t.add_argument("--cost", choices=(*COST_NAMES, *COST_KINDS), default="thesis",
+                   help="cost: 'thesis' = eq 5.1, 'tracking' = ISE of x, y, z, or an integral "
+                        "criterion")
     t.add_argument("--method", default="apso", choices=("apso", "pso", "de"), help="optimizer")
     t.add_argument("--angle", **_ANGLE)
     t.add_argument("--t-final", type=_positive, default=10.0, help="horizon of the cost [s]")

@@ -21,6 +21,7 @@ import numpy as np
 
 from . import _validate as _v
 from . import channels as _channels
+from .costs import Cost, get_cost
 from .model import DISTURBANCE_NAMES, STATE_NAMES
 from .params import QuadrotorParams
 
@@ -42,6 +43,8 @@ _TILT_LIMIT = math.pi / 2
 """|phi| and |theta| must stay below this (rad): the Euler-angle model is singular there."""
 _TILTED = (_channels.channel("roll").state, _channels.channel("pitch").state)
 """The tilt states (roll and pitch) bounded by :data:`_TILT_LIMIT`."""
+_MOVING = (_channels.channel("x").state, _channels.channel("y").state)
+"""The horizontal positions: a scenario whose references move them tracks a path."""
 
 
 class Reference:
@@ -506,6 +509,14 @@ class Scenario:
         ``wx, wy, wz``; it acts through the model's aerodynamic terms
         (``QuadrotorModel(aerodynamics=True)``).  Its numbers (a turbulence
         realisation's seed included) are numbers of the compiled loop.
+    cost : Cost or str, optional
+        The cost a run of this scenario integrates when its caller names
+        none (:attr:`default_cost`; a name as :func:`~quadctl.costs.get_cost`,
+        stored as the :class:`~quadctl.costs.Cost`).  ``None`` (default):
+        the tracking cost (:meth:`~quadctl.costs.Cost.tracking`) if the
+        ``x`` or ``y`` reference moves, else eq 5.1
+        (:meth:`~quadctl.costs.Cost.thesis`).  An explicit ``cost=`` of
+        :func:`~quadctl.simulate` and the other run functions wins over it.
 
     Examples
     --------
@@ -516,6 +527,8 @@ class Scenario:
     ...                 disturbances=[Disturbance("fz", -1.0, start=5.0)], t_final=8.0)
     >>> step.n_steps, step.references["phi"]
     (8000, Constant(value=0.0))
+    >>> step.default_cost.name, Scenario(references={"x": 1.0}).default_cost.name
+    ('eq 5.1 (integrated)', 'tracking ISE (x, y, z)')
     """
 
     x0: object = None
@@ -529,6 +542,7 @@ class Scenario:
     name: str = "scenario"
     wind: object = None
     control: object = None
+    cost: object = None
 
     def __post_init__(self):
         x0 = np.zeros(12)
@@ -616,6 +630,14 @@ class Scenario:
                 raise TypeError(f"Scenario.wind must be a wind field of quadctl.world "
                                 f"(ConstantWind, GustWind, DrydenWind, SumWind) or None, got "
                                 f"{type(self.wind).__name__}")
+        if self.cost is not None:
+            if not isinstance(self.cost, (str, Cost)):
+                raise TypeError(f"Scenario.cost must be a Cost, a cost's name or None, got "
+                                f"{type(self.cost).__name__}")
+            try:
+                object.__setattr__(self, "cost", get_cost(self.cost))
+            except ValueError as exc:
+                raise ValueError(f"Scenario.cost: {exc}") from None
 
     # -- constructors ---------------------------------------------------------
     @classmethod
@@ -680,6 +702,42 @@ class Scenario:
         import dataclasses
 
         return dataclasses.replace(self, **changes)
+
+    @property
+    def moves(self) -> bool:
+        """Whether the scenario asks the vehicle to fly somewhere: its ``x`` or ``y``
+        reference is not the constant initial position (a trajectory, a
+        waypoint, a position step)."""
+        for c in _MOVING:
+            r, start = self.references[c], self.x0[STATE_NAMES.index(c)]
+            if not (isinstance(r, Constant) and r.value == start):
+                return True
+        return False
+
+    @property
+    def default_cost(self) -> Cost:
+        """The cost a run integrates when its caller names none.
+
+        The scenario's ``cost`` if it has one; else the tracking cost
+        (:meth:`~quadctl.costs.Cost.tracking`, ISE of ``x, y, z``) if the
+        scenario :attr:`moves`, since eq 5.1 scores roll and pitch against
+        references the vehicle must leave to follow a path; else eq 5.1
+        integrated (:meth:`~quadctl.costs.Cost.thesis`).
+
+        Returns
+        -------
+        Cost
+
+        Examples
+        --------
+        >>> Scenario.tilt(15).default_cost.name
+        'eq 5.1 (integrated)'
+        >>> Scenario.tilt(15).replace(cost="itae").default_cost.name
+        'ITAE'
+        """
+        if self.cost is not None:
+            return self.cost
+        return Cost.tracking() if self.moves else Cost.thesis()
 
     # -- numbers handed to the compiled loop ---------------------------------
     @property
@@ -750,6 +808,7 @@ class Scenario:
             plant = f", plant: {', '.join(diff) or 'Table 3.1'}"
         wind = "" if self.wind is None else f", wind={type(self.wind).__name__}"
         ctl = "" if self.control is None else f", control={self.control!r}"
+        cost = "" if self.cost is None else f", cost={self.cost.name!r}"
         return (f"Scenario({self.name!r}, t_final={self.t_final:g}, dt={self.dt:g}, "
                 f"refs: {refs or 'hold'}, disturbances={len(self.disturbances)}{wind}{ctl}"
-                f"{plant})")
+                f"{cost}{plant})")

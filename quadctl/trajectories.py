@@ -58,6 +58,7 @@ import numpy as np
 
 from ._validate import is_int, is_real
 from . import channels as _channels
+from .costs import Cost
 from .params import QuadrotorParams
 from .scenarios import Constant, Reference, Scenario, _num
 
@@ -559,8 +560,14 @@ class Trajectory:
 
     def scenario(self, t_final: float | None = None, *, dt: float = 1e-3, disturbances=(),
                  params=None, check=True, tilt_max: float = math.radians(35.0),
-                 name: str | None = None) -> Scenario:
+                 name: str | None = None, cost=None) -> Scenario:
         """A Scenario flying this trajectory from hover at its start.
+
+        Its cost, what a run integrates when its caller names none, is the
+        tracking cost (:meth:`~quadctl.costs.Cost.tracking`, the ISE of the
+        position errors ``x, y, z``), not eq 5.1: eq 5.1 scores roll and
+        pitch against the hover attitude, which the vehicle must leave to
+        follow the path.
 
         Parameters
         ----------
@@ -577,6 +584,10 @@ class Trajectory:
             Tilt limit of the check [rad] (the position loop's, 35 degrees by default).
         name : str, optional
             Default: the trajectory's name.
+        cost : Cost or str, optional
+            The scenario's ``cost`` (its
+            :attr:`~quadctl.scenarios.Scenario.default_cost`); default
+            :meth:`Cost.tracking() <quadctl.costs.Cost.tracking>`.
 
         Returns
         -------
@@ -590,8 +601,8 @@ class Trajectory:
         Examples
         --------
         >>> sc = circle(radius=1.0, period=8.0).scenario()
-        >>> sc.t_final, sc.x0[8], sc.x0[6]
-        (10.0, 1.0, 1.0)
+        >>> sc.t_final, sc.x0[8], sc.x0[6], sc.default_cost.name
+        (10.0, 1.0, 1.0, 'tracking ISE (x, y, z)')
         """
         if check:
             self.check(params, tilt_max=tilt_max)
@@ -599,7 +610,8 @@ class Trajectory:
             t_final = math.ceil(self.duration / dt - 1e-9) * dt
         return Scenario(x0=self.initial_state(), references=self.references(), t_final=t_final,
                         dt=dt, disturbances=disturbances, params=params,
-                        name=name or self.name)
+                        name=name or self.name,
+                        cost=Cost.tracking() if cost is None else cost)
 
     def feasibility(self, params=None, *, tilt_max: float = math.radians(35.0),
                     samples_per_second: int = 200) -> Feasibility:

@@ -570,7 +570,7 @@ def _method(method):
     return method, table[method]
 
 
-def tune(controller: Controller, space, scenarios=None, cost="thesis", method="apso", *,
+def tune(controller: Controller, space, scenarios=None, cost=None, method="apso", *,
          model: QuadrotorModel | None = None, popsize: int = 30, maxiter: int = 100, rng=None,
          workers: int | None = None, progress: bool = False, callback=None,
          validate: float | bool = 1e-3, integrator_check: str = "reject",
@@ -587,9 +587,13 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
         The cost is summed over them (robust tuning over several masses:
         scenarios that differ in ``params``).  Default: the thesis's
         15-degree scenario.
-    cost : str or Cost
-        ``"thesis"`` (eq 5.1 integrated), ``"ise"``, ``"iae"``, ``"itae"``,
-        ``"itse"`` or a :class:`~quadctl.costs.Cost`.
+    cost : str or Cost, optional
+        ``"thesis"`` (eq 5.1 integrated), ``"tracking"`` (ISE of ``x, y,
+        z``), ``"ise"``, ``"iae"``, ``"itae"``, ``"itse"`` or a
+        :class:`~quadctl.costs.Cost`.  Default: each scenario's
+        :attr:`~quadctl.scenarios.Scenario.default_cost` (eq 5.1 for an
+        attitude or altitude scenario such as the default one, the tracking
+        cost for a trajectory).
     method : {"apso", "pso", "de"} or callable
         Optimizer; a callable must accept ``(func, bounds, popsize=,
         maxiter=, rng=, callback=, vectorized=True, **options)``.
@@ -702,7 +706,7 @@ def tune(controller: Controller, space, scenarios=None, cost="thesis", method="a
     if model is not None and not isinstance(model, QuadrotorModel):
         raise TypeError(f"model must be a QuadrotorModel or None, got {type(model).__name__}")
     _v.choice(integrator_check, "integrator_check", ("reject", "penalize", "off"))
-    cost = get_cost(cost)
+    cost = None if cost is None else get_cost(cost)   # None: each scenario's default
     model = model or QuadrotorModel()
     mname, opt = _method(method)
     names = controller.gains_type.names()

@@ -776,7 +776,9 @@ def montecarlo(model: QuadrotorModel, controller, scenario=None, n: int = 1000, 
         ``success``.  Default: the settling band ``settling_threshold *
         |yfinal - yinit|``, at least 0.01 (rad or m).
     cost : Cost or str, optional
-        Running cost (default eq 5.1).
+        Running cost (default: the scenario's
+        :attr:`~quadctl.scenarios.Scenario.default_cost`, eq 5.1 for an
+        attitude or altitude scenario).
     settling_threshold : float
         As :func:`~quadctl.stepinfo` (2 %).
     rise_limits : pair of float
@@ -823,7 +825,7 @@ def montecarlo(model: QuadrotorModel, controller, scenario=None, n: int = 1000, 
     cl = closed_loop(model, controller, scenario, cost, backend)
     samples, K, P, X0, S = _inputs(model, controller, scenario, cl, cost, n, rng, params, x0,
                                    disturbances, gains)
-    job = _engine.Job.make(model, controller, scenario, cost if cost is not None else "thesis",
+    job = _engine.Job.make(model, controller, scenario, cl.cost,
                            chans, mets, rotor, st, rt, backend)
     out = _run(job, K, P, X0, S, workers, threads, chunk_size)
     res = _engine.finish(out, job, cl.state_layout)

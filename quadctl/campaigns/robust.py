@@ -99,12 +99,12 @@ def robust_objective(sample: MonteCarloResult, space, *, objective="mean", worke
         raise ValueError(f"space: unknown gain(s) {unknown}; gains are {names}")
     cols = [names.index(n) for n in space.names]
     model, scenario = ctx["model"], ctx["scenario"]
-    cost = ctx["cost"] if ctx["cost"] is not None else "thesis"
-    # the sample's channels, no metrics, no rotor statistics: the same compiled loop as a
-    # campaign run with metrics=(), rotor=False (only the cost is used)
-    job = _engine.Job.make(model, controller, scenario, cost, ctx.get("channels", ()), (), False,
-                           0.02, (0.1, 0.9), ctx["backend"])
     cl = closed_loop(model, controller, scenario, ctx["cost"], ctx["backend"])
+    # the sample's cost (the scenario's default if it named none); its channels, no
+    # metrics, no rotor statistics: the same compiled loop as a campaign run with
+    # metrics=(), rotor=False (only the cost is used)
+    job = _engine.Job.make(model, controller, scenario, cl.cost, ctx.get("channels", ()), (),
+                           False, 0.02, (0.1, 0.9), ctx["backend"])
     K0, P, X0, S = ctx["K"], ctx["P"], ctx["X0"], ctx["S"]
     n = len(P)
     threads = local_threads(workers) or 1

@@ -268,7 +268,10 @@ class ClosedLoop:
         operating reference.  Without one, only the vector field
         (:attr:`field`, :meth:`linearize`, :meth:`as_iosystem`) is available.
     cost : Cost or str, optional
-        Running cost of the rolls (default ``"thesis"``, eq 5.1 integrated); only its
+        Running cost of the rolls (default: the scenario's
+        :attr:`~quadctl.scenarios.Scenario.default_cost`, eq 5.1 integrated
+        for an attitude or altitude scenario, the tracking cost for one that
+        flies somewhere; eq 5.1 without a scenario); only its
         :meth:`~quadctl.costs.Cost.structure_key` (its kind, and whether it
         weighs ``x`` or ``y`` at all) shapes the code, the weights are in
         ``s``.
@@ -306,7 +309,8 @@ class ClosedLoop:
         if backend not in ("auto", "c", "vm"):
             raise ValueError(f"backend must be 'auto', 'c' or 'vm', got {backend!r}")
         self.model, self.controller, self.scenario = model, controller, scenario
-        self.cost = get_cost(cost if cost is not None else "thesis")
+        self.cost = (get_cost(cost) if cost is not None else
+                     scenario.default_cost if scenario is not None else Cost.thesis())
         self._backend = backend
         self.nx, self.nc = model.nx, controller.n_states
         self._structure = None
@@ -901,7 +905,8 @@ def closed_loop(model, controller, scenario=None, cost=None, backend="auto") -> 
         and the horizon of the simulation rolls; without one, the loop
         offers its vector field, linearization and python-control system.
     cost : Cost or str, optional
-        Running cost (default ``"thesis"``, eq 5.1 integrated); only its
+        Running cost (default: the scenario's
+        :attr:`~quadctl.scenarios.Scenario.default_cost`); only its
         :meth:`~quadctl.costs.Cost.structure_key` shapes the code.
     backend : {"auto", "c", "vm"}
         Compiled C (cached on disk), or CasADi's VM.

@@ -30,8 +30,12 @@ import numpy as np
 from ..channels import channel as _channel
 from ..channels import state_names as _state_names
 from ..controllers.base import REF_CHANNELS
+from ..costs import Cost
 from ..model import _INPUT_NAMES, DISTURBANCE_NAMES, QUATERNION_NAMES
 from ..params import PARAM_NAMES, QuadrotorParams
+
+_THESIS_NAME = Cost.thesis().name
+"""The cost a repr does not name (``cost = ...`` is eq 5.1, the thesis's)."""
 
 __all__ = ["SimulationResult", "CostResult"]
 
@@ -100,7 +104,11 @@ class SimulationResult:
         ``(n, 9)``, columns ``fx, fy, fz, tx, ty, tz, wx, wy, wz``.
     cost : float
         Running cost integrated by the RK4 steps (``inf`` if diverged; never
-        NaN).
+        NaN): the :class:`~quadctl.costs.Cost` named :attr:`cost_name`, the
+        ``cost=`` of the run or else its scenario's
+        :attr:`~quadctl.scenarios.Scenario.default_cost`.  The repr shows
+        ``cost = ...`` for eq 5.1 and ``cost (<cost_name>) = ...`` for any
+        other.
     diverged : bool
         Whether the run met a sample that was not finite or out of range
         (the finiteness rule of :mod:`quadctl.simulation`).
@@ -441,8 +449,9 @@ class SimulationResult:
         return plot_response({self.label or "run": self}, channels=channels, axes=ax, **kw)
 
     def __repr__(self):
+        which = "" if self.cost_name in ("", _THESIS_NAME) else f" ({self.cost_name})"
         status = (f"diverged at t = {self.t_diverged:.3f} s" if self.diverged
-                  else f"cost = {self.cost:.4g}")
+                  else f"cost{which} = {self.cost:.4g}")
         sat = f", saturated {100 * self.saturation_fraction:.1f} % of samples" \
             if self.saturated.any() else ""
         if len(self.t) > 1 and self.activity.chattering:

@@ -191,7 +191,12 @@ def simulate(model: QuadrotorModel, controller: Controller, scenario=None, t_fin
         :attr:`~SimulationResult.design_params`) and its repr says where they
         differ.
     cost : Cost or str, optional
-        Running cost to integrate (default eq 5.1, ``"thesis"``).
+        Running cost to integrate (default: the scenario's
+        :attr:`~quadctl.scenarios.Scenario.default_cost`: eq 5.1,
+        ``"thesis"``, for an attitude or altitude scenario, the tracking cost
+        ``"tracking"`` for a scenario that flies somewhere, such as a
+        trajectory's).  The result's :attr:`~SimulationResult.cost_name`
+        says which.
     backend : {"auto", "c", "vm"}
         Compiled C (cached) or CasADi's VM.
     label : str
