@@ -563,6 +563,53 @@ def _rotor_table(demands, t_final) -> Table:
                 "the ideal-actuator run's wrench needs (inverse mixer), 15° scenario.")
 
 
+RISE_FACTOR = math.acos(0.1) - math.acos(0.9)
+"""``omega_n`` times the 10-90 % rise of an undamped oscillator released from rest
+(``cos(omega_n t)`` from 0.9 to 0.1 of its start): 1.0197."""
+
+
+def undamped_rise(preset: str, channel_name: str = "pitch", options=None, *, model=None,
+                  scenario=None) -> float:
+    """The fastest 10-90 % rise a PID preset's proportional gain allows on a channel:
+    the rise with the channel's damping and integral gains set to zero.
+
+    Damping only slows the first passage of a released oscillator, and the thesis's
+    integral gains are small, so no damping reading of a gain set rises faster than its
+    undamped loop; on the acceleration-output reading (``theta'' = u``) that loop is
+    ``e'' = -Kp e``, whose rise is ``RISE_FACTOR / sqrt(Kp)`` (0.263 s for Table 5.5's
+    trial-and-error pitch ``Kp = 15``).
+
+    Parameters
+    ----------
+    preset : str
+        A :data:`~quadctl.controllers.pid.PID_PRESETS` name.
+    channel_name : str
+        The channel whose ``kd`` and ``ki`` are zeroed.
+    options : mapping, optional
+        The PID reading (:class:`~quadctl.PID` keywords); default the study's.
+    model, scenario : optional
+        Default the study's: ``thesis_model(ideal_actuators=True)``, the 15-degree run.
+
+    Returns
+    -------
+    float
+        The ``RiseTime`` [s] of the channel (MATLAB ``stepinfo``), ``nan`` if it
+        never rises.
+
+    Examples
+    --------
+    >>> round(undamped_rise("trial_and_error"), 3)
+    0.263
+    """
+    opts = dict(REPRODUCTION["pid"].law_options() if options is None else options)
+    c = channel(channel_name)
+    g = PIDGains.preset(preset)
+    ctrl = PID(g.replace(**{f"{c.name}_kd": 0.0, f"{c.name}_ki": 0.0}), **opts)
+    r = simulate(model or thesis_model(ideal_actuators=True), ctrl,
+                 (scenario or study_scenario(15)).replace(t_final=2.0))
+    return float(r.stepinfo()[c.state].RiseTime)
+
+
 def section_pid(config: StudyConfig | None = None, *, progress=None,
                 workers=None) -> PIDSection:
     """Section 5.1: the thesis's three PID gain sets, quadctl's PSO/APSO tunings,
@@ -604,6 +651,10 @@ def section_pid(config: StudyConfig | None = None, *, progress=None,
     thesis_runs = {p: simulate(model, PID.preset(p, **opts), sc, label=p)
                    for p in PID_METHODS.values()}
     tables["pid readings"] = ranking_table("pid", scores, top=12)
+    # the bound on Table 5.2's fast pitch entries: the rise with no damping at all
+    findings["pid_pitch_rise_bound"] = {
+        col: undamped_rise(p, "pitch", opts, model=model, scenario=sc)
+        for col, p in PID_METHODS.items() if col != "Adaptive PSO"}
 
     # 2. our own tunings (PSO, APSO), seeded
     pop, it = cfg.pid_budget
@@ -1337,9 +1388,19 @@ def section_distance(sections) -> Section:
         per_table.setdefault(d.table, []).append(dist)
         if dist > worst.get(d.table, (-1,))[0]:
             worst[d.table] = (dist, d)
+    bound = found.get("pid_pitch_rise_bound") or {}
+    pitch_rise = CHANNEL_TABLES["5.2"][2]
+    bound_text = ("" if not bound else
+                  "; the bound: with no damping at all (Kd = Ki = 0, Table 5.5's pitch Kp, the "
+                  "reading used) the pitch rises in at best " + ", ".join(
+                      f"{v:.3g} s ({k.lower()}, published {pitch_rise[k]['RiseTime']:g} s)"
+                      for k, v in bound.items())
+                  + ": any damping only slows it, so no reading of these gains reaches the "
+                    "published rise times")
     summary = tuple(TableDistance(tab, CHANNEL_TABLES[tab][1], float(np.mean(ds)),
                                   float(np.max(ds)), worst[tab][1],
-                                  WHY[CHANNEL_TABLES[tab][0]])
+                                  WHY[CHANNEL_TABLES[tab][0]]
+                                  + (bound_text if tab == "5.2" else ""))
                     for tab, ds in per_table.items())
     t = _distance_table(drows)
     s = _distance_summary_table(summary)
