@@ -115,17 +115,17 @@ def test_verdict_confirmed_refuted_and_depends_on():
     assert verdict([({"actuators": "ideal"}, False)]) == "not confirmed"
     assert verdict([({"actuators": "ideal"}, True), ({"actuators": "limited"}, False),
                     ({"actuators": "limited, priority"}, True)]) \
-        == "depends on actuators (fails: limited)"
+        == "depends on actuators (holds: ideal; limited, priority / fails: limited)"
     assert verdict([({"actuators": a}, a == "ideal") for a in ("ideal", "limited", "priority")]) \
-        == "depends on actuators (holds: ideal)"
+        == "depends on actuators (holds: ideal / fails: limited; priority)"
     # the dimension that decides is found even when it is not the first
     cases = [({"reading": r, "actuators": a}, a == "ideal")
              for r in ("used", "variant") for a in ("ideal", "limited")]
-    assert verdict(cases) == "depends on actuators (holds: ideal)"
+    assert verdict(cases) == "depends on actuators (holds: ideal / fails: limited)"
     # no single dimension decides: both named, the cases that hold listed
     xor = [({"reading": r, "actuators": a}, (r == "used") != (a == "ideal"))
            for r in ("used", "variant") for a in ("ideal", "limited")]
-    assert verdict(xor) == "depends on reading and actuators (holds: used/limited; variant/ideal)"
+    assert verdict(xor) == "depends on reading and actuators (holds: used/limited; variant/ideal / fails: used/ideal; variant/limited)"
     with pytest.raises(ValueError, match="no case"):
         verdict([])
 
@@ -170,7 +170,7 @@ def test_pid_at_55_degrees_confirmed_refuted_depends_on():
     assert c.verdict == "not confirmed" and c.number == "recovers with every actuator model (ideal; limited)"
     mixed = {**ok, ("limited", "55°", pid): FALLING}
     c = _claim(thesis_claims([_comparison(mixed)]), "PID fails")
-    assert c.verdict == "depends on actuators (holds: limited)"
+    assert c.verdict == "depends on actuators (holds: limited / fails: ideal)"
     assert c.number == "limited: saturated and falling (t = 0.11 s); recovers: ideal"
 
 
@@ -179,7 +179,7 @@ def test_laws_faster_than_the_pid_from_the_settling_columns():
     slow = {"PID (APSO gains)": 1.7, "Backstepping": 7.8, "Sliding mode": 1.2}
     c = _claim(thesis_claims([_comparison(rows, {k: (1.0, 1.0, v, 1.0) for k, v in slow.items()})]),
                "Backstepping and sliding mode settle faster")
-    assert c.verdict == "depends on law (holds: Sliding mode)"
+    assert c.verdict == "not confirmed (holds: Sliding mode / fails: Backstepping)"
     assert c.number == "slowest channel PID 1.7 s, Backstepping 7.8 s, Sliding mode 1.2 s (15°, ideal)"
 
 
@@ -221,14 +221,16 @@ def test_pid_claims_from_the_cost_and_mass_records():
     # (0.1 deg); Table 5.4 (altitude): all within 1 cm
     claims = thesis_claims([_pid_section()])
     sse = _claim(claims, "PID: no steady-state error")
-    assert sse.verdict == "depends on gains (holds: Adaptive PSO)"
-    assert sse.number == "largest 0.13 deg (Trial and error, φ); ≈ 0 is within 0.1 deg"
-    best = _claim(claims, "PID: the APSO gains")
+    assert sse.verdict == "not confirmed (holds: Adaptive PSO / fails: Trial and error)"
+    assert sse.number == "largest 0.13 deg (Trial and error, φ, 15° run); ≈ 0 is within 0.1 deg"
+    best = _claim(claims, "PID: Table 5.5's APSO gains")
     assert best.verdict == "confirmed" and best.number == \
-        "eq 5.1 cost 0.0674 (APSO) vs 0.128 (thesis PSO)"
+        "eq 5.1 cost of Table 5.5's gains, 15° run: 0.0674 (APSO) vs 0.128 (thesis PSO)"
+    # the next row's APSO cost is another run's, and says so
+    assert "quadctl's own tunings (not Table 5.5's gains)" in _claim(claims, "APSO tunes").number
     assert _claim(claims, "APSO tunes").verdict == "not confirmed"   # 0.0358 > 0.0338
     assert _claim(claims, "PID (APSO gains) stays stable").verdict == \
-        "depends on mass (holds: 650 g)"
+        "depends on mass (holds: 650 g / fails: 550 g)"
 
 
 def test_missing_records_leave_claims_out():
@@ -327,18 +329,21 @@ def test_claims_do_not_change_when_the_tables_are_renamed_or_reformatted(monkeyp
     verdicts = {c: v for c, v, _ in claims}
     # the oracle: what the constructed numbers say
     assert verdicts["PID fails to stabilize outside the linear region, 55° (5.4)"] == \
-        "depends on actuators (holds: limited)"
+        "depends on actuators (holds: limited / fails: ideal; limited, priority)"
     assert verdicts["Backstepping handles 55° with a lighter airframe, 550 g (5.2, 5.4)"] == \
-        "depends on actuators (fails: ideal)"
+        "depends on actuators (holds: limited; limited, priority / fails: ideal)"
     assert verdicts["Backstepping and sliding mode: no overshoot (5.2, 5.3)"] == \
-        "depends on law (holds: Sliding mode)"
+        "not confirmed (holds: Sliding mode / fails: Backstepping)"
     values = {f.id: f.value for f in found}
     assert (values["backstepping_overshoot_free"], values["smc_overshoot_free"]) == \
         ("none", "phi theta psi z")
     assert values["55deg_pid_apso_gains_limited"] == "saturated-and-falling"
     assert values["pid_lowest_cost"] == "thesis APSO"
     assert values["pid_mass_unstable"] == "thesis APSO 550 g"
-    assert len(claims) == 12 and len(found) == 13
+    # the central claim first: it holds where the PID falls and both laws recover
+    assert claims[0][0].startswith("The thesis's central claim") and claims[0][1] == \
+        "depends on actuators (holds: limited / fails: ideal; limited, priority)"
+    assert len(claims) == 13 and len(found) == 13
     # every table rendered otherwise, or none at all
     for tables in (lambda s: {k: _restyled(t) for k, t in s.tables.items()}, lambda s: {}):
         assert _verdicts([replace(s, tables=tables(s)) for s in sections]) == (claims, found)
@@ -371,7 +376,7 @@ def test_summary_is_the_first_section_and_fits_one_screen(tmp_path):
     end = lines.index(headings[1])
     assert end <= 25                              # one screen of Markdown
     summary = "\n".join(lines[:end])
-    assert "**depends on actuators (holds: limited)**" in summary
+    assert "**depends on actuators (holds: limited / fails: ideal)**" in summary
     assert "**confirmed**" in summary             # backstepping recovers at 55°
     assert "over 10 s" in summary and "15 s evaluation run" in summary
     html = (tmp_path / "report.html").read_text(encoding="utf-8")
@@ -405,3 +410,31 @@ def test_records_name_a_bad_field():
     assert ChannelEntry.from_mapping(dict(table="5.11", channel="phi", column="Sliding mode",
                                           metric="RiseTime", thesis=1.05, ours=1.05)).distance \
         == 0.0
+
+
+def test_the_central_claim_comes_first_and_can_fail():
+    """The issue's measurement: with ideal rotors all three recover from 55°, with limited
+    rotors the PID and the sliding mode fall and backstepping goes unstable: the thesis's
+    central claim holds under no actuator model."""
+    pid, bs, smc = "PID (APSO gains)", "Backstepping", "Sliding mode"
+    runs = {("ideal", "55°", c): Outcome("recovers", 2.0) for c in (pid, bs, smc)}
+    runs.update({("limited", "55°", pid): FALLING, ("limited", "55°", smc): FALLING,
+                 ("limited", "55°", bs): UNSTABLE})
+    claims = thesis_claims([_comparison(runs)])
+    c = claims[0]
+    assert c.claim.startswith("The thesis's central claim")
+    assert c.verdict == "not confirmed"
+    assert c.number.startswith("ideal: PID (APSO gains) recovers, Backstepping recovers, "
+                               "Sliding mode recovers; limited: PID (APSO gains) saturated")
+    # where the PID falls and both nonlinear laws recover, it holds
+    runs.update({("limited", "55°", smc): Outcome("recovers", 3.0),
+                 ("limited", "55°", bs): Outcome("recovers", 3.0)})
+    assert thesis_claims([_comparison(runs)])[0].verdict == \
+        "depends on actuators (holds: limited / fails: ideal)"
+
+
+def test_a_verdict_that_holds_by_construction_says_so():
+    runs = {(a, "15°, disturbances", c): Outcome("recovers", 2.0)
+            for a in ("ideal", "limited") for c in ("Backstepping", "Sliding mode")}
+    c = _claim(thesis_claims([_comparison(runs)]), "Backstepping and sliding mode reject")
+    assert c.verdict == "confirmed" and "by construction" in c.number

@@ -13,9 +13,11 @@ is the report's first screen.
 Examples
 --------
 >>> verdict([({"actuators": "ideal"}, True), ({"actuators": "limited"}, False)])
-'depends on actuators (holds: ideal)'
+'depends on actuators (holds: ideal / fails: limited)'
 >>> verdict([({"actuators": a}, a != "limited") for a in ("ideal", "limited", "priority")])
-'depends on actuators (fails: limited)'
+'depends on actuators (holds: ideal; priority / fails: limited)'
+>>> verdict([({"gains": g}, g == "APSO") for g in ("T&E", "APSO")], universal=True)
+'not confirmed (holds: APSO / fails: T&E)'
 >>> verdict([({"actuators": "ideal"}, True)])
 'confirmed'
 """
@@ -208,7 +210,11 @@ class Claim:
         value, e.g. ``{"actuators": "limited"}``) and whether the claim
         holds there.
     number : str
-        The one number that decides the verdict, in words.
+        The one number that decides the verdict, in words, naming its run.
+    universal : bool
+        The cases are the claim's own "every" ("with any of the three gain
+        sets", "backstepping and sliding mode"): one that fails makes the
+        claim not confirmed (:func:`verdict`), instead of "depends on".
 
     Examples
     --------
@@ -220,30 +226,37 @@ class Claim:
     claim: str
     cases: tuple
     number: str
+    universal: bool = False
 
     @property
     def verdict(self) -> str:
         """:func:`verdict` of the cases."""
-        return verdict(self.cases)
+        return verdict(self.cases, universal=self.universal)
 
 
-def verdict(cases) -> str:
+def verdict(cases, *, universal: bool = False) -> str:
     """"confirmed" (the claim holds in every case), "not confirmed" (in none), or
-    "depends on <dimension> (holds: <values>)".
+    "depends on <dimension> (holds: <values> / fails: <values>)".
+
+    One wording for one situation: a mixed verdict always names both the
+    values where the claim holds and those where it fails.
 
     Parameters
     ----------
     cases : sequence of (Mapping, bool)
         Each case's conditions (dimension -> value) and whether the claim holds.
+    universal : bool
+        The cases are what the claim quantifies over (see :class:`Claim`):
+        mixed cases give "not confirmed (holds: ... / fails: ...)".
 
     Returns
     -------
     str
         For mixed cases, the dimension whose value alone decides (the first
         such in the cases' order), with the values where the claim holds
-        (or, when they are fewer, where it fails), separated by "; "; if no
-        single dimension decides, every dimension is named and the cases
-        that hold are listed.
+        and where it fails, each list separated by "; "; if no single
+        dimension decides, every dimension is named and the cases listed
+        as ``value/value``.
 
     Raises
     ------
@@ -256,7 +269,7 @@ def verdict(cases) -> str:
     ...          ({"law": "SMC", "actuators": "limited"}, False),
     ...          ({"law": "backstepping", "actuators": "ideal"}, True),
     ...          ({"law": "backstepping", "actuators": "limited"}, False)])
-    'depends on actuators (holds: ideal)'
+    'depends on actuators (holds: ideal / fails: limited)'
     >>> verdict([({"law": "SMC"}, False), ({"law": "backstepping"}, False)])
     'not confirmed'
     """
@@ -271,6 +284,7 @@ def verdict(cases) -> str:
     dims = []
     for c, _ in cases:
         dims += [d for d in c if d not in dims]
+    head = None
     for d in dims:
         by_value = {}
         for c, h in cases:
@@ -278,11 +292,16 @@ def verdict(cases) -> str:
         if all(len(v) == 1 for v in by_value.values()):
             yes = [str(v) for v, s in by_value.items() if True in s]
             no = [str(v) for v, s in by_value.items() if True not in s]
-            if len(no) < len(yes):
-                return f"depends on {d} (fails: {'; '.join(no)})"
-            return f"depends on {d} (holds: {'; '.join(yes)})"
-    yes = ["/".join(str(v) for v in c.values()) for c, h in cases if h]
-    return f"depends on {' and '.join(dims)} (holds: {'; '.join(yes)})"
+            head = f"depends on {d}"
+            break
+    if head is None:
+        yes = list(dict.fromkeys("/".join(str(v) for v in c.values()) for c, h in cases if h))
+        no = list(dict.fromkeys("/".join(str(v) for v in c.values())
+                                for c, h in cases if not h))
+        head = f"depends on {' and '.join(dims)}"
+    if universal:
+        head = NOT_CONFIRMED
+    return f"{head} (holds: {'; '.join(yes)} / fails: {'; '.join(no)})"
 
 
 def _records(sections, kind):
@@ -308,17 +327,20 @@ def _pid_claims(sections):
         if apso is not None:
             other = min((k for k in thesis if k != apso), key=thesis.get, default=None)
             out.append(Claim(
-                "PID: the APSO gains give the best response of the three tunings (5.1)",
+                "PID: Table 5.5's APSO gains give the best response of its three gain sets "
+                "(5.1)",
                 (({}, best == apso),),
-                f"eq 5.1 cost {thesis[apso]:.3g} (APSO) vs {thesis[other]:.3g} ({other})"
-                if other else f"eq 5.1 cost {thesis[apso]:.3g}"))
+                f"eq 5.1 cost of Table 5.5's gains, 15° run: {thesis[apso]:.3g} (APSO) vs "
+                f"{thesis[other]:.3g} ({other})"
+                if other else f"eq 5.1 cost of Table 5.5's APSO gains, 15° run: "
+                              f"{thesis[apso]:.3g}"))
     ours = {c.method: c for c in costs if c.source == "quadctl" and not math.isnan(c.cost)}
     if "pso" in ours and "apso" in ours:
         pso, apso = ours["pso"].cost, ours["apso"].cost
         out.append(Claim("APSO tunes the PID better than the standard PSO (4.2, 5.1)",
                          (({}, apso < pso),),
-                         f"eq 5.1 cost of the tuned gains {apso:.3g} (APSO) vs "
-                         f"{pso:.3g} (PSO)"))
+                         f"eq 5.1 cost of quadctl's own tunings (not Table 5.5's gains), 15° "
+                         f"run: {apso:.3g} (APSO) vs {pso:.3g} (PSO)"))
     sse = []
     for e in _entries(sections, "pid", "SteadyStateError"):
         v = e.ours.number
@@ -333,8 +355,8 @@ def _pid_claims(sections):
         gains = list(dict.fromkeys(s[0] for s in sse))  # a gain set holds on every channel
         cases = tuple(({"gains": g}, all(s[1] <= 1 for s in sse if s[0] == g)) for g in gains)
         out.append(Claim("PID: no steady-state error with any of the three gain sets (5.1)",
-                         cases, f"largest {w[3]:.2g} {unit} ({w[0]}, {sym}); "
-                         f"≈ 0 is within {tol:g} {unit}"))
+                         cases, f"largest {w[3]:.2g} {unit} ({w[0]}, {sym}, 15° run); "
+                         f"≈ 0 is within {tol:g} {unit}", universal=True))
     mass = [r for r in _records(sections, MassRun) if r.source == "thesis" and r.method == "apso"]
     if mass:
         cases = tuple(({"mass": r.mass_label}, not r.diverged) for r in mass)
@@ -359,6 +381,29 @@ def _first_failing(runs):
         if not o.recovered:
             return f"{o.actuators}: {o.outcome}"
     return None
+
+
+_CENTRAL = ("pid", "backstepping", "smc")
+
+
+def _central_claim(sections):
+    """The thesis's central claim, first on the report: the nonlinear laws handle 55°
+    where the PID fails, per actuator model (the three laws' 55° runs)."""
+    runs = {law: {o.actuators: o for o in _comparison_cases(sections, law, tilt=55)}
+            for law in _CENTRAL}
+    acts = [a for a in runs["pid"] if all(a in runs[law] for law in _CENTRAL)]
+    if not acts:
+        return []
+    cases = tuple(({"actuators": a}, not runs["pid"][a].recovered
+                   and runs["backstepping"][a].recovered and runs["smc"][a].recovered)
+                  for a in acts)
+    number = "; ".join(
+        f"{a}: " + ", ".join(f"{runs[law][a].label} "
+                             f"{'recovers' if runs[law][a].recovered else runs[law][a].outcome}"
+                             for law in _CENTRAL)
+        for a in acts)
+    return [Claim("The thesis's central claim: backstepping and sliding mode handle 55° where "
+                  "the PID fails (5.4, 6)", cases, number + " (55° run)")]
 
 
 def _law_claims(sections, overshoot_free):
@@ -389,7 +434,10 @@ def _law_claims(sections, overshoot_free):
         out.append(Claim("Backstepping and sliding mode reject the disturbances (5.2, 5.3)",
                          tuple(({"law": o.label, "actuators": o.actuators}, o.recovered)
                                for o in dist),
-                         bad or "both recover from the pulses with every actuator model"))
+                         (bad or "both recover from the pulses with every actuator model")
+                         + " (15° run); holds by construction where they recover: the thesis "
+                           "gives no pulse size, and quadctl's are estimated from its own "
+                           "settling times (quadctl.thesis.scenarios)"))
     settle, names = {}, {}
     for law in ("pid", "backstepping", "smc"):
         for o in _comparison_cases(sections, law, tilt=15):
@@ -402,7 +450,7 @@ def _law_claims(sections, overshoot_free):
         cases = tuple(({"law": names[law]}, settle[law] is not None and settle[law] < p)
                       for law in ("backstepping", "smc"))
         out.append(Claim("Backstepping and sliding mode settle faster than the optimal PID "
-                         "(5.2, 5.3)", cases,
+                         "(5.2, 5.3)", cases, universal=True, number=
                          "slowest channel " + ", ".join(
                              f"{'PID' if law == 'pid' else names[law]} {v:.3g} s"
                              for law, v in settle.items() if v is not None)
@@ -419,10 +467,12 @@ def _law_claims(sections, overshoot_free):
         names = " and ".join([present[0]] + [p.lower() for p in present[1:]])
         secs = ", ".join({"Backstepping": "5.2", "Sliding mode": "5.3"}[p] for p in present)
         out.append(Claim(f"{names}: no overshoot ({secs})",
-                         tuple(({"law": law}, v < overshoot_free) for law, _, v in over),
+                         tuple(({"law": p}, all(v < overshoot_free for law, _, v in over
+                                                 if law == p)) for p in present),
+                         universal=True, number=
                          ("largest ≈ 0 %" if w[2] < OVERSHOOT_ZERO else
                           f"largest {w[2]:.2g} % ({w[0]}, {sym})") + "; 'none' is below "
-                         f"{overshoot_free:g} %"))
+                         f"{overshoot_free:g} % (the runs of Tables 5.6-5.9, 5.11-5.14)"))
     return out
 
 
@@ -451,7 +501,8 @@ def thesis_claims(sections, *, overshoot_free: float = 1.0) -> tuple:
     ()
     """
     sections = tuple(sections)
-    return tuple(_pid_claims(sections) + _law_claims(sections, overshoot_free))
+    return tuple(_central_claim(sections) + _pid_claims(sections)
+                 + _law_claims(sections, overshoot_free))
 
 
 def summary_table(claims: Sequence[Claim]) -> Table:
