@@ -42,6 +42,7 @@ import numpy as np
 from ..campaigns import RegionOfAttraction, Uniform, montecarlo, robust_tune
 from ..channels import ATTITUDE_ALTITUDE, channel
 from ..controllers.backstepping import Backstepping
+from ..controllers.geometric import Geometric
 from ..controllers.pid import PID
 from ..controllers.smc import SlidingMode
 from ..params import QuadrotorParams
@@ -61,8 +62,10 @@ UNCERTAINTY = {"mass": Uniform(0.55, 0.65), "inertia": Uniform(-0.1, 0.1, relati
 within +-10 %, every sample a rigid body; drawn one by one they would
 break the triangle inequality in about 2 % of the samples)."""
 
-LAWS = ("PID", "Sliding mode", "Backstepping")
-"""The laws of the section, in the order of its rows."""
+LAWS = ("PID", "Sliding mode", "Backstepping", "Geometric (SE(3))")
+"""The laws of the section, in the order of its rows: the thesis's three (as the study
+reads them) and the geometric tracking law on SE(3) that open simulators ship as their
+default (:class:`~quadctl.Geometric`, RotorPy's gains)."""
 
 ACTUATORS = ("unlimited", "limited", "limited, saturation-aware")
 """The actuator models of the region of attraction (columns of the Table):
@@ -130,7 +133,8 @@ def _laws(readings):
             "Sliding mode": (SlidingMode(**smc), SlidingMode(**smc, saturation="priority"),
                              False),
             "Backstepping": (Backstepping(**bs), Backstepping(**bs, saturation="priority"),
-                             voltage)}
+                             voltage),
+            "Geometric (SE(3))": (Geometric(), None, False)}
 
 
 def _model(voltage, params=None):
@@ -267,12 +271,14 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
                  f"kept, collective thrust moved into range, from the rotor limits the law "
                  f"believes). Robust gains: APSO ({pop} x {iters}) on the mean eq 5.1 cost "
                  f"over {budget.tune_samples} plants of the same range, started from the "
-                 f"thesis's gains (each within a factor 3); costs on the campaign's plants."),
+                 f"thesis's gains (each within a factor 3); costs on the campaign's plants. "
+                 f"The geometric law's 'thesis gains' are RotorPy's defaults (the thesis "
+                 f"has no such law)."),
         fmt=[None, None, None, None, None, ".4g", ".4g", None])
     figures = {"Beyond: recoverable tilt": _tilt_figure(tilts),
                "Beyond: success and cost": _success_figure(campaigns, validated)}
     text = (
-        "Chapter 5 compares the three laws at a few points. Here each is measured over a "
+        "Chapter 5 compares its three laws at a few points. Here each is measured over a "
         "range: the share of plants in the thesis's mass range (and +-10 % inertia) it "
         "recovers on, the largest initial tilt it recovers from with unlimited and with "
         "rotor-limited actuators, and what tuning for the whole mass range (rather than at "
@@ -284,10 +290,14 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
     zi = thesis_model().state_names.index("z")
     offsets = {law: float(np.median(np.abs(mc.final_state[:, zi] - 4.0)))
                for law, mc in campaigns.items()}
+    text += (" The geometric law (Lee, Leok and McClamroch 2010, with RotorPy's gains) is "
+             "the reference researchers compare with today; it flies position and yaw, so "
+             "it also holds x and y at 0, and it has no saturation-aware form here.")
     text += (" Under uncertainty the laws believe the nominal 650 g: a lighter or heavier "
              "plant is a constant vertical force they do not know. The PID's integral removes "
              "it (slowly), the sliding mode's switching term rejects it (it is smaller than the "
-             "switching gain), backstepping has neither and settles off 4 m. The median final "
+             "switching gain), backstepping and the geometric law have neither and settle "
+             "off 4 m. The median final "
              "altitude error over the campaign's plants: " + ", ".join(
                  f"{law} {1000 * v:.1f} mm" for law, v in offsets.items())
              + " (the 2 % band is 20 mm).")
