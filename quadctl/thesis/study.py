@@ -1256,6 +1256,7 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str | None =
     >>> print(s.tables["embedded cost"].to_markdown())      # doctest: +SKIP
     """
     from ..controllers.backstepping import Backstepping
+    from ..controllers.geometric import Geometric
     from ..controllers.smc import SlidingMode
     from ..embedded import embedded_table
 
@@ -1267,6 +1268,7 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str | None =
         "Backstepping, wrench level": (Backstepping(level="wrench"), thesis_model()),
         "Backstepping, voltage level (Table 5.10)": (Backstepping(**opts["backstepping"]),
                                                       thesis_model(actuation="voltage")),
+        "Geometric SE(3) (RotorPy's gains)": (Geometric(), thesis_model()),
     })
     return Section(
         key="embedded", title="Beyond the thesis: embedded cost of each law",
