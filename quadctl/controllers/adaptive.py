@@ -14,8 +14,9 @@ Lyapunov-based estimates of what the law does not know (Krstic, Kanellakopoulos
 the plant's mass, a constant vertical force and a constant body torque per
 attitude channel.  Its five states are
 
-* ``mass_ratio`` ``rho_hat``: the mass estimate ``m_hat = rho_hat m0`` as a
-  fraction of the mass ``m0`` the law believes (1 at the start);
+* ``mass_error`` ``rho_hat - 1``: the mass estimate ``m_hat = rho_hat m0``
+  as a relative error of the mass ``m0`` the law believes (0 at the start,
+  as every state: zero is the law as designed);
 * ``force_z`` ``f_hat`` [N]: an inertial-frame vertical force;
 * ``torque_x, torque_y, torque_z`` ``tau_hat`` [N m]: body torques.
 
@@ -23,13 +24,16 @@ attitude channel.  Its five states are
 in both unknowns, ``m z'' = n0(x) + c(x) U1 + m a0 + f_z`` (``c = cos phi
 cos theta``, ``a0 = -g``, ``n0`` the drag; all three taken from the model
 by evaluating ``mu z''`` at two masses ``mu``, its affinity checked), and the
-inverse of the input gain ``c / m`` is the mass itself: estimating the mass
-(the inverse ``rho = 1/b`` of the high-frequency gain ``b``, KKK 1995
-section 4.? "unknown virtual control coefficients") rather than ``1/m`` keeps
-the command linear in the estimates, with no division by an estimate that
-could approach zero, and keeps the bounds in kilograms.  The unknown but
-positive ``1/m`` then weights the estimation errors in ``V`` (below), which
-the adaptation law never needs.
+inverse of the input gain ``c / m`` is the mass itself.  Estimating the
+mass, the inverse ``1/b`` of the unknown high-frequency gain ``b = c/m``
+(whose sign is known), rather than ``1/m`` is KKK's treatment of an unknown
+control coefficient: the command stays linear in the estimates, with no
+division by an estimate that could approach zero, and the bounds are
+fractions of a mass.  (Estimating ``1/m`` would make ``z''`` linear in the
+unknown, but ``U1 = (...) / (c theta_hat)`` then divides by the estimate,
+and a force ``f_z`` would enter as the product ``f_z / m``.)  The unknown
+but positive ``1/m`` weights the estimation errors in ``V`` (below); the
+adaptation law never needs it.
 
 **The law.**  With the backstepping errors of each channel (roll, pitch,
 yaw, altitude) ``z1 = y_d - y``, ``z2 = v1 - y'``, ``v1 = y_d' + a1 z1`` and the
@@ -112,9 +116,9 @@ Examples
 >>> import numpy as np
 >>> ab = AdaptiveBackstepping()
 >>> ab.state_names
-('mass_ratio', 'force_z', 'torque_x', 'torque_y', 'torque_z')
+('mass_error', 'force_z', 'torque_x', 'torque_y', 'torque_z')
 >>> ab.initial_state(np.zeros(12), {}).tolist()
-[1.0, 0.0, 0.0, 0.0, 0.0]
+[0.0, 0.0, 0.0, 0.0, 0.0]
 >>> IntegralSlidingMode().state_names
 ('int_e_phi', 'int_e_theta', 'int_e_psi', 'int_e_z')
 """
@@ -176,6 +180,29 @@ def project(theta, rate, lo, hi, layer):
 def _with_mass(p, mass, i_mass):
     """The parameter vector ``p`` with its mass entry replaced (by concatenation)."""
     return ca.vertcat(*[mass if i == i_mass else p[i] for i in range(p.shape[0])])
+
+
+def _momentum(model, x, W, p, mu, i_mass):
+    """``mu z''`` of the model with the mass ``mu`` (no disturbance)."""
+    return mu * model.translational_acceleration(x, W, _with_mass(p, mu, i_mass))[0]
+
+
+def _mass_regressor(model, x, p, i_mass):
+    """``a0`` of ``m z'' = n0 + c U1 + m a0`` (gravity: ``-g``), checked affine in the mass.
+
+    The checks run on fresh symbols (``p`` may be numbers, as in code
+    generation); ``a0 = M(2) - M(1)`` is exact for an affine ``M(mu) = mu z''``.
+    """
+    xs, ps, W = ca.SX.sym("x", model.nx), ca.SX.sym("p", model.np), ca.SX.sym("U", 4)
+    M = [_momentum(model, xs, W, ps, mu, i_mass) for mu in (1.0, 2.0, 3.0)]
+    if not is_identically_zero(M[2] - 2 * M[1] + M[0], [xs, ps, W], model):
+        raise ValueError("the altitude channel's m z'' is not affine in the mass in this "
+                         "model: AdaptiveBackstepping needs m z'' = n0 + c U1 + m a0 + f")
+    if not is_identically_zero(ca.jacobian(M[1] - M[0], W), [xs, ps, W], model):
+        raise ValueError("the mass-proportional part of m z'' depends on the thrust in this "
+                         "model: AdaptiveBackstepping cannot estimate the mass linearly")
+    a0 = _momentum(model, x, W, p, 2.0, i_mass) - _momentum(model, x, W, p, 1.0, i_mass)
+    return ca.substitute(a0, W, ca.SX.zeros(4))
 
 
 def _switch(kind, s, width):
@@ -301,10 +328,12 @@ class AdaptiveBacksteppingGains(BacksteppingGains):
     ----------
     gamma_mass : float
         Mass adaptation rate [1/s] (``rho_hat' = (gamma_mass / g^2) phi z2_z``).
-        Default 2.
+        Default 4.
     gamma_force : float
         Vertical-force adaptation rate [1/s] (``f_hat' = -gamma_force m0 z2_z``).
-        Default 1.
+        Default 0.25: at hover a mass error and a vertical force are the same
+        thing, and the two estimates share it in the ratio of their rates; the
+        mass, the usual unknown, takes most.
     gamma_roll, gamma_pitch, gamma_yaw : float
         Torque adaptation rates [1/s] (``tau_hat' = -diag(gamma J^2) D^T z2``).
         Default 1.
@@ -331,13 +360,13 @@ class AdaptiveBacksteppingGains(BacksteppingGains):
     --------
     >>> g = AdaptiveBacksteppingGains()
     >>> g.a4_z, g.gamma_mass, g.mass_max
-    (5.0, 2.0, 1.5)
+    (5.0, 4.0, 1.5)
     >>> AdaptiveBacksteppingGains.preset("table_5_10").gamma_force
-    1.0
+    0.25
     """
 
-    gamma_mass: float = gain(2.0, "mass adaptation rate [1/s]")
-    gamma_force: float = gain(1.0, "vertical-force adaptation rate [1/s]")
+    gamma_mass: float = gain(4.0, "mass adaptation rate [1/s]")
+    gamma_force: float = gain(0.25, "vertical-force adaptation rate [1/s]")
     gamma_roll: float = gain(1.0, "roll-torque adaptation rate [1/s]")
     gamma_pitch: float = gain(1.0, "pitch-torque adaptation rate [1/s]")
     gamma_yaw: float = gain(1.0, "yaw-torque adaptation rate [1/s]")
@@ -402,7 +431,8 @@ class AdaptiveBackstepping(_StatefulDerivedLaw):
     Attributes
     ----------
     state_names : tuple of str
-        ``mass_ratio, force_z, torque_x, torque_y, torque_z``.
+        ``mass_error, force_z, torque_x, torque_y, torque_z``: ``m_hat / m0 - 1``,
+        ``f_hat`` [N], ``tau_hat`` [N m].
 
     Examples
     --------
@@ -411,13 +441,13 @@ class AdaptiveBackstepping(_StatefulDerivedLaw):
     >>> m = thesis_model()
     >>> sc = qc.Scenario.tilt(0, t_final=20.0, params=m.params.replace(mass=0.55))
     >>> r = qc.simulate(m, AdaptiveBackstepping(), sc)     # the law believes 0.65 kg
-    >>> round(float(r["z"][-1]), 3), bool(r.xc[-1, 0] < 1.0)
+    >>> round(float(r["z"][-1]), 3), bool(r["mass_error"][-1] < 0)
     (4.0, True)
     """
 
     gains_type = AdaptiveBacksteppingGains
     output = "wrench"
-    state_names = ("mass_ratio", "force_z", "torque_x", "torque_y", "torque_z")
+    state_names = ("mass_error", "force_z", "torque_x", "torque_y", "torque_z")
     function_name = "adaptive_backstepping"
 
     def __init__(self, model=None, gains=None, *, omega_r_iterations: int = 2,
@@ -429,7 +459,7 @@ class AdaptiveBackstepping(_StatefulDerivedLaw):
                              f"actuation='wrench', got actuation={self.model.actuation!r}")
 
     def initial_state(self, x0, ref0) -> np.ndarray:
-        """The estimates at the start: the believed mass (ratio 1), no force, no torque.
+        """The estimates at the start: the believed mass, no force, no torque.
 
         Parameters
         ----------
@@ -439,9 +469,9 @@ class AdaptiveBackstepping(_StatefulDerivedLaw):
         Returns
         -------
         numpy.ndarray
-            ``[1, 0, 0, 0, 0]``.
+            Zeros.
         """
-        return np.array([1.0, 0.0, 0.0, 0.0, 0.0])
+        return np.zeros(self.n_states)
 
     def derive(self, model, x, R, k, p, omega_r=None, *, xc=None):
         """The adaptive law (module docstring): command, adaptation, parts.
@@ -454,7 +484,7 @@ class AdaptiveBackstepping(_StatefulDerivedLaw):
         omega_r : casadi.SX, optional
             ``Omega_r`` to use instead of the fixed point.
         xc : casadi.SX, optional
-            The estimates ``(rho_hat, f_hat, tau_hat)``; default named symbols.
+            The estimates ``(rho_hat - 1, f_hat, tau_hat)``; default named symbols.
 
         Returns
         -------
@@ -477,7 +507,7 @@ class AdaptiveBackstepping(_StatefulDerivedLaw):
         chans = self.law_channels
         A1 = ca.vertcat(K["a1_phi"], K["a1_theta"], K["a3_psi"], K["a3_z"])
         A2 = ca.vertcat(K["a2_phi"], K["a2_theta"], K["a4_psi"], K["a4_z"])
-        rho, f_hat, tau_hat = xc[0], xc[1], xc[2:5]
+        rho, f_hat, tau_hat = 1 + xc[0], xc[1], xc[2:5]
         m_hat = rho * m0
         p_hat = _with_mass(p, m_hat, i_mass)
         # steps 1-2 (as Backstepping): errors and the acceleration asked for
@@ -505,16 +535,7 @@ class AdaptiveBackstepping(_StatefulDerivedLaw):
             delta[i] = d_att[j]
         delta[_ALT] = D_z * f_hat
         # the gravity term a0 of m z'' = n0 + c U1 + m a0 + f (affine in the mass: checked)
-        mom = [mu * dm.translational_acceleration(x, W, _with_mass(p, mu, i_mass))[0]
-               for mu in (1.0, 2.0, 3.0)]
-        if not is_identically_zero(mom[2] - 2 * mom[1] + mom[0], [x, p, W], dm):
-            raise ValueError("the altitude channel's m z'' is not affine in the mass in this "
-                             "model: AdaptiveBackstepping needs m z'' = n0 + c U1 + m a0 + f")
-        a0 = mom[1] - mom[0]
-        if not is_identically_zero(ca.jacobian(a0, W), [x, p, W], dm):
-            raise ValueError("the mass-proportional part of m z'' depends on the thrust in this "
-                             "model: AdaptiveBackstepping cannot estimate the mass linearly")
-        a0 = ca.substitute(a0, W, ca.SX.zeros(4))
+        a0 = _mass_regressor(dm, x, p, i_mass)
         # certainty equivalence: the design parameters with m_hat, the estimates compensated
         split = self.affine_split(dm, x, p_hat)
         U, parts = self.solve_wrench(dm, x, p_hat, v - ca.vertcat(*delta), omega_r,
@@ -528,9 +549,10 @@ class AdaptiveBackstepping(_StatefulDerivedLaw):
                            -K["gamma_force"] * m0 * z24[_ALT],
                            -(gam * J**2) * ca.mtimes(D_att.T, z2_att))
         weight, torque = m0 * g0, l0 * m0 * g0
-        lo = ca.vertcat(K["mass_min"], -K["force_max"] * weight,
+        lo = ca.vertcat(K["mass_min"] - 1, -K["force_max"] * weight,
                         *([-K["torque_max"] * torque] * 3))
-        hi = ca.vertcat(K["mass_max"], K["force_max"] * weight, *([K["torque_max"] * torque] * 3))
+        hi = ca.vertcat(K["mass_max"] - 1, K["force_max"] * weight,
+                        *([K["torque_max"] * torque] * 3))
         eps = K["projection_layer"] * (hi - lo)
         xc_dot = ca.vertcat(*[project(xc[i], rates[i], lo[i], hi[i], eps[i]) for i in range(5)])
         parts.update({"z13": z13, "z24": z24, "z1": z13[0:2], "z2": z24[0:2], "z3": z13[2:4],
@@ -596,7 +618,7 @@ class AdaptiveBackstepping(_StatefulDerivedLaw):
         >>> m = ab.design_model()
         >>> R = np.zeros((6, 5)); R[3, 0] = 4.0
         >>> x = m.hover_state(3.0); x[[0, 1, 7]] = [0.1, -0.2, 0.3]
-        >>> V, dV, bound = (float(v) for v in f(x, [0.9, 0.1, 0, 0, 0], R,
+        >>> V, dV, bound = (float(v) for v in f(x, [-0.1, 0.1, 0, 0, 0], R,
         ...     ab.gains.to_vector(), m.params.to_vector(), 0.55, [0.2, 0, 0, 0], np.full(4, 200)))
         >>> abs(dV - bound) < 1e-10, bound < 0
         (True, True)
@@ -616,7 +638,7 @@ class AdaptiveBackstepping(_StatefulDerivedLaw):
         z13, z24 = parts["z13"], parts["z24"]
         tt = xc[2:5] - d[1:4]
         V = (0.5 * ca.sumsqr(z13) + 0.5 * ca.sumsqr(z24)
-             + g0**2 * (xc[0] - rho) ** 2 / (2 * rho * K["gamma_mass"])
+             + g0**2 * (1 + xc[0] - rho) ** 2 / (2 * rho * K["gamma_mass"])
              + (xc[1] - d[0]) ** 2 / (2 * m * m0 * K["gamma_force"])
              + ca.sum1(tt**2 / (2 * gam * J**2)))
         A1 = ca.vertcat(K["a1_phi"], K["a1_theta"], K["a3_psi"], K["a3_z"])
@@ -631,7 +653,7 @@ class AdaptiveBackstepping(_StatefulDerivedLaw):
         return "Adaptive backstepping (wrench level)"
 
     def _describe_notes(self):
-        return ["estimates rho_hat = m_hat/m0, f_hat [N], tau_hat [N m] (projected onto their "
+        return ["estimates m_hat/m0 - 1, f_hat [N], tau_hat [N m] (projected onto their "
                 "bounds)"]
 
     def __repr__(self):
