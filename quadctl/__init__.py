@@ -15,7 +15,8 @@ from .model import QuadrotorModel, STATE_NAMES, DISTURBANCE_NAMES, mixer_matrix
 from .controllers import (Controller, ControlLaw, Gains, DerivedLaw, gain, channel_gains,
                           PID, PIDGains, PID_PRESETS, SlidingMode, SMCGains, Backstepping,
                           BacksteppingGains, LyapunovTrace, StateFeedback, LinearController,
-                          PositionController, PositionGains)
+                          PositionController, PositionGains, AdaptiveBackstepping,
+                          AdaptiveBacksteppingGains, IntegralSlidingMode, IntegralSMCGains)
 from .scenarios import Scenario, Reference, Constant, Step, SmoothStep, Sine, Disturbance
 from .costs import Cost
 from .channels import Channel
@@ -69,6 +70,7 @@ __all__ = [
     "Controller", "ControlLaw", "Gains", "DerivedLaw", "gain", "channel_gains", "PID", "PIDGains", "PID_PRESETS",
     "SlidingMode", "SMCGains", "Backstepping", "BacksteppingGains", "LyapunovTrace",
     "StateFeedback", "LinearController", "PositionController", "PositionGains",
+    "AdaptiveBackstepping", "AdaptiveBacksteppingGains", "IntegralSlidingMode", "IntegralSMCGains",
     "Scenario", "Reference", "Constant", "Step", "SmoothStep", "Sine", "Disturbance",
     "Trajectory", "InfeasibleTrajectory", "hover", "steps", "waypoints", "circle", "figure_eight",
     "helix",

@@ -3,7 +3,8 @@
 One law per module: :mod:`~quadctl.controllers.base` (the contract),
 :mod:`~quadctl.controllers.derived` (the toolkit of laws derived from the
 model), :mod:`~quadctl.controllers.pid`, :mod:`~quadctl.controllers.smc`,
-:mod:`~quadctl.controllers.backstepping`, :mod:`~quadctl.controllers.linear`
+:mod:`~quadctl.controllers.backstepping`, :mod:`~quadctl.controllers.adaptive`
+(adaptive backstepping, integral sliding mode), :mod:`~quadctl.controllers.linear`
 (state feedback and python-control LTI laws) and
 :mod:`~quadctl.controllers.position` (an outer position loop around any law).
 """
@@ -14,6 +15,8 @@ from .linear import LinearController, StateFeedback, NoGains
 from .pid import PID, PIDGains, PID_PRESETS
 from .smc import SlidingMode, SMCGains, SMC_PRESETS
 from .backstepping import Backstepping, BacksteppingGains, BACKSTEPPING_PRESETS
+from .adaptive import (AdaptiveBackstepping, AdaptiveBacksteppingGains, IntegralSlidingMode,
+                       IntegralSMCGains)
 from .position import PositionController, PositionGains
 
 __all__ = ["Controller", "ControlLaw", "Gains", "REF_CHANNELS", "RefView", "gain",
@@ -21,4 +24,5 @@ __all__ = ["Controller", "ControlLaw", "Gains", "REF_CHANNELS", "RefView", "gain
            "NoGains",
            "PID", "PIDGains", "PID_PRESETS", "SlidingMode", "SMCGains", "SMC_PRESETS",
            "Backstepping", "BacksteppingGains", "BACKSTEPPING_PRESETS",
-           "PositionController", "PositionGains"]
+           "AdaptiveBackstepping", "AdaptiveBacksteppingGains", "IntegralSlidingMode",
+           "IntegralSMCGains", "PositionController", "PositionGains"]

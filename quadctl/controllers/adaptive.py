@@ -169,7 +169,7 @@ def project(theta, rate, lo, hi, layer):
     --------
     >>> t, r = ca.SX.sym("t"), ca.SX.sym("r")
     >>> f = ca.Function("p", [t, r], [project(t, r, 0.0, 1.0, 0.1)])
-    >>> [float(f(0.5, 2.0)), float(f(0.95, 2.0)), float(f(1.0, 2.0)), float(f(1.0, -2.0))]
+    >>> [round(float(f(t, r)), 12) for t, r in ((0.5, 2.0), (0.95, 2.0), (1.0, 2.0), (1.0, -2.0))]
     [2.0, 1.0, 0.0, -2.0]
     """
     c_hi = ca.fmax(0, (theta - (hi - layer)) / layer) * (rate > 0)
@@ -326,6 +326,11 @@ class AdaptiveBacksteppingGains(BacksteppingGains):
 
     Attributes
     ----------
+    a1_phi, a1_theta, a2_phi, a2_theta, a3_psi, a3_z, a4_psi, a4_z : float
+        Backstepping's ``A1..A4`` [1/s], as :class:`~quadctl.BacksteppingGains`
+        (Table 5.10).
+    a5_1, a5_2, a5_3, a5_4 : float
+        Unused (the voltage level's ``A5``).
     gamma_mass : float
         Mass adaptation rate [1/s] (``rho_hat' = (gamma_mass / g^2) phi z2_z``).
         Default 4.
