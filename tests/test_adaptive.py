@@ -12,6 +12,8 @@ bounds the projection promises; Wilson intervals of Monte-Carlo campaigns
 
 from __future__ import annotations
 
+import warnings
+
 import casadi as ca
 import control
 import numpy as np
@@ -325,8 +327,10 @@ def test_batch_tune_codegen_and_position_loop(tmp_path):
         np.testing.assert_allclose(np.asarray(u).ravel()[0], model.params.mass * model.params.g,
                                    rtol=1e-9)
     # the integrator check linearizes at zero controller states: the law as designed
-    res = qc.tune(AdaptiveBackstepping(), {"gamma_mass": (1.0, 8.0), "a4_z": (0.5, 8.0)},
-                  short, model=model, popsize=4, maxiter=2, rng=1, workers=1)
+    with warnings.catch_warnings():     # a 4 x 2 budget on 2 s: the optimum may sit on a bound
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = qc.tune(AdaptiveBackstepping(), {"gamma_mass": (1.0, 8.0), "a4_z": (0.5, 8.0)},
+                      short, model=model, popsize=4, maxiter=2, rng=1, workers=1)
     assert np.isfinite(res.cost) and isinstance(res.gains, AdaptiveBacksteppingGains)
     assert 1.0 <= res.gains.gamma_mass <= 8.0
     pos = qc.PositionController(AdaptiveBackstepping())

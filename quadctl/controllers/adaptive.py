@@ -99,15 +99,19 @@ identically.  On the surface the error obeys ``e'' + 2 lambda e' + lambda^2
 e = 0`` (a double pole at ``-lambda``).  An unknown constant (a mass error,
 a force) adds a constant ``Delta`` to ``s'``: the plain law
 :class:`~quadctl.SlidingMode` with a boundary layer then settles at
-``s = Delta / (k1/phi + k2)`` and ``e = s / c``, an offset; here any
+``s = Delta / (k1/phi + k2)`` (within the layer) and ``e = s / c``, an
+offset; here any
 constant ``s`` is held by ``zeta`` alone, and the equilibrium has ``e =
 zeta' = 0``: no steady-state offset, with a continuous (boundary-layer)
 switching function.  This is why the integral surface was chosen over a
 disturbance observer: one state per channel, the same reaching-law
-analysis as the plain law, and no model of the disturbance (Utkin & Shi
-1996, "Integral sliding mode in systems operating under uncertainty
-conditions", CDC; Slotine & Li 1991, *Applied Nonlinear Control*, sec.
-7.1, the integral sliding surface).  The default switching is the
+analysis as the plain law, and no model of the disturbance (an observer
+needs one of the disturbance's dynamics and adds two states per channel).
+The surface is Slotine & Li's integral surface ``s = (d/dt + lambda)^2 int
+e`` (J.-J. E. Slotine, W. Li, *Applied Nonlinear Control*, Prentice Hall,
+1991, sec. 7.1); V. Utkin and J. Shi, "Integral sliding mode in systems
+operating under uncertainty conditions", Proc. 35th IEEE CDC, 1996,
+discuss integral sliding modes under uncertainty.  The default switching is the
 boundary layer (``"saturation"``): with the integral the boundary layer
 costs no accuracy, and it does not chatter.
 
