@@ -82,10 +82,12 @@ def test_adaptive_lyapunov_identity_on_the_plant(variant):
 
 
 def test_adaptive_lyapunov_residual_simplifies_on_the_altitude_channel():
-    """The altitude channel on its own (level attitude, constant reference):
-    CasADi's simplification reduces V' - bound to an expression whose value
-    is round-off wherever it is evaluated, and evaluating at random points
-    gives ~1e-12 relative to the terms that cancel."""
+    """The altitude channel on its own (level attitude, constant reference,
+    numbers for the gains and parameters): V' - bound as one expression of
+    z, z', the two estimates and the plant's mass, passed through CasADi's
+    simplify.  That does not fold it to a structural zero (the projection's
+    comparisons and the tilt guard's fmax stay in it), so it is evaluated at
+    random points: round-off, ~1e-12 relative to the terms that cancel."""
     model = thesis_model()
     ab = AdaptiveBackstepping(model)
     f = ab.lyapunov_function()
