@@ -24,6 +24,8 @@ CASES = {
     "backstepping_wrench": (lambda: qc.Backstepping(level="wrench"), qc.QuadrotorModel),
     "backstepping_voltage": (lambda: qc.Backstepping(),
                              lambda: qc.QuadrotorModel(actuation="voltage")),
+    "adaptive_backstepping": (lambda: qc.AdaptiveBackstepping(), qc.QuadrotorModel),
+    "integral_smc": (lambda: qc.IntegralSlidingMode(), qc.QuadrotorModel),
 }
 
 
