@@ -172,6 +172,26 @@ def test_projection_keeps_the_estimates_within_their_bounds():
     assert rho[-1] > G.mass_max - layer_m and fz[-1] < -fmax * (1 - 2 * G.projection_layer)
 
 
+def test_torque_estimate_converges_to_a_constant_roll_torque():
+    """A constant roll torque of 0.01 N m (the thesis's plant and mass
+    otherwise): plain backstepping holds a roll offset, the adaptive law
+    levels the vehicle and its roll-torque estimate ends at the torque (at rest
+    z1 = z2 = 0 leaves D tau~ = 0, D = 1/Ixx invertible: the only solution)."""
+    model = thesis_model()
+    sc = Scenario.tilt(15, t_final=25.0, disturbances=[Disturbance("tx", 0.01)])
+    plain = qc.simulate(model, qc.Backstepping(level="wrench"), sc)
+    adaptive = qc.simulate(model, AdaptiveBackstepping(), sc)
+    # the plain law's rest point, worked by hand: z2 = a1 z1 at rest, so it asks
+    # for phi'' = (1 + a1 a2) z1 and the torque adds tau / Ixx: z1 = -tau / (Ixx (1 + a1 a2))
+    g, P = qc.BacksteppingGains(), model.params
+    z1 = -0.01 / P.Ixx / (1 + g.a1_phi * g.a2_phi)
+    assert plain["phi"][-1] == pytest.approx(-z1, rel=1e-3)          # phi = phi_d - z1
+    # the roll error system z1, z2, tau~ has s^3 + 3 s^2 + 4 s + 1 (a1 = 1, a2 = 2,
+    # gamma_roll = 1): slowest pole -0.32 rad/s, e^(-0.32 * 25) = 3e-4 of the start
+    assert abs(adaptive["phi"][-1]) < 1e-3 < abs(plain["phi"][-1])
+    assert adaptive["torque_x"][-1] == pytest.approx(0.01, rel=2e-2)
+
+
 # ---------------------------------------------------------------------------
 # a hand-worked case: the altitude channel's linear error system
 # ---------------------------------------------------------------------------
