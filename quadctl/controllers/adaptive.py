@@ -658,6 +658,30 @@ class AdaptiveBackstepping(_StatefulDerivedLaw):
                            [x, xc, R, k, pc, m, d, omega], [V, dV, bound],
                            ["x", "xc", "R", "k", "pc", "m", "d", "Omega"], ["V", "dV", "bound"])
 
+    def describe(self, model=None) -> str:
+        """Readable text of the derived law and of its adaptation laws.
+
+        Parameters
+        ----------
+        model : QuadrotorModel, optional
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> print(AdaptiveBackstepping().describe().splitlines()[-1])
+          torque_z' = Proj(...)
+        """
+        _, _, _, parts = self.named(model)
+        lines = [super().describe(model), "",
+                 "adaptation, each update projected onto its bounds (KKK 1995, Appendix E):"]
+        for n, r in zip(self.state_names, ca.vertsplit(parts["rates"])):
+            text = str(ca.simplify(r))
+            lines.append(f"  {n}' = Proj({text if len(text) < 400 else '...'})")
+        return "\n".join(lines)
+
     def _describe_title(self):
         return "Adaptive backstepping (wrench level)"
 
