@@ -264,8 +264,10 @@ def _campaign(ctrl, n, seed=2019):
 def test_montecarlo_adaptive_against_plain_backstepping_small():
     adaptive = _campaign(AdaptiveBackstepping(), 16)
     plain = _campaign(qc.Backstepping(level="wrench"), 16)
+    integral = _campaign(IntegralSlidingMode(), 16)
     np.testing.assert_array_equal(adaptive.samples["mass"], plain.samples["mass"])  # same draws
     assert adaptive.success_rate == 1.0 and plain.success_rate <= 0.25
+    assert integral.success_rate == 1.0
 
 
 @pytest.mark.slow
@@ -349,12 +351,14 @@ def test_batch_tune_codegen_and_position_loop(tmp_path):
         np.testing.assert_allclose(np.asarray(u).ravel()[0], model.params.mass * model.params.g,
                                    rtol=1e-9)
     # the integrator check linearizes at zero controller states: the law as designed
-    with warnings.catch_warnings():     # a 4 x 2 budget on 2 s: the optimum may sit on a bound
-        warnings.simplefilter("ignore", RuntimeWarning)
-        res = qc.tune(AdaptiveBackstepping(), {"gamma_mass": (1.0, 8.0), "a4_z": (0.5, 8.0)},
-                      short, model=model, popsize=4, maxiter=2, rng=1, workers=1)
-    assert np.isfinite(res.cost) and isinstance(res.gains, AdaptiveBacksteppingGains)
-    assert 1.0 <= res.gains.gamma_mass <= 8.0
+    for law, space in ((AdaptiveBackstepping(), {"gamma_mass": (1.0, 8.0), "a4_z": (0.5, 8.0)}),
+                       (IntegralSlidingMode(), {"altitude_lambda": (0.5, 3.0)})):
+        with warnings.catch_warnings():  # a 4 x 2 budget on 2 s: the optimum may sit on a bound
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res = qc.tune(law, space, short, model=model, popsize=4, maxiter=2, rng=1, workers=1)
+        assert np.isfinite(res.cost) and isinstance(res.gains, law.gains_type)
+        for name, (lo, hi) in space.items():
+            assert lo <= getattr(res.gains, name) <= hi
     pos = qc.PositionController(AdaptiveBackstepping())
     assert pos.state_names[3:] == AdaptiveBackstepping.state_names
     sc = Scenario(x0={"z": 1.0}, references={"x": 0.5, "z": 1.0}, t_final=6.0)
