@@ -9,8 +9,9 @@ compiled closed loop integrates.
 Adaptive backstepping (:class:`AdaptiveBackstepping`)
 ------------------------------------------------------
 Backstepping (:mod:`quadctl.controllers.backstepping`, wrench level) with
-Lyapunov-based estimates of what the law does not know (Krstic, Kanellakopoulos
-& Kokotovic 1995, *Nonlinear and Adaptive Control Design*, Wiley, ch. 3-4):
+Lyapunov-based estimates of what the law does not know (M. Krstic, I.
+Kanellakopoulos, P. Kokotovic, *Nonlinear and Adaptive Control Design*,
+Wiley, 1995, "KKK" below: adaptive backstepping and parameter projection):
 the plant's mass, a constant vertical force and a constant body torque per
 attitude channel.  Its five states are
 
@@ -136,6 +137,7 @@ import casadi as ca
 import numpy as np
 
 from .._validate import is_real
+from ..channels import ANGLE_CHANNELS
 from .backstepping import BacksteppingGains
 from .base import REF_CHANNELS, ControlLaw, Gains, RefView, gain
 from .derived import (LAW_CHANNELS, DerivedLaw, is_identically_zero, plant_flow,
@@ -534,7 +536,9 @@ class AdaptiveBackstepping(_StatefulDerivedLaw):
         W, Or, fz, tq = ca.SX.sym("U", 4), ca.SX.sym("Or"), ca.SX.sym("fz"), ca.SX.sym("tq", 3)
         rot = dm.rotational_acceleration(x, W, Or, p_hat, torque=tq)
         tr = dm.translational_acceleration(x, W, p_hat, force=ca.vertcat(0, 0, fz))
-        D_att = ca.jacobian(ca.vertcat(*[rot[i] for i in _ATT]), tq)
+        # rows: the law's attitude channels; rot is in ANGLE_CHANNELS order
+        D_att = ca.jacobian(ca.vertcat(*[rot[ANGLE_CHANNELS.index(LAW_CHANNELS[i].name)]
+                                         for i in _ATT]), tq)
         D_z = ca.jacobian(tr[0], fz)
         # affine in the disturbance: D depends on neither the wrench nor Omega_r
         D_att, D_z = ca.substitute([D_att, D_z], [W, Or], [ca.SX.zeros(4), ca.SX(0)])
