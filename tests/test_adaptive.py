@@ -115,7 +115,7 @@ def test_adaptive_lyapunov_residual_simplifies_on_the_altitude_channel():
 def test_projection_only_removes_terms_from_v_dot():
     """Where the projection acts (estimates in the layer near a bound, updates
     pointing out), V' <= -sum (a1 z1^2 + a2 z2^2) still holds (KKK 1995,
-    Lemma E.1), for a plant whose values lie in the inner box."""
+    Appendix E), for a plant whose values lie in the inner box."""
     model = thesis_model()
     ab = AdaptiveBackstepping(model)
     G = ab.gains
