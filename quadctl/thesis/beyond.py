@@ -41,6 +41,7 @@ import numpy as np
 
 from ..campaigns import RegionOfAttraction, Uniform, montecarlo, robust_tune
 from ..channels import ATTITUDE_ALTITUDE, channel
+from ..controllers.adaptive import AdaptiveBackstepping, IntegralSlidingMode
 from ..controllers.backstepping import Backstepping
 from ..controllers.geometric import Geometric
 from ..controllers.pid import PID
@@ -62,10 +63,14 @@ UNCERTAINTY = {"mass": Uniform(0.55, 0.65), "inertia": Uniform(-0.1, 0.1, relati
 within +-10 %, every sample a rigid body; drawn one by one they would
 break the triangle inequality in about 2 % of the samples)."""
 
-LAWS = ("PID", "Sliding mode", "Backstepping", "Geometric (SE(3))")
+LAWS = ("PID", "Sliding mode", "Backstepping", "Integral sliding mode",
+        "Adaptive backstepping", "Geometric (SE(3))")
 """The laws of the section, in the order of its rows: the thesis's three (as the study
-reads them) and the geometric tracking law on SE(3) that open simulators ship as their
-default (:class:`~quadctl.Geometric`, RotorPy's gains)."""
+reads them); the variants its conclusion asks for, which estimate or integrate away the
+uncertainty (:class:`~quadctl.IntegralSlidingMode`, :class:`~quadctl.AdaptiveBackstepping`
+at the wrench level, with Table 5.15's and Table 5.10's gains); and the geometric tracking
+law on SE(3) that open simulators ship as their default (:class:`~quadctl.Geometric`,
+RotorPy's gains)."""
 
 ACTUATORS = ("unlimited", "limited", "limited, saturation-aware")
 """The actuator models of the region of attraction (columns of the Table):
@@ -134,6 +139,10 @@ def _laws(readings):
                              False),
             "Backstepping": (Backstepping(**bs), Backstepping(**bs, saturation="priority"),
                              voltage),
+            "Integral sliding mode": (IntegralSlidingMode(),
+                                      IntegralSlidingMode(saturation="priority"), False),
+            "Adaptive backstepping": (AdaptiveBackstepping(),
+                                      AdaptiveBackstepping(saturation="priority"), False),
             "Geometric (SE(3))": (Geometric(), None, False)}
 
 
@@ -142,10 +151,20 @@ def _model(voltage, params=None):
     return thesis_model(params, actuation="voltage" if voltage else "wrench")
 
 
+_NOT_TUNED = ("a5_1", "a5_2", "a5_3", "a5_4", "mass_min", "mass_max", "force_max",
+              "torque_max", "projection_layer")
+"""Adaptive backstepping's numbers that are not gains to tune: the projection's stated
+bounds and layer, and A5, which the wrench level does not use."""
+
+
 def _space(ctrl, law):
-    """Every gain, within a factor 3 of the thesis's value (log scale)."""
+    """Every gain, within a factor 3 of the thesis's value (log scale); for adaptive
+    backstepping, not its stated bounds (:data:`_NOT_TUNED`)."""
+    skip = _NOT_TUNED if isinstance(ctrl, AdaptiveBackstepping) else ()
     space = {}
     for n in ctrl.gains_type.names():
+        if n in skip:
+            continue
         v = float(getattr(ctrl.gains, n))
         if v > 0:
             space[n] = (v / 3.0, v * 3.0, "log")
@@ -290,13 +309,18 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
     zi = thesis_model().state_names.index("z")
     offsets = {law: float(np.median(np.abs(mc.final_state[:, zi] - 4.0)))
                for law, mc in campaigns.items()}
-    text += (" The geometric law (Lee, Leok and McClamroch 2010, with RotorPy's gains) is "
-             "the reference researchers compare with today; it flies position and yaw, so "
-             "it also holds x and y at 0, and it has no saturation-aware form here.")
+    text += (" The thesis's conclusion asks for laws that estimate the uncertainty: the "
+             "integral sliding mode (an integral sliding surface) and adaptive backstepping "
+             "(Lyapunov estimates of the mass and of constant forces and torques, projected "
+             "onto stated bounds; the wrench level) are its answers. The geometric law (Lee, "
+             "Leok and McClamroch 2010, with RotorPy's gains) is the reference researchers "
+             "compare with today; it flies position and yaw, so it also holds x and y at 0, "
+             "and it has no saturation-aware form here.")
     text += (" Under uncertainty the laws believe the nominal 650 g: a lighter or heavier "
              "plant is a constant vertical force they do not know. The PID's integral removes "
              "it (slowly), the sliding mode's switching term rejects it (it is smaller than the "
-             "switching gain), backstepping and the geometric law have neither and settle "
+             "switching gain), the integral sliding mode and adaptive backstepping are built "
+             "to remove it, backstepping and the geometric law have neither and settle "
              "off 4 m. The median final "
              "altitude error over the campaign's plants: " + ", ".join(
                  f"{law} {1000 * v:.1f} mm" for law, v in offsets.items())
@@ -358,7 +382,7 @@ def _pyplot():
 
 def _tilt_figure(tilts):
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 3.4))
+    fig, ax = plt.subplots(figsize=(9.0, 3.9))
     w = 0.8 / len(ACTUATORS)
     for j, act in enumerate(ACTUATORS):
         vals = [tilts.get(f"{law}, {act}", math.nan) for law in LAWS]
@@ -369,7 +393,7 @@ def _tilt_figure(tilts):
             if f"{lab}, {act}" not in tilts:
                 ax.text(b.get_x() + w / 2, 1, "n/a", ha="center", va="bottom",
                         fontsize="x-small")
-    ax.set_xticks(np.arange(len(LAWS)), LAWS)
+    ax.set_xticks(np.arange(len(LAWS)), LAWS, rotation=15, ha="right", fontsize="small")
     ax.set_ylabel("largest recoverable tilt [deg]")
     ax.set_ylim(0, 110)
     ax.set_yticks(range(0, 91, 15))
@@ -381,7 +405,7 @@ def _tilt_figure(tilts):
 
 def _success_figure(campaigns, validated):
     plt = _pyplot()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.0, 3.4))
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11.0, 4.2))
     xs = np.arange(len(LAWS))
     for off, res, lab, col in ((-0.2, campaigns, "thesis gains", "C0"),
                                (0.2, validated, "robust gains", "C1")):
@@ -396,12 +420,12 @@ def _success_figure(campaigns, validated):
         for patch in box["boxes"]:
             patch.set_facecolor(col)
             patch.set_alpha(0.6)
-    a1.set_xticks(xs, LAWS)
+    a1.set_xticks(xs, LAWS, rotation=25, ha="right", fontsize="small")
     a1.set_ylabel("success rate [%] (95 % CI)")
     a1.set_ylim(0, 125)
     a1.set_yticks(range(0, 101, 20))
     a1.legend(fontsize="small", loc="upper center", ncol=2)
-    a2.set_xticks(xs, LAWS)
+    a2.set_xticks(xs, LAWS, rotation=25, ha="right", fontsize="small")
     a2.set_yscale("log")
     a2.set_ylabel("cost (eq 5.1)")
     a2.set_title("per plant: thesis gains (blue), robust gains (orange)", fontsize="small")
