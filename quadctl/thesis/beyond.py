@@ -134,7 +134,7 @@ def _laws(readings):
     smc = {k: v for k, v in opts["smc"].items() if k != "sampling"}
     bs = dict(opts["backstepping"])
     voltage = bs.get("level", "voltage") == "voltage"
-    return {"PID": (PID.preset("apso", **opts["pid"]), None, False),
+    every = {"PID": (PID.preset("apso", **opts["pid"]), None, False),
             "Sliding mode": (SlidingMode(**smc), SlidingMode(**smc, saturation="priority"),
                              False),
             "Backstepping": (Backstepping(**bs), Backstepping(**bs, saturation="priority"),
@@ -144,6 +144,7 @@ def _laws(readings):
             "Adaptive backstepping": (AdaptiveBackstepping(),
                                       AdaptiveBackstepping(saturation="priority"), False),
             "Geometric (SE(3))": (Geometric(), None, False)}
+    return {law: every[law] for law in LAWS}
 
 
 def _model(voltage, params=None):
