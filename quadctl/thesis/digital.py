@@ -41,7 +41,7 @@ from ..simulation import simulate
 from ..tables import Table
 from ..tracking import tracking_metrics
 from ..trajectories import figure_eight
-from .beyond import _laws
+from .beyond import _laws as _beyond_laws
 from .study import Block, Section, StudyConfig, _reading_options
 
 __all__ = ["section_digital", "RATES", "SENSING", "DigitalBudget", "BUDGETS"]
@@ -106,6 +106,17 @@ def _row(law, loop_label, rec, eight):
         cells += [100 * a.saturated_fraction, max(a.sign_changes_per_second.values()),
                   a.peak_rotor_speed]
     return cells, ok
+
+
+LAWS = ("PID", "Sliding mode", "Backstepping")
+"""The laws of the section: the thesis's three, as the study reads them (each adds 18
+runs per rate on CasADi's VM; the beyond section's other laws are flown in their own
+tests and in :doc:`the digital-loop guide </user_guide/digital_loop>`)."""
+
+
+def _laws(readings):
+    every = _beyond_laws(readings)
+    return {law: every[law] for law in LAWS}
 
 
 def _tasks(readings, seed, budget, law):
