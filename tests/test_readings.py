@@ -19,13 +19,23 @@ from quadctl.thesis.published import CHANNEL_TABLES
 from quadctl.thesis.scenarios import ROLL_TORQUE, Z_FORCE
 
 
+def _expected_count(law, space):
+    n = math.prod(len(v) for v in space.values())
+    if law == "backstepping":   # supply and A5 only at the voltage level
+        voltage = sum(1 for level, _ in space["design"] if level == "voltage")
+        n = n // len(space["design"]) // (len(space["supply"]) * len(space["a5"]))
+        n *= voltage * len(space["supply"]) * len(space["a5"]) + len(space["design"]) - voltage
+    return n
+
+
 def test_every_combination_is_enumerated_once():
     for law, space in rd.READING_SPACE.items():
         rs = rd.readings(law)
-        assert len(rs) == math.prod(len(v) for v in space.values())
+        assert len(rs) == _expected_count(law, space)
         assert len(set(rs)) == len(rs)
-        # each reading is a distinct law (or a distinct sampling of one)
-        keys = {(r.controller().structure_key(), r.sample_and_hold) for r in rs}
+        # each reading is a distinct simulation: law, sampling, plant, gains or scenario
+        keys = {(r.controller().structure_key(), r.sample_and_hold, r.model().structure_key(),
+                 r.gains(), repr(r.scenario())) for r in rs}
         assert len(keys) == len(rs)
     quick = rd.readings("pid", quick=True)
     assert set(quick) <= set(rd.readings("pid"))
@@ -70,38 +80,44 @@ def test_law_entries_are_the_published_ones():
 
 
 @pytest.mark.study
-def test_backstepping_as_printed_reproduces_tables_5_6_to_5_8(ranked_readings):
-    """Eqs 4.34-4.40 as printed with Table 5.10's gains: every settling and
-    rise time of Tables 5.6-5.8 within 5 %, and the closest reading."""
+def test_backstepping_as_printed_reproduces_tables_5_6_to_5_9(ranked_readings):
+    """Eqs 4.34-4.40 as printed with Table 5.10's gains (A5 = I, no supply limit,
+    15 degrees, undisturbed): every settling and rise time of Tables 5.6-5.9
+    within 3 %, and the closest reading, clearly closer than the law as printed
+    on the 55-degree run."""
     scores = ranked_readings("backstepping")
     best = scores[0]
-    assert best.reading == rd.AS_PRINTED["backstepping"]
+    assert best.reading == rd.REPRODUCTION["backstepping"] == rd.chosen("backstepping",
+                                                                        scores).reading
+    assert best.reading.law_options() == rd.AS_PRINTED["backstepping"].law_options()
     for e in best.entries:
-        if e["table"] in ("5.6", "5.7", "5.8") and e["metric"] != "Overshoot":
-            assert abs(e["ours"] / e["thesis"] - 1) < 0.05, e
+        if e["metric"] != "Overshoot":
+            assert abs(e["ours"] / e["thesis"] - 1) < 0.03, e
+    printed = next(s for s in scores if s.reading == rd.AS_PRINTED["backstepping"])
+    assert best.distance < printed.distance - rd.TIE
     table = rd.ranking_table("backstepping", scores)
-    assert table.cells[0][-1] == "as printed; used"
+    assert table.cells[0][-1] == "used"
     assert len(table.cells) == len(scores)
 
 
 @pytest.mark.study
 def test_the_reproduction_readings_are_the_chosen_ones(ranked_readings):
-    """Sliding mode: the switching and sampling readings score within TIE of
-    each other, the degree reading is clearly closer than SI units, so the
-    reproduction is the printed law in degrees (one option changed); PID: the
+    """Sliding mode: the switching, sampling and disturbance readings score
+    within TIE of each other on each run and in each units, the 55-degree run
+    is clearly closer than the 15-degree one, so the reproduction is the law as
+    printed from 55 degrees; PID: the
     reproduction's reading (acceleration output) is closer to Tables 5.1-5.4
     than eqs 4.7-4.10 as printed and than quadctl's wrench-output PID, and
     its overshoots are within 5 pp on average."""
     smc = ranked_readings("smc")
-    assert rd.chosen("smc", smc).reading == rd.REPRODUCTION["smc"]
-    assert rd.REPRODUCTION["smc"].as_dict == {**rd.AS_PRINTED["smc"].as_dict,
-                                              "error_units": "deg"}
-    by_units = {}
+    assert rd.chosen("smc", smc).reading == rd.REPRODUCTION["smc"] == rd.AS_PRINTED["smc"]
+    by_run = {}
     for s in smc:
-        by_units.setdefault(s.reading.as_dict["error_units"], []).append(s.distance)
-    for units, d in by_units.items():
-        assert max(d) - min(d) < rd.TIE, units
-    assert max(by_units["deg"]) < min(by_units["rad"]) - rd.TIE
+        o = s.reading.as_dict
+        by_run.setdefault((o["run"], o["error_units"]), []).append(s.distance)
+    for key, d in by_run.items():
+        assert max(d) - min(d) < rd.TIE, key
+    assert max(by_run[(55, "rad")]) < min(min(by_run[(15, u)]) for u in ("rad", "deg")) - rd.TIE
     quick = {s.reading: s for s in ranked_readings("pid", quick=True)}  # the study's ranking
 
     def score(reading):
@@ -124,13 +140,13 @@ def test_disturbance_sizes_agree_with_what_the_thesis_states():
     assert Z_FORCE == pytest.approx(est.z_force, abs=0.005)
     assert 0 < ROLL_TORQUE < est.roll_torque_max
     # inside the bound of the degree reading too (k1 in deg/s^2 rejects less)
-    deg = rd.estimate_disturbances(smc=rd.REPRODUCTION["smc"])
+    deg = rd.estimate_disturbances(smc=rd.AS_PRINTED["smc"].replace(error_units="deg"))
     assert 0 < ROLL_TORQUE < deg.roll_torque_max < est.roll_torque_max
-    bs = rd.AS_PRINTED["backstepping"]
+    bs = rd.PULSE_SIZING["backstepping"]
     r = simulate(bs.model(), bs.controller(), bs.scenario())
     assert stepinfo(r)["z"].SettlingTime == pytest.approx(
         CHANNEL_TABLES["5.9"][2]["Backstepping"]["SettlingTime"], abs=0.3)
-    smc = rd.AS_PRINTED["smc"]
+    smc = rd.PULSE_SIZING["smc"]
     r = simulate(smc.model(), smc.controller(), smc.scenario())
     assert stepinfo(r)["phi"].SettlingTime < rd.ROLL_PULSE_AT
 
@@ -140,11 +156,18 @@ def _ranked(scores):
              repr(s.entries)) for s in scores]
 
 
-def test_the_ranking_is_the_same_wherever_the_readings_are_scored():
+def test_the_ranking_is_the_same_wherever_the_readings_are_scored(monkeypatch):
     """In other processes (the study's pool of workers), through a map-like callable or
     here one after the other: the same scores, bit for bit, in the same order."""
     from concurrent.futures import ProcessPoolExecutor
 
+    every = rd.readings
+
+    def some(law, quick=False):   # every sixth reading and the kept ones: the same mechanism
+        rs = every(law, quick=quick)
+        return tuple(dict.fromkeys(rs[::6] + tuple(rd._kept(law))))
+
+    monkeypatch.setattr(rd, "readings", some)
     here = _ranked(rd.rank_readings("backstepping"))
     with ProcessPoolExecutor(2) as pool:
         assert _ranked(rd.rank_readings("backstepping", workers=pool)) == here

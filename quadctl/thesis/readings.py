@@ -3,11 +3,16 @@
 Chapter 4 prints the three laws but leaves open how they were implemented:
 what the PID's output is, its gravity compensation, derivative, form and
 error units; which form of the last backstepping step; the sliding-mode
-switching function and whether the law ran continuously or sampled.  Each
-open choice is a named option of the law (a discrete *reading*, never a
-constant fitted to the tables).  This module simulates the thesis's scenarios
-with the thesis's gains under every combination of a law's readings and
-scores each against the published Tables 5.1-5.14 with
+switching function and whether the law ran continuously or sampled.  Chapter
+5 leaves open which run each of its table sets follows (sections 5.2 and 5.3
+describe a 15-degree run, then a 55-degree one, then give the tables),
+whether the disturbances act on it, and for the voltage-driven backstepping
+the motors' supply (eq 3.24 is unbounded) and ``A5`` (not published).  Each
+open choice is a named option (a discrete *reading*, never a constant fitted
+to the tables).  This module simulates the thesis's scenarios with the
+thesis's gains under every combination of a law's readings, of the law and
+of the scenario crossed, and scores each against the published Tables
+5.1-5.14 with
 
 * the mean ``|ln(ours / thesis)|`` of the settling and of the rise times,
 * the mean ``|ours - thesis|`` of the overshoots in percentage points,
@@ -25,11 +30,14 @@ the first: a reading replaces the printed law only when it is clearly closer.
 law                 reading options (:data:`READING_SPACE`)
 ==================  ===================================================================
 ``"pid"``           ``loop_output`` + ``b3``, ``gravity``, ``derivative_filter`` +
-                    ``filter_start``, ``form``, ``error_units`` (:class:`~quadctl.PID`)
-``"backstepping"``  ``level`` + ``z5`` (:class:`~quadctl.Backstepping`)
+                    ``filter_start``, ``form``, ``error_units`` (:class:`~quadctl.PID`);
+                    the 15-degree run only (section 5.1's two runs both start at 15
+                    degrees, and its tables' columns are the nominal 650 g plant)
+``"backstepping"``  ``level`` + ``z5`` (:class:`~quadctl.Backstepping`); at the voltage
+                    level ``supply`` and ``a5``; ``run``, ``disturbances``
 ``"smc"``           ``switching``, ``sampling``, ``error_units``
                     (:class:`~quadctl.SlidingMode`; the sampling is the
-                    scenario's ``sample_and_hold``)
+                    scenario's ``sample_and_hold``); ``run``, ``disturbances``
 ==================  ===================================================================
 
 ``derivative="error"`` and ``"measurement"`` give the same command on the
@@ -40,8 +48,10 @@ equivalence).
 Examples
 --------
 >>> from quadctl.thesis.readings import AS_PRINTED, readings
->>> len(readings("backstepping")), AS_PRINTED["backstepping"].label
-(3, 'level=voltage, z5=wrench')
+>>> len(readings("backstepping")), len(readings("smc"))
+(36, 48)
+>>> AS_PRINTED["backstepping"].label
+'level=voltage, z5=wrench, supply=unbounded, a5=preset, run=55, disturbances=none'
 >>> len(readings("pid")), len(readings("pid", quick=True))
 (108, 17)
 """
@@ -68,7 +78,7 @@ __all__ = [
     "readings", "score_reading", "rank_readings", "ranking_table", "fidelity", "law_entries",
     "DisturbanceEstimate", "estimate_disturbances", "PID_COLUMNS", "SCORED_METRICS",
     "SIMULINK_DERIVATIVE_FILTER", "ROLL_PULSE_AT", "TIE", "chosen", "REPRODUCTION",
-    "distance", "FLOORS", "SSE_TOL",
+    "distance", "FLOORS", "SSE_TOL", "SCENARIO_OPTIONS", "RUNS", "PULSE_SIZING",
 ]
 
 LAWS = ("pid", "backstepping", "smc")
@@ -88,6 +98,15 @@ SIMULINK_DERIVATIVE_FILTER = 100.0
 """Filter coefficient ``N`` [rad/s] of the filtered-derivative reading: the
 default of Simulink's PID Controller block, the tool the thesis used."""
 
+SCENARIO_OPTIONS = ("run", "disturbances", "supply", "a5")
+"""The reading dimensions of the scenario and plant (not of the law's expression):
+which run of the section the tables follow, whether its disturbances act, and for
+the voltage-level backstepping the supply (eq 3.24's voltage floor) and ``A5``."""
+
+RUNS = (15, 55)
+"""The initial tilts [deg] of the runs sections 5.2 and 5.3 describe; in each
+section the tables are given after the second (55 deg) one."""
+
 READING_SPACE = {
     "pid": {
         # (loop_output, b3): b3 is only meaningful for an acceleration output
@@ -102,28 +121,68 @@ READING_SPACE = {
     "backstepping": {
         # (level, z5): the four-step wrench-level design has no z5
         "design": (("voltage", "wrench"), ("voltage", "acceleration"), ("wrench", None)),
+        # the voltage level only: eq 3.24's supply, and the unpublished A5
+        "supply": ("0 V floor", "unbounded"),
+        "a5": ("preset", "unit"),
+        "run": RUNS,
+        "disturbances": ("pulses", "none"),
     },
     "smc": {
         "switching": ("sign", "saturation", "tanh"),
         "sampling": ("continuous", "zoh"),
         "error_units": ("rad", "deg"),
+        "run": RUNS,
+        "disturbances": ("pulses", "none"),
     },
 }
-"""Each law's reading dimensions -> their values (the study enumerates the product)."""
+"""Each law's reading dimensions -> their values (the study enumerates the product;
+for the backstepping, ``supply`` and ``a5`` only at the voltage level).
+
+The scenario dimensions (:data:`SCENARIO_OPTIONS`):
+
+``run``
+    15 or 55: the initial roll, pitch and yaw [deg] of the run the tables follow.
+    Sections 5.2 and 5.3 each describe a 15-degree run and then a 55-degree
+    one, and give their tables after the second.  (Section 5.1's tables follow
+    its two 15-degree runs, the nominal one and the mass-uncertainty one whose
+    650 g curves are the nominal run again: one run, so the PID has no such
+    dimension.)
+``disturbances``
+    ``"pulses"``: the pulses the section states the onsets of (section 5.2:
+    altitude at 7 s; section 5.3: altitude at 5 s, roll at 7 s), of
+    :data:`~quadctl.thesis.scenarios.Z_FORCE`,
+    :data:`~quadctl.thesis.scenarios.ROLL_TORQUE`,
+    :data:`~quadctl.thesis.scenarios.PULSE` (the sizes, shape and direction
+    are quadctl's; the thesis gives none); ``"none"``: undisturbed (the
+    captions of Figures 5.13-5.16, section 5.2's 55-degree run: "Without
+    Disturbances").
+``supply``
+    ``"0 V floor"``: the motor voltages clipped to the steady-state voltage
+    of eq 3.24 at zero speed (0 V, the motors cannot brake);
+    ``"unbounded"``: eq 3.24 as printed, any voltage
+    (``QuadrotorModel(actuation="voltage", ideal_actuators=True)``).
+``a5``
+    ``"preset"``: :class:`~quadctl.BacksteppingGains`' documented
+    ``A5 = diag(10, 10, 10, 10)``; ``"unit"``: ``A5 = diag(1, 1, 1, 1)``, the
+    unit choice for a matrix the thesis does not publish (Table 5.10 gives
+    ``A1..A4`` only)."""
 
 
 def _options_of(law, point):
-    """Constructor options (and the sampling) of one point of a law's space."""
+    """Constructor options (and the scenario's) of one point of a law's space."""
     if law == "pid":
         (lo, b3), grav, (filt, start), form, units = point
         return (("loop_output", lo), ("b3", b3), ("gravity", grav),
                 ("derivative_filter", filt), ("filter_start", start), ("form", form),
                 ("error_units", units))
     if law == "backstepping":
-        ((level, z5),) = point
-        return (("level", level),) + ((("z5", z5),) if z5 is not None else ())
-    sw, sampling, units = point
-    return (("switching", sw), ("sampling", sampling), ("error_units", units))
+        (level, z5), supply, a5, run, dist = point
+        law_opts = (("level", level),) + ((("z5", z5),) if z5 is not None else ())
+        plant = (("supply", supply), ("a5", a5)) if level == "voltage" else ()
+        return law_opts + plant + (("run", run), ("disturbances", dist))
+    sw, sampling, units, run, dist = point
+    return (("switching", sw), ("sampling", sampling), ("error_units", units),
+            ("run", run), ("disturbances", dist))
 
 
 @dataclass(frozen=True)
@@ -163,14 +222,42 @@ class Reading:
         """The options as a dict."""
         return dict(self.options)
 
+    def replace(self, **changes) -> "Reading":
+        """This reading with some options changed (in place, order kept; new ones appended).
+
+        Examples
+        --------
+        >>> r = Reading("smc", (("switching", "sign"), ("run", 15)))
+        >>> r.replace(run=55).label
+        'switching=sign, run=55'
+        """
+        opts = [(k, changes.pop(k) if k in changes else v) for k, v in self.options]
+        return Reading(self.law, tuple(opts) + tuple(changes.items()))
+
     @property
     def sample_and_hold(self) -> bool:
         """Whether the law runs as a sampled (zero-order hold) controller."""
         return self.as_dict.get("sampling") == "zoh"
 
+    @property
+    def run(self) -> int:
+        """Initial tilt [deg] of the run the tables follow (the PID's: 15)."""
+        return int(self.as_dict.get("run", 15))
+
+    @property
+    def disturbed(self) -> bool:
+        """Whether the section's disturbance pulses act (the PID's tables: none)."""
+        return self.law != "pid" and self.as_dict.get("disturbances", "pulses") == "pulses"
+
     def law_options(self) -> dict:
-        """The options passed to the law's constructor."""
-        return {k: v for k, v in self.options if k != "sampling"}
+        """The options passed to the law's constructor (not the sampling, nor the
+        scenario's and plant's readings, :data:`SCENARIO_OPTIONS`)."""
+        return {k: v for k, v in self.options if k != "sampling" and k not in SCENARIO_OPTIONS}
+
+    def gains(self, preset=None):
+        """The thesis's gains of the law (Tables 5.5, 5.10 and 5.15), with this
+        reading's ``A5`` for the voltage-level backstepping."""
+        return self.controller(preset).gains
 
     def controller(self, preset=None):
         """The law with these readings (and a gain preset for the PID).
@@ -190,9 +277,12 @@ class Reading:
 
             return PID.preset(preset or "apso", **opts)
         if self.law == "backstepping":
-            from ..controllers.backstepping import Backstepping
+            from ..controllers.backstepping import Backstepping, BacksteppingGains
 
-            return Backstepping(**opts)
+            gains = None
+            if self.as_dict.get("a5") == "unit":
+                gains = BacksteppingGains().replace(**{f"a5_{i}": 1.0 for i in range(1, 5)})
+            return Backstepping(gains=gains, **opts)
         from ..controllers.smc import SlidingMode
 
         return SlidingMode(**opts)
@@ -200,15 +290,17 @@ class Reading:
     def model(self) -> QuadrotorModel:
         """The plant of the law's tables: ideal actuators (PID, sliding mode,
         four-step backstepping) or the voltage-driven motors (five-step
-        backstepping)."""
+        backstepping), their supply floored at 0 V or unbounded (``supply``)."""
         if self.law == "backstepping" and self.as_dict.get("level") == "voltage":
-            return thesis_model(actuation="voltage")
+            unbounded = self.as_dict.get("supply") == "unbounded"
+            return thesis_model(actuation="voltage", ideal_actuators=unbounded)
         return thesis_model(ideal_actuators=True)
 
     def scenario(self, **disturbances):
-        """The scenario of the law's tables (Tables 5.1-5.4: 15 degrees; 5.6-5.9:
-        15 degrees with the altitude pulse at 7 s; 5.11-5.14: 15 degrees with the
-        altitude pulse at 5 s and the roll pulse at 7 s).
+        """The scenario of the law's tables: Tables 5.1-5.4, 15 degrees; 5.6-5.9
+        and 5.11-5.14, the reading's ``run`` (15 or 55 degrees) with, when its
+        ``disturbances`` are ``"pulses"``, the section's pulses (5.2: altitude at
+        7 s; 5.3: altitude at 5 s, roll at :data:`ROLL_PULSE_AT`).
 
         Parameters
         ----------
@@ -221,9 +313,11 @@ class Reading:
         """
         if self.law == "pid":
             return study_scenario(15)
+        on = self.disturbed
         if self.law == "backstepping":
-            return study_scenario(15, z_dist_at=7.0, **disturbances)
-        return study_scenario(15, z_dist_at=5.0, roll_dist_at=ROLL_PULSE_AT,
+            return study_scenario(self.run, z_dist_at=7.0 if on else None, **disturbances)
+        return study_scenario(self.run, z_dist_at=5.0 if on else None,
+                              roll_dist_at=ROLL_PULSE_AT if on else None,
                               sample_and_hold=self.sample_and_hold, **disturbances)
 
 
@@ -246,7 +340,9 @@ def readings(law: str, *, quick: bool = False) -> tuple:
     Examples
     --------
     >>> [r.label for r in readings("smc")][:2]
-    ['switching=sign, sampling=continuous, error_units=rad', 'switching=sign, sampling=continuous, error_units=deg']
+    ['switching=sign, sampling=continuous, error_units=rad, run=15, disturbances=pulses', 'switching=sign, sampling=continuous, error_units=rad, run=15, disturbances=none']
+    >>> sorted({tuple(k for k, _ in r.options[1:]) for r in readings("backstepping")})
+    [('run', 'disturbances'), ('z5', 'supply', 'a5', 'run', 'disturbances')]
     """
     if law not in LAWS:
         raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -270,7 +366,9 @@ def readings(law: str, *, quick: bool = False) -> tuple:
         points = out
     else:
         points = list(itertools.product(*space.values()))
-    return tuple(Reading(law, _options_of(law, p)) for p in points)
+    # the backstepping's supply and A5 only at the voltage level: one wrench-level
+    # reading per run and disturbance placement
+    return tuple(dict.fromkeys(Reading(law, _options_of(law, p)) for p in points))
 
 
 AS_PRINTED = {
@@ -278,28 +376,39 @@ AS_PRINTED = {
                            ("derivative_filter", None), ("filter_start", "steady"),
                            ("form", "parallel"),
                            ("error_units", "rad"))),
-    "backstepping": Reading("backstepping", (("level", "voltage"), ("z5", "wrench"))),
+    "backstepping": Reading("backstepping", (("level", "voltage"), ("z5", "wrench"),
+                                             ("supply", "unbounded"), ("a5", "preset"),
+                                             ("run", 55), ("disturbances", "none"))),
     "smc": Reading("smc", (("switching", "sign"), ("sampling", "continuous"),
-                           ("error_units", "rad"))),
+                           ("error_units", "rad"), ("run", 55), ("disturbances", "none"))),
 }
-"""Each law as chapter 4 prints it: eqs 4.6-4.10 (``U`` is the PID output,
-no hover term), eqs 4.34-4.40 (five steps, eq 4.35's wrench error), eqs
-4.46-4.54 (``sign``, a continuous-time law, in SI units)."""
+"""Each law as chapter 4 prints it, on the run chapter 5 gives its tables after:
+eqs 4.6-4.10 (``U`` is the PID output, no hover term), eqs 4.34-4.40 (five
+steps, eq 4.35's wrench error) driving eq 3.24's motors with no supply limit
+(the thesis states none), eqs 4.46-4.54 (``sign``, a continuous-time law, in
+SI units); for the backstepping and the sliding mode the 55-degree run,
+undisturbed (each section describes its 55-degree run last, just before its
+tables, and states no disturbance on it; Figures 5.13-5.16: "Without
+Disturbances").  ``A5``, which the thesis does not give, is quadctl's
+documented preset."""
 
 QUADCTL_VARIANTS = {
     "pid": Reading("pid", (("loop_output", "wrench"), ("b3", "1/Izz"), ("gravity", "tilt"),
                            ("derivative_filter", None), ("filter_start", "steady"),
                            ("form", "parallel"),
                            ("error_units", "rad"))),
-    "backstepping": Reading("backstepping", (("level", "voltage"), ("z5", "acceleration"))),
+    "backstepping": Reading("backstepping", (("level", "voltage"), ("z5", "acceleration"),
+                                             ("supply", "0 V floor"), ("a5", "preset"),
+                                             ("run", 15), ("disturbances", "none"))),
     "smc": Reading("smc", (("switching", "saturation"), ("sampling", "continuous"),
-                           ("error_units", "rad"))),
+                           ("error_units", "rad"), ("run", 55), ("disturbances", "none"))),
 }
-"""quadctl's improved variants, shown next to the thesis's laws: the PID with
-tilt-compensated hover thrust (quadctl's earlier default), the backstepping
-with the last error in acceleration units (``V5' = -sum z^T A z`` exactly,
-about 41 V from 55 degrees instead of about 240 V), the sliding mode with a
-boundary layer (no chattering)."""
+"""quadctl's improved variants, shown next to the thesis's laws on the run of
+the reproduction's reading: the PID with tilt-compensated hover thrust
+(quadctl's earlier default), the backstepping with the last error in
+acceleration units (``V5' = -sum z^T A z`` exactly, about 41 V from 55 degrees
+instead of about 240 V) on motors that cannot brake (0 V floor) with quadctl's
+``A5``, the sliding mode with a boundary layer (no chattering)."""
 
 
 REPRODUCTION = {
@@ -308,19 +417,27 @@ REPRODUCTION = {
                            ("derivative_filter", SIMULINK_DERIVATIVE_FILTER),
                            ("filter_start", "steady"), ("form", "parallel"),
                            ("error_units", "rad"))),
-    "backstepping": AS_PRINTED["backstepping"],
-    "smc": Reading("smc", (("switching", "sign"), ("sampling", "continuous"),
-                           ("error_units", "deg"))),
+    "backstepping": Reading("backstepping", (("level", "voltage"), ("z5", "wrench"),
+                                             ("supply", "unbounded"), ("a5", "unit"),
+                                             ("run", 15), ("disturbances", "none"))),
+    "smc": AS_PRINTED["smc"],
 }
 """The readings the reproduction's sections use when they are not given
 theirs: what :func:`chosen` picks from the full rankings (the study ranks
 again on every run and uses its own pick; the tests check these for the
-backstepping and sliding-mode laws).  The backstepping is the law as
-printed; the PID and the sliding mode are quadctl's readings: the PID's
-loop output a commanded acceleration with tilt-compensated hover thrust
-and Simulink's derivative filter, the sliding mode eqs 4.46-4.54 with the
-angle law in degrees (``error_units="deg"``: Table 5.15's ``k1`` in
-deg/s^2), clearly closer to Tables 5.11-5.14 than SI units."""
+backstepping and sliding-mode laws).
+
+* PID: quadctl's reading, the loop output a commanded acceleration with
+  tilt-compensated hover thrust and Simulink's derivative filter.
+* Backstepping: eqs 4.34-4.40 as printed, with ``A5 = diag(1, 1, 1, 1)``, on
+  eq 3.24's motors with no supply limit, from 15 degrees, undisturbed: every
+  settling and rise time of Tables 5.6-5.9 within 3 % (mean distance about
+  0.005, against about 0.034 for the 0 V floor with ``A5 = 10 I`` and the
+  altitude pulse sized from Table 5.9 itself, and 0.03-0.04 from 55 degrees).
+* Sliding mode: eqs 4.46-4.54 as printed (``sign``, continuous, SI units)
+  from 55 degrees, undisturbed: within :data:`TIE` of the best reading (the
+  boundary layers, 0.0004 closer), and clearly closer than any reading from
+  15 degrees (the degree reading there, the closest, about 0.114)."""
 
 
 FLOORS = {"SettlingTime": 0.05, "RiseTime": 0.05, "Overshoot": 1.0}
@@ -605,7 +722,7 @@ def chosen(law: str, scores) -> ReadingScore:
     >>> a, b = AS_PRINTED["smc"], QUADCTL_VARIANTS["smc"]
     >>> chosen("smc", [ReadingScore(b, 0, 0, 0, 0.148), ReadingScore(a, 0, 0, 0, 0.149)]).reading == a
     True
-    >>> c, d = readings("smc")[3], REPRODUCTION["smc"]       # zoh and continuous, in degrees
+    >>> c, d = a.replace(sampling="zoh", run=15), a.replace(run=15)   # two options, one
     >>> chosen("smc", [ReadingScore(c, 0, 0, 0, 0.1141), ReadingScore(d, 0, 0, 0, 0.1143),
     ...                ReadingScore(a, 0, 0, 0, 0.139)]).reading == d
     True
@@ -620,6 +737,15 @@ def chosen(law: str, scores) -> ReadingScore:
     base = AS_PRINTED[law].as_dict
     return min(same, key=lambda s: (sum(v != base.get(k) for k, v in s.reading.options),
                                     s.distance))
+
+
+def _split_label(reading):
+    """(the law's options, the scenario's) of a reading's label."""
+    law = Reading(reading.law, tuple((k, v) for k, v in reading.options
+                                     if k not in SCENARIO_OPTIONS)).label
+    scene = Reading(reading.law, tuple((k, v) for k, v in reading.options
+                                       if k in SCENARIO_OPTIONS)).label
+    return law, scene or "15 deg"
 
 
 def ranking_table(law: str, scores, *, top: int | None = None) -> Table:
@@ -642,8 +768,8 @@ def ranking_table(law: str, scores, *, top: int | None = None) -> Table:
     --------
     >>> r = AS_PRINTED["smc"]
     >>> t = ranking_table("smc", [ReadingScore(r, 0.1, 0.2, 0.0, 0.05)])
-    >>> t.cells[0][1], t.cells[0][-1]
-    ('switching=sign, sampling=continuous, error_units=rad', 'as printed; used')
+    >>> t.cells[0][1], t.cells[0][2], t.cells[0][-1]
+    ('switching=sign, sampling=continuous, error_units=rad', 'run=55, disturbances=none', 'as printed; used')
     """
     marks = {AS_PRINTED[law]: "as printed", QUADCTL_VARIANTS[law]: "quadctl variant"}
     used = chosen(law, scores).reading if len(scores) else None
@@ -654,14 +780,18 @@ def ranking_table(law: str, scores, *, top: int | None = None) -> Table:
         note = [marks[s.reading]] if s.reading in marks else []
         if s.reading == used:
             note.append("used")
-        rows.append([i + 1, s.reading.label, s.settling, s.rise, s.overshoot, s.distance,
+        law_part, scene = _split_label(s.reading)
+        rows.append([i + 1, law_part, scene, s.settling, s.rise, s.overshoot, s.distance,
                      s.peak_command, "; ".join(note)])
     unit = "V" if law == "backstepping" else "N, N m"
-    return Table(["rank", "reading", "settling |ln ratio|", "rise |ln ratio|",
+    return Table(["rank", "reading", "scenario", "settling |ln ratio|", "rise |ln ratio|",
                   "overshoot diff. (pp)", "mean distance", f"peak command ({unit})", "note"],
                  rows, title=f"Readings of the {law} law",
-                 caption="Thesis gains on the thesis's scenario, every combination of the "
-                         "options the thesis leaves open; mean over the published settling, "
+                 caption="Thesis gains, every combination of the options the thesis leaves "
+                         "open, of the law and of the scenario (run: the initial tilt in "
+                         "degrees of the run the tables follow; disturbances: the section's "
+                         "pulses or none; supply: eq 3.24's motors with a 0 V floor or "
+                         "unbounded; a5: quadctl's preset A5 = 10 I or the unit A5 = I); mean over the published settling, "
                          "rise and overshoot entries; ranked by the mean per-entry distance; "
                          f"'used': the reproduction's reading (the law as printed when within "
                          f"{TIE:g} of the best; of readings with the same mean distance to three "
@@ -691,6 +821,25 @@ class DisturbanceEstimate:
     z_force: float
 
 
+PULSE_SIZING = {
+    "backstepping": Reading("backstepping", (("level", "voltage"), ("z5", "wrench"),
+                                             ("supply", "0 V floor"), ("a5", "preset"),
+                                             ("run", 15), ("disturbances", "pulses"))),
+    "smc": AS_PRINTED["smc"].replace(run=15, disturbances="pulses"),
+}
+"""The readings :data:`~quadctl.thesis.scenarios.Z_FORCE` and
+:data:`~quadctl.thesis.scenarios.ROLL_TORQUE` were sized under (the
+15-degree runs with the sections' pulses; for the backstepping the 0 V floor
+and ``A5 = 10 I``, the reading of the first pass of the study).  The
+reproduction's readings (:data:`REPRODUCTION`) are undisturbed, so no pulse
+size enters Tables 5.6-5.9 or 5.11-5.14 any more."""
+
+
+def _disturbed(reading):
+    """The reading on its 15-degree run with the section's pulses (where they act)."""
+    return reading.replace(run=15, disturbances="pulses")
+
+
 def _settling(law_reading, ch, **dist):
     r = simulate(law_reading.model(), law_reading.controller(), law_reading.scenario(**dist))
     return stepinfo(r)[ch].SettlingTime
@@ -714,7 +863,9 @@ def estimate_disturbances(smc: Reading | None = None,
     Parameters
     ----------
     smc, backstepping : Reading, optional
-        The readings of the two laws (default: as printed).
+        The readings of the two laws (default: :data:`PULSE_SIZING`), each
+        flown on its 15-degree run with the section's pulses, whatever its
+        ``run`` and ``disturbances``.
 
     Returns
     -------
@@ -726,12 +877,12 @@ def estimate_disturbances(smc: Reading | None = None,
     >>> est.roll_torque_max < 0.01                           # doctest: +SKIP
     True
     """
-    smc = smc or AS_PRINTED["smc"]
-    bs = backstepping or AS_PRINTED["backstepping"]
+    smc = smc or PULSE_SIZING["smc"]
+    bs = backstepping or PULSE_SIZING["backstepping"]
     for name, r, law in (("smc", smc, "smc"), ("backstepping", bs, "backstepping")):
         if not isinstance(r, Reading) or r.law != law:
             raise TypeError(f"{name} must be a Reading of the {law} law, got {r!r}")
-    return DisturbanceEstimate(_roll_torque_bound(smc), -_z_force(bs))
+    return DisturbanceEstimate(_roll_torque_bound(_disturbed(smc)), -_z_force(_disturbed(bs)))
 
 
 @functools.lru_cache(maxsize=8)

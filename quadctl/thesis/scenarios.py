@@ -1,30 +1,40 @@
 """The chapter-5 scenarios, with the disturbances the thesis leaves unspecified.
 
 The thesis applies "external disturbances" on the altitude at 5 s and on the
-roll angle at 7 s (section 5.3) and on the altitude at 7 s (section 5.2)
-without giving their size, shape or direction (and the caption of Figure
-5.12, the 55-degree run, says "Without Disturbances").  What follows is
-quadctl's assumption: short rectangular pulses of 0.2 s at those times, the
-same for every controller, on the 15-degree runs (that the tables follow
-those runs, and not the 55-degree ones, is an assumption too), sized from
-what the thesis's tables say
-(:func:`quadctl.thesis.readings.estimate_disturbances` re-measures both):
+roll angle at 7 s (section 5.3's 15-degree run) and on the altitude at 7 s
+(section 5.2's 15-degree run) without giving their size, shape or
+direction; its 55-degree runs state none (the captions of Figures 5.13-5.16,
+section 5.2's: "Without Disturbances").  Which run, disturbed or not, each
+table set follows is a reading scored by the reading study
+(:data:`quadctl.thesis.readings.READING_SPACE`: ``run``, ``disturbances``);
+the reproduction's readings (:data:`quadctl.thesis.readings.REPRODUCTION`)
+follow undisturbed runs (the backstepping's 15-degree run, the sliding
+mode's 55-degree one), so the pulse sizes below enter the figures of the
+disturbed runs and the readings that keep the pulses, no table of the
+reproduction.  What follows is quadctl's assumption: short rectangular
+pulses of 0.2 s at those times, the same for every controller, sized from
+what the thesis's tables say under the readings of the study's first pass
+(:data:`quadctl.thesis.readings.PULSE_SIZING`;
+:func:`quadctl.thesis.readings.estimate_disturbances` re-measures both):
 
 * altitude: a downward force of 0.25 N (3.9 % of the nominal weight).
   Table 5.9 gives the backstepping altitude a settling time of 7.42 s with
-  the pulse at 7 s: the pulse took the altitude out of its 2 % band and it
-  came back 0.42 s after the onset.  Eqs 4.34-4.40 with Table 5.10's gains
-  do that for a pulse of 0.247 N; the round 0.25 N used gives 7.65 s.
+  the pulse at 7 s; on motors whose supply is floored at 0 V and with
+  ``A5 = 10 I``, eqs 4.34-4.40 settle before 7 s undisturbed and re-enter
+  their band 0.42 s after the onset for a pulse of 0.247 N (the round 0.25 N
+  gives 7.65 s).  That size is fitted to the very entry it reproduces,
+  which is why the reading study ranks that reading below the undisturbed
+  one with no supply limit and ``A5 = I`` (7.61 s, no pulse at all).
 * roll: a body torque of 0.001 N m (a 0.0043 N push at the arm's end).
   Table 5.11 gives the sliding-mode roll a settling time of 2.69 s although
   the roll pulse comes at 7 s, so the pulse never took the roll out of its
   2 % band again.  How large a pulse that allows depends on the reading of
-  the law: with Table 5.15's gains, below 0.0070 N m for eqs 4.42-4.50 in
-  SI units (as printed) and below 0.0018 N m for the same law written in
-  degrees (``error_units="deg"``, where ``k1`` acts in deg/s^2).  0.001 N m
-  is a round size inside the bound of every reading the study scores, so
-  below it the pulse changes no entry of Tables 5.11-5.14 and cannot decide
-  between the readings.
+  the law: with Table 5.15's gains from 15 degrees, below 0.0070 N m for eqs
+  4.42-4.50 in SI units (as printed) and below 0.0018 N m for the same law
+  written in degrees (``error_units="deg"``, where ``k1`` acts in deg/s^2).
+  0.001 N m is a round size inside the bound of every reading the study
+  scores, so below it the pulse changes no entry of Tables 5.11-5.14 and
+  cannot decide between the readings.
 
 Every study scenario carries both disturbance slots (with zero magnitude
 where a scenario has none), so all scenarios share one compiled closed loop
@@ -78,7 +88,9 @@ def thesis_model(params=None, **options):
 
 _P = THESIS_PARAMS
 Z_FORCE = -0.25
-"""Altitude disturbance [N] (downward; from Table 5.9, see the module docstring)."""
+"""Altitude disturbance [N] (downward; sized from Table 5.9 under the 0 V floor
+and ``A5 = 10 I``, see the module docstring; no table of the reproduction
+depends on it)."""
 ROLL_TORQUE = 0.001
 """Roll disturbance [N m] (below the bound Table 5.11 implies under every
 reading of the sliding-mode law, module docstring)."""

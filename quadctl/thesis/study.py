@@ -52,7 +52,7 @@ from ..tables import APPROX_ZERO, Table, compare
 from ..tuning import tune
 from .findings import OVERSHOOT_ZERO, recovery_outcome
 from .published import CHANNEL_TABLES, GAIN_TABLES, METRIC_ROWS
-from .readings import (AS_PRINTED, FLOORS, QUADCTL_VARIANTS, REPRODUCTION, SSE_TOL, TIE,
+from .readings import (FLOORS, QUADCTL_VARIANTS, REPRODUCTION, SSE_TOL, TIE,
                        chosen, distance, rank_readings, ranking_table)
 from .records import (ChannelEntry, Finding, GainSetCost, MassRun, Measure, RotorDemand,
                       RunOutcome, TableDistance)
@@ -901,7 +901,6 @@ def _scenarios_table(outcomes, col) -> Table:
 def _law_section(config, progress, key, workers=None):
     cfg, log = config or StudyConfig(), Progress.of(progress, "quadctl reproduce")
     title, table_numbers, gain_table, uncertain, fig_numbers = _LAWS[key]
-    scen_b = study_scenario(55)
 
     def scen_c(m):
         return study_scenario(55, **uncertain, mass=m)
@@ -912,9 +911,13 @@ def _law_section(config, progress, key, workers=None):
     # which reading of the law reproduces its tables best
     scores = rank_readings(key, progress=log, workers=workers)
     used = chosen(key, scores)
-    ctrl, model, scen_a = used.reading.controller(), used.reading.model(), used.reading.scenario()
-    tables[f"{key} readings"] = ranking_table(key, scores)
-    runs_a = {"thesis gains": simulate(model, ctrl, scen_a, label="thesis gains")}
+    ctrl, model, scen_t = used.reading.controller(), used.reading.model(), used.reading.scenario()
+    # the section's two runs as it describes them (the figures): 15 degrees with its
+    # disturbances, 55 degrees without; the tables follow the reading's run
+    scen_a = used.reading.replace(run=15, disturbances="pulses").scenario()
+    scen_b = used.reading.replace(run=55, disturbances="none").scenario()
+    tables[f"{key} readings"] = ranking_table(key, scores, top=12)
+    runs_t = {"thesis gains": simulate(model, ctrl, scen_t, label="thesis gains")}
     pop, it = cfg.law_budget
     t0 = time.perf_counter()
     tuned = completed_tuning(tune(
@@ -922,19 +925,20 @@ def _law_section(config, progress, key, workers=None):
         popsize=pop, maxiter=it, rng=cfg.seed, workers=cfg.jobs, progress=log.enabled,
         **_THESIS_OPTIONS["apso"]), key, f"{key} APSO tuning")
     log.write(f"{key} APSO: cost {tuned.cost:.5g} ({pop}x{it}, {time.perf_counter() - t0:.1f} s)")
-    runs_a["quadctl APSO"] = simulate(model, tuned.controller, scen_a, label="quadctl APSO")
-    # MATLAB semantics over the whole run, disturbance included (Table 5.9's 7.42 s
-    # altitude settling with the pulse at 7 s shows the thesis measured it so)
-    infos = _infos(runs_a)
+    runs_t["quadctl APSO"] = simulate(model, tuned.controller, scen_t, label="quadctl APSO")
+    # MATLAB semantics over the whole run, disturbance included where the reading has one
+    infos = _infos(runs_t)
     content = [_text(
         f"Reading used: **{used.reading.label}** (mean |ln ratio| {used.settling:.3f} settling, "
         f"{used.rise:.3f} rise, overshoot {used.overshoot:.2f} pp, mean distance "
         f"{used.distance:.3f}; the law as printed is kept when within {TIE:g} of the best)."),
         _tab(f"{key} readings"), _text(
-        f"Scenario of Tables {table_numbers[0]}-{table_numbers[-1]}: {scen_a.name}. Disturbances "
-        f"(the thesis gives none of their sizes; estimated from its settling times, "
-        f"`quadctl.thesis.scenarios`): altitude {Z_FORCE:.2f} N, roll {ROLL_TORQUE} "
-        f"N m, {PULSE} s pulses; the metrics cover the whole run, disturbance included.")]
+        f"Scenario of Tables {table_numbers[0]}-{table_numbers[-1]}: {scen_t.name} (the "
+        f"reading's run, {'with' if used.reading.disturbed else 'without'} the section's "
+        f"disturbances). The figures show the section's two runs as it describes them: "
+        f"{scen_a.name}, and {scen_b.name}. Disturbances (the thesis gives none of their "
+        f"sizes, shapes or directions; `quadctl.thesis.scenarios`): altitude {Z_FORCE:.2f} N, "
+        f"roll {ROLL_TORQUE} N m, {PULSE} s pulses; the metrics cover the whole run.")]
     if key == "smc":
         tables["disturbance estimate"] = _disturbance_table()
         content.append(_tab("disturbance estimate"))
@@ -946,7 +950,7 @@ def _law_section(config, progress, key, workers=None):
             drows.append(ChannelEntry(tab, ch, col, row, pub[col][row],
                                       Measure.of(infos["thesis gains"][ch], row, ch),
                                       Measure.of(infos["quadctl APSO"][ch], row, ch)))
-        tables[f"table {tab}"] = _law_channel_table(tab, drows, scen_a.name)
+        tables[f"table {tab}"] = _law_channel_table(tab, drows, scen_t.name)
         content.append(_tab(f"table {tab}"))
     g_rows = [[n, getattr(ctrl.gains, n), getattr(tuned.gains, n)] for n in ctrl.gains_type.names()]
     tables[f"table {gain_table}"] = Table(
@@ -958,10 +962,14 @@ def _law_section(config, progress, key, workers=None):
     # figures: 15 deg (A), 55 deg (B), uncertainty (C)
     names = [f"Figures {n} {key} {w}" for n, w in
              zip(fig_numbers, ("15 deg", "55 deg", "uncertainty"))]
+    runs_a = runs_t if scen_a == scen_t else {
+        lab: simulate(model, c, scen_a, label=lab)
+        for lab, c in (("thesis gains", ctrl), ("quadctl APSO", tuned.controller))}
     figures[names[0]] = plot_response(runs_a, title=f"Figures {fig_numbers[0]}: {col}, "
                                                     f"{scen_a.name}")
-    runs_b = {lab: simulate(model, c, scen_b, label=lab)
-              for lab, c in (("thesis gains", ctrl), ("quadctl APSO", tuned.controller))}
+    runs_b = runs_t if scen_b == scen_t else {
+        lab: simulate(model, c, scen_b, label=lab)
+        for lab, c in (("thesis gains", ctrl), ("quadctl APSO", tuned.controller))}
     figures[names[1]] = plot_response(runs_b, title=f"Figures {fig_numbers[1]}: {col}, "
                                                     f"{scen_b.name}")
     runs_c = {}
@@ -970,7 +978,7 @@ def _law_section(config, progress, key, workers=None):
     figures[names[2]] = plot_response(runs_c, title=f"Figures {fig_numbers[2]}: {col}, 55°, "
                                                     "mass uncertainty and disturbances")
     outcomes = []
-    for group, runs, sc_of in (("15°", runs_a, lambda k: scen_a),
+    for group, runs, sc_of in (("15°, disturbances", runs_a, lambda k: scen_a),
                                ("55°", runs_b, lambda k: scen_b),
                                ("55° uncertain", runs_c, lambda k: scen_c(_MASSES_C[k]))):
         for k, r in runs.items():
@@ -981,7 +989,7 @@ def _law_section(config, progress, key, workers=None):
     return LawSection(key=key, title=title, content=tuple(content), tables=tables,
                       figures=figures, distance_rows=tuple(drows), records=tuple(outcomes),
                       tuning=tuned,
-                      runs={"15": runs_a, "55": runs_b, "unc": runs_c},
+                      runs={"15": runs_a, "55": runs_b, "unc": runs_c, "tables": runs_t},
                       stepinfo={"thesis": infos["thesis gains"], "ours": infos["quadctl APSO"]},
                       reading=used.reading,
                       findings={f"{key}_tuned_cost": tuned.cost,
@@ -1038,28 +1046,32 @@ def section_smc(config: StudyConfig | None = None, *, progress=None,
 
 def _disturbance_table():
     """The disturbance sizes the thesis's settling times imply, next to those used."""
-    from .readings import estimate_disturbances
+    from .readings import PULSE_SIZING, estimate_disturbances
 
     est = estimate_disturbances()
     used = REPRODUCTION["smc"]
-    est_used = estimate_disturbances(smc=used) if used != AS_PRINTED["smc"] else est
+    est_used = estimate_disturbances(smc=used) if used != PULSE_SIZING["smc"] else est
     pub = {t: CHANNEL_TABLES[t][2] for t in ("5.9", "5.11")}
     roll_stated = f"Table 5.11: roll settles at {pub['5.11']['Sliding mode']['SettlingTime']} s"
     rows = [["altitude force (N), 7 s, section 5.2",
              f"Table 5.9: altitude settles at {pub['5.9']['Backstepping']['SettlingTime']} s",
-             f"{est.z_force:.3g} (backstepping re-enters its 2 % band then)", Z_FORCE],
+             f"{est.z_force:.3g} (backstepping with the 0 V floor and A5 = 10 I, 15 deg, "
+             "re-enters its 2 % band then)", Z_FORCE],
             ["roll torque (N m), 7 s, section 5.3", roll_stated,
-             f"below {est.roll_torque_max:.2g} (sliding-mode roll as printed stays in its "
-             "band)", ROLL_TORQUE]]
+             f"below {est.roll_torque_max:.2g} (sliding-mode roll as printed, 15 deg, stays "
+             "in its band)", ROLL_TORQUE]]
     if est_used is not est:
         rows.append(["roll torque (N m), 7 s, section 5.3", roll_stated,
                      f"below {est_used.roll_torque_max:.2g} (sliding mode as reproduced, "
                      f"{used.label}, stays in its band)", ROLL_TORQUE])
     return Table(["disturbance", "what the thesis states", "estimate", "used"], rows,
                  title="Disturbance sizes from the thesis's settling times",
-                 caption=f"{PULSE} s rectangular pulses; the thesis's gains (Tables 5.10, "
-                         "5.15), the laws as printed and, for the sliding mode, as reproduced "
-                         "too. The altitude pulse of section 5.3 (5 s) "
+                 caption=f"{PULSE} s rectangular pulses on the 15-degree runs (where the "
+                         "sections place them); the thesis's gains (Tables 5.10, 5.15). The "
+                         "reproduction's readings follow the undisturbed runs (tables "
+                         "'backstepping readings', 'smc readings'), so these sizes enter "
+                         "the figures of the disturbed runs only, no entry of Tables "
+                         "5.6-5.9 or 5.11-5.14. The altitude pulse of section 5.3 (5 s) "
                          "is the same size as section 5.2's.")
 
 
@@ -1289,25 +1301,28 @@ WHY = {
             "the same damping at twice the frequency, which no plant or unit reading gives "
             "while the roll, the same plant (Ixx = Iyy), reproduces Table 5.1; the rest is "
             "yaw and altitude rise times (ours 1.15-1.47 times slower)"),
-    "backstepping": ("eqs 4.34-4.40 as printed reproduce Tables 5.6-5.8 within 2 %; Table "
-                     "5.9's altitude shares its A3, A4 with the yaw of Table 5.8, which "
-                     "matches, but in eq 4.40 the last step couples z5 to z4 through G^T, "
-                     "whose altitude entry (cos cos / m) is 50 times smaller than the yaw's "
-                     "(1/Izz): the altitude's rise then depends on the unpublished A5 (0.5 s "
-                     "to 3.1 s for A5 from 3 to 30; the angles' change by under 1 %) and, "
-                     "under quadctl's reading of a supply that cannot reverse the motors "
-                     "(the thesis states no supply limit), on the 0 V floor that clips the "
-                     "law's negative voltages in the first 0.36 s; its settling is set by "
-                     "the 7 s pulse, an assumed one whose size is estimated from this very "
-                     "entry"),
+    "backstepping": ("eqs 4.34-4.40 as printed, on eq 3.24's motors with no supply limit (the "
+                     "thesis states none) and A5 = diag(1, 1, 1, 1) (the unit choice: the "
+                     "thesis gives no A5), from 15 degrees undisturbed, reproduce every "
+                     "settling and rise time of Tables 5.6-5.9 within 3 % (the closest of "
+                     "the reading study, table 'backstepping readings'); the altitude's rise "
+                     "is the entry that depends on the scenario readings: in eq 4.40 the last "
+                     "step couples z5 to z4 through G^T, whose altitude entry (cos cos / m) "
+                     "is 50 times smaller than the yaw's (1/Izz), so A5 and a 0 V floor that "
+                     "clips the law's negative (braking) voltages in the first 0.4 s move it "
+                     "(2.6 s with the floor and A5 = 10 I, against 3.98 s), the angles "
+                     "hardly; what remains is 2.5 % on the altitude's settling (7.61 s "
+                     "against 7.42 s)"),
     "smc": ("the closed loop is exactly the reaching law s' = -k1 sw(s) - k2 s, so for "
-            "the sign law each entry is fixed by Table 5.15's gains, the initial error (15 "
-            "deg here; which run the tables follow is not stated) and the units: with "
-            "the angle laws in degrees (the reading used) the roll and pitch come close, "
-            "but the yaw then rises about 1.5 times slower than Table 5.13 and the altitude "
-            "(metres, which no reading touches) settles in 6.1 s against 5.6 s; with the "
-            "0.05 boundary layer no switching or sampling reading moves any entry by more "
-            "than 0.01"),
+            "the sign law each entry is fixed by Table 5.15's gains, the initial error and "
+            "the units: eqs 4.46-4.54 as printed (SI units) from 55 degrees, the run the "
+            "section describes last before its tables, are within the tie of the closest "
+            "reading (table 'smc readings'), clearly closer than any reading from 15 "
+            "degrees; what remains is the roll's settling (1.6 s against 2.69 s), the yaw's "
+            "rise (1.32 s against 1.0 s) and the altitude (metres, which no reading "
+            "touches: 6.1 s and 3.96 s against 5.61 s and 3.37 s); neither the switching "
+            "function, the sampling nor the disturbance pulses move any entry by more than "
+            "0.01"),
 }
 """Why each section's numbers differ from the thesis's (the distance summary's last column)."""
 
