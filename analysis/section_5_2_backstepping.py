@@ -5,8 +5,10 @@ Run:  python analysis/section_5_2_backstepping.py [--quick]
 The law of eqs 4.12-4.40 is derived from the symbolic model (virtual-control
 derivatives by automatic differentiation) and driven at the motor-voltage
 level, with the DC-motor dynamics of eq 3.24 as the fifth step.  The study's
-section 5.2 (:func:`quadctl.thesis.study.section_backstepping`) runs Table
-5.10's gains and quadctl's APSO tuning on the 15-degree scenario (altitude
+section 5.2 (:func:`quadctl.thesis.study.section_backstepping`) ranks the
+readings of the law and of the scenario, then runs Table 5.10's gains (with
+the chosen reading's A5 and motor supply) and quadctl's APSO tuning on the
+chosen reading's run (Tables 5.6-5.9), the 15-degree scenario (altitude
 disturbance at 7 s), 55 degrees, and 55 degrees with mass uncertainty.
 """
 
@@ -15,7 +17,6 @@ import argparse
 import matplotlib.pyplot as plt
 import numpy as np
 
-import quadctl as qc
 from quadctl.thesis.study import StudyConfig, section_backstepping
 
 parser = argparse.ArgumentParser()
@@ -27,8 +28,7 @@ for table in section.tables.values():
     print(table.to_markdown(), "\n")
 
 # beyond the tables: the Lyapunov function of eq 4.36 along the 55-degree run
-law = qc.Backstepping(level="voltage")
-model = qc.QuadrotorModel(actuation="voltage")
+law, model = section.reading.controller(), section.reading.model()   # the chosen reading
 print(law.describe()[:1500], "...")
 trace = law.lyapunov(section.runs["55"]["thesis gains"], model=model)
 print(f"V(0) = {trace.V[0]:.4g}, V(end) = {trace.V[-1]:.3g}, "

@@ -26,9 +26,11 @@ pairs side by side); with ``y = (phi, theta, psi, z)``:
      wrench units (``1/Izz = 77`` for Table 3.1): the 15-degree scenario asks
      for at most about 64 V, and for negative voltages (down to about
      -45 V) during its first 0.36 s; from 55 degrees it asks for about
-     240 V.  The supply clips negative voltages at 0 V (flagged as
-     saturation); both runs converge, the 55-degree one slowly in yaw.  This form scores
-     closest to Tables 5.6-5.9 (:mod:`quadctl.thesis.readings`).
+     240 V.  ``QuadrotorModel(actuation="voltage")``'s supply clips negative
+     voltages at 0 V (flagged as saturation); both runs converge, the
+     55-degree one slowly in yaw.  This form scores closest to Tables
+     5.6-5.9 (:mod:`quadctl.thesis.readings`), with ``A5 = I`` on an
+     unbounded supply (``ideal_actuators=True``, eq 3.24 as printed).
    * ``z5="acceleration"`` (quadctl's variant): the last error in
      acceleration units, ``z5 = G (v_{2,4} - w(Omega))``: then
      ``z_{2,4}' = -z_{1,3} - A_{2,4} z_{2,4} + z5``, the cross term is

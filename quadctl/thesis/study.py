@@ -1309,7 +1309,7 @@ WHY = {
                      "is the entry that depends on the scenario readings: in eq 4.40 the last "
                      "step couples z5 to z4 through G^T, whose altitude entry (cos cos / m) "
                      "is 50 times smaller than the yaw's (1/Izz), so A5 and a 0 V floor that "
-                     "clips the law's negative (braking) voltages in the first 0.4 s move it "
+                     "clips the law's negative (braking) voltages in the first 0.36 s move it "
                      "(2.6 s with the floor and A5 = 10 I, against 3.98 s), the angles "
                      "hardly; what remains is 2.5 % on the altitude's settling (7.61 s "
                      "against 7.42 s)"),
