@@ -433,7 +433,7 @@ backstepping and sliding-mode laws).
   eq 3.24's motors with no supply limit, from 15 degrees, undisturbed: every
   settling and rise time of Tables 5.6-5.9 within 3 % (mean distance about
   0.005, against about 0.034 for the 0 V floor with ``A5 = 10 I`` and the
-  altitude pulse sized from Table 5.9 itself, and 0.03-0.04 from 55 degrees).
+  altitude pulse sized from Table 5.9 itself, and at best 0.026 from 55 degrees).
 * Sliding mode: eqs 4.46-4.54 as printed (``sign``, continuous, SI units)
   from 55 degrees, undisturbed: within :data:`TIE` of the best reading (the
   boundary layers, 0.0004 closer), and clearly closer than any reading from

@@ -839,8 +839,8 @@ def _law_space(ctrl):
     return space
 
 
-# the derived-law sections: title, tables of the 15° scenario, gain table, the
-# disturbances of the uncertainty runs (besides study_scenario(55)'s), figures
+# the derived-law sections: title, tables (of the chosen reading's run), gain table,
+# the disturbances of the uncertainty runs (besides study_scenario(55)'s), figures
 _LAWS = {
     "backstepping": ("5.2 Backstepping (Tables 5.6-5.10, Figures 5.9-5.20)",
                      ("5.6", "5.7", "5.8", "5.9"), "5.10", {"z_dist_at": 5.0, "roll_dist_at": 7.0},
@@ -1050,7 +1050,8 @@ def _disturbance_table():
 
     est = estimate_disturbances()
     used = REPRODUCTION["smc"]
-    est_used = estimate_disturbances(smc=used) if used != PULSE_SIZING["smc"] else est
+    sized = used.replace(run=15, disturbances="pulses") == PULSE_SIZING["smc"]
+    est_used = est if sized else estimate_disturbances(smc=used)
     pub = {t: CHANNEL_TABLES[t][2] for t in ("5.9", "5.11")}
     roll_stated = f"Table 5.11: roll settles at {pub['5.11']['Sliding mode']['SettlingTime']} s"
     rows = [["altitude force (N), 7 s, section 5.2",
