@@ -193,9 +193,13 @@ class Reading:
     ----------
     law : {"pid", "backstepping", "smc"}
     options : tuple of (str, object)
-        Option name -> value pairs: constructor options of the law, and for
+        Option name -> value pairs: constructor options of the law; for
         the sliding mode ``("sampling", "continuous" | "zoh")``, the
-        scenario's sample-and-hold.
+        scenario's sample-and-hold; for the backstepping and the sliding
+        mode the scenario's readings (:data:`SCENARIO_OPTIONS`: ``run``,
+        ``disturbances`` and, at the voltage level, ``supply`` and ``a5``),
+        which :meth:`model`, :meth:`scenario` and :meth:`controller` (the
+        gains' ``A5``) honour.
 
     Examples
     --------
