@@ -562,6 +562,14 @@ _ACTUATORS = dict(choices=("ideal", "limited"), default="limited",
                        "the thesis's simulations); backstepping is the voltage level either way")
 
 
+def _controller_options(p, names, help=None):
+    """``--controller`` (default: the controller of ``--gains``, else pid:apso) and
+    ``--gains``."""
+    p.add_argument("--controller", type=_controller_name, choices=names, default=None,
+                   help=help or "control law (default: pid:apso, or the controller of --gains)")
+    p.add_argument("--gains", **_GAINS)
+
+
 def _tilt_options(p):
     """``--angle`` and the per-axis ``--roll``, ``--pitch``, ``--yaw``."""
     p.add_argument("--angle", **_ANGLE)
@@ -633,10 +641,9 @@ def _parser():
                     "--angle and return to 0; altitude climbs from 3 to 4 m) with one "
                     "controller and print its step metrics.\n\n"
                     f"Controller aliases: {aliases}.")
-    s.add_argument("--controller", type=_controller_name, choices=names, default=None,
-                   help="control law (pid:<preset> = the PID with the thesis's Table 5.5 "
-                        "gains; default: pid:apso, or the controller of --gains)")
-    s.add_argument("--gains", **_GAINS)
+    _controller_options(s, names, help="control law (pid:<preset> = the PID with the "
+                        "thesis's Table 5.5 gains; default: pid:apso, or the controller of "
+                        "--gains)")
     _tilt_options(s)
     s.add_argument("--t-final", type=_positive, default=10.0, help="horizon [s]")
     s.add_argument("--mass", type=_positive, default=None, metavar="KG",
@@ -693,9 +700,7 @@ def _parser():
                     "gains file that 'quadctl simulate --gains' and 'quadctl codegen --gains' "
                     "read, to edit by hand or to keep with a paper.\n\n"
                     f"Controller aliases: {aliases}.")
-    g.add_argument("--controller", type=_controller_name, choices=names, default=None,
-                   help="control law (default: pid:apso, or the controller of --gains)")
-    g.add_argument("--gains", **_GAINS)
+    _controller_options(g, names)
     g.add_argument("--save", type=Path, default=None, metavar="JSON",
                    help="write the gains to this JSON file")
 
@@ -706,9 +711,7 @@ def _parser():
                     "parameters built in, no CasADi runtime needed. Entry point: int "
                     "<name>_step(x, xc, ref, u, xc_next) (see the header).\n\n"
                     f"Controller aliases: {aliases}.")
-    c.add_argument("--controller", type=_controller_name, choices=names, default=None,
-                   help="control law (default: pid:apso, or the controller of --gains)")
-    c.add_argument("--gains", **_GAINS)
+    _controller_options(c, names)
     c.add_argument("--position", action="store_true",
                    help="wrap the law in the outer position loop (wrench-level laws only)")
     c.add_argument("--precision", choices=("double", "single"), default="double",

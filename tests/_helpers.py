@@ -1,5 +1,6 @@
 """Analytic step responses and a duck-typed simulation result, shared by the
-tests of quadctl.stepresponse and quadctl.tables."""
+tests of quadctl.stepresponse and quadctl.tables; an airframe in RotorPy's terms,
+shared by the RotorPy oracle tests."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import math
 
 import numpy as np
 
-__all__ = ["DEG", "first_order", "second_order", "FakeResult", "fake_run"]
+__all__ = ["DEG", "first_order", "second_order", "FakeResult", "fake_run", "rotorpy_params"]
 
 DEG = math.pi / 180.0
 
@@ -57,3 +58,20 @@ def fake_run(tau=0.3, zeta=None, diverged=False, t_diverged=None, label="run", t
     refs = {"phi": np.zeros_like(t), "theta": np.zeros_like(t), "psi": np.zeros_like(t),
             "z": np.full_like(t, 4.0)}
     return FakeResult(t, series, refs, diverged, t_diverged, label)
+
+
+def rotorpy_params(af):
+    """An :class:`~quadctl.airframes.Airframe` in RotorPy's terms (its
+    ``rotor_directions`` are the directions of the drag torques, minus our spins)."""
+    p, lay = af.params, af.layout
+    return {
+        "mass": p.mass, "Ixx": p.Ixx, "Iyy": p.Iyy, "Izz": p.Izz,
+        "Ixy": p.Ixy, "Ixz": p.Ixz, "Iyz": p.Iyz, "num_rotors": 4,
+        "rotor_pos": {f"r{j + 1}": p.arm_length * np.array([*lay.positions[j], 0.0])
+                      for j in range(4)},
+        "rotor_directions": -np.array(lay.spins), "rI": np.zeros(3),
+        "c_Dx": p.cd_x, "c_Dy": p.cd_y, "c_Dz": p.cd_z, "k_eta": p.Kf, "k_m": p.Km,
+        "k_d": p.k_d, "k_z": p.k_z, "k_h": p.k_h, "k_flap": 0.0, "tau_m": p.tau_m,
+        "rotor_speed_min": p.omega_min, "rotor_speed_max": p.omega_max,
+        "motor_noise_std": 0.0,
+    }

@@ -26,6 +26,7 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
 import quadctl as qc
+from _helpers import rotorpy_params
 from quadctl.airframes import Airframe
 from quadctl.model import rotation_matrix
 
@@ -58,21 +59,6 @@ def _command(af):
     return cmd
 
 
-def _rotorpy_params(af):
-    """The airframe in RotorPy's terms (its rotor_directions are the directions of
-    the drag torques, minus our spins)."""
-    p, lay = af.params, af.layout
-    return {
-        "mass": p.mass, "Ixx": p.Ixx, "Iyy": p.Iyy, "Izz": p.Izz,
-        "Ixy": p.Ixy, "Ixz": p.Ixz, "Iyz": p.Iyz, "num_rotors": 4,
-        "rotor_pos": {f"r{j + 1}": p.arm_length * np.array([*lay.positions[j], 0.0])
-                      for j in range(4)},
-        "rotor_directions": -np.array(lay.spins), "rI": np.zeros(3),
-        "c_Dx": p.cd_x, "c_Dy": p.cd_y, "c_Dz": p.cd_z, "k_eta": p.Kf, "k_m": p.Km,
-        "k_d": p.k_d, "k_z": p.k_z, "k_h": p.k_h, "k_flap": 0.0, "tau_m": p.tau_m,
-        "rotor_speed_min": p.omega_min, "rotor_speed_max": p.omega_max,
-        "motor_noise_std": 0.0,
-    }
 
 
 def _flip_command(af):
@@ -97,7 +83,7 @@ def _fly(preset, aero, lag, wind=(0.0, 0.0, 0.0), attitude="quaternion", flip=Fa
     af = Airframe.preset(preset)
     cmd = _flip_command(af) if flip else _command(af)
     wind = np.asarray(wind, dtype=float)
-    veh = Multirotor(_rotorpy_params(af), aero=aero)
+    veh = Multirotor(rotorpy_params(af), aero=aero)
     s0 = np.zeros(20)
     s0[9] = 1.0                          # quaternion (x, y, z, w): level
     s0[13:16] = wind

@@ -31,6 +31,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import quadctl as qc
+from _helpers import rotorpy_params
 from quadctl.airframes import Airframe
 from quadctl.controllers.base import REF_CHANNELS
 
@@ -45,21 +46,6 @@ N = 1000
 RTOL = 1e-9
 
 
-def _rotorpy_params(af):
-    """The airframe in RotorPy's terms, as tests/test_oracle_rotorpy.py builds it (its
-    rotor_directions are the directions of the drag torques, minus our spins)."""
-    p, lay = af.params, af.layout
-    return {
-        "mass": p.mass, "Ixx": p.Ixx, "Iyy": p.Iyy, "Izz": p.Izz,
-        "Ixy": p.Ixy, "Ixz": p.Ixz, "Iyz": p.Iyz, "num_rotors": 4,
-        "rotor_pos": {f"r{j + 1}": p.arm_length * np.array([*lay.positions[j], 0.0])
-                      for j in range(4)},
-        "rotor_directions": -np.array(lay.spins), "rI": np.zeros(3),
-        "c_Dx": p.cd_x, "c_Dy": p.cd_y, "c_Dz": p.cd_z, "k_eta": p.Kf, "k_m": p.Km,
-        "k_d": p.k_d, "k_z": p.k_z, "k_h": p.k_h, "k_flap": 0.0, "tau_m": p.tau_m,
-        "rotor_speed_min": p.omega_min, "rotor_speed_max": p.omega_max,
-        "motor_noise_std": 0.0,
-    }
 
 
 def _euler_rates(phi, theta, w):
@@ -127,7 +113,7 @@ def _close(ours, theirs):
 
 
 def test_the_default_gains_are_rotorpys():
-    se3 = SE3Control(_rotorpy_params(Airframe.preset("hummingbird")))
+    se3 = SE3Control(rotorpy_params(Airframe.preset("hummingbird")))
     g = qc.GeometricGains()
     np.testing.assert_array_equal(g.axes("kx"), se3.kp_pos)
     np.testing.assert_array_equal(g.axes("kv"), se3.kd_pos)
@@ -148,7 +134,7 @@ def test_the_command_is_rotorpys_at_random_states(preset, gains):
     af = Airframe.preset(preset)
     model = qc.QuadrotorModel(af)
     ctrl = qc.Geometric(gains, feedforward="rotorpy")
-    se3 = SE3Control(_rotorpy_params(af))
+    se3 = SE3Control(rotorpy_params(af))
     _rotorpy_gains(se3, ctrl.gains)
     rng = np.random.default_rng(23)
     states, flats, X, R = _samples(rng)
@@ -167,7 +153,7 @@ def test_the_flatness_feedforward_is_rotorpys_without_jerk_snap_and_yaw_rate():
     model = qc.QuadrotorModel(af)
     ctrl = qc.Geometric()
     assert ctrl.feedforward == "flatness"
-    se3 = SE3Control(_rotorpy_params(af))
+    se3 = SE3Control(rotorpy_params(af))
     states, flats, X, R = _samples(np.random.default_rng(5), flat=False)
     cmds = [se3.update(0.0, s, f) for s, f in zip(states, flats)]
     thrust, moment, _ = _ours(ctrl, model, X, R)
@@ -180,7 +166,7 @@ def test_the_desired_attitude_is_rotorpys():
     af = Airframe.preset("hummingbird")
     model = qc.QuadrotorModel(af)
     ctrl = qc.Geometric(feedforward="rotorpy")
-    se3 = SE3Control(_rotorpy_params(af))
+    se3 = SE3Control(rotorpy_params(af))
     states, flats, X, R = _samples(np.random.default_rng(7))
     out = ctrl.function(model).map(N)(_with_rotors(model, X).T, np.hstack(list(R)), ctrl.gains.to_vector(),
                                       model.params.to_vector())
