@@ -1421,6 +1421,9 @@ class QuadrotorModel:
                 if not ca.depends_on(v, x)]
         r = ca.vertcat(*rest) if rest else ca.SX(0, 1)
         fn = ca.Function("qc_published_law", [x, r], exprs)
+        if any(fn.instruction_id(k) == ca.OP_CALL for k in range(fn.n_instructions())):
+            # a law calling a Function (an MPC's QP solver): substituted as it is
+            return ca.substitute(exprs, [x], [xp])
         return _evaluate_rewritten(fn, [xp, r], {(0, i): t for i, t in trig.items()})
 
     def tilt_within(self, s, cosines):

@@ -397,6 +397,11 @@ class Controller(abc.ABC):
     gains_type: ClassVar[type] = Gains
     output: ClassVar[str] = "wrench"
     state_names: tuple[str, ...] = ()
+    discrete_law: ClassVar[bool] = False
+    """``True`` for a law whose states are discrete by nature (an MPC's warm
+    start): its ``xc_dot`` is the state after a sample, which the digital loop
+    takes as it is (``xc <- xc_dot``, not ``xc + T xc_dot``); such a law runs
+    only in a :class:`~quadctl.digital.DigitalLoop`."""
 
     def __init__(self, gains=None):
         if gains is None:
@@ -634,6 +639,15 @@ class Controller(abc.ABC):
             Shape ``(n_states,)``.
         """
         return np.zeros(len(self.state_names))
+
+    def check_scenario(self, scenario) -> None:
+        """Raise a ValueError if the law cannot run in ``scenario`` (called before a
+        closed loop is built; the default accepts every scenario).
+
+        Parameters
+        ----------
+        scenario : Scenario
+        """
 
     def idle_options(self, params) -> tuple:
         """The options of this law that change nothing for a law that believes ``params``

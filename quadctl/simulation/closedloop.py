@@ -909,4 +909,6 @@ def closed_loop(model, controller, scenario=None, cost=None, backend="auto") -> 
     ...                           qc.Scenario.tilt(55, t_final=3.0)).step   # same structure
     True
     """
+    if scenario is not None:
+        controller.check_scenario(scenario)
     return ClosedLoop(model, controller, scenario, cost, backend)

@@ -174,6 +174,10 @@ class Law(Stage):
             self.reads = (self._state, "R", "sample", "dt")
             self.writes = ("u_new",)
         self._gains = tuple(controller.gains_type.names())
+        if digital is None and getattr(controller, "discrete_law", False):
+            raise ValueError(f"{type(controller).__name__} is a discrete law (its states are "
+                             f"updated once per sample): give the scenario "
+                             f"control=DigitalLoop(rate)")
 
     def numbers(self):
         out = (("k", "gains", self._gains), ("pc", "design", PARAM_NAMES))
@@ -206,7 +210,9 @@ class Law(Stage):
         steps, _, _ = _control(numbers)
         fire = _fires(signals["sample"], steps)
         period = steps * signals["dt"]
-        return StageOutput(update=ca.if_else(fire, x + period * xcd, x) if nc else None,
+        # a discrete law (an NMPC's warm start) gives its next state, not a derivative
+        nxt = xcd if getattr(ctrl, "discrete_law", False) else x + period * xcd
+        return StageOutput(update=ca.if_else(fire, nxt, x) if nc else None,
                            signals={"u_new": u})
 
 

@@ -1,0 +1,730 @@
+r"""Nonlinear model predictive control from the model's own CasADi dynamics.
+
+:class:`NMPC` solves, at every sample ``t_j = j T_s``, the optimal-control
+problem (OCP) over a horizon of ``N`` samples
+
+.. math::
+
+    \min_{x_0..x_N,\; v_0..v_{N-1}} \;
+        \sum_{i=0}^{N-1} \big(\|x_i - x^r_i\|_Q^2 + \|U(v_i) - U_h\|_R^2\big)
+        + \|x_N - x^r_N\|_{Q_N}^2
+
+    \text{s.t.}\quad x_0 = \hat x(t_j),\qquad
+        x_{i+1} = F_{\mathrm{RK4}}(x_i, U(v_i); T_s),\qquad
+        \Omega_{\min}^2 \le \Omega_h^2\, v_i \le \Omega_{\max}^2,
+
+with
+
+* ``x``: the 12 states of eq 3.25 (positions, Euler angles and their
+  rates).  The prediction model is the **Euler chart of the model the law
+  is given** (:attr:`QuadrotorModel.euler_model
+  <quadctl.model.QuadrotorModel.euler_model>`, same fidelity and layout;
+  the exact rigid body by default, eqs 3.31-3.35 for
+  :func:`~quadctl.thesis.thesis_model`) with the wrench applied exactly
+  (no motor lag in the prediction), at the parameters the controller
+  believes (``pc``, ``design=`` of :func:`~quadctl.simulate`);
+* ``v``: the decision inputs, the four rotor-speed squares relative to
+  hover, ``v = Omega^2 / Omega_h^2`` (``v = 1`` at hover), so the **rotor
+  limits are bounds** ``[omega_min^2, omega_max^2] / Omega_h^2``; the
+  wrench is the model's mixer ``U(v) = M Omega_h^2 v``
+  (:attr:`QuadrotorModel.mixer <quadctl.model.QuadrotorModel.mixer>`,
+  eqs 3.26-3.29), and ``U_h = (m g, 0, 0, 0)`` the hover wrench;
+* ``F_RK4``: the classical Runge-Kutta step of ``x' = f(x, U)`` over
+  ``T_s / substeps``, ``substeps`` times (**multiple shooting**: every node
+  ``x_i`` is a decision variable, the dynamics are equality constraints);
+* ``x^r_i``: the reference of every state at ``t_j + i T_s``: the rows
+  ``phi, theta, psi, z, x, y`` of the reference and their first
+  derivatives.  Inside the simulator the law sees the reference and its
+  first four derivatives at ``t_j`` only (the loop's reference matrix), so
+  it previews the horizon by their Taylor polynomial, ``r(t_j + tau) =
+  sum_k r^(k)(t_j) tau^k / k!``; :meth:`NMPC.solve` and :meth:`NMPC.rti`
+  take any sampled reference ``(12, N + 1)`` instead;
+* ``Q = diag(...)``, ``R = diag(...)``, ``Q_N = terminal Q``: the weights,
+  :class:`NMPCWeights`, symbolic gains like every law's (one compiled loop
+  serves every weight set).
+
+Two schemes (``scheme=``):
+
+* ``"rti"`` (the default): the **real-time iteration** of Diehl, Bock and
+  Schlöder [DBS05]_ (Diehl et al. 2002): one sequential-quadratic-programming
+  step per sample, linearised at the **shifted previous solution** (the
+  warm start, kept as the law's discrete state ``xc``), the Gauss-Newton
+  Hessian (the cost is a sum of squares of affine residuals, so that is the
+  cost's exact Hessian; the constraints' curvature is left out), and one
+  sparse QP solved by CasADi's ``qrqp`` (an active-set solver that ships
+  with the casadi wheel and generates C).  ``iterations`` > 1 takes more
+  SQP steps per sample.  It is what runs inside the compiled closed loop
+  (:func:`~quadctl.simulate` with ``Scenario(control=DigitalLoop(rate))``)
+  and what :meth:`NMPC.export_c` writes as standalone C;
+* ``"full"``: the same NLP solved to convergence by IPOPT (exact Hessian)
+  with the shifted previous solution as the initial guess: :meth:`NMPC.solve`
+  and :func:`simulate_mpc`.  IPOPT cannot run inside the generated C of the
+  compiled loop, so ``qc.simulate`` refuses it: :func:`simulate_mpc` flies
+  it with a Python loop over the samples, calling the solver and the
+  compiled plant step in turn.
+
+The decision vector is ``w = (x_0, v_0, x_1, v_1, ..., x_{N-1}, v_{N-1},
+x_N)``, ``N (12 + 4) + 12`` numbers (332 for ``N = 20``); the shift drops
+``(x_0, v_0)``, repeats the last input and appends ``F(x_N, v_{N-1})``
+(the warm start of [DBS05]_ and [RMD17]_ ch. 8).  The same OCP written in
+do-mpc [FMF23]_ (discrete model type with this RK4 map) has the same
+optimum: ``tests/test_oracle_dompc.py``.
+
+References
+----------
+.. [DBS05] M. Diehl, H. G. Bock, J. P. Schlöder, "A real-time iteration
+   scheme for nonlinear optimization in optimal feedback control", SIAM J.
+   Control Optim. 43(5):1714-1736, 2005 (and M. Diehl et al., "Real-time
+   optimization and nonlinear model predictive control of processes
+   governed by differential-algebraic equations", J. Process Control
+   12(4):577-585, 2002).
+.. [RMD17] J. B. Rawlings, D. Q. Mayne, M. M. Diehl, *Model Predictive
+   Control: Theory, Computation, and Design*, 2nd ed., Nob Hill, 2017.
+.. [FMF23] F. Fiedler, B. Karg, L. Lüken, D. Brandner, M. Heinlein, F.
+   Brabender, S. Lucia, "do-mpc: Towards FAIR nonlinear and robust model
+   predictive control", Control Engineering Practice 140:105676, 2023.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import casadi as ca
+
+from .. import _validate as _v
+from .base import REF_CHANNELS, ControlLaw, Controller, Gains, RefView, gain
+
+__all__ = ["NMPC", "NMPCWeights", "MPCSolution", "simulate_mpc", "NX", "NU"]
+
+NX = 12
+"""States of the prediction model (eq 3.25)."""
+NU = 4
+"""Decision inputs per stage (rotor-speed squares relative to hover)."""
+SCHEMES = ("rti", "full")
+
+# the reference row (REF_CHANNELS index) and derivative order of each of the 12 states
+_STATE_REF = tuple((REF_CHANNELS.index(ch), order)
+                   for ch in ("phi", "theta", "psi", "z", "x", "y") for order in (0, 1))
+
+
+@dataclass(frozen=True)
+class NMPCWeights(Gains):
+    """The weights of the NMPC's tracking cost (all ``>= 0``; a ValueError names a
+    negative one).  State weights ``Q`` per squared error, input weights ``R``
+    per squared deviation of the wrench from hover, ``Q_N = terminal Q``."""
+
+    q_xy: float = gain(60.0, "x and y position error weight [1/m^2]")
+    q_z: float = gain(100.0, "altitude error weight [1/m^2]")
+    q_vxy: float = gain(4.0, "x and y velocity error weight [s^2/m^2]")
+    q_vz: float = gain(10.0, "climb-rate error weight [s^2/m^2]")
+    q_tilt: float = gain(1.0, "roll and pitch error weight [1/rad^2]")
+    q_tilt_rate: float = gain(0.1, "roll and pitch rate error weight [s^2/rad^2]")
+    q_yaw: float = gain(20.0, "yaw error weight [1/rad^2]")
+    q_yaw_rate: float = gain(1.0, "yaw rate error weight [s^2/rad^2]")
+    r_thrust: float = gain(0.5, "thrust deviation from m g weight [1/N^2]")
+    r_tilt: float = gain(20.0, "U2, U3 (roll and pitch force) weight [1/N^2]")
+    r_yaw: float = gain(500.0, "U4 (yaw moment) weight [1/(N m)^2]")
+    terminal: float = gain(10.0, "terminal weight Q_N = terminal Q [-]")
+
+    def __post_init__(self):
+        super().__post_init__()
+        for name in self.names():
+            if getattr(self, name) < 0:
+                raise ValueError(f"NMPCWeights.{name} must be >= 0, got {getattr(self, name)!r}")
+
+    def state_weights(self, k=None):
+        """The diagonal of ``Q`` in the order of eq 3.25 (from the gain vector ``k``)."""
+        K = self.symbols(self.to_vector() if k is None else k)
+        return [K["q_tilt"], K["q_tilt_rate"], K["q_tilt"], K["q_tilt_rate"], K["q_yaw"],
+                K["q_yaw_rate"], K["q_z"], K["q_vz"], K["q_xy"], K["q_vxy"], K["q_xy"],
+                K["q_vxy"]]
+
+    def input_weights(self, k=None):
+        """The diagonal of ``R`` for ``U1..U4``."""
+        K = self.symbols(self.to_vector() if k is None else k)
+        return [K["r_thrust"], K["r_tilt"], K["r_tilt"], K["r_yaw"]]
+
+
+@dataclass(frozen=True)
+class MPCSolution:
+    """One solve of the OCP (:meth:`NMPC.solve`, :meth:`NMPC.rti`).
+
+    Attributes
+    ----------
+    u : numpy.ndarray
+        The first wrench ``U1..U4`` [N, N, N, N m] (what the law applies).
+    w : numpy.ndarray
+        The optimal (or iterated) decision vector, ``(n_w,)``.
+    X : numpy.ndarray
+        Predicted states, ``(N + 1, 12)``.
+    V : numpy.ndarray
+        Rotor-speed squares relative to hover, ``(N, 4)``.
+    U : numpy.ndarray
+        The wrench of each stage, ``(N, 4)``.
+    cost : float
+        The OCP's cost at ``w``.
+    success : bool
+        The solver's verdict.
+    iterations : int
+        Solver iterations (IPOPT's, or the SQP steps of the RTI).
+    lam_g : numpy.ndarray or None
+        Multipliers of the equality constraints (IPOPT).
+    lam_x : numpy.ndarray or None
+        Multipliers of the bounds (IPOPT).
+    """
+
+    u: np.ndarray
+    w: np.ndarray
+    X: np.ndarray
+    V: np.ndarray
+    U: np.ndarray
+    cost: float
+    success: bool
+    iterations: int
+    lam_g: object = None
+    lam_x: object = None
+
+
+class NMPC(Controller):
+    """Nonlinear MPC of the 12 states of eq 3.25 (see the module docstring).
+
+    Parameters
+    ----------
+    gains : NMPCWeights or dict, optional
+        The cost's weights.
+    horizon : int
+        ``N``, the number of samples predicted, ``>= 1``.  Default 20.
+    rate : float
+        The sample rate [Hz], ``T_s = 1 / rate``: the period of the RK4
+        discretisation and of the law; the closed loop's ``DigitalLoop``
+        must have the same rate.  Default 50 Hz (a 0.4 s horizon).
+    scheme : {"rti", "full"}
+        Real-time iteration (one QP per sample) or the NLP solved to
+        convergence (IPOPT).
+    iterations : int
+        SQP steps per sample of the RTI (default 1).
+    substeps : int
+        RK4 steps per sample in the prediction (default 1).
+    qp_solver : str
+        CasADi conic plugin of the RTI (default ``"qrqp"``, which generates C).
+    max_qp_iterations : int
+        Iteration budget of ``qrqp`` (default 200).
+
+    Examples
+    --------
+    >>> import quadctl as qc
+    >>> mpc = qc.NMPC(horizon=10, rate=50)
+    >>> mpc, mpc.n_w
+    (NMPC(horizon=10, rate=50 Hz, scheme='rti'), 172)
+    >>> m = qc.QuadrotorModel()
+    >>> sol = mpc.solve(m, m.hover_state(z=1.0)[:12], mpc.hold_reference(m.hover_state(z=1.0)))
+    >>> [round(float(u), 6) + 0.0 for u in sol.u]
+    [6.376545, 0.0, 0.0, 0.0]
+    """
+
+    gains_type = NMPCWeights
+    output = "wrench"
+    discrete_law = True
+    """``law(...).xc_dot`` is the state after a sample (the shifted warm start),
+    not a derivative: the closed loop takes ``xc <- xc_dot`` at the law's samples."""
+
+    def __init__(self, gains=None, *, horizon: int = 20, rate: float = 50.0,
+                 scheme: str = "rti", iterations: int = 1, substeps: int = 1,
+                 qp_solver: str = "qrqp", max_qp_iterations: int = 200):
+        super().__init__(gains)
+        self.horizon = _v.count(horizon, "NMPC.horizon", minimum=1)
+        self.rate = _v.positive(rate, "NMPC.rate")
+        if not math.isfinite(self.rate):
+            raise ValueError(f"NMPC.rate must be a finite rate [Hz], got {rate!r}")
+        self.scheme = _v.choice(scheme, "NMPC.scheme", SCHEMES)
+        self.iterations = _v.count(iterations, "NMPC.iterations", minimum=1)
+        self.substeps = _v.count(substeps, "NMPC.substeps", minimum=1)
+        if not isinstance(qp_solver, str) or not ca.has_conic(qp_solver):
+            raise ValueError(f"NMPC.qp_solver must name a CasADi conic plugin (e.g. 'qrqp'), "
+                             f"got {qp_solver!r}")
+        self.qp_solver = qp_solver
+        self.max_qp_iterations = _v.count(max_qp_iterations, "NMPC.max_qp_iterations",
+                                          minimum=1)
+        self.state_names = tuple(f"w{i}" for i in range(self.n_w))
+        self._fn_cache = {}
+
+    # -- sizes and layout ---------------------------------------------------
+    @property
+    def period(self) -> float:
+        """The sample period ``T_s = 1 / rate`` [s]."""
+        return 1.0 / self.rate
+
+    @property
+    def n_w(self) -> int:
+        """Length of the decision vector, ``N (12 + 4) + 12``."""
+        return self.horizon * (NX + NU) + NX
+
+    def split(self, w):
+        """``(X, V)``: the states ``(N + 1, 12)`` and inputs ``(N, 4)`` of a decision vector."""
+        w = np.asarray(w, dtype=float).ravel()
+        N, S = self.horizon, NX + NU
+        body = w[:N * S].reshape(N, S)
+        X = np.vstack([body[:, :NX], w[N * S:][None, :]])
+        return X, body[:, NX:]
+
+    def join(self, X, V) -> np.ndarray:
+        """The decision vector of states ``(N + 1, 12)`` and inputs ``(N, 4)``."""
+        X, V = np.asarray(X, float), np.asarray(V, float)
+        return np.concatenate([np.hstack([X[:-1], V]).ravel(), X[-1]])
+
+    def _xs(self, w, i):
+        S = NX + NU
+        return w[i * S:i * S + NX]
+
+    def _vs(self, w, i):
+        S = NX + NU
+        return w[i * S + NX:(i + 1) * S]
+
+    def __repr__(self):
+        extra = "" if self.iterations == 1 else f", iterations={self.iterations}"
+        return (f"NMPC(horizon={self.horizon}, rate={self.rate:g} Hz, "
+                f"scheme={self.scheme!r}{extra})")
+
+    # -- the model pieces ---------------------------------------------------
+    @staticmethod
+    def prediction_model(model):
+        """The model the NMPC predicts with: ``model``'s Euler chart (12 states),
+        the wrench applied exactly (ideal actuators, no motor lag).
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+
+        Returns
+        -------
+        QuadrotorModel
+        """
+        from ..model import QuadrotorModel
+
+        if not isinstance(model, QuadrotorModel):
+            raise TypeError(f"model must be a QuadrotorModel, got {type(model).__name__}")
+        opts = dict(model.options(), attitude="euler", ideal_actuators=True, motor_lag=False,
+                    actuation="wrench", allocation="clip")
+        return QuadrotorModel(model.params, **opts)
+
+    def _functions(self, model):
+        """The OCP's CasADi Functions for ``model`` (built once per model structure)."""
+        key = model.structure_key()
+        fns = self._fn_cache.get(key)
+        if fns is None:
+            fns = self._fn_cache[key] = self._build(model)
+        return fns
+
+    def _build(self, model) -> dict:
+        pm = self.prediction_model(model)
+        N, Ts, M, S = self.horizon, self.period, self.substeps, NX + NU
+        nk = len(NMPCWeights.names())
+        x = ca.SX.sym("x", NX)
+        v = ca.SX.sym("v", NU)
+        p = ca.SX.sym("pc", model.np)
+        P = model.param_dict(p)
+        w2h = P["mass"] * P["g"] / (4 * P["Kf"])          # hover rotor-speed square
+        U = pm.mixer(w2h * v, p)
+        f = ca.Function("f", [x, v, p], [pm.f(x, U, p, ca.SX.zeros(model.nd))])
+        h = Ts / M
+        xk = x
+        for _ in range(M):
+            k1 = f(xk, v, p)
+            k2 = f(xk + h / 2 * k1, v, p)
+            k3 = f(xk + h / 2 * k2, v, p)
+            k4 = f(xk + h * k3, v, p)
+            xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        F = ca.Function("nmpc_rk4", [x, v, p], [xk], ["x", "v", "pc"], ["x_next"])
+        stage = ca.Function("nmpc_stage", [x, v, p],
+                            [xk, ca.densify(ca.jacobian(xk, x)), ca.densify(ca.jacobian(xk, v))],
+                            ["x", "v", "pc"], ["x_next", "A", "B"])
+        wrench = ca.Function("nmpc_wrench", [v, p], [U], ["v", "pc"], ["U"])
+
+        # -- the cost (affine residuals: its Hessian is constant) and the NLP
+        w = ca.SX.sym("w", self.n_w)
+        x0 = ca.SX.sym("x0", NX)
+        yref = ca.SX.sym("yref", NX, N + 1)
+        kk = ca.SX.sym("k", nk)
+        q = ca.vertcat(*NMPCWeights().state_weights(kk))
+        r = ca.vertcat(*NMPCWeights().input_weights(kk))
+        Uh = ca.vertcat(P["mass"] * P["g"], 0, 0, 0)
+        J = 0
+        defects = []
+        for i in range(N):
+            xi, vi = self._xs(w, i), self._vs(w, i)
+            e = xi - yref[:, i]
+            du = wrench(vi, p) - Uh
+            J += ca.dot(q * e, e) + ca.dot(r * du, du)
+            defects.append(F(xi, vi, p) - self._xs(w, i + 1))
+        eN = self._xs(w, N) - yref[:, N]
+        J += kk[NMPCWeights.names().index("terminal")] * ca.dot(q * eN, eN)
+        g = ca.vertcat(*defects)
+        # bounds: x_0 fixed at the measured state, the rotor limits on every v_i
+        lo2, hi2 = P["omega_min"] ** 2 / w2h, P["omega_max"] ** 2 / w2h
+        lbw, ubw = [x0], [x0]
+        for i in range(N):
+            lbw.append(ca.repmat(lo2, NU, 1))
+            ubw.append(ca.repmat(hi2, NU, 1))
+            free = ca.inf * ca.DM.ones(NX)
+            lbw.append(-free)
+            ubw.append(free)
+        lbw, ubw = ca.vertcat(*lbw), ca.vertcat(*ubw)
+        pvec = ca.vertcat(ca.vec(yref), kk, p)
+        bounds = ca.Function("nmpc_bounds", [x0, p], [lbw, ubw], ["x0", "pc"], ["lbw", "ubw"])
+        cost = ca.Function("nmpc_cost", [w, yref, kk, p], [J], ["w", "yref", "k", "pc"], ["J"])
+        H = ca.hessian(J, w)[0]
+        cost_qp = ca.Function("nmpc_cost_qp", [w, yref, kk, p], [H, ca.gradient(J, w)],
+                              ["w", "yref", "k", "pc"], ["H", "g"])
+        # the dynamics' Jacobian from per-stage blocks (A_i, B_i): its pattern is
+        # [A_0 B_0 -I; A_1 B_1 -I; ...], the layout hpipm expects too
+        Ab = ca.SX.sym("A", NX, NX * N)
+        Bb = ca.SX.sym("B", NX, NU * N)
+        lin = ca.vertcat(*[ca.mtimes(Ab[:, i * NX:(i + 1) * NX], self._xs(w, i))
+                           + ca.mtimes(Bb[:, i * NU:(i + 1) * NU], self._vs(w, i))
+                           - self._xs(w, i + 1) for i in range(N)])
+        assemble = ca.Function("nmpc_jacobian", [Ab, Bb], [ca.jacobian(lin, w)], ["A", "B"],
+                               ["G"])
+
+        # -- the RTI: at the iterate w, the QP in the step dw
+        #    min 1/2 dw' H dw + grad' dw  s.t.  G dw = -g(w),  lbw <= w + dw <= ubw
+        Gsp = assemble.sparsity_out(0)
+        qp = ca.conic("nmpc_qp", self.qp_solver, {"h": H.sparsity(), "a": Gsp},
+                      self._qp_options())
+        smap = stage.map(N)
+        Wm = ca.MX.sym("w", self.n_w)
+        X0m = ca.MX.sym("x0", NX)
+        Ym = ca.MX.sym("yref", NX, N + 1)
+        Km = ca.MX.sym("k", nk)
+        Pm = ca.MX.sym("pc", model.np)
+        lbm, ubm = bounds(X0m, Pm)
+
+        def sqp_step(wi):
+            body = ca.reshape(wi[:N * S], S, N)
+            Xn, A, B = smap(body[:NX, :], body[NX:, :], Pm)
+            nxt = ca.horzcat(body[:NX, 1:], wi[N * S:])
+            gap = ca.vec(Xn - nxt)
+            Hq, gq = cost_qp(wi, Ym, Km, Pm)
+            sol = qp(h=Hq, g=gq, a=assemble(A, B), lba=-gap, uba=-gap, lbx=lbm - wi,
+                     ubx=ubm - wi)
+            return wi + sol["x"]
+
+        wi = Wm
+        for _ in range(self.iterations):
+            wi = sqp_step(wi)
+        # the shift: drop (x_0, v_0), repeat the last input, append F(x_N, v_{N-1})
+        vN = wi[(N - 1) * S + NX:N * S]
+        xN = wi[N * S:]
+        w_next = ca.vertcat(wi[S:N * S], xN, vN, F(xN, vN, Pm))
+        u0 = wrench(wi[NX:NX + NU], Pm)
+        rti = ca.Function("nmpc_rti", [X0m, Ym, Wm, Km, Pm], [u0, w_next, wi],
+                          ["x0", "yref", "w", "k", "pc"], ["u", "w_next", "w_opt"])
+        return {"F": F, "wrench": wrench, "cost": cost, "bounds": bounds, "rti": rti,
+                "g": ca.Function("nmpc_g", [w, p], [g], ["w", "pc"], ["g"]),
+                "nlp": {"x": w, "p": pvec, "f": J, "g": g}, "pm": pm}
+
+    def _qp_options(self) -> dict:
+        N = self.horizon
+        if self.qp_solver == "qrqp":
+            return {"print_iter": False, "print_header": False, "print_info": False,
+                    "error_on_fail": False, "max_iter": self.max_qp_iterations}
+        if self.qp_solver == "hpipm":
+            return {"N": N, "nx": [NX] * (N + 1), "nu": [NU] * N + [0], "ng": [0] * (N + 1),
+                    "error_on_fail": False, "hpipm": {"iter_max": self.max_qp_iterations}}
+        return {"error_on_fail": False}
+
+    # -- the public pieces --------------------------------------------------
+    def discrete_dynamics(self, model) -> ca.Function:
+        """The RK4 map ``x_next = F(x, v, pc)`` over ``T_s`` (the prediction model)."""
+        return self._functions(model)["F"]
+
+    def rti_function(self, model) -> ca.Function:
+        """The RTI step as a CasADi Function (what :meth:`export_c` writes).
+
+        ``nmpc_rti(x0, yref, w, k, pc) -> (u, w_next, w_opt)``: the current
+        state ``x0`` (12), the reference of the 12 states at the ``N + 1``
+        nodes ``yref`` (12 x (N + 1)), the warm start ``w`` (the shifted
+        previous solution), the weights ``k`` and the parameters ``pc``;
+        ``u`` the first wrench, ``w_next`` the shifted iterate (the next
+        sample's warm start), ``w_opt`` the iterate itself.
+        """
+        return self._functions(model)["rti"]
+
+    def nlp(self, model) -> dict:
+        """The OCP as CasADi's NLP dict ``{"x": w, "p": (vec(yref), k, pc), "f", "g"}``
+        (``g = 0``: the shooting gaps ``F(x_i, v_i) - x_{i+1}``; the bounds, with
+        ``x_0`` fixed, from :meth:`bounds`)."""
+        return dict(self._functions(model)["nlp"])
+
+    def bounds(self, model, x0, params=None):
+        """``(lbw, ubw)``: the decision vector's bounds: ``x_0`` fixed at ``x0``, the
+        rotor limits of ``params`` on every ``v_i``."""
+        p = model.params if params is None else params
+        x0 = np.asarray(x0, dtype=float).ravel()[:NX]
+        lb, ub = self._functions(model)["bounds"](x0, p.to_vector())
+        return np.asarray(lb).ravel(), np.asarray(ub).ravel()
+
+    def cost(self, model, w, yref, params=None) -> float:
+        """The OCP's cost at the decision vector ``w``."""
+        p = model.params if params is None else params
+        return float(self._functions(model)["cost"](np.asarray(w, float).ravel(), yref,
+                                                     self.gains.to_vector(), p.to_vector()))
+
+    def hold_reference(self, x) -> np.ndarray:
+        """The reference ``(12, N + 1)`` that holds the state ``x`` (its positions,
+        yaw; zero rates and tilt)."""
+        x = np.asarray(x, dtype=float).ravel()[:NX]
+        ref = np.zeros(NX)
+        ref[[4, 6, 8, 10]] = x[[4, 6, 8, 10]]
+        return np.tile(ref[:, None], (1, self.horizon + 1))
+
+    def trajectory_reference(self, trajectory, t0: float) -> np.ndarray:
+        """The reference ``(12, N + 1)`` of a :class:`~quadctl.trajectories.Trajectory`
+        (or any reference with ``reference(t)`` giving channel -> derivatives)
+        sampled at ``t0 + i T_s``."""
+        Y = np.zeros((NX, self.horizon + 1))
+        for i in range(self.horizon + 1):
+            R = _reference_matrix(trajectory, t0 + i * self.period)
+            Y[:, i] = [R[row, order] for row, order in _STATE_REF]
+        return Y
+
+    def initial_guess(self, model, x0, params=None) -> np.ndarray:
+        """The warm start of a first sample: every node at ``x0``, hover inputs."""
+        x0 = np.asarray(x0, dtype=float).ravel()[:NX]
+        X = np.tile(x0, (self.horizon + 1, 1))
+        V = np.ones((self.horizon, NU))
+        return self.join(X, V)
+
+    def solve(self, model, x0, yref, *, w0=None, params=None, solver: str = "ipopt",
+              options=None) -> MPCSolution:
+        """The OCP solved to convergence (the ``"full"`` scheme).
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+            Gives the prediction model (:meth:`prediction_model`).
+        x0 : array_like
+            The current state (12 entries of eq 3.25; more are ignored).
+        yref : array_like
+            The reference of the 12 states at the ``N + 1`` nodes, ``(12, N + 1)``.
+        w0 : array_like, optional
+            Initial guess (default :meth:`initial_guess`).
+        params : QuadrotorParams, optional
+            What the controller believes (default ``model.params``).
+        solver : {"ipopt", "sqpmethod"}
+            IPOPT (exact Hessian) or CasADi's SQP method with ``qrqp``.
+        options : dict, optional
+            Solver options (added to quadctl's quiet, tight defaults).
+
+        Returns
+        -------
+        MPCSolution
+        """
+        fns = self._functions(model)
+        p = model.params if params is None else params
+        x0 = np.asarray(x0, dtype=float).ravel()[:NX]
+        yref = self._check_yref(yref)
+        solver_fn = self._nlpsol(model, solver, options)
+        lbw, ubw = self.bounds(model, x0, p)
+        w0 = self.initial_guess(model, x0, p) if w0 is None else np.asarray(w0, float).ravel()
+        pv = np.concatenate([yref.ravel(order="F"), self.gains.to_vector(), p.to_vector()])
+        sol = solver_fn(x0=w0, p=pv, lbx=lbw, ubx=ubw, lbg=0, ubg=0)
+        st = solver_fn.stats()
+        w = np.asarray(sol["x"]).ravel()
+        return self._solution(fns, w, p, float(sol["f"]), bool(st.get("success", False)),
+                              int(st.get("iter_count", 0)), np.asarray(sol["lam_g"]).ravel(),
+                              np.asarray(sol["lam_x"]).ravel())
+
+    def _nlpsol(self, model, solver, options):
+        key = ("nlpsol", model.structure_key(), solver, repr(sorted((options or {}).items())))
+        fn = self._fn_cache.get(key)
+        if fn is None:
+            if solver == "ipopt":
+                opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                        "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10}
+            elif solver == "sqpmethod":
+                opts = {"qpsol": "qrqp", "print_time": False, "print_header": False,
+                        "print_iteration": False, "print_status": False, "tol_pr": 1e-12,
+                        "tol_du": 1e-12, "max_iter": 200,
+                        "qpsol_options": {"print_iter": False, "print_header": False,
+                                          "print_info": False, "error_on_fail": False}}
+            else:
+                raise ValueError(f"solver must be 'ipopt' or 'sqpmethod', got {solver!r}")
+            opts.update(options or {})
+            fn = self._fn_cache[key] = ca.nlpsol("nmpc_nlp", solver,
+                                                 self._functions(model)["nlp"], opts)
+        return fn
+
+    def rti(self, model, x0, yref, w, *, params=None, shift: bool = False) -> MPCSolution:
+        """One RTI step (``iterations`` SQP steps) from the warm start ``w``.
+
+        Returns the iterate (``shift=True``: the shifted iterate in ``w``,
+        the next sample's warm start).
+        """
+        fns = self._functions(model)
+        p = model.params if params is None else params
+        x0 = np.asarray(x0, dtype=float).ravel()[:NX]
+        yref = self._check_yref(yref)
+        u, wn, wo = fns["rti"](x0, yref, np.asarray(w, float).ravel(), self.gains.to_vector(),
+                               p.to_vector())
+        wo = np.asarray(wo).ravel()
+        J = float(fns["cost"](wo, yref, self.gains.to_vector(), p.to_vector()))
+        out = self._solution(fns, wo, p, J, True, self.iterations)
+        if shift:
+            out = MPCSolution(**{**out.__dict__, "w": np.asarray(wn).ravel()})
+        return out
+
+    def _solution(self, fns, w, p, J, ok, it, lam_g=None, lam_x=None):
+        X, V = self.split(w)
+        pv = p.to_vector()
+        U = np.array([np.asarray(fns["wrench"](v, pv)).ravel() for v in V])
+        return MPCSolution(u=U[0], w=w, X=X, V=V, U=U, cost=J, success=ok, iterations=it,
+                           lam_g=lam_g, lam_x=lam_x)
+
+    def _check_yref(self, yref):
+        Y = np.asarray(yref, dtype=float)
+        if Y.shape != (NX, self.horizon + 1):
+            raise ValueError(f"yref must have shape (12, horizon + 1) = (12, "
+                             f"{self.horizon + 1}), got {Y.shape}")
+        return Y
+
+    # -- the Controller contract -------------------------------------------
+    def preview(self, ref: RefView):
+        """The reference of the 12 states at the ``N + 1`` nodes from the reference
+        and its derivatives at the sample (their Taylor polynomial), symbolic."""
+        N, Ts = self.horizon, self.period
+        cols = []
+        for i in range(N + 1):
+            tau = i * Ts
+            col = []
+            for row, order in _STATE_REF:
+                ch = REF_CHANNELS[row]
+                val = 0
+                for kd in range(order, RefView.ORDERS):
+                    val = val + ref(ch, kd) * tau ** (kd - order) / math.factorial(kd - order)
+                col.append(val)
+            cols.append(ca.vertcat(*col))
+        return ca.horzcat(*cols)
+
+    def law(self, model, x, xc, ref, k, pc) -> ControlLaw:
+        """One RTI step: ``u`` the first wrench, ``xc_dot`` the next warm start
+        (the closed loop replaces ``xc`` by it at the law's samples:
+        :attr:`discrete_law`)."""
+        if self.scheme != "rti":
+            raise ValueError("NMPC(scheme='full') solves with IPOPT, which cannot run inside "
+                             "the compiled closed loop: fly it with quadctl.controllers.mpc."
+                             "simulate_mpc, or use scheme='rti' (optionally iterations > 1)")
+        rti = self._functions(model)["rti"]
+        u, w_next, _ = rti(x[:NX], self.preview(ref), xc, k, pc)
+        return ControlLaw(u, w_next)
+
+    def initial_state(self, x0, ref0) -> np.ndarray:
+        """The first warm start: every node at ``x0`` (its 12 rigid states), hover inputs."""
+        return self.initial_guess(None, x0)
+
+    def check_scenario(self, scenario) -> None:
+        """A ValueError unless the scenario runs the law in a digital loop at its rate."""
+        loop = getattr(scenario, "control", None)
+        if loop is None:
+            raise ValueError(f"{self!r} runs at its own rate: give the scenario "
+                             f"control=quadctl.DigitalLoop({self.rate:g}) "
+                             f"(scenario.replace(control=nmpc.digital_loop()))")
+        if not math.isclose(loop.rate, self.rate, rel_tol=1e-12):
+            raise ValueError(f"the scenario's DigitalLoop.rate ({loop.rate:g} Hz) must be the "
+                             f"NMPC's rate ({self.rate:g} Hz): its prediction steps 1/rate")
+
+    def digital_loop(self, **options):
+        """``DigitalLoop(self.rate, **options)``: the loop this law flies in."""
+        from ..digital import DigitalLoop
+
+        return DigitalLoop(self.rate, **options)
+
+    def structure_key(self) -> tuple:
+        return ("NMPC", self.horizon, repr(self.rate), self.scheme, self.iterations,
+                self.substeps, self.qp_solver, self.max_qp_iterations)
+
+    # -- code generation ----------------------------------------------------
+    def export_c(self, model, directory, name: str = "nmpc_rti") -> dict:
+        """Write the RTI step as standalone C (CasADi code generation, ``qrqp`` inside).
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+        directory : path-like
+            Where ``<name>.c`` and ``<name>.h`` go (created if missing).
+        name : str
+            The C function's name.
+
+        Returns
+        -------
+        dict
+            ``{"c": path, "h": path, "function": casadi.Function}``; the C
+            entry point is CasADi's ``int <name>(const casadi_real** arg,
+            casadi_real** res, casadi_int* iw, casadi_real* w, int mem)``
+            with ``<name>_work`` giving the work sizes; inputs ``x0, yref,
+            w, k, pc``, outputs ``u, w_next, w_opt``.
+        """
+        from pathlib import Path
+
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        fn = self.rti_function(model)
+        if name != fn.name():
+            fn = fn.wrap_as_needed(name) if hasattr(fn, "wrap_as_needed") else ca.Function(
+                name, fn.mx_in(), fn.call(fn.mx_in()), fn.name_in(), fn.name_out())
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": True, "with_mem": False})
+        cg.add(fn)
+        import os
+
+        cwd = os.getcwd()
+        try:
+            os.chdir(d)
+            cg.generate()
+        finally:
+            os.chdir(cwd)
+        return {"c": d / f"{name}.c", "h": d / f"{name}.h", "function": fn}
+
+
+def _reference_matrix(reference, t: float) -> np.ndarray:
+    """The reference matrix ``(6, 5)`` (REF_CHANNELS x orders 0..4) at ``t``."""
+    R = np.zeros((len(REF_CHANNELS), RefView.ORDERS))
+    if hasattr(reference, "reference_matrix"):
+        return np.asarray(reference.reference_matrix(t), dtype=float)
+    for order in range(RefView.ORDERS):
+        pos = np.asarray(reference(t, order), dtype=float).ravel()
+        # a Trajectory gives (x, y, z)
+        R[REF_CHANNELS.index("x"), order] = pos[0]
+        R[REF_CHANNELS.index("y"), order] = pos[1]
+        R[REF_CHANNELS.index("z"), order] = pos[2]
+    yaw = getattr(reference, "yaw", None)
+    if yaw is not None:
+        for order in range(RefView.ORDERS):
+            R[REF_CHANNELS.index("psi"), order] = float(yaw(t, order)) if callable(yaw) else 0.0
+    return R
+
+
+def simulate_mpc(model, nmpc: NMPC, scenario, *, trajectory=None):
+    """Fly an NMPC with a Python loop over its samples (the path of ``scheme="full"``).
+
+    At each sample the law reads the true state, solves (IPOPT for
+    ``"full"``, the RTI Function for ``"rti"``) from the shifted previous
+    solution, and the compiled open-loop plant step integrates the held
+    wrench over the period (``scenario.dt`` RK4 steps).
+
+    Parameters
+    ----------
+    model : QuadrotorModel
+    nmpc : NMPC
+    scenario : Scenario
+        Gives ``x0``, ``dt``, ``t_final`` and the references.
+    trajectory : Trajectory, optional
+        Sampled over the horizon instead of the Taylor preview.
+
+    Returns
+    -------
+    dict
+        ``t`` (samples), ``x`` (12 states at the samples), ``u`` (wrenches),
+        ``omega`` (rotor speeds the mixer asks for), ``solve_time`` [s] per sample.
+    """
+    raise NotImplementedError
