@@ -57,11 +57,11 @@ Two schemes (``scheme=``):
   (:func:`~quadctl.simulate` with ``Scenario(control=DigitalLoop(rate))``)
   and what :meth:`NMPC.export_c` writes as standalone C;
 * ``"full"``: the same NLP solved to convergence by IPOPT (exact Hessian)
-  with the shifted previous solution as the initial guess: :meth:`NMPC.solve`
-  and :func:`simulate_mpc`.  IPOPT cannot run inside the generated C of the
-  compiled loop, so ``qc.simulate`` refuses it: :func:`simulate_mpc` flies
-  it with a Python loop over the samples, calling the solver and the
-  compiled plant step in turn.
+  with the shifted previous solution as the initial guess (:meth:`NMPC.solve`).
+  IPOPT cannot run inside the generated C of the compiled loop, so
+  ``qc.simulate`` refuses it: :func:`quadctl.simulation.simulate_mpc` flies
+  it (and the RTI too) with a Python loop over the samples, calling the
+  solver and the plant's RK4 step in turn.
 
 The decision vector is ``w = (x_0, v_0, x_1, v_1, ..., x_{N-1}, v_{N-1},
 x_N)``, ``N (12 + 4) + 12`` numbers (332 for ``N = 20``); the shift drops
@@ -96,7 +96,7 @@ import casadi as ca
 from .. import _validate as _v
 from .base import REF_CHANNELS, ControlLaw, Controller, Gains, RefView, gain
 
-__all__ = ["NMPC", "NMPCWeights", "MPCSolution", "simulate_mpc", "NX", "NU"]
+__all__ = ["NMPC", "NMPCWeights", "MPCSolution", "NX", "NU"]
 
 NX = 12
 """States of the prediction model (eq 3.25)."""
@@ -418,9 +418,13 @@ class NMPC(Controller):
         xN = wi[N * S:]
         w_next = ca.vertcat(wi[S:N * S], xN, vN, F(xN, vN, Pm))
         u0 = wrench(wi[NX:NX + NU], Pm)
+        shift = ca.Function("nmpc_shift", [Wm, Pm], [ca.vertcat(
+            Wm[S:N * S], Wm[N * S:], Wm[(N - 1) * S + NX:N * S],
+            F(Wm[N * S:], Wm[(N - 1) * S + NX:N * S], Pm))], ["w", "pc"], ["w_shifted"])
         rti = ca.Function("nmpc_rti", [X0m, Ym, Wm, Km, Pm], [u0, w_next, wi],
                           ["x0", "yref", "w", "k", "pc"], ["u", "w_next", "w_opt"])
         return {"F": F, "wrench": wrench, "cost": cost, "bounds": bounds, "rti": rti,
+                "shift": shift,
                 "g": ca.Function("nmpc_g", [w, p], [g], ["w", "pc"], ["g"]),
                 "nlp": {"x": w, "p": pvec, "f": J, "g": g}, "pm": pm}
 
@@ -481,13 +485,25 @@ class NMPC(Controller):
 
     def trajectory_reference(self, trajectory, t0: float) -> np.ndarray:
         """The reference ``(12, N + 1)`` of a :class:`~quadctl.trajectories.Trajectory`
-        (or any reference with ``reference(t)`` giving channel -> derivatives)
-        sampled at ``t0 + i T_s``."""
+        sampled at ``t0 + i T_s``: positions, yaw and their first derivatives
+        (zero roll and pitch)."""
+        ts = t0 + self.period * np.arange(self.horizon + 1)
         Y = np.zeros((NX, self.horizon + 1))
-        for i in range(self.horizon + 1):
-            R = _reference_matrix(trajectory, t0 + i * self.period)
-            Y[:, i] = [R[row, order] for row, order in _STATE_REF]
+        for order in (0, 1):
+            pos = np.asarray(trajectory(ts, order), dtype=float)        # (N + 1, 3)
+            Y[8 + order] = pos[:, 0]
+            Y[10 + order] = pos[:, 1]
+            Y[6 + order] = pos[:, 2]
+            Y[4 + order] = np.broadcast_to(np.asarray(trajectory.yaw(ts, order), float),
+                                           ts.shape)
         return Y
+
+    def shift(self, model, w, params=None) -> np.ndarray:
+        """The warm start of the next sample from a solution ``w``: ``(x_0, v_0)``
+        dropped, the last input repeated, ``F(x_N, v_{N-1})`` appended."""
+        p = model.params if params is None else params
+        return np.asarray(self._functions(model)["shift"](np.asarray(w, float).ravel(),
+                                                          p.to_vector())).ravel()
 
     def initial_guess(self, model, x0, params=None) -> np.ndarray:
         """The warm start of a first sample: every node at ``x0``, hover inputs."""
@@ -613,7 +629,7 @@ class NMPC(Controller):
         :attr:`discrete_law`)."""
         if self.scheme != "rti":
             raise ValueError("NMPC(scheme='full') solves with IPOPT, which cannot run inside "
-                             "the compiled closed loop: fly it with quadctl.controllers.mpc."
+                             "the compiled closed loop: fly it with quadctl.simulation."
                              "simulate_mpc, or use scheme='rti' (optionally iterations > 1)")
         rti = self._functions(model)["rti"]
         u, w_next, _ = rti(x[:NX], self.preview(ref), xc, k, pc)
@@ -684,47 +700,3 @@ class NMPC(Controller):
         finally:
             os.chdir(cwd)
         return {"c": d / f"{name}.c", "h": d / f"{name}.h", "function": fn}
-
-
-def _reference_matrix(reference, t: float) -> np.ndarray:
-    """The reference matrix ``(6, 5)`` (REF_CHANNELS x orders 0..4) at ``t``."""
-    R = np.zeros((len(REF_CHANNELS), RefView.ORDERS))
-    if hasattr(reference, "reference_matrix"):
-        return np.asarray(reference.reference_matrix(t), dtype=float)
-    for order in range(RefView.ORDERS):
-        pos = np.asarray(reference(t, order), dtype=float).ravel()
-        # a Trajectory gives (x, y, z)
-        R[REF_CHANNELS.index("x"), order] = pos[0]
-        R[REF_CHANNELS.index("y"), order] = pos[1]
-        R[REF_CHANNELS.index("z"), order] = pos[2]
-    yaw = getattr(reference, "yaw", None)
-    if yaw is not None:
-        for order in range(RefView.ORDERS):
-            R[REF_CHANNELS.index("psi"), order] = float(yaw(t, order)) if callable(yaw) else 0.0
-    return R
-
-
-def simulate_mpc(model, nmpc: NMPC, scenario, *, trajectory=None):
-    """Fly an NMPC with a Python loop over its samples (the path of ``scheme="full"``).
-
-    At each sample the law reads the true state, solves (IPOPT for
-    ``"full"``, the RTI Function for ``"rti"``) from the shifted previous
-    solution, and the compiled open-loop plant step integrates the held
-    wrench over the period (``scenario.dt`` RK4 steps).
-
-    Parameters
-    ----------
-    model : QuadrotorModel
-    nmpc : NMPC
-    scenario : Scenario
-        Gives ``x0``, ``dt``, ``t_final`` and the references.
-    trajectory : Trajectory, optional
-        Sampled over the horizon instead of the Taylor preview.
-
-    Returns
-    -------
-    dict
-        ``t`` (samples), ``x`` (12 states at the samples), ``u`` (wrenches),
-        ``omega`` (rotor speeds the mixer asks for), ``solve_time`` [s] per sample.
-    """
-    raise NotImplementedError

@@ -56,6 +56,8 @@ from .closedloop import ClosedLoop, clear_cache, closed_loop
 from .results import CostResult, SimulationResult
 from .openloop import input_response
 from .runs import evaluate_cost, simulate, simulate_batch
+from .mpc import MPCRun, simulate_mpc
 
 __all__ = ["simulate", "simulate_batch", "evaluate_cost", "input_response", "SimulationResult",
+           "simulate_mpc", "MPCRun",
            "CostResult", "ClosedLoop", "closed_loop", "clear_cache"]
