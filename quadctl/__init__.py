@@ -15,12 +15,12 @@ from .model import QuadrotorModel, STATE_NAMES, DISTURBANCE_NAMES, mixer_matrix
 from .controllers import (Controller, ControlLaw, Gains, DerivedLaw, gain, channel_gains,
                           PID, PIDGains, PID_PRESETS, SlidingMode, SMCGains, Backstepping,
                           BacksteppingGains, LyapunovTrace, StateFeedback, LinearController,
-                          PositionController, PositionGains)
+                          PositionController, PositionGains, NMPC, NMPCWeights)
 from .scenarios import Scenario, Reference, Constant, Step, SmoothStep, Sine, Disturbance
 from .costs import Cost
 from .channels import Channel
 from .simulation import (simulate, simulate_batch, evaluate_cost, input_response,
-                         SimulationResult, CostResult, closed_loop, ClosedLoop)
+                         SimulationResult, CostResult, closed_loop, ClosedLoop, simulate_mpc)
 from .airframes import Airframe, RotorLayout
 
 _LAZY = {
@@ -68,13 +68,14 @@ __all__ = [
     "mixer_matrix",
     "Controller", "ControlLaw", "Gains", "DerivedLaw", "gain", "channel_gains", "PID", "PIDGains", "PID_PRESETS",
     "SlidingMode", "SMCGains", "Backstepping", "BacksteppingGains", "LyapunovTrace",
-    "StateFeedback", "LinearController", "PositionController", "PositionGains",
+    "StateFeedback", "LinearController", "PositionController", "PositionGains", "NMPC",
+    "NMPCWeights",
     "Scenario", "Reference", "Constant", "Step", "SmoothStep", "Sine", "Disturbance",
     "Trajectory", "InfeasibleTrajectory", "hover", "steps", "waypoints", "circle", "figure_eight",
     "helix",
     "Cost", "stepinfo", "StepInfo", "compare", "Table",
     "simulate", "simulate_batch", "evaluate_cost", "input_response", "SimulationResult",
-    "CostResult", "Airframe", "RotorLayout",
+    "CostResult", "simulate_mpc", "Airframe", "RotorLayout",
     "closed_loop", "ClosedLoop",
     "pso", "apso", "differential_evolution", "OptimizeResult", "plot_convergence",
     "tune", "TuningResult", "GainSpace", "plot_response",

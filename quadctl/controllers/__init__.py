@@ -5,7 +5,8 @@ One law per module: :mod:`~quadctl.controllers.base` (the contract),
 model), :mod:`~quadctl.controllers.pid`, :mod:`~quadctl.controllers.smc`,
 :mod:`~quadctl.controllers.backstepping`, :mod:`~quadctl.controllers.linear`
 (state feedback and python-control LTI laws) and
-:mod:`~quadctl.controllers.position` (an outer position loop around any law).
+:mod:`~quadctl.controllers.position` (an outer position loop around any law) and
+:mod:`~quadctl.controllers.mpc` (nonlinear model predictive control, real-time iteration).
 """
 
 from .base import Controller, ControlLaw, Gains, REF_CHANNELS, RefView, gain, channel_gains
@@ -15,10 +16,11 @@ from .pid import PID, PIDGains, PID_PRESETS
 from .smc import SlidingMode, SMCGains, SMC_PRESETS
 from .backstepping import Backstepping, BacksteppingGains, BACKSTEPPING_PRESETS
 from .position import PositionController, PositionGains
+from .mpc import NMPC, NMPCWeights, MPCSolution
 
 __all__ = ["Controller", "ControlLaw", "Gains", "REF_CHANNELS", "RefView", "gain",
            "channel_gains", "DerivedLaw", "LyapunovTrace", "LinearController", "StateFeedback",
            "NoGains",
            "PID", "PIDGains", "PID_PRESETS", "SlidingMode", "SMCGains", "SMC_PRESETS",
            "Backstepping", "BacksteppingGains", "BACKSTEPPING_PRESETS",
-           "PositionController", "PositionGains"]
+           "PositionController", "PositionGains", "NMPC", "NMPCWeights", "MPCSolution"]

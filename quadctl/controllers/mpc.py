@@ -22,7 +22,12 @@ with
   the exact rigid body by default, eqs 3.31-3.35 for
   :func:`~quadctl.thesis.thesis_model`) with the wrench applied exactly
   (no motor lag in the prediction), at the parameters the controller
-  believes (``pc``, ``design=`` of :func:`~quadctl.simulate`);
+  believes (``pc``, ``design=`` of :func:`~quadctl.simulate`), without
+  the rotors' gyroscopic torque (``Jr = 0`` in the prediction: the rotor
+  speed ``sqrt(Omega^2)`` in ``Omega_r`` of eq 3.5 has an infinite
+  derivative at a stopped rotor, which the QP's Jacobian cannot hold; with
+  Table 3.1's ``Jr = 6e-5`` the term is a small disturbance the feedback
+  absorbs);
 * ``v``: the decision inputs, the four rotor-speed squares relative to
   hover, ``v = Omega^2 / Omega_h^2`` (``v = 1`` at hover), so the **rotor
   limits are bounds** ``[omega_min^2, omega_max^2] / Omega_h^2``; the
@@ -327,7 +332,11 @@ class NMPC(Controller):
         P = model.param_dict(p)
         w2h = P["mass"] * P["g"] / (4 * P["Kf"])          # hover rotor-speed square
         U = pm.mixer(w2h * v, p)
-        f = ca.Function("f", [x, v, p], [pm.f(x, U, p, ca.SX.zeros(model.nd))])
+        # no rotor gyroscopic torque in the prediction (Jr = 0): its rotor speeds
+        # sqrt(Omega^2) have an infinite derivative at a stopped rotor (v = 0)
+        jr = model.param_names.index("Jr")
+        p_pred = ca.vertcat(p[:jr], 0, p[jr + 1:])
+        f = ca.Function("f", [x, v, p], [pm.f(x, U, p_pred, ca.SX.zeros(model.nd))])
         h = Ts / M
         xk = x
         for _ in range(M):
@@ -406,10 +415,23 @@ class NMPC(Controller):
             nxt = ca.horzcat(body[:NX, 1:], wi[N * S:])
             gap = ca.vec(Xn - nxt)
             Hq, gq = cost_qp(wi, Ym, Km, Pm)
-            sol = qp(h=Hq, g=gq, a=assemble(A, B), lba=-gap, uba=-gap, lbx=lbm - wi,
-                     ubx=ubm - wi)
+            lbx, ubx = _ordered(lbm - wi, ubm - wi)
+            lba, uba = _ordered(-gap, -gap)
+            sol = qp(h=Hq, g=gq, a=assemble(A, B), lba=lba, uba=uba, lbx=lbx, ubx=ubx)
             return wi + sol["x"]
 
+        def qp_data(wi):
+            body = ca.reshape(wi[:N * S], S, N)
+            Xn, A, B = smap(body[:NX, :], body[NX:, :], Pm)
+            gap = ca.vec(Xn - ca.horzcat(body[:NX, 1:], wi[N * S:]))
+            Hq, gq = cost_qp(wi, Ym, Km, Pm)
+            lbx, ubx = _ordered(lbm - wi, ubm - wi)
+            lba, uba = _ordered(-gap, -gap)
+            return [Hq, gq, assemble(A, B), lba, uba, lbx, ubx]
+
+        qp_fn = ca.Function("nmpc_qp_data", [X0m, Ym, Wm, Km, Pm], qp_data(Wm),
+                            ["x0", "yref", "w", "k", "pc"],
+                            ["h", "g", "a", "lba", "uba", "lbx", "ubx"])
         wi = Wm
         for _ in range(self.iterations):
             wi = sqp_step(wi)
@@ -424,7 +446,7 @@ class NMPC(Controller):
         rti = ca.Function("nmpc_rti", [X0m, Ym, Wm, Km, Pm], [u0, w_next, wi],
                           ["x0", "yref", "w", "k", "pc"], ["u", "w_next", "w_opt"])
         return {"F": F, "wrench": wrench, "cost": cost, "bounds": bounds, "rti": rti,
-                "shift": shift,
+                "shift": shift, "qp_data": qp_fn, "qp": qp,
                 "g": ca.Function("nmpc_g", [w, p], [g], ["w", "pc"], ["g"]),
                 "nlp": {"x": w, "p": pvec, "f": J, "g": g}, "pm": pm}
 
@@ -547,7 +569,8 @@ class NMPC(Controller):
         pv = np.concatenate([yref.ravel(order="F"), self.gains.to_vector(), p.to_vector()])
         sol = solver_fn(x0=w0, p=pv, lbx=lbw, ubx=ubw, lbg=0, ubg=0)
         st = solver_fn.stats()
-        w = np.asarray(sol["x"]).ravel()
+        # IPOPT relaxes the bounds by 1e-8 (relative): the optimum projected onto them
+        w = np.clip(np.asarray(sol["x"]).ravel(), lbw, ubw)
         return self._solution(fns, w, p, float(sol["f"]), bool(st.get("success", False)),
                               int(st.get("iter_count", 0)), np.asarray(sol["lam_g"]).ravel(),
                               np.asarray(sol["lam_x"]).ravel())
@@ -561,8 +584,8 @@ class NMPC(Controller):
                         "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10}
             elif solver == "sqpmethod":
                 opts = {"qpsol": "qrqp", "print_time": False, "print_header": False,
-                        "print_iteration": False, "print_status": False, "tol_pr": 1e-12,
-                        "tol_du": 1e-12, "max_iter": 200,
+                        "print_iteration": False, "print_status": False, "tol_pr": 1e-10,
+                        "tol_du": 1e-10, "max_iter": 200,
                         "qpsol_options": {"print_iter": False, "print_header": False,
                                           "print_info": False, "error_on_fail": False}}
             else:
@@ -700,3 +723,11 @@ class NMPC(Controller):
         finally:
             os.chdir(cwd)
         return {"c": d / f"{name}.c", "h": d / f"{name}.h", "function": fn}
+
+
+def _ordered(lo, hi):
+    """Bounds a QP solver accepts whatever the state: ``lo <= hi``, ``lo < inf``,
+    ``hi > -inf`` (``fmin``/``fmax`` drop a NaN, so a diverged run gives a QP whose
+    answer the loop's finiteness test then rejects, instead of an exception)."""
+    lo, hi = ca.fmin(lo, 1e20), ca.fmax(hi, -1e20)
+    return ca.fmin(lo, hi), ca.fmax(lo, hi)
