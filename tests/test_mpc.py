@@ -257,6 +257,6 @@ def test_exported_c_computes_the_rti_step(tmp_path, model):
     iw = (ctypes.c_longlong * (fn.sz_iw() + 1))()
     wk = (ctypes.c_double * (fn.sz_w() + 1))()
     assert lib.nmpc_rti(arg, res, iw, wk, 0) == 0
-    ref = fn(*args)
+    ref = fn(x0, Y, w, nmpc.gains.to_vector(), model.params.to_vector())
     for o, e in zip(outs, ref):
         np.testing.assert_allclose(o, np.asarray(e).ravel(), atol=1e-10)

@@ -710,8 +710,8 @@ class NMPC(Controller):
         d.mkdir(parents=True, exist_ok=True)
         fn = self.rti_function(model)
         if name != fn.name():
-            fn = fn.wrap_as_needed(name) if hasattr(fn, "wrap_as_needed") else ca.Function(
-                name, fn.mx_in(), fn.call(fn.mx_in()), fn.name_in(), fn.name_out())
+            fn = ca.Function(name, fn.mx_in(), fn.call(fn.mx_in()), fn.name_in(),
+                             fn.name_out())
         cg = ca.CodeGenerator(f"{name}.c", {"with_header": True, "with_mem": False})
         cg.add(fn)
         import os

@@ -1,0 +1,193 @@
+"""The NMPC's step: the real-time iteration in C and in CasADi's VM against full solves.
+
+Not a test; prints one Markdown table.  The problem is the default one:
+``qc.NMPC()`` (12 states, horizon 20, 50 Hz, 332 decision variables, the
+rotor limits of the default airframe as bounds) on ``qc.QuadrotorModel()``,
+tracking the figure-eight (2 m x 1 m, 8 s) at ``t = 3 s`` from a state off
+the reference.  The warm start of every row is the previous sample's
+solution shifted by one period (what the loop holds).  Rows, all in the
+same process:
+
+* (a) the full solve, IPOPT to 1e-12 (exact Hessian), from the warm start
+  (the baseline);
+* (b) do-mpc's ``make_step`` on the same OCP (the discrete model with the
+  same RK4 map, as in ``tests/test_oracle_dompc.py``), if do-mpc is installed;
+* (c) the full solve by CasADi's SQP method with qrqp;
+* (v) one RTI step (``NMPC.rti_function``) called from Python, CasADi's VM;
+* (C) the same step as generated C (``NMPC.export_c``, qrqp inside), gcc
+  -O2, timed by a small C driver over ``--calls`` calls (no Python in the
+  loop).
+
+The goal (benchmarks/README.md): (C) at most 1 ms median (aim: 0.2 ms).
+
+Run::
+
+    python benchmarks/bench_mpc.py [--rounds 30] [--calls 2000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir))
+
+from _baseline import loadavg  # noqa: E402
+
+DRIVER = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "nmpc_rti.h"
+static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
+                          return t.tv_sec + 1e-9 * t.tv_nsec; }
+static int cmp(const void *a, const void *b) { double x = *(const double *)a,
+                                               y = *(const double *)b; return (x > y) - (x < y); }
+int main(int argc, char **argv) {
+  casadi_int n_arg, n_res, n_iw, n_w;
+  nmpc_rti_work(&n_arg, &n_res, &n_iw, &n_w);
+  const casadi_real **arg = malloc(sizeof(void *) * n_arg);
+  casadi_real **res = malloc(sizeof(void *) * n_res);
+  casadi_int *iw = malloc(sizeof(casadi_int) * (n_iw + 1));
+  casadi_real *w = malloc(sizeof(casadi_real) * (n_w + 1));
+  FILE *f = fopen(argv[1], "r");
+  for (int i = 0; i < 5; i++) {
+    const casadi_int *sp = nmpc_rti_sparsity_in(i);
+    casadi_int n = sp[0] * sp[1];
+    casadi_real *v = malloc(sizeof(casadi_real) * n);
+    for (casadi_int j = 0; j < n; j++) if (fscanf(f, "%lf", &v[j]) != 1) return 2;
+    arg[i] = v;
+  }
+  fclose(f);
+  for (int i = 0; i < 3; i++) {
+    const casadi_int *sp = nmpc_rti_sparsity_out(i);
+    res[i] = malloc(sizeof(casadi_real) * sp[0] * sp[1]);
+  }
+  int n = atoi(argv[2]);
+  double *ts = malloc(sizeof(double) * n);
+  for (int r = 0; r < n; r++) {
+    double t0 = now();
+    if (nmpc_rti(arg, res, iw, w, 0)) return 3;
+    ts[r] = now() - t0;
+  }
+  qsort(ts, n, sizeof(double), cmp);
+  printf("%.9g %.9g", ts[n / 2], ts[0]);
+  for (int i = 0; i < 4; i++) printf(" %.17g", res[0][i]);
+  printf("\n");
+  return 0;
+}
+"""
+
+
+def _time(fn, rounds):
+    ts = []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts), min(ts)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=30)
+    ap.add_argument("--calls", type=int, default=2000)
+    args = ap.parse_args(argv)
+    print(f"load average at start: {loadavg()}  ({os.cpu_count()} cores, "
+          f"{platform.processor() or platform.machine()}, Python {platform.python_version()})")
+    import numpy as np
+
+    import quadctl as qc
+    from quadctl.controllers.mpc import NX
+
+    model, nmpc = qc.QuadrotorModel(), qc.NMPC()
+    tr = qc.figure_eight()
+    dt = nmpc.period
+    Yprev = nmpc.trajectory_reference(tr, 3.0 - dt)
+    x_prev = Yprev[:, 0].copy()
+    x_prev[[0, 2, 9, 11]] += [0.05, -0.04, 0.2, -0.1]
+    prev = nmpc.solve(model, x_prev, Yprev)
+    w0 = nmpc.shift(model, prev.w)                     # the warm start the loop holds
+    x0 = prev.X[1] + 0.01 * np.r_[0.1, 0, -0.1, 0, 0, 0, 0, 0.1, 0, -0.1, 0, 0.1]
+    Y = nmpc.trajectory_reference(tr, 3.0)
+    k, p = nmpc.gains.to_vector(), model.params.to_vector()
+    print(f"NMPC: {NX} states, horizon {nmpc.horizon}, {nmpc.rate:g} Hz, {nmpc.n_w} "
+          f"decision variables; one RTI step per sample (qrqp)", file=sys.stderr)
+
+    rows = {}
+    full = nmpc.solve(model, x0, Y, w0=w0)
+    rows["a"] = ("(a) full solve: IPOPT, exact Hessian, tol 1e-12 (baseline)",
+                 _time(lambda: nmpc.solve(model, x0, Y, w0=w0), args.rounds), full.u)
+    try:
+        sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                        os.pardir, "tests"))
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            from test_oracle_dompc import _dompc_solve
+
+            u_do, _, _ = _dompc_solve(nmpc, model, x0, Y)
+            times = [_dompc_solve(nmpc, model, x0, Y)[2] for _ in range(max(3, args.rounds // 5))]
+        rows["b"] = ("(b) do-mpc make_step, same OCP (IPOPT)",
+                     (statistics.median(times), min(times)), u_do)
+    except Exception as exc:  # do-mpc missing or failing: say so, keep the rest
+        print(f"do-mpc row skipped: {type(exc).__name__}: {exc}", file=sys.stderr)
+    sqp = nmpc.solve(model, x0, Y, w0=w0, solver="sqpmethod")
+    rows["c"] = ("(c) full solve: CasADi sqpmethod + qrqp",
+                 _time(lambda: nmpc.solve(model, x0, Y, w0=w0, solver="sqpmethod"),
+                       args.rounds), sqp.u)
+    f = nmpc.rti_function(model)
+    u_vm = np.asarray(f(x0, Y, w0, k, p)[0]).ravel()
+    rows["v"] = ("(v) RTI step, CasADi VM (called from Python)",
+                 _time(lambda: f(x0, Y, w0, k, p), args.rounds * 10), u_vm)
+    gcc = shutil.which("gcc")
+    if gcc:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = nmpc.export_c(model, tmp)
+            d = Path(tmp)
+            (d / "driver.c").write_text(DRIVER)
+            np.savetxt(d / "in.txt", np.concatenate([x0, Y.ravel(order="F"), w0, k, p]),
+                       fmt="%.17g")
+            t0 = time.perf_counter()
+            subprocess.run([gcc, "-O2", "-o", str(d / "drv"), str(d / "driver.c"),
+                            str(out["c"]), f"-I{d}", "-lm"], check=True)
+            build = time.perf_counter() - t0
+            lines = subprocess.run([str(d / "drv"), str(d / "in.txt"), str(args.calls)],
+                                   check=True, capture_output=True, text=True).stdout.split()
+            med, mn = float(lines[0]), float(lines[1])
+            u_c = np.array([float(v) for v in lines[2:6]])
+            rows["C"] = (f"(C) RTI step, generated C, gcc -O2 ({build:.0f} s to build), "
+                         f"C driver, {args.calls} calls", (med, mn), u_c)
+    base = rows["a"][1][0]
+    print()
+    print("| row | median | min | vs (a) | first input U1..U4 |")
+    print("|---|---|---|---|---|")
+    for label, (med, mn), u in rows.values():
+        print(f"| {label} | {med * 1e3:.3f} ms | {mn * 1e3:.3f} ms | {med / base:.4f} | "
+              f"{', '.join(f'{v:.6f}' for v in u)} |")
+    print()
+    if "b" in rows:
+        print(f"do-mpc / quadctl full solve: {rows['b'][1][0] / base:.2f}x; |u_do-mpc - u| = "
+              f"{np.abs(rows['b'][2] - rows['a'][2]).max():.1e}")
+    print(f"RTI step vs the converged optimum: |u_rti - u_full| = "
+          f"{np.abs(rows['v'][2] - rows['a'][2]).max():.1e} N")
+    if "C" in rows:
+        med = rows["C"][1][0]
+        print(f"goal (C) <= 1 ms median: {'met' if med <= 1e-3 else 'NOT met'} "
+              f"({med * 1e3:.3f} ms; aim 0.2 ms); C and VM agree to "
+              f"{np.abs(rows['C'][2] - rows['v'][2]).max():.1e}")
+    print(f"load average at end: {loadavg()}")
+
+
+if __name__ == "__main__":
+    main()
