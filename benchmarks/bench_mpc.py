@@ -14,15 +14,17 @@ same process:
   same RK4 map, as in ``tests/test_oracle_dompc.py``), if do-mpc is installed;
 * (c) the full solve by CasADi's SQP method with qrqp;
 * (v) one RTI step (``NMPC.rti_function``) called from Python, CasADi's VM;
-* (C) the same step as generated C (``NMPC.export_c``, qrqp inside), gcc
-  -O2, timed by a small C driver over ``--calls`` calls (no Python in the
-  loop).
+* (C) the same step as generated C (``NMPC.export_c``: the Riccati
+  recursion, and qrqp in a branch taken when a rotor limit binds), gcc -O2,
+  timed by a small C driver over ``--calls`` calls (no Python in the loop);
+  (Cs) the same code in a saturating climb, where the qrqp branch runs;
+* (Q), (Qs) the same two cases with ``NMPC(riccati=False)`` (qrqp always).
 
 The goal (benchmarks/README.md): (C) at most 1 ms median (aim: 0.2 ms).
 
 Run::
 
-    python benchmarks/bench_mpc.py [--rounds 30] [--calls 2000]
+    python benchmarks/bench_mpc.py [--rounds 30] [--calls 2000] [--cflags '-O2']
 """
 
 from __future__ import annotations
@@ -101,6 +103,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=30)
     ap.add_argument("--calls", type=int, default=2000)
+    ap.add_argument("--cflags", default="-O2", help="gcc flags of the generated C (default -O2)")
     args = ap.parse_args(argv)
     print(f"load average at start: {loadavg()}  ({os.cpu_count()} cores, "
           f"{platform.processor() or platform.machine()}, Python {platform.python_version()})")
@@ -152,22 +155,47 @@ def main(argv=None):
                  _time(lambda: f(x0, Y, w0, k, p), args.rounds * 10), u_vm)
     gcc = shutil.which("gcc")
     if gcc:
-        with tempfile.TemporaryDirectory() as tmp:
-            out = nmpc.export_c(model, tmp)
-            d = Path(tmp)
-            (d / "driver.c").write_text(DRIVER)
-            np.savetxt(d / "in.txt", np.concatenate([x0, Y.ravel(order="F"), w0, k, p]),
-                       fmt="%.17g")
-            t0 = time.perf_counter()
-            subprocess.run([gcc, "-O2", "-o", str(d / "drv"), str(d / "driver.c"),
-                            str(out["c"]), f"-I{d}", "-lm"], check=True)
-            build = time.perf_counter() - t0
-            lines = subprocess.run([str(d / "drv"), str(d / "in.txt"), str(args.calls)],
-                                   check=True, capture_output=True, text=True).stdout.split()
-            med, mn = float(lines[0]), float(lines[1])
-            u_c = np.array([float(v) for v in lines[2:6]])
-            rows["C"] = (f"(C) RTI step, generated C, gcc -O2 ({build:.0f} s to build), "
-                         f"C driver, {args.calls} calls", (med, mn), u_c)
+        # the saturating case: a 3 m climb and 2 m sideways from hover with heavy position
+        # weights, the rotor limits active (the QP solver's branch); weights are inputs
+        from quadctl.controllers.mpc import NMPCWeights
+
+        heavy = NMPCWeights(q_z=400.0, q_xy=200.0)
+        xs = model.hover_state(z=1.0)[:NX]
+        Ys = nmpc.hold_reference(xs)
+        Ys[6] += 3.0
+        Ys[8] += 2.0
+        ws = nmpc.initial_guess(model, xs)
+        sat = nmpc.with_gains(heavy).rti(model, xs, Ys, ws)
+        hi = model.params.omega_max ** 2 / (model.params.mass * model.params.g
+                                           / (4 * model.params.Kf))
+        assert sat.V.max() > hi - 1e-9, "the saturating case must reach the limits"
+        cases = {"C": (x0, Y, w0, k), "S": (xs, Ys, ws, heavy.to_vector())}
+        for key, law, what in (("C", nmpc, "Riccati, qrqp when a limit binds"),
+                               ("Q", qc.NMPC(riccati=False), "qrqp always")):
+            with tempfile.TemporaryDirectory() as tmp:
+                out = law.export_c(model, tmp)
+                d = Path(tmp)
+                (d / "driver.c").write_text(DRIVER)
+                t0 = time.perf_counter()
+                subprocess.run([gcc, *args.cflags.split(), "-o", str(d / "drv"),
+                                str(d / "driver.c"), str(out["c"]), f"-I{d}", "-lm"], check=True)
+                build = time.perf_counter() - t0
+                for case, (xc_, Yc, wc, kc) in cases.items():
+                    np.savetxt(d / "in.txt", np.concatenate([xc_, Yc.ravel(order="F"), wc, kc, p]),
+                               fmt="%.17g")
+                    lines = subprocess.run([str(d / "drv"), str(d / "in.txt"), str(args.calls)],
+                                           check=True, capture_output=True,
+                                           text=True).stdout.split()
+                    u_c = np.array([float(v) for v in lines[2:6]])
+                    label = (f"({key}{'' if case == 'C' else 's'}) RTI step, generated C "
+                             f"({what}), gcc {args.cflags} ({build:.0f} s to build), C driver, "
+                             f"{args.calls} calls" + (", rotor limits active" if case == "S"
+                                                     else ""))
+                    rows[key + ("" if case == "C" else "s")] = (
+                        label, (float(lines[0]), float(lines[1])),
+                        u_c if case == "C" or key == "Q" else u_c)
+        if not np.allclose(rows["Cs"][2], rows["Qs"][2], atol=1e-9):
+            print("WARNING: the two C steps differ in the saturating case", file=sys.stderr)
     base = rows["a"][1][0]
     print()
     print("| row | median | min | vs (a) | first input U1..U4 |")

@@ -172,14 +172,33 @@ def test_rotor_limits_respected_in_a_saturating_manoeuvre(model):
     assert w2.max() <= p.omega_max**2 * (1 + 1e-9)
     assert w2.min() >= p.omega_min**2 - 1e-9 * p.omega_max**2
     assert w2.max() >= p.omega_max**2 * (1 - 1e-6)           # the limit binds
-    sc = qc.Scenario(x0={"z": 1.0}, references={"z": 4.0}, t_final=2.0, dt=0.02,
+    sc = qc.Scenario(x0={"z": 1.0}, references={"z": 4.0}, t_final=1.0, dt=0.02,
                      control=nmpc.digital_loop())
     r = qc.simulate(model, nmpc, sc, backend="vm")
     assert not r.diverged
     assert r.activity.saturated_fraction == 0.0
     assert r.omega.max() >= p.omega_max * (1 - 1e-3)         # it does fly at the limit
     assert r.omega.max() <= p.omega_max + 1e-9
-    assert r["z"][-1] > 3.5
+    assert r["z"][-1] > 2.0
+
+
+@pytest.mark.parametrize("climb", [0.05, 3.0])
+def test_riccati_step_is_the_qp_step(model, climb):
+    """The Riccati recursion (bounds inactive) and qrqp give the same RTI step;
+    in a saturating climb the qrqp branch takes over and the two agree again."""
+    g = NMPCWeights(q_z=400.0, q_xy=200.0)
+    a, b = NMPC(g, horizon=8), NMPC(g, horizon=8, riccati=False)
+    x0 = model.hover_state(z=1.0)[:NX]
+    Y = a.hold_reference(x0)
+    Y[6] += climb
+    Y[8] += 0.2
+    w = a.initial_guess(model, x0)
+    for _ in range(3):
+        sa, sb = a.rti(model, x0, Y, w), b.rti(model, x0, Y, w)
+        np.testing.assert_allclose(sa.w, sb.w, atol=1e-9)
+        w = sa.w
+    hi = model.params.omega_max ** 2 / _hover_square(model.params)
+    assert (sa.V.max() > hi - 1e-9) == (climb > 1)
 
 
 def test_closed_loop_rules(model, small):

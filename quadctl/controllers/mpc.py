@@ -216,6 +216,13 @@ class NMPC(Controller):
         CasADi conic plugin of the RTI (default ``"qrqp"``, which generates C).
     max_qp_iterations : int
         Iteration budget of ``qrqp`` (default 200).
+    riccati : bool
+        Solve each RTI QP first by the Riccati recursion of its equality-
+        constrained form (the rotor bounds left out; ``O(N)`` in the horizon);
+        when that step keeps every rotor within its limits it is the QP's
+        solution (the bounds are inactive, the KKT conditions hold), and the
+        QP solver runs only otherwise (a short-circuit branch of the
+        generated code).  Default ``True``; ``False``: always the QP solver.
 
     Examples
     --------
@@ -237,7 +244,7 @@ class NMPC(Controller):
 
     def __init__(self, gains=None, *, horizon: int = 20, rate: float = 50.0,
                  scheme: str = "rti", iterations: int = 1, substeps: int = 1,
-                 qp_solver: str = "qrqp", max_qp_iterations: int = 200):
+                 qp_solver: str = "qrqp", max_qp_iterations: int = 200, riccati: bool = True):
         super().__init__(gains)
         self.horizon = _v.count(horizon, "NMPC.horizon", minimum=1)
         self.rate = _v.positive(rate, "NMPC.rate")
@@ -252,6 +259,9 @@ class NMPC(Controller):
         self.qp_solver = qp_solver
         self.max_qp_iterations = _v.count(max_qp_iterations, "NMPC.max_qp_iterations",
                                           minimum=1)
+        if not isinstance(riccati, bool):
+            raise TypeError(f"NMPC.riccati must be a bool, got {riccati!r}")
+        self.riccati = riccati
         self.state_names = tuple(f"w{i}" for i in range(self.n_w))
         self._fn_cache = {}
 
@@ -409,16 +419,31 @@ class NMPC(Controller):
         Pm = ca.MX.sym("pc", model.np)
         lbm, ubm = bounds(X0m, Pm)
 
+        # the Riccati recursion of the QP without its bounds ([RMD17] sec. 8.8): exact
+        # when its step keeps every v_i within the rotor limits (checked), else qrqp
+        riccati = self._riccati(wrench, q, r, kk, p)
+
         def sqp_step(wi):
             body = ca.reshape(wi[:N * S], S, N)
             Xn, A, B = smap(body[:NX, :], body[NX:, :], Pm)
             nxt = ca.horzcat(body[:NX, 1:], wi[N * S:])
-            gap = ca.vec(Xn - nxt)
+            gap = Xn - nxt
             Hq, gq = cost_qp(wi, Ym, Km, Pm)
             lbx, ubx = _ordered(lbm - wi, ubm - wi)
-            lba, uba = _ordered(-gap, -gap)
-            sol = qp(h=Hq, g=gq, a=assemble(A, B), lba=lba, uba=uba, lbx=lbx, ubx=ubx)
-            return wi + sol["x"]
+            if not self.riccati:
+                lba, uba = _ordered(-ca.vec(gap), -ca.vec(gap))
+                sol = qp(h=Hq, g=gq, a=assemble(A, B), lba=lba, uba=uba, lbx=lbx, ubx=ubx)
+                return wi + sol["x"]
+            dw = riccati(X0m - wi[:NX], A, B, gap, gq, Km, Pm)
+            ok = ca.logic_and(ca.logic_and(ca.mmin(dw - lbx) >= -1e-9,
+                                           ca.mmax(dw - ubx) <= 1e-9),
+                              ca.fabs(ca.sum1(dw)) < ca.inf)      # (mmin skips NaN)
+
+            lba, uba = _ordered(-ca.vec(gap), -ca.vec(gap))
+            dw_qp = qp(h=Hq, g=gq, a=assemble(A, B), lba=lba, uba=uba, lbx=lbx, ubx=ubx)["x"]
+            # short-circuit: the QP runs only when the Riccati step leaves the limits
+            step = ca.if_else(ok, dw, dw_qp, True)
+            return wi + step
 
         def qp_data(wi):
             body = ca.reshape(wi[:N * S], S, N)
@@ -449,6 +474,73 @@ class NMPC(Controller):
                 "shift": shift, "qp_data": qp_fn, "qp": qp,
                 "g": ca.Function("nmpc_g", [w, p], [g], ["w", "pc"], ["g"]),
                 "nlp": {"x": w, "p": pvec, "f": J, "g": g}, "pm": pm}
+
+    def _riccati(self, wrench, q, r, kk, p) -> ca.Function:
+        """The QP's step without the rotor bounds, by the Riccati recursion.
+
+        ``nmpc_riccati(d0, A, B, c, grad, k, pc) -> dw``: ``Delta x_0 = d0``,
+        ``Delta x_{i+1} = A_i Delta x_i + B_i Delta v_i + c_i``, the cost's
+        Hessian blocks ``2 diag(q)``, ``2 M' diag(r) M`` (``M`` the mixer of
+        ``v``) and ``2 terminal diag(q)``, its gradient ``grad`` at the iterate.
+        """
+        N = self.horizon
+        S = NX + NU
+        v = ca.SX.sym("v", NU)
+        Mv = ca.jacobian(wrench(v, p), v)
+        term = kk[NMPCWeights.names().index("terminal")]
+        weights = ca.Function("nmpc_hessian_blocks", [kk, p],
+                              [2 * q, 2 * term * q, 2 * ca.mtimes([Mv.T, ca.diag(r), Mv])])
+        Pm = ca.SX.sym("P", NX, NX)
+        pv = ca.SX.sym("p", NX)
+        A = ca.SX.sym("A", NX, NX)
+        B = ca.SX.sym("B", NX, NU)
+        c = ca.SX.sym("c", NX)
+        Qd = ca.SX.sym("Qd", NX)
+        qg = ca.SX.sym("qg", NX)
+        Rv = ca.SX.sym("Rv", NU, NU)
+        rg = ca.SX.sym("rg", NU)
+        PA, PB = ca.mtimes(Pm, A), ca.mtimes(Pm, B)
+        Huu = Rv + ca.mtimes(B.T, PB)
+        Hux = ca.mtimes(B.T, PA)
+        t = ca.mtimes(Pm, c) + pv
+        hu = rg + ca.mtimes(B.T, t)
+        L = ca.solve(Huu, ca.horzcat(Hux, hu))
+        K, kf = -L[:, :NX], -L[:, NX]
+        Pn = ca.diag(Qd) + ca.mtimes(A.T, PA) + ca.mtimes(Hux.T, K)
+        back = ca.Function("nmpc_riccati_back", [Pm, pv, A, B, c, Qd, qg, Rv, rg],
+                           [0.5 * (Pn + Pn.T), qg + ca.mtimes(A.T, t) + ca.mtimes(Hux.T, kf),
+                            K, kf])
+        dx = ca.SX.sym("dx", NX)
+        Ks = ca.SX.sym("K", NU, NX)
+        ks = ca.SX.sym("kf", NU)
+        dv = ca.mtimes(Ks, dx) + ks
+        fwd = ca.Function("nmpc_riccati_forward", [dx, Ks, ks, A, B, c],
+                          [dv, ca.mtimes(A, dx) + ca.mtimes(B, dv) + c])
+        d0 = ca.MX.sym("d0", NX)
+        Am = ca.MX.sym("A", NX, NX * N)
+        Bm = ca.MX.sym("B", NX, NU * N)
+        cm = ca.MX.sym("c", NX, N)
+        gm = ca.MX.sym("grad", self.n_w)
+        km = ca.MX.sym("k", kk.shape[0])
+        pcm = ca.MX.sym("pc", p.shape[0])
+        Qs, QN, R = weights(km, pcm)
+        body = ca.reshape(gm[:N * S], S, N)
+        Pc, pc_ = ca.diag(QN), gm[N * S:]
+        gains = [None] * N
+        for i in reversed(range(N)):
+            Ai, Bi = Am[:, i * NX:(i + 1) * NX], Bm[:, i * NU:(i + 1) * NU]
+            Pc, pc_, Ki, ki = back(Pc, pc_, Ai, Bi, cm[:, i], Qs, body[:NX, i], R,
+                                   body[NX:, i])
+            gains[i] = (Ki, ki)
+        out, x = [], d0
+        for i in range(N):
+            Ai, Bi = Am[:, i * NX:(i + 1) * NX], Bm[:, i * NU:(i + 1) * NU]
+            vi, xn = fwd(x, gains[i][0], gains[i][1], Ai, Bi, cm[:, i])
+            out += [x, vi]
+            x = xn
+        out.append(x)
+        return ca.Function("nmpc_riccati", [d0, Am, Bm, cm, gm, km, pcm], [ca.vertcat(*out)],
+                           ["d0", "A", "B", "c", "grad", "k", "pc"], ["dw"])
 
     def _qp_options(self) -> dict:
         N = self.horizon
@@ -681,7 +773,7 @@ class NMPC(Controller):
 
     def structure_key(self) -> tuple:
         return ("NMPC", self.horizon, repr(self.rate), self.scheme, self.iterations,
-                self.substeps, self.qp_solver, self.max_qp_iterations)
+                self.substeps, self.qp_solver, self.max_qp_iterations, self.riccati)
 
     # -- code generation ----------------------------------------------------
     def export_c(self, model, directory, name: str = "nmpc_rti") -> dict:
