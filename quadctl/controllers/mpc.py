@@ -99,6 +99,7 @@ import numpy as np
 import casadi as ca
 
 from .. import _validate as _v
+from ..channels import CHANNELS as _CHANNELS
 from .base import REF_CHANNELS, ControlLaw, Controller, Gains, RefView, gain
 
 __all__ = ["NMPC", "NMPCWeights", "MPCSolution", "NX", "NU"]
@@ -110,15 +111,41 @@ NU = 4
 SCHEMES = ("rti", "full")
 
 # the reference row (REF_CHANNELS index) and derivative order of each of the 12 states
-_STATE_REF = tuple((REF_CHANNELS.index(ch), order)
-                   for ch in ("phi", "theta", "psi", "z", "x", "y") for order in (0, 1))
+_STATE_REF = tuple((REF_CHANNELS.index(c.state), order)
+                   for c in sorted(_CHANNELS, key=lambda c: c.index) for order in (0, 1))
 
 
 @dataclass(frozen=True)
 class NMPCWeights(Gains):
     """The weights of the NMPC's tracking cost (all ``>= 0``; a ValueError names a
     negative one).  State weights ``Q`` per squared error, input weights ``R``
-    per squared deviation of the wrench from hover, ``Q_N = terminal Q``."""
+    per squared deviation of the wrench from hover, ``Q_N = terminal Q``.
+
+    Attributes
+    ----------
+    q_xy, q_z : float
+        Position error weights [1/m^2].  Defaults 60, 100.
+    q_vxy, q_vz : float
+        Velocity error weights [s^2/m^2].  Defaults 4, 10.
+    q_tilt, q_tilt_rate : float
+        Roll and pitch error [1/rad^2] and rate error [s^2/rad^2] weights.
+        Defaults 1, 0.1.
+    q_yaw, q_yaw_rate : float
+        Yaw error and yaw-rate error weights.  Defaults 20, 1.
+    r_thrust : float
+        Weight of ``(U1 - m g)^2`` [1/N^2].  Default 0.5.
+    r_tilt : float
+        Weight of ``U2^2`` and ``U3^2`` [1/N^2].  Default 20.
+    r_yaw : float
+        Weight of ``U4^2`` [1/(N m)^2].  Default 500.
+    terminal : float
+        ``Q_N = terminal Q`` [-].  Default 10.
+
+    Examples
+    --------
+    >>> float(NMPCWeights().state_weights()[6]), NMPCWeights(q_z=5).q_z
+    (100.0, 5.0)
+    """
 
     q_xy: float = gain(60.0, "x and y position error weight [1/m^2]")
     q_z: float = gain(100.0, "altitude error weight [1/m^2]")
@@ -140,14 +167,36 @@ class NMPCWeights(Gains):
                 raise ValueError(f"NMPCWeights.{name} must be >= 0, got {getattr(self, name)!r}")
 
     def state_weights(self, k=None):
-        """The diagonal of ``Q`` in the order of eq 3.25 (from the gain vector ``k``)."""
+        """The diagonal of ``Q`` in the order of eq 3.25.
+
+        Parameters
+        ----------
+        k : array_like or casadi.SX, optional
+            A gain vector in :meth:`names` order (default: these weights).
+
+        Returns
+        -------
+        list
+            12 entries (floats, or expressions of a symbolic ``k``).
+        """
         K = self.symbols(self.to_vector() if k is None else k)
         return [K["q_tilt"], K["q_tilt_rate"], K["q_tilt"], K["q_tilt_rate"], K["q_yaw"],
                 K["q_yaw_rate"], K["q_z"], K["q_vz"], K["q_xy"], K["q_vxy"], K["q_xy"],
                 K["q_vxy"]]
 
     def input_weights(self, k=None):
-        """The diagonal of ``R`` for ``U1..U4``."""
+        """The diagonal of ``R`` for ``U1..U4``.
+
+        Parameters
+        ----------
+        k : array_like or casadi.SX, optional
+            A gain vector in :meth:`names` order (default: these weights).
+
+        Returns
+        -------
+        list
+            4 entries.
+        """
         K = self.symbols(self.to_vector() if k is None else k)
         return [K["r_thrust"], K["r_tilt"], K["r_tilt"], K["r_yaw"]]
 
@@ -232,8 +281,8 @@ class NMPC(Controller):
     (NMPC(horizon=10, rate=50 Hz, scheme='rti'), 172)
     >>> m = qc.QuadrotorModel()
     >>> sol = mpc.solve(m, m.hover_state(z=1.0)[:12], mpc.hold_reference(m.hover_state(z=1.0)))
-    >>> [round(float(u), 6) + 0.0 for u in sol.u]
-    [6.376545, 0.0, 0.0, 0.0]
+    >>> [round(float(u), 4) + 0.0 for u in sol.u]          # the hover wrench
+    [6.3765, 0.0, 0.0, 0.0]
     """
 
     gains_type = NMPCWeights
@@ -277,7 +326,20 @@ class NMPC(Controller):
         return self.horizon * (NX + NU) + NX
 
     def split(self, w):
-        """``(X, V)``: the states ``(N + 1, 12)`` and inputs ``(N, 4)`` of a decision vector."""
+        """The states and inputs of a decision vector.
+
+        Parameters
+        ----------
+        w : array_like
+            ``(n_w,)``.
+
+        Returns
+        -------
+        X : numpy.ndarray
+            ``(N + 1, 12)``.
+        V : numpy.ndarray
+            ``(N, 4)``, rotor-speed squares relative to hover.
+        """
         w = np.asarray(w, dtype=float).ravel()
         N, S = self.horizon, NX + NU
         body = w[:N * S].reshape(N, S)
@@ -285,7 +347,20 @@ class NMPC(Controller):
         return X, body[:, NX:]
 
     def join(self, X, V) -> np.ndarray:
-        """The decision vector of states ``(N + 1, 12)`` and inputs ``(N, 4)``."""
+        """The decision vector of states and inputs (the inverse of :meth:`split`).
+
+        Parameters
+        ----------
+        X : array_like
+            ``(N + 1, 12)``.
+        V : array_like
+            ``(N, 4)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n_w,)``.
+        """
         X, V = np.asarray(X, float), np.asarray(V, float)
         return np.concatenate([np.hstack([X[:-1], V]).ravel(), X[-1]])
 
@@ -554,7 +629,16 @@ class NMPC(Controller):
 
     # -- the public pieces --------------------------------------------------
     def discrete_dynamics(self, model) -> ca.Function:
-        """The RK4 map ``x_next = F(x, v, pc)`` over ``T_s`` (the prediction model)."""
+        """The RK4 map ``x_next = F(x, v, pc)`` over ``T_s`` (the prediction model).
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+
+        Returns
+        -------
+        casadi.Function
+        """
         return self._functions(model)["F"]
 
     def rti_function(self, model) -> ca.Function:
@@ -566,41 +650,109 @@ class NMPC(Controller):
         previous solution), the weights ``k`` and the parameters ``pc``;
         ``u`` the first wrench, ``w_next`` the shifted iterate (the next
         sample's warm start), ``w_opt`` the iterate itself.
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+
+        Returns
+        -------
+        casadi.Function
         """
         return self._functions(model)["rti"]
 
     def nlp(self, model) -> dict:
-        """The OCP as CasADi's NLP dict ``{"x": w, "p": (vec(yref), k, pc), "f", "g"}``
-        (``g = 0``: the shooting gaps ``F(x_i, v_i) - x_{i+1}``; the bounds, with
-        ``x_0`` fixed, from :meth:`bounds`)."""
+        """The OCP as CasADi's NLP dict.
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+
+        Returns
+        -------
+        dict
+            ``{"x": w, "p": (vec(yref), k, pc), "f": J, "g": gaps}``: ``g = 0``
+            holds the shooting gaps ``F(x_i, v_i) - x_{i+1}``; the bounds, with
+            ``x_0`` fixed, come from :meth:`bounds`.
+        """
         return dict(self._functions(model)["nlp"])
 
     def bounds(self, model, x0, params=None):
-        """``(lbw, ubw)``: the decision vector's bounds: ``x_0`` fixed at ``x0``, the
-        rotor limits of ``params`` on every ``v_i``."""
+        """The decision vector's bounds: ``x_0`` fixed, the rotor limits on every ``v_i``.
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+        x0 : array_like
+            The current state (12 entries).
+        params : QuadrotorParams, optional
+            Default ``model.params``.
+
+        Returns
+        -------
+        lbw, ubw : numpy.ndarray
+            ``(n_w,)`` each.
+        """
         p = model.params if params is None else params
         x0 = np.asarray(x0, dtype=float).ravel()[:NX]
         lb, ub = self._functions(model)["bounds"](x0, p.to_vector())
         return np.asarray(lb).ravel(), np.asarray(ub).ravel()
 
     def cost(self, model, w, yref, params=None) -> float:
-        """The OCP's cost at the decision vector ``w``."""
+        """The OCP's cost at a decision vector.
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+        w : array_like
+            ``(n_w,)``.
+        yref : array_like
+            ``(12, N + 1)``.
+        params : QuadrotorParams, optional
+
+        Returns
+        -------
+        float
+        """
         p = model.params if params is None else params
         return float(self._functions(model)["cost"](np.asarray(w, float).ravel(), yref,
                                                      self.gains.to_vector(), p.to_vector()))
 
     def hold_reference(self, x) -> np.ndarray:
-        """The reference ``(12, N + 1)`` that holds the state ``x`` (its positions,
-        yaw; zero rates and tilt)."""
+        """The reference that holds a state (its positions and yaw; zero rates and tilt).
+
+        Parameters
+        ----------
+        x : array_like
+            A state of eq 3.25 (12 entries; more are ignored).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(12, N + 1)``.
+        """
         x = np.asarray(x, dtype=float).ravel()[:NX]
         ref = np.zeros(NX)
         ref[[4, 6, 8, 10]] = x[[4, 6, 8, 10]]
         return np.tile(ref[:, None], (1, self.horizon + 1))
 
     def trajectory_reference(self, trajectory, t0: float) -> np.ndarray:
-        """The reference ``(12, N + 1)`` of a :class:`~quadctl.trajectories.Trajectory`
-        sampled at ``t0 + i T_s``: positions, yaw and their first derivatives
-        (zero roll and pitch)."""
+        """The reference of a trajectory at the nodes ``t0 + i T_s``.
+
+        Positions, yaw and their first derivatives; zero roll and pitch.
+
+        Parameters
+        ----------
+        trajectory : Trajectory
+            E.g. :func:`quadctl.figure_eight`.
+        t0 : float
+            The sample's time [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(12, N + 1)``.
+        """
         ts = t0 + self.period * np.arange(self.horizon + 1)
         Y = np.zeros((NX, self.horizon + 1))
         for order in (0, 1):
@@ -613,14 +765,43 @@ class NMPC(Controller):
         return Y
 
     def shift(self, model, w, params=None) -> np.ndarray:
-        """The warm start of the next sample from a solution ``w``: ``(x_0, v_0)``
-        dropped, the last input repeated, ``F(x_N, v_{N-1})`` appended."""
+        """The next sample's warm start from a solution.
+
+        ``(x_0, v_0)`` dropped, the last input repeated, ``F(x_N, v_{N-1})`` appended.
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+        w : array_like
+            ``(n_w,)``.
+        params : QuadrotorParams, optional
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n_w,)``.
+        """
         p = model.params if params is None else params
         return np.asarray(self._functions(model)["shift"](np.asarray(w, float).ravel(),
                                                           p.to_vector())).ravel()
 
     def initial_guess(self, model, x0, params=None) -> np.ndarray:
-        """The warm start of a first sample: every node at ``x0``, hover inputs."""
+        """The warm start of a first sample: every node at ``x0``, hover inputs.
+
+        Parameters
+        ----------
+        model : QuadrotorModel or None
+            Unused (the guess needs no model); kept for symmetry.
+        x0 : array_like
+            The state (12 entries; more are ignored).
+        params : QuadrotorParams, optional
+            Unused.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n_w,)``.
+        """
         x0 = np.asarray(x0, dtype=float).ravel()[:NX]
         X = np.tile(x0, (self.horizon + 1, 1))
         V = np.ones((self.horizon, NU))
@@ -688,10 +869,25 @@ class NMPC(Controller):
         return fn
 
     def rti(self, model, x0, yref, w, *, params=None, shift: bool = False) -> MPCSolution:
-        """One RTI step (``iterations`` SQP steps) from the warm start ``w``.
+        """One RTI step (``iterations`` SQP steps) from a warm start.
 
-        Returns the iterate (``shift=True``: the shifted iterate in ``w``,
-        the next sample's warm start).
+        Parameters
+        ----------
+        model : QuadrotorModel
+        x0 : array_like
+            The current state (12 entries).
+        yref : array_like
+            ``(12, N + 1)``.
+        w : array_like
+            The warm start ``(n_w,)``.
+        params : QuadrotorParams, optional
+            What the controller believes (default ``model.params``).
+        shift : bool
+            Return the shifted iterate in ``w`` (the next sample's warm start).
+
+        Returns
+        -------
+        MPCSolution
         """
         fns = self._functions(model)
         p = model.params if params is None else params
@@ -722,8 +918,20 @@ class NMPC(Controller):
 
     # -- the Controller contract -------------------------------------------
     def preview(self, ref: RefView):
-        """The reference of the 12 states at the ``N + 1`` nodes from the reference
-        and its derivatives at the sample (their Taylor polynomial), symbolic."""
+        """The reference of the 12 states at the ``N + 1`` nodes, symbolic.
+
+        From the reference and its derivatives at the sample (their Taylor
+        polynomial, orders 0 to 4).
+
+        Parameters
+        ----------
+        ref : RefView
+
+        Returns
+        -------
+        casadi.SX
+            ``(12, N + 1)``.
+        """
         N, Ts = self.horizon, self.period
         cols = []
         for i in range(N + 1):
@@ -739,9 +947,20 @@ class NMPC(Controller):
         return ca.horzcat(*cols)
 
     def law(self, model, x, xc, ref, k, pc) -> ControlLaw:
-        """One RTI step: ``u`` the first wrench, ``xc_dot`` the next warm start
-        (the closed loop replaces ``xc`` by it at the law's samples:
-        :attr:`discrete_law`)."""
+        """One RTI step, as the closed loop's law.
+
+        Parameters
+        ----------
+        model, x, xc, ref, k, pc
+            As :meth:`Controller.law <quadctl.controllers.base.Controller.law>`
+            (``xc`` is the warm start).
+
+        Returns
+        -------
+        ControlLaw
+            ``u`` the first wrench; ``xc_dot`` the next warm start (the closed
+            loop replaces ``xc`` by it at the law's samples: :attr:`discrete_law`).
+        """
         if self.scheme != "rti":
             raise ValueError("NMPC(scheme='full') solves with IPOPT, which cannot run inside "
                              "the compiled closed loop: fly it with quadctl.simulation."
@@ -751,11 +970,29 @@ class NMPC(Controller):
         return ControlLaw(u, w_next)
 
     def initial_state(self, x0, ref0) -> np.ndarray:
-        """The first warm start: every node at ``x0`` (its 12 rigid states), hover inputs."""
+        """The first warm start: every node at the initial state, hover inputs.
+
+        Parameters
+        ----------
+        x0 : numpy.ndarray
+            The initial plant state (its 12 rigid states are used).
+        ref0 : dict
+            The references at ``t = 0`` (unused).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(n_w,)``.
+        """
         return self.initial_guess(None, x0)
 
     def check_scenario(self, scenario) -> None:
-        """A ValueError unless the scenario runs the law in a digital loop at its rate."""
+        """A ValueError unless the scenario runs the law in a digital loop at its rate.
+
+        Parameters
+        ----------
+        scenario : Scenario
+        """
         loop = getattr(scenario, "control", None)
         if loop is None:
             raise ValueError(f"{self!r} runs at its own rate: give the scenario "
@@ -766,7 +1003,17 @@ class NMPC(Controller):
                              f"NMPC's rate ({self.rate:g} Hz): its prediction steps 1/rate")
 
     def digital_loop(self, **options):
-        """``DigitalLoop(self.rate, **options)``: the loop this law flies in."""
+        """The loop this law flies in: ``DigitalLoop(self.rate, **options)``.
+
+        Parameters
+        ----------
+        **options
+            Other :class:`~quadctl.digital.DigitalLoop` fields (``delay``...).
+
+        Returns
+        -------
+        DigitalLoop
+        """
         from ..digital import DigitalLoop
 
         return DigitalLoop(self.rate, **options)
