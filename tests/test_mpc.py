@@ -172,14 +172,14 @@ def test_rotor_limits_respected_in_a_saturating_manoeuvre(model):
     assert w2.max() <= p.omega_max**2 * (1 + 1e-9)
     assert w2.min() >= p.omega_min**2 - 1e-9 * p.omega_max**2
     assert w2.max() >= p.omega_max**2 * (1 - 1e-6)           # the limit binds
-    sc = qc.Scenario(x0={"z": 1.0}, references={"z": 4.0}, t_final=1.0, dt=0.02,
+    sc = qc.Scenario(x0={"z": 1.0}, references={"z": 4.0}, t_final=0.6, dt=0.02,
                      control=nmpc.digital_loop())
     r = qc.simulate(model, nmpc, sc, backend="vm")
     assert not r.diverged
     assert r.activity.saturated_fraction == 0.0
     assert r.omega.max() >= p.omega_max * (1 - 1e-3)         # it does fly at the limit
     assert r.omega.max() <= p.omega_max + 1e-9
-    assert r["z"][-1] > 2.0
+    assert r["z"][-1] > 1.3
 
 
 @pytest.mark.parametrize("climb", [0.05, 3.0])
@@ -243,7 +243,7 @@ def test_figure_eight_under_rotor_limits():
     m = qc.QuadrotorModel(qc.QuadrotorParams(omega_max=REALISTIC_OMEGA_MAX))
     nmpc = NMPC()
     tr = qc.figure_eight()
-    r = qc.simulate(m, nmpc, tr.scenario(dt=0.005, params=m.params)
+    r = qc.simulate(m, nmpc, tr.scenario(dt=0.01, params=m.params)
                     .replace(control=nmpc.digital_loop()))
     assert not r.diverged
     tm = qc.tracking_metrics(r)

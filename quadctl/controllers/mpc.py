@@ -505,9 +505,14 @@ class NMPC(Controller):
             gap = Xn - nxt
             Hq, gq = cost_qp(wi, Ym, Km, Pm)
             lbx, ubx = _ordered(lbm - wi, ubm - wi)
+            # qrqp's answer depends on the objective's scale (unscaled, with the cost's
+            # Hessian at 8000 it has returned an infeasible step as a success): the QP
+            # is solved with its objective divided by the Hessian's largest entry
+            scale = 1 / ca.fmax(1, ca.mmax(ca.fabs(Hq)))
             if not self.riccati:
                 lba, uba = _ordered(-ca.vec(gap), -ca.vec(gap))
-                sol = qp(h=Hq, g=gq, a=assemble(A, B), lba=lba, uba=uba, lbx=lbx, ubx=ubx)
+                sol = qp(h=scale * Hq, g=scale * gq, a=assemble(A, B), lba=lba, uba=uba,
+                         lbx=lbx, ubx=ubx)
                 return wi + sol["x"]
             dw = riccati(X0m - wi[:NX], A, B, gap, gq, Km, Pm)
             ok = ca.logic_and(ca.logic_and(ca.mmin(dw - lbx) >= -1e-9,
@@ -515,7 +520,8 @@ class NMPC(Controller):
                               ca.fabs(ca.sum1(dw)) < ca.inf)      # (mmin skips NaN)
 
             lba, uba = _ordered(-ca.vec(gap), -ca.vec(gap))
-            dw_qp = qp(h=Hq, g=gq, a=assemble(A, B), lba=lba, uba=uba, lbx=lbx, ubx=ubx)["x"]
+            dw_qp = qp(h=scale * Hq, g=scale * gq, a=assemble(A, B), lba=lba, uba=uba,
+                       lbx=lbx, ubx=ubx)["x"]
             # short-circuit: the QP runs only when the Riccati step leaves the limits
             step = ca.if_else(ok, dw, dw_qp, True)
             return wi + step
