@@ -62,7 +62,7 @@ int main(int argc, char **argv) {
   casadi_int *iw = malloc(sizeof(casadi_int) * (n_iw + 1));
   casadi_real *w = malloc(sizeof(casadi_real) * (n_w + 1));
   FILE *f = fopen(argv[1], "r");
-  for (int i = 0; i < 5; i++) {
+  for (int i = 0; i < nmpc_rti_n_in(); i++) {
     const casadi_int *sp = nmpc_rti_sparsity_in(i);
     casadi_int n = sp[0] * sp[1];
     casadi_real *v = malloc(sizeof(casadi_real) * n);
@@ -70,7 +70,7 @@ int main(int argc, char **argv) {
     arg[i] = v;
   }
   fclose(f);
-  for (int i = 0; i < 3; i++) {
+  for (int i = 0; i < nmpc_rti_n_out(); i++) {
     const casadi_int *sp = nmpc_rti_sparsity_out(i);
     res[i] = malloc(sizeof(casadi_real) * sp[0] * sp[1]);
   }
@@ -150,9 +150,10 @@ def main(argv=None):
                  _time(lambda: nmpc.solve(model, x0, Y, w0=w0, solver="sqpmethod"),
                        args.rounds), sqp.u)
     f = nmpc.rti_function(model)
-    u_vm = np.asarray(f(x0, Y, w0, k, p)[0]).ravel()
+    lam0 = np.zeros(nmpc.n_lam)         # no bound active at the previous sample
+    u_vm = np.asarray(f(x0, Y, w0, lam0, k, p)[0]).ravel()
     rows["v"] = ("(v) RTI step, CasADi VM (called from Python)",
-                 _time(lambda: f(x0, Y, w0, k, p), args.rounds * 10), u_vm)
+                 _time(lambda: f(x0, Y, w0, lam0, k, p), args.rounds * 10), u_vm)
     gcc = shutil.which("gcc")
     if gcc:
         # the saturating case: a 3 m climb and 2 m sideways from hover with heavy position
@@ -164,12 +165,18 @@ def main(argv=None):
         Ys = nmpc.hold_reference(xs)
         Ys[6] += 3.0
         Ys[8] += 2.0
-        ws = nmpc.initial_guess(model, xs)
-        sat = nmpc.with_gains(heavy).rti(model, xs, Ys, ws)
+        # the second sample of the climb: warm-started by the first's shifted solution
+        # and multipliers (cold: "S0", from hover and no multipliers)
+        ws0 = nmpc.initial_guess(model, xs)
+        first = nmpc.with_gains(heavy).rti(model, xs, Ys, ws0, shift=True)
+        xs1 = first.w[:NX]                  # the predicted state one sample on
+        sat = nmpc.with_gains(heavy).rti(model, xs1, Ys, first.w, first.lam)
         hi = model.params.omega_max ** 2 / (model.params.mass * model.params.g
                                            / (4 * model.params.Kf))
         assert sat.V.max() > hi - 1e-9, "the saturating case must reach the limits"
-        cases = {"C": (x0, Y, w0, k), "S": (xs, Ys, ws, heavy.to_vector())}
+        kh = heavy.to_vector()
+        cases = {"C": (x0, Y, w0, lam0, k), "S": (xs1, Ys, first.w, first.lam, kh),
+                 "S0": (xs, Ys, ws0, np.zeros(nmpc.n_lam), kh)}
         for key, law, what in (("C", nmpc, "Riccati, qrqp when a limit binds"),
                                ("Q", qc.NMPC(riccati=False), "qrqp always")):
             with tempfile.TemporaryDirectory() as tmp:
@@ -180,20 +187,19 @@ def main(argv=None):
                 subprocess.run([gcc, *args.cflags.split(), "-o", str(d / "drv"),
                                 str(d / "driver.c"), str(out["c"]), f"-I{d}", "-lm"], check=True)
                 build = time.perf_counter() - t0
-                for case, (xc_, Yc, wc, kc) in cases.items():
-                    np.savetxt(d / "in.txt", np.concatenate([xc_, Yc.ravel(order="F"), wc, kc, p]),
-                               fmt="%.17g")
+                for case, (xc_, Yc, wc, lc, kc) in cases.items():
+                    np.savetxt(d / "in.txt", np.concatenate([xc_, Yc.ravel(order="F"), wc, lc,
+                                                             kc, p]), fmt="%.17g")
                     lines = subprocess.run([str(d / "drv"), str(d / "in.txt"), str(args.calls)],
                                            check=True, capture_output=True,
                                            text=True).stdout.split()
                     u_c = np.array([float(v) for v in lines[2:6]])
-                    label = (f"({key}{'' if case == 'C' else 's'}) RTI step, generated C "
-                             f"({what}), gcc {args.cflags} ({build:.0f} s to build), C driver, "
-                             f"{args.calls} calls" + (", rotor limits active" if case == "S"
-                                                     else ""))
-                    rows[key + ("" if case == "C" else "s")] = (
-                        label, (float(lines[0]), float(lines[1])),
-                        u_c if case == "C" or key == "Q" else u_c)
+                    tag = {"C": "", "S": "s", "S0": "s0"}[case]
+                    note = {"C": "", "S": ", rotor limits active, warm multipliers",
+                            "S0": ", rotor limits active, cold (no multipliers)"}[case]
+                    label = (f"({key}{tag}) RTI step, generated C ({what}), gcc {args.cflags} "
+                             f"({build:.0f} s to build), C driver, {args.calls} calls{note}")
+                    rows[key + tag] = (label, (float(lines[0]), float(lines[1])), u_c)
         if not np.allclose(rows["Cs"][2], rows["Qs"][2], atol=1e-9):
             print("WARNING: the two C steps differ in the saturating case", file=sys.stderr)
     base = rows["a"][1][0]

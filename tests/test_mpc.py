@@ -146,6 +146,7 @@ def test_warm_start_is_the_shifted_solution(model, small):
     x0, Y = _step_case(small, model)
     sol = small.rti(model, x0, Y, small.initial_guess(model, x0))
     shifted = small.rti(model, x0, Y, small.initial_guess(model, x0), shift=True).w
+    assert sol.lam.shape == (small.n_lam,)
     X, V = small.split(sol.w)
     Xs, Vs = small.split(shifted)
     np.testing.assert_allclose(Xs[:-1], X[1:])
@@ -265,7 +266,8 @@ def test_exported_c_computes_the_rti_step(tmp_path, model):
                    check=True)
     x0, Y = _step_case(nmpc, model)
     w = nmpc.initial_guess(model, x0)
-    args = [x0, Y.ravel(order="F"), w, nmpc.gains.to_vector(), model.params.to_vector()]
+    lam = np.zeros(nmpc.n_lam)
+    args = [x0, Y.ravel(order="F"), w, lam, nmpc.gains.to_vector(), model.params.to_vector()]
     lib = ctypes.CDLL(str(so))
     fn = out["function"]
     D = ctypes.POINTER(ctypes.c_double)
@@ -276,6 +278,6 @@ def test_exported_c_computes_the_rti_step(tmp_path, model):
     iw = (ctypes.c_longlong * (fn.sz_iw() + 1))()
     wk = (ctypes.c_double * (fn.sz_w() + 1))()
     assert lib.nmpc_rti(arg, res, iw, wk, 0) == 0
-    ref = fn(x0, Y, w, nmpc.gains.to_vector(), model.params.to_vector())
+    ref = fn(x0, Y, w, lam, nmpc.gains.to_vector(), model.params.to_vector())
     for o, e in zip(outs, ref):
         np.testing.assert_allclose(o, np.asarray(e).ravel(), atol=1e-10)

@@ -227,6 +227,8 @@ class MPCSolution:
         Multipliers of the equality constraints (IPOPT).
     lam_x : numpy.ndarray or None
         Multipliers of the bounds (IPOPT).
+    lam : numpy.ndarray or None
+        The RTI's QP multipliers (:attr:`NMPC.n_lam`): the next warm start's.
     """
 
     u: np.ndarray
@@ -239,6 +241,7 @@ class MPCSolution:
     iterations: int
     lam_g: object = None
     lam_x: object = None
+    lam: object = None
 
 
 class NMPC(Controller):
@@ -311,7 +314,8 @@ class NMPC(Controller):
         if not isinstance(riccati, bool):
             raise TypeError(f"NMPC.riccati must be a bool, got {riccati!r}")
         self.riccati = riccati
-        self.state_names = tuple(f"w{i}" for i in range(self.n_w))
+        self.state_names = (tuple(f"w{i}" for i in range(self.n_w))
+                            + tuple(f"lam{i}" for i in range(self.n_lam)))
         self._fn_cache = {}
 
     # -- sizes and layout ---------------------------------------------------
@@ -324,6 +328,12 @@ class NMPC(Controller):
     def n_w(self) -> int:
         """Length of the decision vector, ``N (12 + 4) + 12``."""
         return self.horizon * (NX + NU) + NX
+
+    @property
+    def n_lam(self) -> int:
+        """Length of the QP's multipliers kept for the next sample's warm start:
+        one per decision variable (bounds) and one per shooting gap, ``n_w + 12 N``."""
+        return self.n_w + NX * self.horizon
 
     def split(self, w):
         """The states and inputs of a decision vector.
@@ -498,7 +508,10 @@ class NMPC(Controller):
         # when its step keeps every v_i within the rotor limits (checked), else qrqp
         riccati = self._riccati(wrench, q, r, kk, p)
 
-        def sqp_step(wi):
+        nl = self.n_lam
+        zeros_lam = ca.MX.zeros(nl)
+
+        def sqp_step(wi, li):
             body = ca.reshape(wi[:N * S], S, N)
             Xn, A, B = smap(body[:NX, :], body[NX:, :], Pm)
             nxt = ca.horzcat(body[:NX, 1:], wi[N * S:])
@@ -507,24 +520,23 @@ class NMPC(Controller):
             lbx, ubx = _ordered(lbm - wi, ubm - wi)
             # qrqp's answer depends on the objective's scale (unscaled, with the cost's
             # Hessian at 8000 it has returned an infeasible step as a success): the QP
-            # is solved with its objective divided by the Hessian's largest entry
+            # is solved with its objective divided by the Hessian's largest entry.  Its
+            # active set starts from the previous sample's multipliers (shifted).
             scale = 1 / ca.fmax(1, ca.mmax(ca.fabs(Hq)))
+            lba, uba = _ordered(-ca.vec(gap), -ca.vec(gap))
+            sol = qp(h=scale * Hq, g=scale * gq, a=assemble(A, B), lba=lba, uba=uba,
+                     lbx=lbx, ubx=ubx, lam_x0=li[:self.n_w], lam_a0=li[self.n_w:])
+            with_qp = ca.vertcat(sol["x"], sol["lam_x"], sol["lam_a"])
             if not self.riccati:
-                lba, uba = _ordered(-ca.vec(gap), -ca.vec(gap))
-                sol = qp(h=scale * Hq, g=scale * gq, a=assemble(A, B), lba=lba, uba=uba,
-                         lbx=lbx, ubx=ubx)
-                return wi + sol["x"]
+                return wi + with_qp[:self.n_w], with_qp[self.n_w:]
             dw = riccati(X0m - wi[:NX], A, B, gap, gq, Km, Pm)
             ok = ca.logic_and(ca.logic_and(ca.mmin(dw - lbx) >= -1e-9,
                                            ca.mmax(dw - ubx) <= 1e-9),
                               ca.fabs(ca.sum1(dw)) < ca.inf)      # (mmin skips NaN)
-
-            lba, uba = _ordered(-ca.vec(gap), -ca.vec(gap))
-            dw_qp = qp(h=scale * Hq, g=scale * gq, a=assemble(A, B), lba=lba, uba=uba,
-                       lbx=lbx, ubx=ubx)["x"]
             # short-circuit: the QP runs only when the Riccati step leaves the limits
-            step = ca.if_else(ok, dw, dw_qp, True)
-            return wi + step
+            # (then no bound is active: zero multipliers)
+            out = ca.if_else(ok, ca.vertcat(dw, zeros_lam), with_qp, True)
+            return wi + out[:self.n_w], out[self.n_w:]
 
         def qp_data(wi):
             body = ca.reshape(wi[:N * S], S, N)
@@ -538,9 +550,13 @@ class NMPC(Controller):
         qp_fn = ca.Function("nmpc_qp_data", [X0m, Ym, Wm, Km, Pm], qp_data(Wm),
                             ["x0", "yref", "w", "k", "pc"],
                             ["h", "g", "a", "lba", "uba", "lbx", "ubx"])
-        wi = Wm
+        Lm = ca.MX.sym("lam", nl)
+        wi, li = Wm, Lm
         for _ in range(self.iterations):
-            wi = sqp_step(wi)
+            wi, li = sqp_step(wi, li)
+        # the multipliers shifted like w (the new last node's are zero)
+        lam_next = ca.vertcat(li[S:N * S], li[N * S:self.n_w], li[(N - 1) * S + NX:N * S],
+                              ca.MX.zeros(NX), li[self.n_w + NX:], li[nl - NX:])
         # the shift: drop (x_0, v_0), repeat the last input, append F(x_N, v_{N-1})
         vN = wi[(N - 1) * S + NX:N * S]
         xN = wi[N * S:]
@@ -549,8 +565,9 @@ class NMPC(Controller):
         shift = ca.Function("nmpc_shift", [Wm, Pm], [ca.vertcat(
             Wm[S:N * S], Wm[N * S:], Wm[(N - 1) * S + NX:N * S],
             F(Wm[N * S:], Wm[(N - 1) * S + NX:N * S], Pm))], ["w", "pc"], ["w_shifted"])
-        rti = ca.Function("nmpc_rti", [X0m, Ym, Wm, Km, Pm], [u0, w_next, wi],
-                          ["x0", "yref", "w", "k", "pc"], ["u", "w_next", "w_opt"])
+        rti = ca.Function("nmpc_rti", [X0m, Ym, Wm, Lm, Km, Pm], [u0, w_next, lam_next, wi, li],
+                          ["x0", "yref", "w", "lam", "k", "pc"],
+                          ["u", "w_next", "lam_next", "w_opt", "lam_opt"])
         return {"F": F, "wrench": wrench, "cost": cost, "bounds": bounds, "rti": rti,
                 "shift": shift, "qp_data": qp_fn, "qp": qp,
                 "g": ca.Function("nmpc_g", [w, p], [g], ["w", "pc"], ["g"]),
@@ -650,12 +667,14 @@ class NMPC(Controller):
     def rti_function(self, model) -> ca.Function:
         """The RTI step as a CasADi Function (what :meth:`export_c` writes).
 
-        ``nmpc_rti(x0, yref, w, k, pc) -> (u, w_next, w_opt)``: the current
-        state ``x0`` (12), the reference of the 12 states at the ``N + 1``
-        nodes ``yref`` (12 x (N + 1)), the warm start ``w`` (the shifted
-        previous solution), the weights ``k`` and the parameters ``pc``;
-        ``u`` the first wrench, ``w_next`` the shifted iterate (the next
-        sample's warm start), ``w_opt`` the iterate itself.
+        ``nmpc_rti(x0, yref, w, lam, k, pc) -> (u, w_next, lam_next, w_opt,
+        lam_opt)``: the current state ``x0`` (12), the reference of the 12
+        states at the ``N + 1`` nodes ``yref`` (12 x (N + 1)), the warm start
+        ``w`` (the shifted previous solution) and ``lam`` (the shifted QP
+        multipliers, :attr:`n_lam`), the weights ``k`` and the parameters
+        ``pc``; ``u`` the first wrench, ``w_next`` and ``lam_next`` the
+        shifted iterate and multipliers (the next sample's warm start),
+        ``w_opt`` and ``lam_opt`` themselves.
 
         Parameters
         ----------
@@ -874,7 +893,8 @@ class NMPC(Controller):
                                                  self._functions(model)["nlp"], opts)
         return fn
 
-    def rti(self, model, x0, yref, w, *, params=None, shift: bool = False) -> MPCSolution:
+    def rti(self, model, x0, yref, w, lam=None, *, params=None,
+            shift: bool = False) -> MPCSolution:
         """One RTI step (``iterations`` SQP steps) from a warm start.
 
         Parameters
@@ -886,10 +906,14 @@ class NMPC(Controller):
             ``(12, N + 1)``.
         w : array_like
             The warm start ``(n_w,)``.
+        lam : array_like, optional
+            The QP multipliers of the previous sample (:attr:`n_lam`, shifted),
+            which start qrqp's active set; default zeros (none active).
         params : QuadrotorParams, optional
             What the controller believes (default ``model.params``).
         shift : bool
-            Return the shifted iterate in ``w`` (the next sample's warm start).
+            Return the shifted iterate in ``w`` and ``lam`` (the next sample's
+            warm start).
 
         Returns
         -------
@@ -899,14 +923,16 @@ class NMPC(Controller):
         p = model.params if params is None else params
         x0 = np.asarray(x0, dtype=float).ravel()[:NX]
         yref = self._check_yref(yref)
-        u, wn, wo = fns["rti"](x0, yref, np.asarray(w, float).ravel(), self.gains.to_vector(),
-                               p.to_vector())
+        lam = np.zeros(self.n_lam) if lam is None else np.asarray(lam, float).ravel()
+        u, wn, ln, wo, lo = fns["rti"](x0, yref, np.asarray(w, float).ravel(), lam,
+                                       self.gains.to_vector(), p.to_vector())
         wo = np.asarray(wo).ravel()
         J = float(fns["cost"](wo, yref, self.gains.to_vector(), p.to_vector()))
         out = self._solution(fns, wo, p, J, True, self.iterations)
+        new = {"lam": np.asarray(lo).ravel()}
         if shift:
-            out = MPCSolution(**{**out.__dict__, "w": np.asarray(wn).ravel()})
-        return out
+            new = {"w": np.asarray(wn).ravel(), "lam": np.asarray(ln).ravel()}
+        return MPCSolution(**{**out.__dict__, **new})
 
     def _solution(self, fns, w, p, J, ok, it, lam_g=None, lam_x=None):
         X, V = self.split(w)
@@ -972,8 +998,9 @@ class NMPC(Controller):
                              "the compiled closed loop: fly it with quadctl.simulation."
                              "simulate_mpc, or use scheme='rti' (optionally iterations > 1)")
         rti = self._functions(model)["rti"]
-        u, w_next, _ = rti(x[:NX], self.preview(ref), xc, k, pc)
-        return ControlLaw(u, w_next)
+        u, w_next, lam_next, _, _ = rti(x[:NX], self.preview(ref), xc[:self.n_w],
+                                        xc[self.n_w:], k, pc)
+        return ControlLaw(u, ca.vertcat(w_next, lam_next))
 
     def initial_state(self, x0, ref0) -> np.ndarray:
         """The first warm start: every node at the initial state, hover inputs.
@@ -990,7 +1017,7 @@ class NMPC(Controller):
         numpy.ndarray
             ``(n_w,)``.
         """
-        return self.initial_guess(None, x0)
+        return np.concatenate([self.initial_guess(None, x0), np.zeros(self.n_lam)])
 
     def check_scenario(self, scenario) -> None:
         """A ValueError unless the scenario runs the law in a digital loop at its rate.
@@ -1047,7 +1074,7 @@ class NMPC(Controller):
             entry point is CasADi's ``int <name>(const casadi_real** arg,
             casadi_real** res, casadi_int* iw, casadi_real* w, int mem)``
             with ``<name>_work`` giving the work sizes; inputs ``x0, yref,
-            w, k, pc``, outputs ``u, w_next, w_opt``.
+            w, lam, k, pc``, outputs ``u, w_next, lam_next, w_opt, lam_opt``.
         """
         from pathlib import Path
 

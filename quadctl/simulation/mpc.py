@@ -95,7 +95,7 @@ def simulate_mpc(model: QuadrotorModel, nmpc: NMPC, scenario, *, trajectory=None
     d = np.zeros(model.nd)
     x = model.to_integrated(scenario.initial_state()[None, :model.nx])[0]
     xs = [model.to_published(x[None, :])[0][:12]]
-    w = None
+    w = lam = None
     us, om, times, its = [], [], [], []
     for j in range(n):
         x12 = xs[-1]
@@ -107,8 +107,8 @@ def simulate_mpc(model: QuadrotorModel, nmpc: NMPC, scenario, *, trajectory=None
             sol = nmpc.solve(model, x12, yref, w0=w)
             w = nmpc.shift(model, sol.w)
         else:
-            sol = nmpc.rti(model, x12, yref, w, shift=True)
-            w = sol.w
+            sol = nmpc.rti(model, x12, yref, w, lam, shift=True)
+            w, lam = sol.w, sol.lam
         times.append(time.perf_counter() - t0)
         its.append(sol.iterations)
         u = sol.u
