@@ -53,14 +53,19 @@ Two schemes (``scheme=``):
 * ``"rti"`` (the default): the **real-time iteration** of Diehl, Bock and
   Schlöder [DBS05]_ (Diehl et al. 2002): one sequential-quadratic-programming
   step per sample, linearised at the **shifted previous solution** (the
-  warm start, kept as the law's discrete state ``xc``), the Gauss-Newton
+  warm start, kept as the law's discrete state ``xc`` with the QP's
+  multipliers, which start the next QP's active set), the Gauss-Newton
   Hessian (the cost is a sum of squares of affine residuals, so that is the
   cost's exact Hessian; the constraints' curvature is left out), and one
-  sparse QP solved by CasADi's ``qrqp`` (an active-set solver that ships
+  QP: solved by the Riccati recursion of its equality-constrained form
+  ([RMD17]_ ch. 8), which is its solution when no rotor limit binds
+  (checked), else by CasADi's ``qrqp`` (an active-set solver that ships
   with the casadi wheel and generates C).  ``iterations`` > 1 takes more
-  SQP steps per sample.  It is what runs inside the compiled closed loop
-  (:func:`~quadctl.simulate` with ``Scenario(control=DigitalLoop(rate))``)
-  and what :meth:`NMPC.export_c` writes as standalone C;
+  SQP steps per sample.  It is what runs inside the closed loop
+  (:func:`~quadctl.simulate` with ``Scenario(control=DigitalLoop(rate))``;
+  the loop calls the step as a CasADi Function, so it runs in CasADi's VM,
+  whose C emitter has no Function call) and what :meth:`NMPC.export_c`
+  writes as standalone C;
 * ``"full"``: the same NLP solved to convergence by IPOPT (exact Hessian)
   with the shifted previous solution as the initial guess (:meth:`NMPC.solve`).
   IPOPT cannot run inside the generated C of the compiled loop, so
