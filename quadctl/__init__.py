@@ -17,12 +17,12 @@ from .controllers import (Controller, ControlLaw, Gains, DerivedLaw, gain, chann
                           BacksteppingGains, LyapunovTrace, StateFeedback, LinearController,
                           PositionController, PositionGains, Geometric, GeometricGains,
                           AdaptiveBackstepping, AdaptiveBacksteppingGains, IntegralSlidingMode,
-                          IntegralSMCGains)
+                          IntegralSMCGains, NMPC, NMPCWeights)
 from .scenarios import Scenario, Reference, Constant, Step, SmoothStep, Sine, Disturbance
 from .costs import Cost
 from .channels import Channel
 from .simulation import (simulate, simulate_batch, evaluate_cost, input_response,
-                         SimulationResult, CostResult, closed_loop, ClosedLoop)
+                         SimulationResult, CostResult, closed_loop, ClosedLoop, simulate_mpc)
 from .airframes import Airframe, RotorLayout
 
 _LAZY = {
@@ -73,12 +73,13 @@ __all__ = [
     "StateFeedback", "LinearController", "PositionController", "PositionGains",
     "Geometric", "GeometricGains",
     "AdaptiveBackstepping", "AdaptiveBacksteppingGains", "IntegralSlidingMode", "IntegralSMCGains",
+    "NMPC", "NMPCWeights",
     "Scenario", "Reference", "Constant", "Step", "SmoothStep", "Sine", "Disturbance",
     "Trajectory", "InfeasibleTrajectory", "hover", "steps", "waypoints", "circle", "figure_eight",
     "helix",
     "Cost", "stepinfo", "StepInfo", "compare", "Table",
     "simulate", "simulate_batch", "evaluate_cost", "input_response", "SimulationResult",
-    "CostResult", "Airframe", "RotorLayout",
+    "CostResult", "simulate_mpc", "Airframe", "RotorLayout",
     "closed_loop", "ClosedLoop",
     "pso", "apso", "differential_evolution", "OptimizeResult", "plot_convergence",
     "tune", "TuningResult", "GainSpace", "plot_response",

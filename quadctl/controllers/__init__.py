@@ -5,9 +5,10 @@ One law per module: :mod:`~quadctl.controllers.base` (the contract),
 model), :mod:`~quadctl.controllers.pid`, :mod:`~quadctl.controllers.smc`,
 :mod:`~quadctl.controllers.backstepping`, :mod:`~quadctl.controllers.adaptive`
 (adaptive backstepping, integral sliding mode), :mod:`~quadctl.controllers.linear`
-(state feedback and python-control LTI laws) and
-:mod:`~quadctl.controllers.position` (an outer position loop around any law) and
-:mod:`~quadctl.controllers.geometric` (geometric tracking control on SE(3)).
+(state feedback and python-control LTI laws),
+:mod:`~quadctl.controllers.position` (an outer position loop around any law),
+:mod:`~quadctl.controllers.geometric` (geometric tracking control on SE(3)) and
+:mod:`~quadctl.controllers.mpc` (nonlinear model predictive control, real-time iteration).
 """
 
 from .base import Controller, ControlLaw, Gains, REF_CHANNELS, RefView, gain, channel_gains
@@ -20,6 +21,7 @@ from .adaptive import (AdaptiveBackstepping, AdaptiveBacksteppingGains, Integral
                        IntegralSMCGains)
 from .position import PositionController, PositionGains
 from .geometric import Geometric, GeometricGains
+from .mpc import NMPC, NMPCWeights, MPCSolution
 
 __all__ = ["Controller", "ControlLaw", "Gains", "REF_CHANNELS", "RefView", "gain",
            "channel_gains", "DerivedLaw", "LyapunovTrace", "LinearController", "StateFeedback",
@@ -28,4 +30,4 @@ __all__ = ["Controller", "ControlLaw", "Gains", "REF_CHANNELS", "RefView", "gain
            "Backstepping", "BacksteppingGains", "BACKSTEPPING_PRESETS",
            "AdaptiveBackstepping", "AdaptiveBacksteppingGains", "IntegralSlidingMode",
            "IntegralSMCGains", "PositionController", "PositionGains", "Geometric",
-           "GeometricGains"]
+           "GeometricGains", "NMPC", "NMPCWeights", "MPCSolution"]
