@@ -335,8 +335,10 @@ def render_summary(claims, config=None) -> str:
     """
     lines = [f"## {SUMMARY_TITLE}",
              "Each claim of the thesis's chapter 5, checked on this run: **confirmed** (it "
-             "holds in every case run), **not confirmed** (in none), or **depends on** what "
-             "decides it, with the number that decides it. Details in the sections below."]
+             "holds in every case run), **not confirmed** (in none, or, for a claim about "
+             "every one of its cases, not in all: where it holds / fails), or **depends on** "
+             "what decides it (where it holds / fails), with the number that decides it, "
+             "which names its run. Details in the sections below."]
     if claims:
         t = summary_table(claims)
         rows = [[r[0], f"**{r[1]}**", r[2]] for r in t.cells]

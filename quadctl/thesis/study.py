@@ -1411,7 +1411,8 @@ def section_distance(sections) -> Section:
     bound_text = ("" if not bound else
                   "; the bound: with no damping at all (Kd = Ki = 0, Table 5.5's pitch Kp, the "
                   "reading used) the pitch rises in at best " + ", ".join(
-                      f"{v:.3g} s ({k.lower()}, published {pitch_rise[k]['RiseTime']:g} s)"
+                      f"{v:.3f} s ({k[0].lower() + k[1:]}, published "
+                      f"{pitch_rise[k]['RiseTime']:g} s)"
                       for k, v in bound.items())
                   + ": any damping only slows it, so no reading of these gains reaches the "
                     "published rise times")
