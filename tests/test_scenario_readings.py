@@ -30,6 +30,7 @@ import math
 import numpy as np
 import pytest
 
+
 from quadctl.simulation import simulate
 from quadctl.stepresponse import stepinfo
 from quadctl.thesis import readings as rd
@@ -37,6 +38,7 @@ from quadctl.thesis.published import CHANNEL_TABLES, GAIN_TABLES
 from quadctl.thesis.scenarios import ROLL_TORQUE, THESIS_PARAMS
 
 DEG = math.pi / 180
+_trapezoid = getattr(np, "trapezoid", None) or np.trapz   # numpy >= 2.0, else its older name
 ANGLES = {"phi": ("roll", "Ixx"), "theta": ("pitch", "Iyy"), "psi": ("yaw", "Izz")}
 
 
@@ -251,7 +253,7 @@ def _applied_voltages(result, n=20):
     drag = r0 + r1 * W + r2 * W**2
 
     def integral(y, a, b):
-        return np.trapezoid(y[a:b + 1], t[a:b + 1], axis=0)
+        return _trapezoid(y[a:b + 1], t[a:b + 1], axis=0)
 
     edges = range(0, len(t) - n, n)
     got = np.array([(W[a + n] - W[a] + integral(drag, a, a + n)) / (r3 * (t[a + n] - t[a]))
