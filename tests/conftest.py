@@ -169,8 +169,8 @@ def tiny_study(tmp_path_factory):
     studies cut to the three readings the study always scores (the law as printed, the
     reproduction's, quadctl's variant), swarms of 4 x 2 (PID) and 4 x 1 (SMC,
     backstepping), the beyond section's samples and grid cut to 4 plants, tilts
-    0 and 60 deg and one 2 x 1 robust tuning, its laws to the thesis's three and the
-    geometric one, and the digital loop's to 250 Hz,
+    0 and 60 deg and one 2 x 1 robust tuning, its laws to the thesis's three, and the
+    digital loop's to 250 Hz,
     ideal sensing and 2 s (tests/test_sensors.py flies the estimators).  What is checked on it holds at any
     budget (the tables are views of the records, the claims read the tables'
     numbers); the quick study (:func:`quick_study`) checks the same at the quick one.
@@ -196,9 +196,10 @@ def tiny_study(tmp_path_factory):
     mp.setattr(study, "rank_readings", rank)
     mp.setattr(report, "StudyConfig", Tiny)
     mp.setitem(beyond.BUDGETS, "quick", beyond.BeyondBudget(4, (0.0, 60.0), 1, (2, 1)))
-    # the thesis's three laws and one of the others (each law adds its compiled loops;
-    # tests/test_adaptive.py and tests/test_geometric.py fly the rest)
-    mp.setattr(beyond, "LAWS", ("PID", "Sliding mode", "Backstepping", "Geometric (SE(3))"))
+    # the thesis's three laws (each law adds its compiled loops; the quick study of the
+    # study tier flies the section's others, tests/test_adaptive.py and
+    # tests/test_geometric.py their campaigns)
+    mp.setattr(beyond, "LAWS", ("PID", "Sliding mode", "Backstepping"))
     mp.setitem(digital.BUDGETS, "quick", digital.DigitalBudget((250,), 2.0, ("ideal",)))
     try:
         with warnings.catch_warnings():

@@ -261,6 +261,7 @@ def _campaign(ctrl, n, seed=2019):
                       rng=seed, metrics=(), rotor=False, workers=1)
 
 
+@pytest.mark.slow       # 3 s: two campaigns of compiled loops of their own
 def test_montecarlo_adaptive_against_plain_backstepping_small():
     adaptive = _campaign(AdaptiveBackstepping(), 16)
     plain = _campaign(qc.Backstepping(level="wrench"), 16)

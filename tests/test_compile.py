@@ -192,6 +192,7 @@ def test_threads_compile_one_library(cache):
     assert not [p for p in cache.iterdir() if p.is_dir()]
 
 
+@pytest.mark.slow       # 5 s: a loop compiled, then the same run on the VM
 @needs_cc
 def test_simulate_through_an_unwritable_cache_warns_once_and_matches_the_vm(tmp_path,
                                                                           monkeypatch):

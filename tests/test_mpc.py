@@ -157,6 +157,7 @@ def test_warm_start_is_the_shifted_solution(model, small):
                                                     model.params.to_vector())).ravel())
 
 
+@pytest.mark.slow       # 10 s: qrqp active-set steps of a saturating climb on the VM
 def test_rotor_limits_respected_in_a_saturating_manoeuvre(model):
     """A 3 m climb with heavy position weights: the unconstrained plan would
     ask for more than the rotors give; the OCP's plan stays within

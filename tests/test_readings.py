@@ -156,6 +156,7 @@ def _ranked(scores):
              repr(s.entries)) for s in scores]
 
 
+@pytest.mark.slow       # 4 s: the same readings scored three ways
 def test_the_ranking_is_the_same_wherever_the_readings_are_scored(monkeypatch):
     """In other processes (the study's pool of workers), through a map-like callable or
     here one after the other: the same scores, bit for bit, in the same order."""

@@ -108,6 +108,7 @@ def test_a_bound_stops_only_the_runs_above_it(engine):
     np.testing.assert_allclose(general.cost, full.cost, rtol=1e-12)
 
 
+@pytest.mark.slow       # 4 s: the compiled and the VM run of every column
 @needs_cc
 def test_a_run_frozen_at_a_rejected_step_matches_the_vm_in_every_column():
     """After divergence a trajectory repeats its frozen sample, as on the VM."""

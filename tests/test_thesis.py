@@ -113,11 +113,11 @@ def test_beyond_the_thesis_section(report):
     head, body = rows[0], {r[0]: r for r in rows[1:]}
     from quadctl.thesis.beyond import LAWS
 
-    # the thesis's three and the geometric law at least (the tiny study flies those)
-    assert {"Backstepping", "PID", "Sliding mode", "Geometric (SE(3))"} <= set(body) <= set(LAWS)
+    # the thesis's three at least (the tiny study flies those; the quick one all LAWS)
+    assert {"Backstepping", "PID", "Sliding mode"} <= set(body) <= set(LAWS)
     limited = head.index("largest tilt, limited (deg)")
     aware = head.index("largest tilt, limited, saturation-aware (deg)")
-    assert body["PID"][aware] == "—" and body["Geometric (SE(3))"][aware] == "—"
+    assert body["PID"][aware] == "—" and body.get("Geometric (SE(3))", {aware: "—"})[aware] == "—"
     for law in set(body) - {"PID", "Geometric (SE(3))"}:
         assert float(body[law][aware]) >= float(body[law][limited])
     for name in ("beyond_recoverable_tilt", "beyond_success_and_cost"):
