@@ -186,6 +186,13 @@ def _grid(angles):
     return ", ".join(f"{v:g}" for v in a) + "°"
 
 
+def _mean_cost(mc):
+    """The campaign's mean cost, or which share of its plants diverged (never inf)."""
+    c = np.asarray(mc.cost, dtype=float)
+    bad = int(np.count_nonzero(~np.isfinite(c)))
+    return float(np.mean(c)) if bad == 0 else f"unstable on {bad} of {len(c)} plants"
+
+
 def _tilt(a):
     return "none" if not math.isfinite(a) else f"{a:.0f}"
 
@@ -274,7 +281,7 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
         mc, val = campaigns[law], validated[law]
         rows.append([law, _ci(mc), *[_tilt(tilts.get(f"{law}, {a}", math.nan))
                                      if f"{law}, {a}" in tilts else "—" for a in ACTUATORS],
-                     float(np.mean(mc.cost)), float(np.mean(val.cost)), _ci(val)])
+                     _mean_cost(mc), _mean_cost(val), _ci(val)])
     table = Table(
         ["law", "success, thesis gains (%) [95 % CI]",
          *[f"largest tilt, {a} (deg)" for a in ACTUATORS],

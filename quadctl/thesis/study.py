@@ -1268,6 +1268,7 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str | None =
     >>> s = section_embedded()                              # doctest: +SKIP
     >>> print(s.tables["embedded cost"].to_markdown())      # doctest: +SKIP
     """
+    from ..controllers.adaptive import AdaptiveBackstepping, IntegralSlidingMode
     from ..controllers.backstepping import Backstepping
     from ..controllers.geometric import Geometric
     from ..controllers.smc import SlidingMode
@@ -1281,6 +1282,8 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str | None =
         "Backstepping, wrench level": (Backstepping(level="wrench"), thesis_model()),
         "Backstepping, voltage level (Table 5.10)": (Backstepping(**opts["backstepping"]),
                                                       thesis_model(actuation="voltage")),
+        "Integral sliding mode": (IntegralSlidingMode(), thesis_model()),
+        "Adaptive backstepping, wrench level": (AdaptiveBackstepping(), thesis_model()),
         "Geometric SE(3) (RotorPy's gains)": (Geometric(), thesis_model()),
     })
     return Section(
