@@ -225,9 +225,9 @@ def test_pid_claims_from_the_cost_and_mass_records():
     assert sse.number == "largest 0.13 deg (Trial and error, φ, 15° run); ≈ 0 is within 0.1 deg"
     best = _claim(claims, "PID: Table 5.5's APSO gains")
     assert best.verdict == "confirmed" and best.number == \
-        "eq 5.1 cost of Table 5.5's gains, 15° run: 0.0674 (APSO) vs 0.128 (thesis PSO)"
+        "Table 5.5's gains, 15° run: eq 5.1 cost 0.0674 (APSO) vs 0.128 (thesis PSO)"
     # the next row's APSO cost is another run's, and says so
-    assert "quadctl's own tunings (not Table 5.5's gains)" in _claim(claims, "APSO tunes").number
+    assert "quadctl's own tunings" in _claim(claims, "APSO tunes").number
     assert _claim(claims, "APSO tunes").verdict == "not confirmed"   # 0.0358 > 0.0338
     assert _claim(claims, "PID (APSO gains) stays stable").verdict == \
         "depends on mass (holds: 650 g / fails: 550 g)"
@@ -341,7 +341,7 @@ def test_claims_do_not_change_when_the_tables_are_renamed_or_reformatted(monkeyp
     assert values["pid_lowest_cost"] == "thesis APSO"
     assert values["pid_mass_unstable"] == "thesis APSO 550 g"
     # the central claim first: it holds where the PID falls and both laws recover
-    assert claims[0][0].startswith("The thesis's central claim") and claims[0][1] == \
+    assert claims[0][0].startswith("Central claim") and claims[0][1] == \
         "depends on actuators (holds: limited / fails: ideal; limited, priority)"
     assert len(claims) == 13 and len(found) == 13
     # every table rendered otherwise, or none at all
@@ -422,10 +422,9 @@ def test_the_central_claim_comes_first_and_can_fail():
                  ("limited", "55°", bs): UNSTABLE})
     claims = thesis_claims([_comparison(runs)])
     c = claims[0]
-    assert c.claim.startswith("The thesis's central claim")
+    assert c.claim.startswith("Central claim")
     assert c.verdict == "not confirmed"
-    assert c.number.startswith("ideal: PID (APSO gains) recovers, Backstepping recovers, "
-                               "Sliding mode recovers; limited: PID (APSO gains) saturated")
+    assert c.number.startswith("ideal: all recover; limited: PID (APSO gains) saturated")
     # where the PID falls and both nonlinear laws recover, it holds
     runs.update({("limited", "55°", smc): Outcome("recovers", 3.0),
                  ("limited", "55°", bs): Outcome("recovers", 3.0)})

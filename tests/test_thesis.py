@@ -167,7 +167,7 @@ def test_report_leads_with_the_findings(report):
         verdict = ln.split(" | ")[1].strip("*")
         assert verdict in ("confirmed", "not confirmed") or \
             verdict.startswith(("depends on ", "not confirmed (holds: "))
-    assert "central claim" in rows[0]            # the headline claim and its answer first
+    assert "Central claim" in rows[0]            # the headline claim and its answer first
     for name in ("comparison", "comparison_variants", "backstepping_scenarios", "smc_scenarios"):
         for row in _csv(report, name)[1:]:
             status = row[3] if name.startswith("comparison") else row[1]

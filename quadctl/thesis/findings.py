@@ -330,17 +330,16 @@ def _pid_claims(sections):
                 "PID: Table 5.5's APSO gains give the best response of its three gain sets "
                 "(5.1)",
                 (({}, best == apso),),
-                f"eq 5.1 cost of Table 5.5's gains, 15° run: {thesis[apso]:.3g} (APSO) vs "
+                f"Table 5.5's gains, 15° run: eq 5.1 cost {thesis[apso]:.3g} (APSO) vs "
                 f"{thesis[other]:.3g} ({other})"
-                if other else f"eq 5.1 cost of Table 5.5's APSO gains, 15° run: "
-                              f"{thesis[apso]:.3g}"))
+                if other else f"Table 5.5's gains, 15° run: eq 5.1 cost {thesis[apso]:.3g}"))
     ours = {c.method: c for c in costs if c.source == "quadctl" and not math.isnan(c.cost)}
     if "pso" in ours and "apso" in ours:
         pso, apso = ours["pso"].cost, ours["apso"].cost
         out.append(Claim("APSO tunes the PID better than the standard PSO (4.2, 5.1)",
                          (({}, apso < pso),),
-                         f"eq 5.1 cost of quadctl's own tunings (not Table 5.5's gains), 15° "
-                         f"run: {apso:.3g} (APSO) vs {pso:.3g} (PSO)"))
+                         f"quadctl's own tunings, 15° run: eq 5.1 cost {apso:.3g} (APSO) vs "
+                         f"{pso:.3g} (PSO)"))
     sse = []
     for e in _entries(sections, "pid", "SteadyStateError"):
         v = e.ours.number
@@ -397,13 +396,13 @@ def _central_claim(sections):
     cases = tuple(({"actuators": a}, not runs["pid"][a].recovered
                    and runs["backstepping"][a].recovered and runs["smc"][a].recovered)
                   for a in acts)
-    number = "; ".join(
-        f"{a}: " + ", ".join(f"{runs[law][a].label} "
-                             f"{'recovers' if runs[law][a].recovered else runs[law][a].outcome}"
-                             for law in _CENTRAL)
-        for a in acts)
-    return [Claim("The thesis's central claim: backstepping and sliding mode handle 55° where "
-                  "the PID fails (5.4, 6)", cases, number + " (55° run)")]
+    def said(a):
+        bad = [f"{runs[law][a].label} {runs[law][a].outcome}" for law in _CENTRAL
+               if not runs[law][a].recovered]
+        return f"{a}: " + (", ".join(bad) if bad else "all recover")
+
+    return [Claim("Central claim: backstepping and sliding mode handle 55° where the PID "
+                  "fails (5.4, 6)", cases, "; ".join(said(a) for a in acts) + " (55° run)")]
 
 
 def _law_claims(sections, overshoot_free):
@@ -434,10 +433,9 @@ def _law_claims(sections, overshoot_free):
         out.append(Claim("Backstepping and sliding mode reject the disturbances (5.2, 5.3)",
                          tuple(({"law": o.label, "actuators": o.actuators}, o.recovered)
                                for o in dist),
-                         (bad or "both recover from the pulses with every actuator model")
-                         + " (15° run); holds by construction where they recover: the thesis "
-                           "gives no pulse size, and quadctl's are estimated from its own "
-                           "settling times (quadctl.thesis.scenarios)"))
+                         (bad or "both recover with every actuator model")
+                         + " (15° run); by construction: the thesis gives no pulse size, "
+                           "quadctl's are fitted to its settling times"))
     settle, names = {}, {}
     for law in ("pid", "backstepping", "smc"):
         for o in _comparison_cases(sections, law, tilt=15):

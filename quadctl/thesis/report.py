@@ -334,11 +334,9 @@ def render_summary(claims, config=None) -> str:
     Horizons: ...
     """
     lines = [f"## {SUMMARY_TITLE}",
-             "Each claim of the thesis's chapter 5, checked on this run: **confirmed** (it "
-             "holds in every case run), **not confirmed** (in none, or, for a claim about "
-             "every one of its cases, not in all: where it holds / fails), or **depends on** "
-             "what decides it (where it holds / fails), with the number that decides it, "
-             "which names its run. Details in the sections below."]
+             "Each claim of chapter 5 on this run: **confirmed** (in every case), **not "
+             "confirmed** (in none, or not in all of a claim's own cases), or **depends on** "
+             "what decides it; the deciding number names its run. Details below."]
     if claims:
         t = summary_table(claims)
         rows = [[r[0], f"**{r[1]}**", r[2]] for r in t.cells]
