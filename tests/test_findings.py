@@ -159,19 +159,27 @@ def _claim(claims, start):
     return next(c for c in claims if c.claim.startswith(start))
 
 
-def test_pid_at_55_degrees_confirmed_refuted_depends_on():
-    pid = "PID (APSO gains)"
-    fails = {("ideal", "55°", pid): UNSTABLE, ("limited", "55°", pid): FALLING}
-    c = _claim(thesis_claims([_comparison(fails)]), "PID fails")
+def test_55_degrees_confirmed_refuted_depends_on():
+    """The 55-degree runs of the nominal plant decide the central claim (one row: the PID
+    fails where both nonlinear laws recover), per actuator model."""
+    pid, bs, smc = "PID (APSO gains)", "Backstepping", "Sliding mode"
+    ok = Outcome("recovers", 2.0)
+    fails = {("ideal", "55°", pid): UNSTABLE, ("limited", "55°", pid): FALLING,
+             **{(a, "55°", c): ok for a in ("ideal", "limited") for c in (bs, smc)}}
+    c = _claim(thesis_claims([_comparison(fails)]), "Central claim")
     assert c.verdict == "confirmed"
-    assert c.number == "ideal: unstable (t = 0.50 s); limited: saturated and falling (t = 0.11 s)"
-    ok = {k: Outcome("recovers", 2.0) for k in fails}
-    c = _claim(thesis_claims([_comparison(ok)]), "PID fails")
-    assert c.verdict == "not confirmed" and c.number == "recovers with every actuator model (ideal; limited)"
-    mixed = {**ok, ("limited", "55°", pid): FALLING}
-    c = _claim(thesis_claims([_comparison(mixed)]), "PID fails")
+    assert c.number == ("ideal: PID (APSO gains) unstable (t = 0.50 s); limited: PID (APSO "
+                        "gains) saturated and falling (t = 0.11 s) (55° run)")
+    every = {k: ok for k in fails}
+    c = _claim(thesis_claims([_comparison(every)]), "Central claim")
+    assert c.verdict == "not confirmed" and c.number == \
+        "ideal: all recover; limited: all recover (55° run)"
+    mixed = {**every, ("limited", "55°", pid): FALLING}
+    c = _claim(thesis_claims([_comparison(mixed)]), "Central claim")
     assert c.verdict == "depends on actuators (holds: limited / fails: ideal)"
-    assert c.number == "limited: saturated and falling (t = 0.11 s); recovers: ideal"
+    # no separate 55-degree rows of the nominal plant: the central claim says it all
+    assert not [k for k in thesis_claims([_comparison(mixed)])
+                if k.claim.startswith(("PID fails", "Backstepping stabilizes"))]
 
 
 def test_laws_faster_than_the_pid_from_the_settling_columns():
@@ -328,8 +336,6 @@ def test_claims_do_not_change_when_the_tables_are_renamed_or_reformatted(monkeyp
     claims, found = _verdicts(sections)
     verdicts = {c: v for c, v, _ in claims}
     # the oracle: what the constructed numbers say
-    assert verdicts["PID fails to stabilize outside the linear region, 55° (5.4)"] == \
-        "depends on actuators (holds: limited / fails: ideal; limited, priority)"
     assert verdicts["Backstepping handles 55° with a lighter airframe, 550 g (5.2, 5.4)"] == \
         "depends on actuators (holds: limited; limited, priority / fails: ideal)"
     assert verdicts["Backstepping and sliding mode: no overshoot (5.2, 5.3)"] == \
@@ -343,7 +349,7 @@ def test_claims_do_not_change_when_the_tables_are_renamed_or_reformatted(monkeyp
     # the central claim first: it holds where the PID falls and both laws recover
     assert claims[0][0].startswith("Central claim") and claims[0][1] == \
         "depends on actuators (holds: limited / fails: ideal; limited, priority)"
-    assert len(claims) == 13 and len(found) == 13
+    assert len(claims) == 10 and len(found) == 13
     # every table rendered otherwise, or none at all
     for tables in (lambda s: {k: _restyled(t) for k, t in s.tables.items()}, lambda s: {}):
         assert _verdicts([replace(s, tables=tables(s)) for s in sections]) == (claims, found)
@@ -365,7 +371,9 @@ def test_summary_is_the_first_section_and_fits_one_screen(tmp_path):
     pid = "PID (APSO gains)"
     sec = _comparison({("ideal", "55°", pid): Outcome("recovers", 2.0),
                        ("limited", "55°", pid): FALLING,
-                       ("ideal", "55°", "Backstepping"): Outcome("recovers", 3.0)})
+                       **{(a, s, c): Outcome("recovers", 3.0) for a in ("ideal", "limited")
+                          for s in ("55°", "55°, 550 g") for c in ("Backstepping",
+                                                                   "Sliding mode")}})
     sec = _with_views([replace(sec, title="5.4 Comparison",
                                content=(Block("table", "comparison"),))])[0]
     write_report(_study(tmp_path, [sec]))
@@ -377,7 +385,7 @@ def test_summary_is_the_first_section_and_fits_one_screen(tmp_path):
     assert end <= 25                              # one screen of Markdown
     summary = "\n".join(lines[:end])
     assert "**depends on actuators (holds: limited / fails: ideal)**" in summary
-    assert "**confirmed**" in summary             # backstepping recovers at 55°
+    assert "**confirmed**" in summary             # backstepping recovers at 550 g
     assert "over 10 s" in summary and "15 s evaluation run" in summary
     html = (tmp_path / "report.html").read_text(encoding="utf-8")
     assert html.index("<h2>Findings: the thesis") < html.index("5.4 Comparison")

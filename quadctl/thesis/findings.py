@@ -407,24 +407,16 @@ def _central_claim(sections):
 
 def _law_claims(sections, overshoot_free):
     out = []
-    pid = _comparison_cases(sections, "pid", tilt=55)
-    if pid:
-        fails = [({"actuators": o.actuators}, not o.recovered) for o in pid]
-        bad = [f"{o.actuators}: {o.outcome}" for o in pid if not o.recovered]
-        good = [o.actuators for o in pid if o.recovered]
-        num = "; ".join(bad) + (f"; recovers: {'; '.join(good)}" if good else "")
-        out.append(Claim("PID fails to stabilize outside the linear region, 55° (5.4)",
-                         tuple(fails), num if bad else
-                         f"recovers with every actuator model ({'; '.join(good)})"))
+    # at 55 degrees on the nominal plant the central claim (first) says what each law does;
+    # with a lighter airframe, each law on its own
     for law, sec in (("backstepping", "5.2"), ("smc", "5.3")):
-        for mass, what in ((None, "stabilizes at 55°"),
-                           (0.55, "handles 55° with a lighter airframe, 550 g")):
-            runs = _comparison_cases(sections, law, tilt=55, mass=mass)
-            if runs:
-                worst = _first_failing(runs)
-                out.append(Claim(f"{runs[0].label} {what} ({sec}, 5.4)",
-                                 tuple(({"actuators": o.actuators}, o.recovered) for o in runs),
-                                 worst or "recovers with every actuator model"))
+        runs = _comparison_cases(sections, law, tilt=55, mass=0.55)
+        if runs:
+            worst = _first_failing(runs)
+            out.append(Claim(f"{runs[0].label} handles 55° with a lighter airframe, 550 g "
+                             f"({sec}, 5.4)",
+                             tuple(({"actuators": o.actuators}, o.recovered) for o in runs),
+                             worst or "recovers with every actuator model"))
     dist = [o for law in ("backstepping", "smc")
             for o in _comparison_cases(sections, law, tilt=15, disturbed=True)]
     if dist:
