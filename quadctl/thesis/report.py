@@ -325,7 +325,7 @@ def render_summary(claims, config=None) -> str:
     >>> print(render_summary([c]))                        # doctest: +ELLIPSIS
     ## Findings: the thesis's claims on quadctl's model
     <BLANKLINE>
-    Each claim of the thesis's chapter 5, ...
+    Each claim of chapter 5 on this run: ...
     <BLANKLINE>
     | the thesis claims | verdict | deciding number |
     | --- | --- | --- |
