@@ -18,7 +18,6 @@ Without ``do_mpc`` installed the module is skipped, unless
 """
 
 import os
-import time
 
 import numpy as np
 import pytest
@@ -77,13 +76,11 @@ def _dompc_solve(nmpc, model, x0, Y):
     mpc.setup()
     mpc.x0 = x0
     mpc.set_initial_guess()
-    t0 = time.perf_counter()
     v0 = np.asarray(mpc.make_step(x0)).ravel()
-    elapsed = time.perf_counter() - t0
     assert mpc.solver_stats["success"], mpc.solver_stats["return_status"]
     J = ca.Function("J", [mpc._opt_x, mpc._opt_p], [mpc._nlp_obj])
     cost = float(J(mpc.opt_x_num, mpc.opt_p_num))
-    return np.asarray(M(w2h * v0, pv)).ravel(), cost, elapsed
+    return np.asarray(M(w2h * v0, pv)).ravel(), cost
 
 
 def _case(name):
@@ -106,15 +103,12 @@ def _case(name):
 @pytest.mark.parametrize("name", ["figure-eight", "saturating"])
 def test_same_optimum_as_dompc(name):
     m, nmpc, x0, Y = _case(name)
-    t0 = time.perf_counter()
     ours = nmpc.solve(m, x0, Y)
-    ours_time = time.perf_counter() - t0
     assert ours.success
-    u_do, cost_do, do_time = _dompc_solve(nmpc, m, x0, Y)
+    u_do, cost_do = _dompc_solve(nmpc, m, x0, Y)
     np.testing.assert_allclose(ours.u, u_do, atol=1e-6, rtol=0)
     assert abs(ours.cost - cost_do) <= 1e-6 * max(1.0, abs(cost_do))
     if name == "saturating":   # the rotor limits bind at the optimum
         hi = m.params.omega_max**2 / (m.params.mass * m.params.g / (4 * m.params.Kf))
         assert ours.V.max() > hi - 1e-6
-    print(f"\n{name}: |u - u_do-mpc| = {np.abs(ours.u - u_do).max():.2e}; cost {ours.cost:.9g} vs do-mpc {cost_do:.9g}; solve {ours_time * 1e3:.1f} ms "
-          f"vs do-mpc make_step {do_time * 1e3:.1f} ms")
+    # (the time ratio to do-mpc is benchmarks/bench_mpc.py's row (b))
