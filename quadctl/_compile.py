@@ -49,7 +49,14 @@ import casadi as ca
 
 __all__ = ["compiler", "compile_function", "compile_library", "build_library", "is_cached",
            "Build", "rent_file", "read_rent", "add_rent",
-           "cache_dir", "c_source", "emit_c", "c_prelude", "lane_source"]
+           "cache_dir", "c_source", "emit_c", "c_prelude", "lane_source", "calls_a_function"]
+
+
+def calls_a_function(fn: ca.Function) -> bool:
+    """Whether an SX Function calls another Function (an MPC's QP solver): such an
+    expression is not rewritten and has no C translation of quadctl's (CasADi's VM runs
+    it)."""
+    return any(fn.instruction_id(k) == ca.OP_CALL for k in range(fn.n_instructions()))
 
 _FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared")
 """Compiler flags of every library.  ``-ffp-contract=off``: no product and sum

@@ -27,6 +27,7 @@ from functools import cached_property
 import numpy as np
 import casadi as ca
 
+from ._compile import calls_a_function
 from ._validate import named_vector as _named_vector
 from ._validate import real as _real
 from .airframes import Airframe, RotorLayout
@@ -1421,7 +1422,7 @@ class QuadrotorModel:
                 if not ca.depends_on(v, x)]
         r = ca.vertcat(*rest) if rest else ca.SX(0, 1)
         fn = ca.Function("qc_published_law", [x, r], exprs)
-        if any(fn.instruction_id(k) == ca.OP_CALL for k in range(fn.n_instructions())):
+        if calls_a_function(fn):
             # a law calling a Function (an MPC's QP solver): substituted as it is
             return ca.substitute(exprs, [x], [xp])
         return _evaluate_rewritten(fn, [xp, r], {(0, i): t for i, t in trig.items()})

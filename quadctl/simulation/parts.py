@@ -174,7 +174,7 @@ class Law(Stage):
             self.reads = (self._state, "R", "sample", "dt")
             self.writes = ("u_new",)
         self._gains = tuple(controller.gains_type.names())
-        if digital is None and getattr(controller, "discrete_law", False):
+        if digital is None and controller.discrete_law:
             raise ValueError(f"{type(controller).__name__} is a discrete law (its states are "
                              f"updated once per sample): give the scenario "
                              f"control=DigitalLoop(rate)")
@@ -211,7 +211,7 @@ class Law(Stage):
         fire = _fires(signals["sample"], steps)
         period = steps * signals["dt"]
         # a discrete law (an NMPC's warm start) gives its next state, not a derivative
-        nxt = xcd if getattr(ctrl, "discrete_law", False) else x + period * xcd
+        nxt = xcd if ctrl.discrete_law else x + period * xcd
         return StageOutput(update=ca.if_else(fire, nxt, x) if nc else None,
                            signals={"u_new": u})
 

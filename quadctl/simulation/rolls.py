@@ -158,8 +158,7 @@ class _Roll:
 
     def source(self) -> str:
         """The C source of the compiled roll (the step's code and the driver)."""
-        step_fn = self.step
-        if any(step_fn.instruction_id(k) == ca.OP_CALL for k in range(step_fn.n_instructions())):
+        if _compile.calls_a_function(self.step):
             # a law calling a Function (an MPC's QP solver): the VM runs the roll
             raise NotImplementedError("the roll calls a CasADi Function: no C translation")
         z_next, z_last, y = self._outs
