@@ -33,7 +33,9 @@ The C interface (``<name>.h``)::
   voltages of a voltage-level law).
 * ``xc_next = xc + dt * xc_dot``: the controller-state update of a digital
   controller at sample period ``dt`` (forward Euler); ``xc_dot`` itself is
-  what the continuous law defines.
+  what the continuous law defines.  A discrete law
+  (``Controller.discrete_law``, an NMPC's warm start) defines the next state
+  itself: ``xc_next = xc_dot``.
 * returns 0 on success.
 
 ``<name>_step`` keeps its work arrays in static storage (no allocation;
@@ -189,7 +191,12 @@ def step_function(controller: Controller, model=None, *, gains=None, params=None
     u = ca.vec(law.u)
     if clamp or output == "rotor_speed":
         u = _limited(model, model.adapt_command(u, controller.output, pc), pc, output)
-    xcn = (xc + float(dt) * ca.vec(law.xc_dot)) if controller.n_states else ca.SX(0, 1)
+    if not controller.n_states:
+        xcn = ca.SX(0, 1)
+    elif controller.discrete_law:  # its xc_dot is the next state (an NMPC's warm start)
+        xcn = ca.vec(law.xc_dot)
+    else:
+        xcn = xc + float(dt) * ca.vec(law.xc_dot)
     out = ca.cse(ca.vertcat(u, xcn))
     return ca.Function(f"{name}_eval", [x, xc, R], [out[:u.shape[0]], out[u.shape[0]:]],
                        ["x", "xc", "R"], ["u", "xc_next"])
@@ -522,7 +529,8 @@ def _header_doc(name, controller, model, precision, dt, clamp, outs) -> str:
              "sample period of xc_next).", "",
              f"x[{N}_NX], the plant state (eq 3.25, z up):"]
     lines += [f"  x[{i}] {n} [{_state_unit(n)}]" for i, n in enumerate(model.state_names)]
-    lines += [f"xc[{N}_NXC], the controller state (xc_next = xc + dt * xc_dot):"]
+    rule = "its next value" if controller.discrete_law else "xc_next = xc + dt * xc_dot"
+    lines += [f"xc[{N}_NXC], the controller state ({rule}):"]
     lines += [f"  xc[{i}] {n}" for i, n in enumerate(controller.state_names)] or ["  (none)"]
     lines += [f"ref[{N}_NREF], column-major: ref[c + {N}_NCH * o] is the o-th time "
               f"derivative (o = 0..{N}_NORD-1)", "  of channel c:"]

@@ -555,18 +555,43 @@ class NMPC(Controller):
         qp_fn = ca.Function("nmpc_qp_data", [X0m, Ym, Wm, Km, Pm], qp_data(Wm),
                             ["x0", "yref", "w", "k", "pc"],
                             ["h", "g", "a", "lba", "uba", "lbx", "ubx"])
+        def riccati_step(wi, li):
+            # the branch sqp_step takes when the Riccati step keeps every rotor within
+            # its limits (no QP); `ok` says whether it does
+            body = ca.reshape(wi[:N * S], S, N)
+            Xn, A, B = smap(body[:NX, :], body[NX:, :], Pm)
+            gap = Xn - ca.horzcat(body[:NX, 1:], wi[N * S:])
+            _, gq = cost_qp(wi, Ym, Km, Pm)
+            lbx, ubx = _ordered(lbm - wi, ubm - wi)
+            dw = riccati(X0m - wi[:NX], A, B, gap, gq, Km, Pm)
+            ok = ca.logic_and(ca.logic_and(ca.mmin(dw - lbx) >= -1e-9,
+                                           ca.mmax(dw - ubx) <= 1e-9),
+                              ca.fabs(ca.sum1(dw)) < ca.inf)
+            return wi + dw, zeros_lam, ok
+
+        def finish(wi, li):
+            # the multipliers shifted like w (the new last node's are zero)
+            lam_next = ca.vertcat(li[S:N * S], li[N * S:self.n_w], li[(N - 1) * S + NX:N * S],
+                                  ca.MX.zeros(NX), li[self.n_w + NX:], li[nl - NX:])
+            # the shift: drop (x_0, v_0), repeat the last input, append F(x_N, v_{N-1})
+            vN = wi[(N - 1) * S + NX:N * S]
+            xN = wi[N * S:]
+            w_next = ca.vertcat(wi[S:N * S], xN, vN, F(xN, vN, Pm))
+            return wrench(wi[NX:NX + NU], Pm), w_next, lam_next
+
         Lm = ca.MX.sym("lam", nl)
         wi, li = Wm, Lm
         for _ in range(self.iterations):
             wi, li = sqp_step(wi, li)
-        # the multipliers shifted like w (the new last node's are zero)
-        lam_next = ca.vertcat(li[S:N * S], li[N * S:self.n_w], li[(N - 1) * S + NX:N * S],
-                              ca.MX.zeros(NX), li[self.n_w + NX:], li[nl - NX:])
-        # the shift: drop (x_0, v_0), repeat the last input, append F(x_N, v_{N-1})
-        vN = wi[(N - 1) * S + NX:N * S]
-        xN = wi[N * S:]
-        w_next = ca.vertcat(wi[S:N * S], xN, vN, F(xN, vN, Pm))
-        u0 = wrench(wi[NX:NX + NU], Pm)
+        u0, w_next, lam_next = finish(wi, li)
+        wr, lr, unbound = Wm, Lm, ca.MX(1)
+        for _ in range(self.iterations):
+            wr, lr, ok = riccati_step(wr, lr)
+            unbound = ca.logic_and(unbound, ok)
+        rti_riccati = ca.Function("nmpc_rti_riccati", [X0m, Ym, Wm, Lm, Km, Pm],
+                                  [*finish(wr, lr), wr, lr, unbound],
+                                  ["x0", "yref", "w", "lam", "k", "pc"],
+                                  ["u", "w_next", "lam_next", "w_opt", "lam_opt", "unbound"])
         shift = ca.Function("nmpc_shift", [Wm, Pm], [ca.vertcat(
             Wm[S:N * S], Wm[N * S:], Wm[(N - 1) * S + NX:N * S],
             F(Wm[N * S:], Wm[(N - 1) * S + NX:N * S], Pm))], ["w", "pc"], ["w_shifted"])
@@ -574,7 +599,7 @@ class NMPC(Controller):
                           ["x0", "yref", "w", "lam", "k", "pc"],
                           ["u", "w_next", "lam_next", "w_opt", "lam_opt"])
         return {"F": F, "wrench": wrench, "cost": cost, "bounds": bounds, "rti": rti,
-                "shift": shift, "qp_data": qp_fn, "qp": qp,
+                "rti_riccati": rti_riccati, "shift": shift, "qp_data": qp_fn, "qp": qp,
                 "g": ca.Function("nmpc_g", [w, p], [g], ["w", "pc"], ["g"]),
                 "nlp": {"x": w, "p": pvec, "f": J, "g": g}, "pm": pm}
 
@@ -690,6 +715,41 @@ class NMPC(Controller):
         casadi.Function
         """
         return self._functions(model)["rti"]
+
+    def riccati_function(self, model) -> ca.Function:
+        """The RTI step's branch without the QP solver: the Riccati step only.
+
+        ``nmpc_rti_riccati(x0, yref, w, lam, k, pc) -> (u, w_next, lam_next,
+        w_opt, lam_opt, unbound)``: as :meth:`rti_function`, with every SQP
+        step the Riccati recursion of the QP without its rotor bounds, and
+        ``unbound`` 1 when every step kept every rotor within its limits,
+        which is when :meth:`rti_function` takes this branch (then the two
+        agree).  It calls no solver (only SX Functions), so it expands to one
+        SX expression of a fixed number of operations
+        (:func:`quadctl.embedded.embedded_cost` counts them).
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+
+        Returns
+        -------
+        casadi.Function
+        """
+        return self._functions(model)["rti_riccati"]
+
+    def qp_function(self, model) -> ca.Function:
+        """The RTI's QP solver (``ca.conic`` of :attr:`qp_solver`) for ``model``.
+
+        Parameters
+        ----------
+        model : QuadrotorModel
+
+        Returns
+        -------
+        casadi.Function
+        """
+        return self._functions(model)["qp"]
 
     def nlp(self, model) -> dict:
         """The OCP as CasADi's NLP dict.
