@@ -9,6 +9,19 @@ update, with the gains and model parameters as constants, as flight code
 would have them; :func:`quadctl.ccode.step_function`), counts its
 floating-point operations by kind, its working memory and source size, and
 times one evaluation of the compiled C code on this machine.
+
+A law whose step calls a solver (:class:`~quadctl.NMPC`: the RTI's QP) has no
+fixed operation count.  For the NMPC the counts are those of the branch its
+step takes when no rotor limit binds (the Riccati recursion of the QP, the
+check that it keeps every rotor within its limits, the shift; the QP solver
+does not run: :meth:`NMPC.riccati_function
+<quadctl.controllers.mpc.NMPC.riccati_function>`), and
+:attr:`EmbeddedCost.counted` says so; the time is that of its step as CasADi
+generates it (:meth:`NMPC.export_c <quadctl.controllers.mpc.NMPC.export_c>`,
+the QP solver inside) at hover, warm started by a few samples of the law; the
+working memory is the step's, the solver's included
+(:attr:`EmbeddedCost.solver_work`).  Another law that calls a Function is
+timed the same way, with no counts (``flops`` None: "iterative").
 """
 
 from __future__ import annotations
@@ -42,6 +55,8 @@ OP_KINDS = tuple(_KINDS) + ("other",)
 """Operation kinds counted by :func:`embedded_cost`."""
 _CODE = {getattr(ca, n): kind for kind, names in _KINDS.items() for n in names if hasattr(ca, n)}
 _IGNORED = {ca.OP_CONST, ca.OP_INPUT, ca.OP_OUTPUT, getattr(ca, "OP_PARAMETER", -1)}
+_SOLVER_REPEAT = 100
+"""Evaluations per timing of a law that calls a solver (at most; each takes ~0.1-1 ms)."""
 
 
 @dataclass(frozen=True)
@@ -65,18 +80,32 @@ class EmbeddedCost:
     time_ns : float
         Measured time of one evaluation of the compiled code on this machine
         [ns] (NaN without a C compiler).
+    counted : str
+        What the operation counts cover: ``"every evaluation"`` (a law that is
+        one expression), ``"riccati branch"`` (the NMPC: its step when no rotor
+        limit binds; the QP solver's iterations are not counted) or
+        ``"iterative"`` (a law that calls a solver: no counts, ``flops`` None).
+    solver_work : int
+        Of ``work``, the working memory of the solver the step calls [doubles]
+        (0 for a law that calls none).
     """
 
     controller: str
-    flops: int
+    flops: int | None
     ops: dict = field(default_factory=dict)
     inputs: int = 0
     work: int = 0
     c_lines: int = 0
     time_ns: float = float("nan")
+    counted: str = "every evaluation"
+    solver_work: int = 0
 
     def row(self) -> list:
-        """The values in the column order of :func:`embedded_table`."""
+        """The values in the column order of :func:`embedded_table` (``"iterative"``
+        where a law has no fixed count)."""
+        if self.flops is None:
+            return [self.controller, "iterative", *["iterative"] * len(OP_KINDS),
+                    self.inputs, self.work, self.c_lines, self.time_ns]
         return [self.controller, self.flops, *[self.ops.get(k, 0) for k in OP_KINDS],
                 self.inputs, self.work, self.c_lines, self.time_ns]
 
@@ -85,6 +114,73 @@ def _law(controller, model, gains, params):
     # the Function codegen() emits: (x, xc, R) -> (u, xc_next), gains and
     # parameters built in; the reference derivatives a law does not use drop out
     return step_function(controller, model, gains=gains, params=params, name="qc_law")
+
+
+def _flight_step(controller, model, gains, params):
+    """The NMPC's step as it would fly: ``(x, xc, R) -> (u, xc_next)``, an MX Function
+    around :meth:`~quadctl.controllers.mpc.NMPC.rti_function` (the QP solver called only
+    when the Riccati step leaves the rotor limits), gains and parameters built in."""
+    from .controllers.base import REF_CHANNELS, RefView
+
+    nw = controller.n_w
+    Rs = ca.SX.sym("R", len(REF_CHANNELS), RefView.ORDERS)
+    preview = ca.Function("qc_law_preview", [Rs], [controller.preview(RefView(Rs))])
+    x = ca.MX.sym("x", model.nx)
+    xc = ca.MX.sym("xc", controller.n_states)
+    R = ca.MX.sym("R", len(REF_CHANNELS), RefView.ORDERS)
+    k, pc = ca.DM(gains.to_vector()), ca.DM(params.to_vector())
+    u, wn, ln, _, _ = controller.rti_function(model)(x[:12], preview(R), xc[:nw], xc[nw:],
+                                                      k, pc)
+    return ca.Function("qc_law_eval", [x, xc, R], [u, ca.vertcat(wn, ln)], ["x", "xc", "R"],
+                       ["u", "xc_next"])
+
+
+def _riccati_branch(controller, model, gains, params):
+    """The NMPC's step with the Riccati branch only, one SX expression (the counts)."""
+    from .controllers.base import REF_CHANNELS, RefView
+
+    nw = controller.n_w
+    x = ca.SX.sym("x", model.nx)
+    xc = ca.SX.sym("xc", controller.n_states)
+    R = ca.SX.sym("R", len(REF_CHANNELS), RefView.ORDERS)
+    k, pc = ca.SX(ca.DM(gains.to_vector())), ca.SX(ca.DM(params.to_vector()))
+    u, wn, ln, _, _, ok = controller.riccati_function(model)(
+        x[:12], controller.preview(RefView(R)), xc[:nw], xc[nw:], k, pc)
+    # the check that the step keeps every rotor within its limits runs on every sample
+    out = ca.cse(ca.vertcat(u, wn, ln, ok))
+    nu = u.shape[0]
+    return ca.Function("qc_law_riccati", [x, xc, R], [out[:nu], out[nu:-1], out[-1]],
+                       ["x", "xc", "R"], ["u", "xc_next", "unbound"])
+
+
+def _count(f) -> dict:
+    ops = dict.fromkeys(OP_KINDS, 0)
+    for i in range(f.n_instructions()):
+        op = f.instruction_id(i)
+        if op in _IGNORED:
+            continue
+        ops[_CODE.get(op, "other")] += 1
+    return ops
+
+
+def _hover_args(f, controller, params, warm):
+    """Inputs of one evaluation: at 3 m (away from the ground), the rest zero; ``warm``
+    (a law that calls a solver): hover there, the reference holding it, the law's state
+    warm started by a few samples of the law (an NMPC's shifted solution)."""
+    z = channel("altitude")
+    args = [np.zeros(a.shape) for a in f.mx_in()]
+    args[0][z.index] = 3.0
+    if not warm:
+        return args
+    from .controllers.base import REF_CHANNELS
+
+    if args[0].shape[0] > 12:
+        args[0][12:] = params.hover_speed
+    args[2][REF_CHANNELS.index(z.state), 0] = 3.0
+    args[1] = np.asarray(controller.initial_state(args[0], {}), dtype=float)
+    for _ in range(5):
+        args[1] = np.asarray(f(*args)[1], dtype=float).ravel()
+    return args
 
 
 def _body_lines(source: str) -> int:
@@ -111,7 +207,8 @@ def embedded_cost(controller: Controller, model, *, gains=None, params=None,
     measure : bool
         Time the compiled code (needs a C compiler).
     repeat : int
-        Evaluations per timing (one compiled loop).
+        Evaluations per timing (one compiled loop); at most 100 for a law that
+        calls a solver.
 
     Returns
     -------
@@ -129,22 +226,31 @@ def embedded_cost(controller: Controller, model, *, gains=None, params=None,
     if not (is_int(repeat) and repeat >= 1):
         raise ValueError(f"repeat must be a positive int, got {repeat!r}")
     repeat = int(repeat)
-    f = _law(controller, model, gains or controller.gains, params or model.params)
-    ops = dict.fromkeys(OP_KINDS, 0)
-    for i in range(f.n_instructions()):
-        op = f.instruction_id(i)
-        if op in _IGNORED:
-            continue
-        ops[_CODE.get(op, "other")] += 1
-    c_lines = _body_lines(_compile.c_source(f))
+    from .controllers.mpc import NMPC
+
+    g, P = gains or controller.gains, params or model.params
+    f = _law(controller, model, g, P)
+    counted, solver_work = "every evaluation", 0
+    if not _compile.calls_a_function(f):
+        ops = _count(f)
+        c_lines = _body_lines(_compile.c_source(f))
+    else:
+        # a solver inside: no fixed count; the step is timed as CasADi generates it
+        if isinstance(controller, NMPC):
+            ops, counted = _count(_riccati_branch(controller, model, g, P)), "riccati branch"
+            solver_work = int(controller.qp_function(model).sz_w())
+            f = _flight_step(controller, model, g, P)
+        else:
+            ops, counted = None, "iterative"
+        c_lines = _compile.c_source(f).count("\n")  # the whole file: the solver's too
+        repeat = min(repeat, _SOLVER_REPEAT)
     t_ns = float("nan")
     if measure and _compile.compiler() is not None:
         ins = f.mx_in()
         loop = ca.Function("qc_law_bench", ins, list(f.map(repeat, "serial")(*ins)))
         cf = _compile.compile_function(loop)
         if cf is not None:
-            args = [np.zeros(a.shape) for a in f.mx_in()]
-            args[0][channel("altitude").index] = 3.0  # hover height, away from the ground
+            args = _hover_args(f, controller, P, counted != "every evaluation")
             cf(*args)
             best = np.inf
             for _ in range(5):
@@ -152,9 +258,11 @@ def embedded_cost(controller: Controller, model, *, gains=None, params=None,
                 cf(*args)
                 best = min(best, time.perf_counter() - t0)
             t_ns = best / repeat * 1e9
-    return EmbeddedCost(controller=type(controller).__name__, flops=sum(ops.values()), ops=ops,
+    return EmbeddedCost(controller=type(controller).__name__,
+                        flops=None if ops is None else sum(ops.values()), ops=ops or {},
                         inputs=sum(a.numel() for a in f.mx_in()), work=int(f.sz_w()),
-                        c_lines=c_lines, time_ns=t_ns)
+                        c_lines=c_lines, time_ns=t_ns, counted=counted,
+                        solver_work=solver_work)
 
 
 def embedded_table(laws: dict, **kwargs):
@@ -178,14 +286,27 @@ def embedded_table(laws: dict, **kwargs):
     >>> t.header[:3]
     ('law', 'flops', 'add/sub')
     """
-    rows = []
+    rows, notes = [], []
     for label, (ctrl, model) in laws.items():
-        r = embedded_cost(ctrl, model, **kwargs).row()
+        c = embedded_cost(ctrl, model, **kwargs)
+        r = c.row()
         r[0] = label
         rows.append(r)
+        if c.counted == "riccati branch":
+            notes.append(f"{label}: its step calls a QP solver, so no count is fixed; the "
+                         f"operations are those of the branch it takes when no rotor limit "
+                         f"binds (the Riccati recursion of the QP, the check that it keeps "
+                         f"the rotors within their limits, the shift), where the solver does "
+                         f"not run; work and C lines are the whole generated step's, the "
+                         f"solver's included ({c.solver_work} of the {c.work} doubles); the "
+                         f"time is at hover, warm started, where that branch runs.")
+        elif c.counted == "iterative":
+            notes.append(f"{label}: its step calls a solver (iterative: no fixed operation "
+                         f"count); work, C lines and time are the whole generated step's.")
     header = ["law", "flops", *OP_KINDS, "inputs", "work", "C lines", "time per evaluation"]
     units = [""] * (len(header) - 3) + ["doubles", "", "ns"]
     return Table(header, rows, units=units, title="Embedded cost of each law",
                  caption="Gains and parameters built in as constants; operations of the "
                          "generated code after common-subexpression elimination; time of the "
-                         "compiled code on this machine (n/a without a C compiler).", fmt=".4g")
+                         "compiled code on this machine (n/a without a C compiler)."
+                         + "".join(" " + n for n in notes), fmt=".4g")
