@@ -275,6 +275,11 @@ def region_of_attraction(laws, roll=None, pitch=None, *, others=None, scenario=N
     scenario : Scenario, optional
         The template (references, horizon, disturbances); default
         :func:`default_template`.  Its initial roll and pitch are replaced.
+        A discrete law (:class:`~quadctl.NMPC`) flies in a
+        :class:`~quadctl.DigitalLoop` at its rate: on the default template in
+        its own (``controller.digital_loop()``, the other laws continuously);
+        a given template must have one (``control=``), else a ValueError
+        says how to add it.
     tolerance : float or mapping, optional
         As :func:`~quadctl.campaigns.monte_carlo`.
     rotor : bool
@@ -324,9 +329,19 @@ def region_of_attraction(laws, roll=None, pitch=None, *, others=None, scenario=N
     for (name, _), g in zip(extra.items(), grids[2:]):
         x0[name] = g.ravel()
     n = int(np.prod(shape))
-    rec, div, cost, sat = {}, {}, {}, {}
+    flown = {}
     for lab, (model, ctrl, p) in entries.items():
         sc = template if p is None else template.replace(params=p)
+        if scenario is None and ctrl.discrete_law and sc.control is None:
+            sc = sc.replace(control=ctrl.digital_loop())
+        try:  # before any run: a law that cannot fly the template stops the sweep
+            ctrl.check_scenario(sc)
+        except ValueError as exc:
+            raise ValueError(f"laws[{lab!r}]: {exc}") from None
+        flown[lab] = sc
+    rec, div, cost, sat = {}, {}, {}, {}
+    for lab, (model, ctrl, p) in entries.items():
+        sc = flown[lab]
         mc = montecarlo(model, ctrl, sc, n, x0=x0, rng=0, workers=workers, tolerance=tolerance,
                         metrics=(), rotor=rotor, backend=backend, label=lab)
         rec[lab] = mc.success.reshape(shape)
