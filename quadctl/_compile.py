@@ -49,13 +49,14 @@ import casadi as ca
 
 __all__ = ["compiler", "compile_function", "compile_library", "build_library", "is_cached",
            "Build", "rent_file", "read_rent", "add_rent",
-           "cache_dir", "c_source", "emit_c", "c_prelude", "lane_source", "calls_a_function"]
+           "cache_dir", "c_source", "emit_c", "c_prelude", "lane_source", "calls_a_function",
+           "Callees"]
 
 
 def calls_a_function(fn: ca.Function) -> bool:
     """Whether an SX Function calls another Function (an MPC's QP solver): such an
-    expression is not rewritten and has no C translation of quadctl's (CasADi's VM runs
-    it)."""
+    expression is not rewritten, and :func:`emit_c` translates it only with a
+    :class:`Callees` (the callee's C is CasADi's own)."""
     return any(fn.instruction_id(k) == ca.OP_CALL for k in range(fn.n_instructions()))
 
 _FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared")
@@ -648,7 +649,170 @@ def _ops(lanes: int) -> dict:
     return {getattr(ca, k): v for k, v in table.items() if hasattr(ca, k)}
 
 
-def emit_c(fun: ca.Function, name: str, lanes: int = 1) -> str:
+class Callees:
+    """The Functions that :func:`emit_c`'s code calls (``OP_CALL``), for one C file.
+
+    :func:`emit_c` registers each callee it meets (:meth:`name`); once every
+    Function of the file is emitted, :meth:`source` gives what must come
+    before them: CasADi's own C code of the callees (one
+    :class:`casadi.CodeGenerator`, so its ``static`` helpers and
+    ``casadi_*`` names are defined once), renamed ``<prefix><i>`` so that
+    neither they nor two callees of the same name collide, and for each a
+    wrapper ``<prefix><i>_run(double *b)`` that calls it on a buffer laid out
+    as ``[inputs | outputs | iw | w]`` (the callee's nonzeros packed, its
+    work arrays ``sz_iw``, ``sz_w``).  The buffer is the calling thread's own
+    (``pthread`` thread-specific data, allocated on its first call, freed
+    when the thread ends), so the code is thread safe and puts no large
+    array on the stack (an NMPC's ``w`` is hundreds of kilobytes).  A callee
+    that fails (non-zero return) or a buffer that cannot be allocated gives
+    NaN outputs (the run's finiteness test then ends it).
+
+    Examples
+    --------
+    >>> x = ca.SX.sym("x")
+    >>> y = ca.MX.sym("y"); g = ca.Function("g", [y], [2 * y], {"never_inline": True})
+    >>> cal = Callees()
+    >>> body = emit_c(ca.Function("f", [x], [g(x) + 1]), "qc_f", callees=cal)
+    >>> "qc_callee0_run(" in body and "int qc_callee0(" in cal.source()
+    True
+    """
+
+    def __init__(self, prefix: str = "qc_callee"):
+        self.prefix = prefix
+        self._keys: dict = {}
+        self._funs: list = []
+
+    def __len__(self) -> int:
+        return len(self._funs)
+
+    def add(self, fn: ca.Function) -> int:
+        """The index of ``fn`` among the callees (registered on first use): its wrapper
+        is ``<prefix><index>_run``."""
+        try:
+            key = fn.serialize()
+        except RuntimeError as e:  # a Function CasADi cannot serialize
+            raise NotImplementedError(f"emit_c: the called Function {fn.name()} has no C "
+                                      f"code ({str(e).splitlines()[-1][:200]})") from None
+        if key not in self._keys:
+            i = self._keys[key] = len(self._funs)
+            ins = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
+            self._funs.append(ca.Function(f"{self.prefix}{i}", ins, fn.call(ins),
+                                          {"never_inline": True}))
+        return self._keys[key]
+
+    def layout(self, i: int) -> tuple:
+        """``(inputs, outputs)``: the packed nonzeros of callee ``i``."""
+        f = self._funs[i]
+        return (sum(f.nnz_in(k) for k in range(f.n_in())),
+                sum(f.nnz_out(k) for k in range(f.n_out())))
+
+    def functions(self) -> tuple:
+        """The renamed callees, in the order of their names."""
+        return tuple(self._funs)
+
+    def statements(self) -> int:
+        """About how many C statements the callees' generated code has."""
+        return self.source().count(";\n")
+
+    def source(self) -> str:
+        """The C code the registered callees need (empty if there are none)."""
+        if not self._funs:
+            return ""
+        cached = getattr(self, "_src", None)
+        if cached is not None and cached[0] == len(self._funs):
+            return cached[1]
+        gen = ca.CodeGenerator(f"{self.prefix}s.c", {"with_header": False, "with_mem": False,
+                                                     "with_export": False})
+        try:
+            for f in self._funs:
+                gen.add(f)
+            dumped = gen.dump()
+        except RuntimeError as e:  # a callee CasADi cannot generate (an external solver)
+            raise NotImplementedError(f"emit_c: CasADi generates no C for a called Function "
+                                      f"({str(e).splitlines()[-1][:200]})") from None
+        if "#error" in dumped:  # e.g. a Python callback: CasADi writes an #error for it
+            raise NotImplementedError("emit_c: CasADi generates no C for a called Function "
+                                      "(" + dumped.split("#error", 1)[1].split("\n", 1)[0].strip()
+                                      + ")")
+        parts = [dumped, "#include <pthread.h>\n#include <stdlib.h>\n"]
+        size = 1
+        wrappers = []
+        for i, f in enumerate(self._funs):
+            nin, nout = self.layout(i)
+            niw, nw = int(f.sz_iw()), int(f.sz_w())
+            size = max(size, nin + nout + niw + nw)
+            nm = f.name()
+            lines = [f"static void {nm}_run(double *b) {{",
+                     f"  const casadi_real *arg[{max(int(f.sz_arg()), 1)}];",
+                     f"  casadi_real *res[{max(int(f.sz_res()), 1)}];",
+                     "  int k;"]
+            o = 0
+            for k in range(f.n_in()):
+                lines.append(f"  arg[{k}] = b + {o};")
+                o += f.nnz_in(k)
+            o = nin
+            for k in range(f.n_out()):
+                lines.append(f"  res[{k}] = b + {o};")
+                o += f.nnz_out(k)
+            lines += [f"  if ({nm}(arg, res, (casadi_int *)(b + {nin + nout}), "
+                      f"b + {nin + nout + niw}, 0))",
+                      f"    for (k = 0; k < {nout}; ++k) b[{nin} + k] = NAN;",
+                      "  (void)k;", "}"]
+            wrappers.append("\n".join(lines) + "\n")
+        parts.append(_CALL_BUFFER.replace("QC_CALL_W", str(size)).replace("qc_call_",
+                                                                            f"{self.prefix}_"))
+        parts += wrappers
+        src = "".join(parts)
+        self._src = (len(self._funs), src)
+        return src
+
+
+_CALL_BUFFER = """/* the calling thread's buffer of the called Functions (freed when it ends) */
+static pthread_key_t qc_call_key;
+static pthread_once_t qc_call_once = PTHREAD_ONCE_INIT;
+static int qc_call_keyed;
+static void qc_call_init(void) { qc_call_keyed = pthread_key_create(&qc_call_key, free) == 0; }
+static double *qc_call_buffer(void) {
+  double *b;
+  pthread_once(&qc_call_once, qc_call_init);
+  if (!qc_call_keyed) return 0;
+  b = (double *)pthread_getspecific(qc_call_key);
+  if (!b) {
+    b = (double *)calloc(QC_CALL_W, sizeof(double));
+    if (b && pthread_setspecific(qc_call_key, b) != 0) {
+      free(b);
+      b = 0;
+    }
+  }
+  return b;
+}
+"""
+"""The thread-specific buffer of :class:`Callees` (``qc_call_`` is renamed to its prefix)."""
+
+
+def _call_statement(fun, k, inp, out, callees, lanes) -> list:
+    """The C statements of instruction ``k`` of ``fun``, a call (see :class:`Callees`)."""
+    fn = fun.instructions_sx()[k].which_function()
+    i = callees.add(fn)
+    run = f"{callees.prefix}{i}_run"
+    nin, nout = callees.layout(i)
+    if len(inp) != nin or len(out) != nout:
+        raise NotImplementedError(f"emit_c: call {k} of {fun.name()} has {len(inp)} inputs and "
+                                  f"{len(out)} outputs, its Function {nin} and {nout}")
+    lane = "" if lanes == 1 else "[l]"
+    buf = f"{callees.prefix}_buffer()"
+    body = [f"    b[{j}] = a{i}{lane};" for j, i in enumerate(inp)]
+    body.append(f"    {run}(b);")
+    body += [f"    a{o}{lane} = b[{nin + j}];" for j, o in enumerate(out) if o >= 0]
+    nan = [f"    a{o}{lane} = NAN;" for o in out if o >= 0]
+    if lanes == 1:
+        return (["  {", f"  double *b = {buf};", "  if (b) {"] + body + ["  } else {"] + nan
+                + ["  }", "  }"])
+    return (["  {", f"  double *b = {buf};", "  for (int l = 0; l < NL; ++l) {", "  if (b) {"]
+            + body + ["  } else {"] + nan + ["  }", "  }", "  }"])
+
+
+def emit_c(fun: ca.Function, name: str, lanes: int = 1, callees: Callees | None = None) -> str:
     """C code of the SX Function ``fun``, computing what CasADi's VM computes.
 
     ``static void <name>(const T *const *in, T *const *out)`` with ``T``
@@ -669,6 +833,16 @@ def emit_c(fun: ca.Function, name: str, lanes: int = 1) -> str:
         The C function's name.
     lanes : int
         1, or the number of lanes (2, 4 or 8).
+    callees : Callees, optional
+        Where a call of another Function (``OP_CALL``) is registered: the
+        statement packs the call's inputs into the calling thread's buffer,
+        calls CasADi's generated C of the callee (once per lane, one lane
+        after the other) and unpacks its outputs; ``callees.source()`` must
+        come earlier in the file.  Without it a call has no translation.
+        The callee's C code is CasADi's, not one statement per instruction:
+        it agrees with the VM only as far as CasADi's generated code agrees
+        with CasADi's own runtime (:mod:`quadctl.simulation.rolls` says what
+        was measured).
 
     Returns
     -------
@@ -677,8 +851,8 @@ def emit_c(fun: ca.Function, name: str, lanes: int = 1) -> str:
     Raises
     ------
     NotImplementedError
-        For an operation with no C translation (a call of another Function,
-        a free parameter): then compute with CasADi's VM.
+        For an operation with no C translation (a call of another Function
+        without ``callees``, a free parameter): then compute with CasADi's VM.
 
     Examples
     --------
@@ -723,6 +897,8 @@ def emit_c(fun: ca.Function, name: str, lanes: int = 1) -> str:
             body.append(f"  a{out[0]} = a{inp[0]};")
         elif op in ops:
             body.append(f"  a{out[0]} = " + ops[op].format(*(f"a{i}" for i in inp)) + ";")
+        elif op == ca.OP_CALL and callees is not None:
+            body += _call_statement(fun, k, inp, out, callees, lanes)
         else:
             raise NotImplementedError(f"emit_c: operation {op} of {fun.name()} has no C "
                                       f"translation")

@@ -62,9 +62,10 @@ Two schemes (``scheme=``):
   (checked), else by CasADi's ``qrqp`` (an active-set solver that ships
   with the casadi wheel and generates C).  ``iterations`` > 1 takes more
   SQP steps per sample.  It is what runs inside the closed loop
-  (:func:`~quadctl.simulate` with ``Scenario(control=DigitalLoop(rate))``;
-  the loop calls the step as a CasADi Function, so it runs in CasADi's VM,
-  whose C emitter has no Function call) and what :meth:`NMPC.export_c`
+  (:func:`~quadctl.simulate` with ``Scenario(control=DigitalLoop(rate))``:
+  the loop calls the RTI Function, never inlined, only at the law's samples,
+  and compiles it with CasADi's generated C inside the loop's, or runs it in
+  CasADi's VM, :mod:`quadctl.simulation.rolls`) and what :meth:`NMPC.export_c`
   writes as standalone C;
 * ``"full"``: the same NLP solved to convergence by IPOPT (exact Hessian)
   with the shifted previous solution as the initial guess (:meth:`NMPC.solve`).
@@ -572,7 +573,11 @@ class NMPC(Controller):
             F(Wm[N * S:], Wm[(N - 1) * S + NX:N * S], Pm))], ["w", "pc"], ["w_shifted"])
         rti = ca.Function("nmpc_rti", [X0m, Ym, Wm, Lm, Km, Pm], [u0, w_next, lam_next, wi, li],
                           ["x0", "yref", "w", "lam", "k", "pc"],
-                          ["u", "w_next", "lam_next", "w_opt", "lam_opt"])
+                          ["u", "w_next", "lam_next", "w_opt", "lam_opt"],
+                          # called from the closed loop's SX as one call node: inlined into SX
+                          # it would lose the Riccati/qrqp short circuit (an SX if_else
+                          # computes both branches) and become ~40,000 SX instructions a stage
+                          {"never_inline": True})
         return {"F": F, "wrench": wrench, "cost": cost, "bounds": bounds, "rti": rti,
                 "shift": shift, "qp_data": qp_fn, "qp": qp,
                 "g": ca.Function("nmpc_g", [w, p], [g], ["w", "pc"], ["g"]),

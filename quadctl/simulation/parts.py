@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from .. import _compile
 from ..channels import channel as _channel
 from ..channels import POSITION_CHANNELS as _POSITION
 from ..channels import channels as _channels
@@ -210,10 +211,41 @@ class Law(Stage):
         steps, _, _ = _control(numbers)
         fire = _fires(signals["sample"], steps)
         period = steps * signals["dt"]
+        u, xcd = _at_samples(fire, u, xcd)
         # a discrete law (an NMPC's warm start) gives its next state, not a derivative
         nxt = xcd if ctrl.discrete_law else x + period * xcd
         return StageOutput(update=ca.if_else(fire, nxt, x) if nc else None,
                            signals={"u_new": u})
+
+
+def _at_samples(fire, u, xcd):
+    """A digital law's outputs ``(u, xcd)``, computed only at its samples if they call a
+    Function.
+
+    An SX graph has no short-circuit: ``if_else(fire, nxt, x)`` computes both
+    branches at every integration step, which for a law made of SX operations
+    costs little, but for one calling a CasADi Function (an NMPC's RTI: a QP
+    solve) it is the whole price of the loop.  Such a law is wrapped as one
+    MX Function, ``if_else(fire, law(args), 0, True)`` (a short-circuit
+    switch, never inlined), called from the SX graph as one call node: at the
+    samples it is the law, between them zeros (unused there: the hold ignores
+    ``u_new``, the law's states keep theirs), so the not-firing branch puts
+    no NaN into the graph (an SX ``if_else`` is a multiply-select, ``0 * NaN``
+    is NaN).  A law without a Function call keeps its graph as it is.
+    """
+    out = ca.vertcat(u, xcd)
+    args = ca.symvar(out)
+    inner = ca.Function("qc_law", args, [out])
+    if not _compile.calls_a_function(inner):
+        return u, xcd
+    a = ca.MX.sym("qc_args", len(args))
+    f = ca.MX.sym("qc_fire")
+    res = inner.call(ca.vertsplit(a))[0]
+    law = ca.Function("qc_law_at_samples", [f, a],
+                      [ca.if_else(f, res, ca.MX.zeros(out.shape[0]), True)],
+                      {"never_inline": True})
+    y = law(fire, ca.vertcat(*args))
+    return y[:u.shape[0]], y[u.shape[0]:]
 
 
 class Plant(Stage):

@@ -38,6 +38,25 @@ What depends only on the loop's numbers (``1/Ixx``, ``m g``, the step's
 operation is the same IEEE operation in the same order (the C code is
 compiled without contracting products and sums into FMAs), the two
 engines agree bit for bit.
+
+A step that calls a CasADi Function (a digital law such as the NMPC's RTI,
+called only at the law's samples: :mod:`quadctl.simulation.parts`) is
+compiled too: the call is a call of CasADi's own generated C of the callee
+(:class:`quadctl._compile.Callees`; per lane in the fold), on a buffer of
+the calling thread's.  That code is not one statement per VM instruction,
+but it runs CasADi's runtime routines (qrqp, the dense linear algebra) as
+the VM does, compiled with the same flags: for the NMPC's loop (horizon 5
+and 20, the Riccati branch and the qrqp branch under active rotor limits,
+the trajectory roll and the four-lane fold) the two engines were measured
+to agree bit for bit (``tests/test_mpc_loop.py`` checks it), which is
+CasADi's behaviour, not a guarantee of ours: a callee whose generated code
+evaluates in another order than the VM would agree only to rounding.  The
+cost model counts the callee's generated C statements
+(:attr:`_Roll.callee_statements`): its build at
+:data:`COMPILE_SECONDS_PER_CALL_STATEMENT`, its VM time at
+:data:`VM_SECONDS_PER_CALL_STATEMENT` per call, a call every
+:data:`STEPS_PER_CALL` steps, so one NMPC flight rents the VM and a
+campaign buys the library.
 """
 
 from __future__ import annotations
@@ -55,7 +74,8 @@ from .. import _compile
 from ..layout import Layout
 
 __all__ = ["TrajRoll", "FoldRoll", "call", "CHUNK", "LANES", "VM_SECONDS_PER_OP",
-           "COMPILE_SECONDS_PER_OP"]
+           "COMPILE_SECONDS_PER_OP", "VM_SECONDS_PER_CALL_STATEMENT",
+           "COMPILE_SECONDS_PER_CALL_STATEMENT", "STEPS_PER_CALL"]
 
 CHUNK = 100
 """Steps per call of CasADi's VM (``mapaccum``/``fold`` of the step)."""
@@ -67,6 +87,16 @@ COMPILE_SECONDS_PER_OP = 1e-3
 """About what building a roll's library costs per instruction of its step [s]
 (gcc at -O3: a second for a PID loop of 1,200 instructions, fifteen for a
 waypoint mission's 15,000)."""
+VM_SECONDS_PER_CALL_STATEMENT = 2.6e-7
+"""About what CasADi's VM spends per C statement of a called Function's generated code,
+per call [s] (an NMPC's RTI, horizon 20, in the VM: 12 ms for 48,000 statements)."""
+COMPILE_SECONDS_PER_CALL_STATEMENT = 2e-3
+"""About what gcc -O3 spends per C statement of a called Function's generated code [s]
+(CasADi's code of an NMPC's RTI: 48,000 statements, 100 to 190 s on a shared 2-core
+machine)."""
+STEPS_PER_CALL = 20
+"""The steps per call that the cost model assumes for a loop calling a Function (a
+digital law calls it at its samples only; an NMPC at 50 Hz with 1 ms steps)."""
 _FLAGS = ("-pthread",)
 
 _TAG_CHARS = 12
@@ -149,6 +179,7 @@ class _Roll:
         self._rent = None  # (rent file, seconds recorded there before this process), on first use
         self._started = 0.0  # when the build started
         self._lock = threading.RLock()
+        self._callee_statements = None  # C statements of the called Functions (source())
 
     # -- the engines ------------------------------------------------------------
     @property
@@ -158,9 +189,6 @@ class _Roll:
 
     def source(self) -> str:
         """The C source of the compiled roll (the step's code and the driver)."""
-        if _compile.calls_a_function(self.step):
-            # a law calling a Function (an MPC's QP solver): the VM runs the roll
-            raise NotImplementedError("the roll calls a CasADi Function: no C translation")
         z_next, z_last, y = self._outs
         outs = ca.vertcat(z_next, z_last, *([] if y is None else [y]))
         wsym = wexpr = []
@@ -183,8 +211,12 @@ class _Roll:
                 f"#define QC_NW {wsym.shape[0]}\n#define QC_NC {len(self._numbers)}\n"
                 f"#define QC_NCT {sum(self.sizes)}\n"
                 f"static const int qc_csize[{max(len(self.sizes), 1)}] = {{{sizes}}};\n")
-        return (head + _compile.c_prelude(L) + _compile.emit_c(pre, "qc_pre", L)
-                + _compile.emit_c(step, "qc_step", L) + _compile.emit_c(last, "qc_last", L)
+        callees = _compile.Callees()  # the Functions the step calls (an NMPC's RTI)
+        body = (_compile.emit_c(pre, "qc_pre", L, callees)
+                + _compile.emit_c(step, "qc_step", L, callees)
+                + _compile.emit_c(last, "qc_last", L, callees))
+        self._callee_statements = callees.statements() if len(callees) else 0
+        return (head + _compile.c_prelude(L) + callees.source() + body
                 + _driver(self._driver_file))
 
     def _named_source(self):
@@ -195,6 +227,7 @@ class _Roll:
                     src = self.source()
                 except NotImplementedError:
                     self._src = False  # the VM computes it
+                    self._callee_statements = 0
                 else:
                     tag = hashlib.sha256(src.encode()).hexdigest()[:_TAG_CHARS]
                     self._src = (f"{self.name}_{tag}", src)
@@ -228,9 +261,28 @@ class _Roll:
             return self._build
 
     @property
+    def callee_statements(self) -> int:
+        """C statements of the Functions the step calls (0 if it calls none): the work
+        that :attr:`n_instructions` does not see (a call is one instruction)."""
+        if self._callee_statements is None:
+            if not _compile.calls_a_function(self.step):
+                self._callee_statements = 0
+            elif self._named_source() is None:  # no C translation: nothing to price
+                self._callee_statements = 0
+        return self._callee_statements
+
+    @property
     def price(self) -> float:
         """What building the library is estimated to cost [s]."""
-        return self.n_instructions * COMPILE_SECONDS_PER_OP
+        return (self.n_instructions * COMPILE_SECONDS_PER_OP
+                + self.callee_statements * COMPILE_SECONDS_PER_CALL_STATEMENT)
+
+    @property
+    def vm_seconds_per_step(self) -> float:
+        """What one step is estimated to cost on CasADi's VM [s] (a called Function's
+        work counted at one call per :data:`STEPS_PER_CALL` steps)."""
+        return (self.n_instructions * VM_SECONDS_PER_OP
+                + self.callee_statements * VM_SECONDS_PER_CALL_STATEMENT / STEPS_PER_CALL)
 
     def _engine(self, work_steps: int, backend: str):
         """The loaded C library to run on, or ``None`` for the VM (see the module docstring)."""
@@ -238,7 +290,7 @@ class _Roll:
             raise ValueError(f"backend must be 'auto', 'c' or 'vm', got {backend!r}")
         if backend == "vm":
             return None
-        estimate = work_steps * self.n_instructions * VM_SECONDS_PER_OP
+        estimate = work_steps * self.vm_seconds_per_step
         if backend == "auto" and self._build is None and _compile.compiler() is not None:
             named = self._named_source()
             buy = named is not None and (self._paid(named) + estimate > self.price

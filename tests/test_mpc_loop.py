@@ -1,0 +1,183 @@
+"""The NMPC's closed loop (a discrete law calling a CasADi Function): the law
+evaluated only at its samples (a Python callback counts its calls; the loop
+against a hand-rolled one calling ``NMPC.rti_function`` at each sample), the
+compiled C loop against CasADi's VM, campaigns and a region of attraction
+with the NMPC, and the loops of laws without calls unchanged (their emitted C
+and their step's instruction count against the graph built without the
+sampled-call wrapper)."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import quadctl as qc
+from quadctl import _compile
+from quadctl.campaigns import Uniform, default_template, montecarlo, region_of_attraction
+from quadctl.controllers.mpc import NX, NMPCWeights
+from quadctl.simulation import closedloop, parts
+from quadctl.simulation.openloop import _step_function
+
+needs_cc = pytest.mark.skipif(_compile.compiler() is None, reason="needs a C compiler")
+
+
+@pytest.fixture(scope="module")
+def model():
+    return qc.QuadrotorModel()
+
+
+@pytest.fixture(scope="module")
+def nmpc():
+    return qc.NMPC(horizon=5, rate=50)
+
+
+class _Count(ca.Callback):
+    """``f(x) = 1``, counting its evaluations (an external Function: a call node)."""
+
+    def __init__(self):
+        ca.Callback.__init__(self)
+        self.calls = 0
+        self.construct("qc_test_count", {})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def eval(self, arg):
+        self.calls += 1
+        return [ca.DM(1.0)]
+
+
+_COUNT = _Count()
+
+
+class _Counted(qc.Controller):
+    """A discrete law calling the counter: hover thrust, ``n <- n + count(z)``."""
+
+    discrete_law = True
+    state_names = ("n",)
+
+    def law(self, model, x, xc, ref, k, pc):
+        P = model.param_dict(pc)
+        return qc.ControlLaw(ca.vertcat(P["mass"] * P["g"], 0, 0, 0), xc[0] + _COUNT(x[6]))
+
+
+def test_a_called_law_runs_only_at_its_samples(model):
+    """40 integration steps at 5 per sample: the callback runs at the 8 samples
+    the steps start from (the law's state counts them), not at every step, and at
+    the last sample (t = 0.2 s, a sample too), whose test and outputs evaluate it
+    once each."""
+    sc = qc.Scenario(x0={"z": 1.0}, references={"z": 1.0}, t_final=0.2, dt=0.005,
+                     control=qc.DigitalLoop(40))
+    _COUNT.calls = 0
+    r = qc.simulate(model, _Counted(), sc, backend="vm")
+    assert not r.diverged and len(r.t) == 41
+    assert _COUNT.calls == 8 + 2
+    assert r.xc[-1, 0] == 8.0
+
+
+def _hand_rolled(model, nmpc, sc, sub):
+    """The loop by hand: at each sample the RTI on the published state, its wrench
+    held over ``sub`` plant RK4 steps."""
+    rti = nmpc.rti_function(model)
+    step = _step_function(model)
+    p = model.params.to_vector()
+    k = nmpc.gains.to_vector()
+    d = np.zeros(model.nd)
+    Y = np.zeros((NX, nmpc.horizon + 1))
+    Y[6] = 1.0                                  # the z setpoint; the rest at 0
+    x = model.to_integrated(sc.initial_state()[None, :model.nx])[0]
+    x12 = model.to_published(x[None, :])[0][:NX]
+    xc = nmpc.initial_state(x12, None)
+    w, lam = xc[:nmpc.n_w], xc[nmpc.n_w:]
+    xs, us = [x12], []
+    for _ in range(round(sc.t_final / nmpc.period)):
+        u, w, lam = (np.asarray(v).ravel() for v in rti(xs[-1], Y, w, lam, k, p)[:3])
+        us.append(u)
+        for _ in range(sub):
+            x = np.asarray(step(x, u, u, d, d, sc.dt, p)).ravel()
+        xs.append(model.to_published(x[None, :])[0][:NX])
+    return np.array(xs), np.array(us)
+
+
+def test_nmpc_loop_is_the_hand_rolled_loop(model, nmpc):
+    """The closed loop (the RTI a conditional call) flies what the hand-rolled loop
+    flies: the same commands and the same states at the samples, to rounding (the
+    two integrate the plant with differently composed RK4 expressions)."""
+    sub = 4
+    sc = qc.Scenario(x0={"z": 0.7, "x": 0.15, "phi": 0.1},
+                     references={"z": 1.0, "x": 0.0, "phi": 0.0},
+                     t_final=0.3, dt=nmpc.period / sub, control=nmpc.digital_loop())
+    r = qc.simulate(model, nmpc, sc, backend="vm")
+    xs, us = _hand_rolled(model, nmpc, sc, sub)
+    assert not r.diverged
+    assert np.abs(us[:, 0] - us[0, 0]).max() > 0.05       # a manoeuvre, not hover
+    np.testing.assert_allclose(r.u[:-1:sub], us, rtol=0, atol=1e-8)
+    for name, i in (("phi", 0), ("z", 6), ("dz", 7), ("x", 8)):   # eq 3.25's order
+        np.testing.assert_allclose(r[name][::sub], xs[:, i], rtol=0, atol=1e-9)
+
+
+def _climb(nmpc, t_final=0.4):
+    """A 2 m climb and 1.5 m sideways with heavy position weights: the rotor limits
+    bind, so the RTI's qrqp branch runs (not only the Riccati step)."""
+    law = nmpc.with_gains(NMPCWeights(q_z=400.0, q_xy=200.0))
+    sc = qc.Scenario(x0={"z": 0.0}, references={"z": 2.0, "x": 1.5}, t_final=t_final,
+                     dt=0.005, control=nmpc.digital_loop())
+    return law, sc
+
+
+@needs_cc
+def test_c_loop_is_the_vm_loop(model, nmpc):
+    """The compiled trajectory roll (CasADi's C of the RTI called from quadctl's C of
+    the step) and CasADi's VM give the same flight bit for bit, with the rotor limits
+    binding (the qrqp branch) for a good part of it."""
+    law, sc = _climb(nmpc)
+    rc = qc.simulate(model, law, sc, backend="c")
+    rv = qc.simulate(model, law, sc, backend="vm")
+    assert not rc.diverged
+    assert (rc.omega >= model.params.omega_max * (1 - 1e-12)).mean() > 0.1
+    for name in ("z", "x", "theta", "dtheta"):
+        np.testing.assert_array_equal(rc[name], rv[name])
+    np.testing.assert_array_equal(rc.u, rv.u)
+    np.testing.assert_array_equal(rc.xc, rv.xc)            # the warm starts too
+
+
+@needs_cc
+def test_campaign_and_region_of_attraction(model, nmpc):
+    """A Monte-Carlo campaign over five plants (the four-lane fold: a group of four
+    and one more) in C equals the VM's bit for bit and is finite; a 2 x 2 region of
+    attraction with the NMPC gives finite costs and recovers from the small tilts."""
+    law, sc = _climb(nmpc, 0.3)
+    kw = dict(n=5, params={"mass": Uniform(0.9, 1.1)}, rng=3, metrics=(), rotor=False)
+    mc = montecarlo(model, law, sc, backend="c", **kw)
+    mv = montecarlo(model, law, sc, backend="vm", **kw)
+    assert np.isfinite(mc.cost).all() and not mc.diverged.any()
+    np.testing.assert_array_equal(mc.cost, mv.cost)
+    tpl = default_template(t_final=0.3).replace(dt=0.005, control=nmpc.digital_loop())
+    roa = region_of_attraction({"NMPC": (model, nmpc)}, roll=[0, 10], pitch=[0, 10],
+                               scenario=tpl, rotor=False)
+    assert np.isfinite(roa.cost["NMPC"]).all()
+    assert roa.recovered["NMPC"].shape == (2, 2) and not roa.diverged["NMPC"].any()
+
+
+def _sources(model, ctrl, sc):
+    cl = qc.closed_loop(model, ctrl, sc)
+    return (cl.traj_roll.step.n_instructions(), cl.traj_roll.source(),
+            cl.cost_roll.step.n_instructions(), cl.cost_roll.source())
+
+
+@pytest.mark.parametrize("ctrl", [qc.PID(), qc.SlidingMode(), qc.Geometric()],
+                         ids=lambda c: type(c).__name__)
+def test_laws_without_calls_keep_their_loop(model, ctrl, monkeypatch):
+    """A digital law without a Function call gets the graph it had before the
+    sampled-call wrapper existed: the same instruction counts and the same emitted
+    C of both rolls as the loop built with the wrapper switched off."""
+    sc = qc.Scenario.tilt(10).replace(t_final=0.1, control=qc.DigitalLoop(250, delay=1))
+    closedloop.clear_cache()
+    new = _sources(model, ctrl, sc)
+    closedloop.clear_cache()
+    monkeypatch.setattr(parts, "_at_samples", lambda fire, u, xcd: (u, xcd))
+    old = _sources(model, ctrl, sc)
+    closedloop.clear_cache()
+    assert new == old
