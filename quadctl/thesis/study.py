@@ -1273,8 +1273,10 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str | None =
     from ..controllers.geometric import Geometric
     from ..controllers.smc import SlidingMode
     from ..embedded import embedded_table
+    from .beyond import study_nmpc
 
     opts = _reading_options(readings, gravity)
+    nmpc = study_nmpc()
     smc_opts = {k: v for k, v in opts["smc"].items() if k != "sampling"}
     t = embedded_table({
         "PID (Table 5.5)": (PID.preset("apso", **opts["pid"]), thesis_model()),
@@ -1285,6 +1287,8 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str | None =
         "Integral sliding mode": (IntegralSlidingMode(), thesis_model()),
         "Adaptive backstepping, wrench level": (AdaptiveBackstepping(), thesis_model()),
         "Geometric SE(3) (RotorPy's gains)": (Geometric(), thesis_model()),
+        f"NMPC (RTI, N = {nmpc.horizon}, {nmpc.rate:g} Hz), Riccati branch": (nmpc,
+                                                                           thesis_model()),
     })
     return Section(
         key="embedded", title="Beyond the thesis: embedded cost of each law",
@@ -1292,7 +1296,14 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str | None =
                        "microcontroller. Each law is one CasADi expression, so its generated "
                        "code can be counted exactly (gains and parameters as constants, after "
                        "common-subexpression elimination); the time is that of the compiled "
-                       "code on the machine that ran this report."), _tab("embedded cost")),
+                       "code on the machine that ran this report. The NMPC is the exception: "
+                       "its step calls a QP solver, whose iterations have no fixed count, so "
+                       "its operations are those of the branch it takes when no rotor limit "
+                       "binds (the QP's Riccati recursion, no solver), its memory and code "
+                       "the whole step's, the solver's included, and its time one sample at "
+                       "hover, warm started; it runs once per sample "
+                       f"({nmpc.rate:g} Hz), the other laws at every step of the "
+                       "continuous loop."), _tab("embedded cost")),
         tables={"embedded cost": t})
 
 
