@@ -157,14 +157,15 @@ class BeyondBudget:
 BUDGETS = {
     "quick": BeyondBudget(8, (0.0, 30.0, 60.0, 80.0), 2, (4, 2)),
     "full": BeyondBudget(200, tuple(float(a) for a in range(0, 86, 5)), 8, (12, 10),
+                         nmpc_samples=100,
                          nmpc_angles=tuple(float(a) for a in range(0, 81, 10)),
                          nmpc_tuned=False),
 }
 """The quick and the full budget of :func:`section_beyond`.  The full one flies the
-NMPC (a QP at each of its samples, about 0.1-0.2 s of compiled loop a run against a
-few milliseconds for the other laws) on a grid of 10° (81 points instead of 324) and
-does not tune its weights (APSO 12 x 10 on 8 plants: 960 runs, more than its other
-rows together); the quick one flies it as the others."""
+NMPC (a QP at each of its samples: about 0.1-0.2 s of compiled loop a run, against a
+few milliseconds for the other laws) on 100 plants, on a grid of 10° (81 points
+instead of 324) and does not tune its weights (APSO 12 x 10 on 8 plants would be 960
+runs, against 262 for the rest of its row); the quick one flies it as the others."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -369,9 +370,12 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
                                     samples(ctrl), params=UNCERTAINTY, rng=cfg.seed,
                                     workers=jobs, metrics=(), rotor=False, label=law)
 
-    untuned = (f"not tuned: its {len(NMPCWeights.names())} weights x APSO {pop} x {iters} "
-               f"on {budget.tune_samples} plants would cost more than the section's "
-               f"other rows together")
+    nm_runs = (budget.nmpc_samples or budget.mc_samples) \
+        + 2 * len(budget.nmpc_angles or budget.roa_angles) ** 2
+    untuned = (f"not tuned: APSO {pop} x {iters} over {len(NMPCWeights.names())} weights "
+               f"on {budget.tune_samples} plants is {pop * iters * budget.tune_samples} "
+               f"closed-loop runs of the NMPC (a QP at each of its samples), against "
+               f"{nm_runs} for the rest of its row")
     rows = []
     for law in laws:
         mc, val = campaigns[law], validated.get(law)
@@ -577,6 +581,8 @@ def _success_figure(campaigns, validated):
         for i in sorted(set(range(len(LAWS))) - set(have)):
             a1.text(xs[i] + off, 1, "not tuned", rotation=90, ha="center", va="bottom",
                     fontsize="x-small")
+        if not have:
+            continue
         rate = np.array([100 * res[LAWS[i]].success_rate for i in have])
         ci = np.array([res[LAWS[i]].confidence_interval(0.95) for i in have]) * 100
         a1.bar(xs[have] + off, rate, 0.4, yerr=[rate - ci[:, 0], ci[:, 1] - rate], capsize=3,
