@@ -734,7 +734,11 @@ class Callees:
             raise NotImplementedError("emit_c: CasADi generates no C for a called Function "
                                       "(" + dumped.split("#error", 1)[1].split("\n", 1)[0].strip()
                                       + ")")
-        parts = [dumped, "#include <pthread.h>\n#include <stdlib.h>\n"]
+        # gcc at -O1 for CasADi's code (tens of thousands of straight-line statements
+        # for an NMPC's RTI): its build about 40 % shorter than at -O3, the same IEEE
+        # operations (no flag of the file's changes the arithmetic)
+        parts = ['#pragma GCC push_options\n#pragma GCC optimize ("O1")\n', dumped,
+                 '#pragma GCC pop_options\n', "#include <pthread.h>\n#include <stdlib.h>\n"]
         size = 1
         wrappers = []
         for i, f in enumerate(self._funs):

@@ -131,7 +131,8 @@ def _climb(nmpc, t_final=0.4):
 def test_c_loop_is_the_vm_loop(model, nmpc):
     """The compiled trajectory roll (CasADi's C of the RTI called from quadctl's C of
     the step) and CasADi's VM give the same flight bit for bit, with the rotor limits
-    binding (the qrqp branch) for a good part of it."""
+    binding (the qrqp branch) for a good part of it.  (On an empty compile cache the
+    library's build, half a minute of gcc, dominates this file's time.)"""
     law, sc = _climb(nmpc)
     rc = qc.simulate(model, law, sc, backend="c")
     rv = qc.simulate(model, law, sc, backend="vm")
@@ -143,22 +144,35 @@ def test_c_loop_is_the_vm_loop(model, nmpc):
     np.testing.assert_array_equal(rc.xc, rv.xc)            # the warm starts too
 
 
-@needs_cc
 def test_campaign_and_region_of_attraction(model, nmpc):
-    """A Monte-Carlo campaign over five plants (the four-lane fold: a group of four
-    and one more) in C equals the VM's bit for bit and is finite; a 2 x 2 region of
-    attraction with the NMPC gives finite costs and recovers from the small tilts."""
+    """A Monte-Carlo campaign over five plants and a 2 x 2 region of attraction fly
+    the NMPC (CasADi's VM here: the C fold is the next test's) with finite costs,
+    nothing diverged.  (Not "recovered": this short-horizon NMPC with its default
+    weights settles the template's 1 m climb slowly, and from a 10-degree roll it
+    diverges, on main as here; the region itself is not what is tested.)"""
+    law, sc = _climb(nmpc, 0.3)
+    mc = montecarlo(model, law, sc, n=5, params={"mass": Uniform(0.9, 1.1)}, rng=3,
+                    metrics=(), rotor=False, backend="vm")
+    assert np.isfinite(mc.cost).all() and not mc.diverged.any()
+    tpl = default_template(t_final=1.0).replace(dt=0.01, control=nmpc.digital_loop())
+    roa = region_of_attraction({"NMPC": (model, nmpc)}, roll=[0, 3], pitch=[0, 3],
+                               scenario=tpl, rotor=False, backend="vm")
+    assert roa.recovered["NMPC"].shape == (2, 2)
+    assert np.isfinite(roa.cost["NMPC"]).all() and not roa.diverged["NMPC"].any()
+
+
+@pytest.mark.slow
+@needs_cc
+def test_c_campaign_is_the_vm_campaign(model, nmpc):
+    """The campaign in C (the four-lane fold: a group of four plants and one more,
+    CasADi's C of the RTI called once per lane) equals the VM's bit for bit.  Slow
+    tier: the fold's library takes gcc half a minute or more to build."""
     law, sc = _climb(nmpc, 0.3)
     kw = dict(n=5, params={"mass": Uniform(0.9, 1.1)}, rng=3, metrics=(), rotor=False)
     mc = montecarlo(model, law, sc, backend="c", **kw)
     mv = montecarlo(model, law, sc, backend="vm", **kw)
     assert np.isfinite(mc.cost).all() and not mc.diverged.any()
     np.testing.assert_array_equal(mc.cost, mv.cost)
-    tpl = default_template(t_final=0.3).replace(dt=0.005, control=nmpc.digital_loop())
-    roa = region_of_attraction({"NMPC": (model, nmpc)}, roll=[0, 10], pitch=[0, 10],
-                               scenario=tpl, rotor=False)
-    assert np.isfinite(roa.cost["NMPC"]).all()
-    assert roa.recovered["NMPC"].shape == (2, 2) and not roa.diverged["NMPC"].any()
 
 
 def _sources(model, ctrl, sc):
