@@ -20,11 +20,28 @@ same process:
   (Cs) the same code in a saturating climb, where the qrqp branch runs;
 * (Q), (Qs) the same two cases with ``NMPC(riccati=False)`` (qrqp always).
 
-The goal (benchmarks/README.md): (C) at most 1 ms median (aim: 0.2 ms).
+A second table: the closed loop's cost, a 5 s flight of the same NMPC along
+the figure-eight at the scenario's 1 ms RK4 steps (250 samples, 5000 steps),
+by ``qc.simulate`` (each row timed after a first run that builds, and for
+(L2) compiles, the loop):
+
+* (L0) CasADi's VM, the loop as it was built before the law ran only at its
+  samples: the RTI inlined into the loop's SX and evaluated at every step
+  (both branches of its Riccati/qrqp switch), reproduced here by a subclass
+  whose RTI is inlined and the sampled-call wrapper switched off (the
+  baseline);
+* (L1) CasADi's VM, the loop as built now: one call of the RTI at each
+  sample;
+* (L2) the same loop compiled (``backend="c"``: CasADi's C of the RTI
+  called from quadctl's C of the step).
+
+The goals (benchmarks/README.md): (C) at most 1 ms median (aim: 0.2 ms);
+(L1) at most 1/10 of (L0), (L2) at most 1/100 of (L0).
 
 Run::
 
     python benchmarks/bench_mpc.py [--rounds 30] [--calls 2000] [--cflags '-O2']
+                                   [--loop-seconds 5] [--no-loop]
 """
 
 from __future__ import annotations
@@ -99,11 +116,59 @@ def _time(fn, rounds):
     return statistics.median(ts), min(ts)
 
 
+def _loop_rows(seconds: float):
+    """The closed-loop rows (L0), (L1), (L2): ``{key: (label, seconds, final state)}``."""
+    import numpy as np
+
+    import quadctl as qc
+    from quadctl.simulation import parts
+
+    class EveryStep(qc.NMPC):
+        """The NMPC's loop as built before: its RTI inlined into the loop's SX."""
+
+        _inline_rti = True
+
+        def structure_key(self):
+            return super().structure_key() + ("inlined",)
+
+    model = qc.QuadrotorModel()
+    tr = qc.figure_eight()
+    rows = {}
+    for key, law, backend, what in (
+            ("L0", EveryStep(), "vm", "CasADi VM, the RTI inlined and run at every step "
+                                      "(before; baseline)"),
+            ("L1", qc.NMPC(), "vm", "CasADi VM, the RTI called at the samples only"),
+            ("L2", qc.NMPC(), "c", "compiled C (CasADi's C of the RTI inside quadctl's step)")):
+        sc = tr.scenario(t_final=seconds).replace(control=law.digital_loop())
+        keep = parts._at_samples
+        if key == "L0":
+            parts._at_samples = lambda fire, u, xcd: (u, xcd)
+        try:
+            t0 = time.perf_counter()
+            qc.simulate(model, law, sc, backend=backend)         # builds (and compiles)
+            first = time.perf_counter() - t0
+        finally:
+            parts._at_samples = keep
+        t0 = time.perf_counter()
+        r = qc.simulate(model, law, sc, backend=backend)
+        took = time.perf_counter() - t0
+        cl = qc.closed_loop(model, law, sc)
+        n = cl.traj_roll.n_instructions
+        label = (f"({key}) {seconds:g} s flight, {len(r.t) - 1} steps of {sc.dt * 1e3:g} ms, "
+                 f"{what}; {n} instructions a step, first run {first:.1f} s")
+        rows[key] = (label, took, np.array([r["x"][-1], r["y"][-1], r["z"][-1]]))
+        print(f"{label}: {took:.3f} s", file=sys.stderr)
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=30)
     ap.add_argument("--calls", type=int, default=2000)
     ap.add_argument("--cflags", default="-O2", help="gcc flags of the generated C (default -O2)")
+    ap.add_argument("--loop-seconds", type=float, default=5.0,
+                    help="flight time of the closed-loop rows (default 5 s)")
+    ap.add_argument("--no-loop", action="store_true", help="skip the closed-loop rows")
     args = ap.parse_args(argv)
     print(f"load average at start: {loadavg()}  ({os.cpu_count()} cores, "
           f"{platform.processor() or platform.machine()}, Python {platform.python_version()})")
@@ -220,6 +285,21 @@ def main(argv=None):
         print(f"goal (C) <= 1 ms median: {'met' if med <= 1e-3 else 'NOT met'} "
               f"({med * 1e3:.3f} ms; aim 0.2 ms); C and VM agree to "
               f"{np.abs(rows['C'][2] - rows['v'][2]).max():.1e}")
+    if not args.no_loop:
+        loop = _loop_rows(args.loop_seconds)
+        base = loop["L0"][1]
+        print()
+        print("| row | time | vs (L0) | final x, y, z [m] |")
+        print("|---|---|---|---|")
+        for label, took, xyz in loop.values():
+            print(f"| {label} | {took:.3f} s | {took / base:.4f} | "
+                  f"{', '.join(f'{v:.6f}' for v in xyz)} |")
+        print()
+        r1, r2 = loop["L1"][1] / base, loop["L2"][1] / base
+        print(f"goal (L1) <= 1/10 of (L0): {'met' if r1 <= 0.1 else 'NOT met'} ({r1:.4f}); "
+              f"goal (L2) <= 1/100 of (L0): {'met' if r2 <= 0.01 else 'NOT met'} ({r2:.4f}); "
+              f"|(L2) - (L1)| final position {np.abs(loop['L2'][2] - loop['L1'][2]).max():.1e}, "
+              f"|(L1) - (L0)| {np.abs(loop['L1'][2] - loop['L0'][2]).max():.1e}")
     print(f"load average at end: {loadavg()}")
 
 

@@ -299,6 +299,10 @@ class NMPC(Controller):
     discrete_law = True
     """``law(...).xc_dot`` is the state after a sample (the shifted warm start),
     not a derivative: the closed loop takes ``xc <- xc_dot`` at the law's samples."""
+    _inline_rti = False
+    """Whether the RTI Function may be inlined into the SX that calls it (the closed
+    loop as it was built before, which evaluated all of it, both branches of its
+    Riccati/qrqp switch, at every step: ``benchmarks/bench_mpc.py``'s baseline)."""
 
     def __init__(self, gains=None, *, horizon: int = 20, rate: float = 50.0,
                  scheme: str = "rti", iterations: int = 1, substeps: int = 1,
@@ -577,7 +581,7 @@ class NMPC(Controller):
                           # called from the closed loop's SX as one call node: inlined into SX
                           # it would lose the Riccati/qrqp short circuit (an SX if_else
                           # computes both branches) and become ~40,000 SX instructions a stage
-                          {"never_inline": True})
+                          {} if self._inline_rti else {"never_inline": True})
         return {"F": F, "wrench": wrench, "cost": cost, "bounds": bounds, "rti": rti,
                 "shift": shift, "qp_data": qp_fn, "qp": qp,
                 "g": ca.Function("nmpc_g", [w, p], [g], ["w", "pc"], ["g"]),
