@@ -785,7 +785,10 @@ def montecarlo(model: QuadrotorModel, controller, scenario=None, n: int = 1000, 
         The plant's structure and the controller's nominal parameters.
     controller : Controller
     scenario : Scenario, optional
-        Default: the thesis's 15-degree scenario.
+        Default: the thesis's 15-degree scenario.  A discrete law
+        (:class:`~quadctl.NMPC`) needs a :class:`~quadctl.DigitalLoop` at its
+        rate (``scenario.replace(control=nmpc.digital_loop())``), as in
+        :func:`~quadctl.simulate`; without one the ValueError says so.
     n : int
         Number of samples.
     params : mapping, optional
