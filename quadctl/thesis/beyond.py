@@ -372,17 +372,18 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
 
     nm_runs = (budget.nmpc_samples or budget.mc_samples) \
         + 2 * len(budget.nmpc_angles or budget.roa_angles) ** 2
-    untuned = (f"not tuned: APSO {pop} x {iters} over {len(NMPCWeights.names())} weights "
-               f"on {budget.tune_samples} plants is {pop * iters * budget.tune_samples} "
-               f"closed-loop runs of the NMPC (a QP at each of its samples), against "
-               f"{nm_runs} for the rest of its row")
+    tune_runs = pop * iters * budget.tune_samples
+    untuned = (f"not tuned: APSO {pop} x {iters} over its {len(NMPCWeights.names())} weights "
+               f"on {budget.tune_samples} plants is {tune_runs} closed-loop runs of the NMPC "
+               f"(a QP at each of its samples), against {nm_runs} for the rest of its row")
+    untuned_cell = f"not tuned: {tune_runs} runs (caption)"
     rows = []
     for law in laws:
         mc, val = campaigns[law], validated.get(law)
         rows.append([law, _ci(mc), *[_tilt(tilts.get(f"{law}, {a}", math.nan))
                                      if f"{law}, {a}" in tilts else "—" for a in ACTUATORS],
-                     _mean_cost(mc), untuned if val is None else _mean_cost(val),
-                     untuned if val is None else _ci(val)])
+                     _mean_cost(mc), untuned_cell if val is None else _mean_cost(val),
+                     untuned_cell if val is None else _ci(val)])
     table = Table(
         ["law", "success, thesis gains (%) [95 % CI]",
          *[f"largest tilt, {a} (deg)" for a in ACTUATORS],
