@@ -136,7 +136,7 @@ def test_c_loop_is_the_vm_loop(model, nmpc):
     law, sc = _climb(nmpc)
     rc = qc.simulate(model, law, sc, backend="c")
     rv = qc.simulate(model, law, sc, backend="vm")
-    assert not rc.diverged
+    assert (rc.backend, rv.backend) == ("c", "vm") and not rc.diverged
     assert (rc.omega >= model.params.omega_max * (1 - 1e-12)).mean() > 0.1
     for name in ("z", "x", "theta", "dtheta"):
         np.testing.assert_array_equal(rc[name], rv[name])

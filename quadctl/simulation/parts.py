@@ -22,7 +22,11 @@ samples old; without a measurement delay the state itself), writes its new
 command ``u_new`` and advances its states by ``T f_c``; :class:`Hold`
 delays the command by ``delay`` samples and holds it between samples.  The
 numbers of the digital loop are the block ``control`` of ``s``: ``steps``
-(``N``), ``delay`` and ``measurement_delay`` (in integration steps).
+(``N``), ``delay`` and ``measurement_delay`` (in integration steps).  A
+discrete law whose expressions call a CasADi Function (the NMPC's RTI) is
+evaluated only at its samples: the call is a short-circuit switch on the
+sample (:func:`_at_samples`), where an SX ``if_else`` would compute it at
+every integration step.
 
 The law is sampled when the scenario holds its command
 (``Scenario.sample_and_hold``): its command is computed at the sample and

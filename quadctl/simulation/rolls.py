@@ -87,13 +87,14 @@ COMPILE_SECONDS_PER_OP = 1e-3
 """About what building a roll's library costs per instruction of its step [s]
 (gcc at -O3: a second for a PID loop of 1,200 instructions, fifteen for a
 waypoint mission's 15,000)."""
-VM_SECONDS_PER_CALL_STATEMENT = 2.6e-7
+VM_SECONDS_PER_CALL_STATEMENT = 1.5e-7
 """About what CasADi's VM spends per C statement of a called Function's generated code,
-per call [s] (an NMPC's RTI, horizon 20, in the VM: 12 ms for 48,000 statements)."""
+per call [s] (an NMPC's RTI, horizon 20, 48,000 statements: about 7 ms a call in the
+closed loop, ``benchmarks/bench_mpc.py`` (L1))."""
 COMPILE_SECONDS_PER_CALL_STATEMENT = 2e-3
-"""About what gcc -O3 spends per C statement of a called Function's generated code [s]
-(CasADi's code of an NMPC's RTI: 48,000 statements, 100 to 190 s on a shared 2-core
-machine)."""
+"""About what gcc spends per C statement of a called Function's generated code (at -O1,
+:class:`quadctl._compile.Callees`) [s] (an NMPC's RTI, horizon 20, 48,000 statements:
+75 s on a shared 2-core machine, ``bench_mpc.py`` (L2))."""
 STEPS_PER_CALL = 20
 """The steps per call that the cost model assumes for a loop calling a Function (a
 digital law calls it at its samples only; an NMPC at 50 Hz with 1 ms steps)."""
