@@ -195,3 +195,18 @@ def test_laws_without_calls_keep_their_loop(model, ctrl, monkeypatch):
     old = _sources(model, ctrl, sc)
     closedloop.clear_cache()
     assert new == old
+
+
+def test_cost_model_rents_for_a_flight_and_buys_for_a_campaign(model, nmpc):
+    """The roll's price counts the RTI's generated C (a call is one instruction of the
+    step, but tens of thousands of statements to build and to run): one 5 s flight at
+    1 ms steps costs the VM less than the build (it rents), a campaign of 200 such
+    flights more (``auto`` buys the library at once)."""
+    sc = qc.Scenario(t_final=5.0, dt=0.001, control=nmpc.digital_loop())
+    roll = qc.closed_loop(model, nmpc, sc).cost_roll
+    assert roll.callee_statements > 5 * roll.n_instructions
+    flight = round(sc.t_final / sc.dt)
+    assert flight * roll.vm_seconds_per_step < roll.price < 200 * flight * roll.vm_seconds_per_step
+    plain = qc.closed_loop(model, qc.PID(), sc.replace(control=qc.DigitalLoop(250))).cost_roll
+    assert plain.callee_statements == 0
+    assert plain.price == plain.n_instructions * qc.simulation.rolls.COMPILE_SECONDS_PER_OP
