@@ -210,3 +210,55 @@ def test_cost_model_rents_for_a_flight_and_buys_for_a_campaign(model, nmpc):
     plain = qc.closed_loop(model, qc.PID(), sc.replace(control=qc.DigitalLoop(250))).cost_roll
     assert plain.callee_statements == 0
     assert plain.price == plain.n_instructions * qc.simulation.rolls.COMPILE_SECONDS_PER_OP
+
+
+def _two_callees():
+    """An SX Function calling two different Functions both named ``g`` (one of them
+    twice, one of its outputs unused), with inputs of several sizes."""
+    a, b = ca.MX.sym("a", 2), ca.MX.sym("b")
+    g1 = ca.Function("g", [a, b], [ca.sin(a) * b, a[0] - b], {"never_inline": True})
+    c = ca.MX.sym("c", 3)
+    g2 = ca.Function("g", [c], [ca.if_else(c[0] > 0, c * 2, c / 3, True)],
+                     {"never_inline": True})
+    x = ca.SX.sym("x", 4)
+    p, _ = g1(x[:2], x[2])
+    q = g2(ca.vertcat(x[3], p))
+    r, s = g1(q[:2], x[0] * x[1])
+    return ca.Function("f", [x], [ca.vertcat(q, r, s + x[3])])
+
+
+@needs_cc
+@pytest.mark.parametrize("lanes", [1, 4])
+def test_emitted_calls_compute_the_vm_numbers(lanes):
+    """quadctl's C of a step with call nodes (two callees of the same name, one called
+    twice, an unused output, a short-circuit switch inside), compiled, gives CasADi's
+    VM numbers bit for bit, in one lane and in four."""
+    import ctypes
+
+    f = _two_callees()
+    assert _compile.calls_a_function(f)
+    cal = _compile.Callees()
+    body = _compile.emit_c(f, "qc_f", lanes, cal)
+    assert len(cal) == 2
+    nx, ny, L = 4, f.nnz_out(0), lanes
+    T = "double" if L == 1 else "vd"
+    get = "x[i]" if L == 1 else "x[l * 4 + i]"
+    wrap = (f"void qc_test(const double *x, double *y) {{\n  {T} xi[{nx}], yo[{ny}];\n"
+            f"  const {T} *in[1] = {{xi}}; {T} *out[1] = {{yo}};\n  int i, l = 0;\n"
+            + ("" if L == 1 else f"  for (l = 0; l < {L}; ++l)\n")
+            + f"  for (i = 0; i < {nx}; ++i) xi[i]{'' if L == 1 else '[l]'} = {get};\n"
+            f"  qc_f(in, out);\n"
+            + ("" if L == 1 else f"  for (l = 0; l < {L}; ++l)\n")
+            + f"  for (i = 0; i < {ny}; ++i) y[l * {ny} + i] = yo[i]{'' if L == 1 else '[l]'};\n"
+            + "  (void)l;\n}\n")
+    src = _compile.c_prelude(L) + cal.source() + body + wrap
+    lib = _compile.compile_library(f"qc_test_calls{L}", src, ("-pthread",))
+    rng = np.random.default_rng(7)
+    X = rng.normal(size=(L, nx))
+    X[0, 3] = -abs(X[0, 3])                  # both branches of the switch
+    X[-1, 3] = abs(X[-1, 3])
+    Y = np.empty((L, ny))
+    P = ctypes.POINTER(ctypes.c_double)
+    lib.qc_test(X.ctypes.data_as(P), Y.ctypes.data_as(P))
+    want = np.array([np.asarray(f(xr)).ravel() for xr in X])
+    np.testing.assert_array_equal(Y, want)
