@@ -652,7 +652,7 @@ def _ops(lanes: int) -> dict:
 class Callees:
     """The Functions that :func:`emit_c`'s code calls (``OP_CALL``), for one C file.
 
-    :func:`emit_c` registers each callee it meets (:meth:`name`); once every
+    :func:`emit_c` registers each callee it meets (:meth:`add`); once every
     Function of the file is emitted, :meth:`source` gives what must come
     before them: CasADi's own C code of the callees (one
     :class:`casadi.CodeGenerator`, so its ``static`` helpers and
@@ -679,8 +679,9 @@ class Callees:
 
     def __init__(self, prefix: str = "qc_callee"):
         self.prefix = prefix
-        self._keys: dict = {}
+        self._keys: dict = {}  # serialized Function -> its index
         self._funs: list = []
+        self._src = None  # (callees, source) of the last source()
 
     def __len__(self) -> int:
         return len(self._funs)
@@ -706,10 +707,6 @@ class Callees:
         return (sum(f.nnz_in(k) for k in range(f.n_in())),
                 sum(f.nnz_out(k) for k in range(f.n_out())))
 
-    def functions(self) -> tuple:
-        """The renamed callees, in the order of their names."""
-        return tuple(self._funs)
-
     def statements(self) -> int:
         """About how many C statements the callees' generated code has."""
         return self.source().count(";\n")
@@ -718,9 +715,8 @@ class Callees:
         """The C code the registered callees need (empty if there are none)."""
         if not self._funs:
             return ""
-        cached = getattr(self, "_src", None)
-        if cached is not None and cached[0] == len(self._funs):
-            return cached[1]
+        if self._src is not None and self._src[0] == len(self._funs):
+            return self._src[1]
         gen = ca.CodeGenerator(f"{self.prefix}s.c", {"with_header": False, "with_mem": False,
                                                      "with_export": False})
         try:
@@ -805,7 +801,7 @@ def _call_statement(fun, k, inp, out, callees, lanes) -> list:
                                   f"{len(out)} outputs, its Function {nin} and {nout}")
     lane = "" if lanes == 1 else "[l]"
     buf = f"{callees.prefix}_buffer()"
-    body = [f"    b[{j}] = a{i}{lane};" for j, i in enumerate(inp)]
+    body = [f"    b[{j}] = a{w}{lane};" for j, w in enumerate(inp)]
     body.append(f"    {run}(b);")
     body += [f"    a{o}{lane} = b[{nin + j}];" for j, o in enumerate(out) if o >= 0]
     nan = [f"    a{o}{lane} = NAN;" for o in out if o >= 0]
