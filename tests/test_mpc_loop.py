@@ -77,6 +77,66 @@ def test_a_called_law_runs_only_at_its_samples(model):
     assert r.xc[-1, 0] == 8.0
 
 
+class _CountedCall(ca.Callback):
+    """A Function evaluating ``f`` in Python and counting the evaluations."""
+
+    def __init__(self, f):
+        ca.Callback.__init__(self)
+        self.f, self.calls = f, 0
+        self.construct(f"qc_test_counted_{f.name()}", {})
+
+    def get_n_in(self):
+        return self.f.n_in()
+
+    def get_n_out(self):
+        return self.f.n_out()
+
+    def get_sparsity_in(self, i):
+        return self.f.sparsity_in(i)
+
+    def get_sparsity_out(self, i):
+        return self.f.sparsity_out(i)
+
+    def eval(self, arg):
+        self.calls += 1
+        return self.f.call(arg)
+
+
+class _CountedNMPC(qc.NMPC):
+    """The NMPC with its RTI evaluated through a counter."""
+
+    def _functions(self, model):
+        fns = super()._functions(model)
+        if not isinstance(fns["rti"], _CountedCall):
+            fns["rti"] = _CountedCall(fns["rti"])
+        return fns
+
+    def structure_key(self):
+        return super().structure_key() + ("counted",)
+
+
+def test_the_nmpc_rti_runs_only_at_the_samples(model, monkeypatch):
+    """The NMPC's own RTI, counted: 15 samples of 4 steps (60 steps), and the last
+    sample's test and outputs, 15 + 2 evaluations; without the sampled call (the
+    loop as it was) it ran at every step, with the same flight."""
+    runs = {}
+    for sampled in (True, False):
+        if not sampled:
+            monkeypatch.setattr(parts, "_at_samples", lambda fire, u, xcd: (u, xcd))
+        closedloop.clear_cache()
+        nmpc = _CountedNMPC(horizon=5, rate=50)
+        sc = qc.Scenario(x0={"z": 0.9}, references={"z": 1.0}, t_final=0.3, dt=0.005,
+                         control=nmpc.digital_loop())
+        runs[sampled] = (qc.simulate(model, nmpc, sc, backend="vm"),
+                         nmpc._functions(model)["rti"].calls)
+    closedloop.clear_cache()
+    (r, calls), (r_every, calls_every) = runs[True], runs[False]
+    assert not r.diverged and len(r.t) == 61
+    assert calls == 15 + 2
+    assert calls_every >= 60
+    np.testing.assert_array_equal(r["z"], r_every["z"])
+
+
 def _hand_rolled(model, nmpc, sc, sub):
     """The loop by hand: at each sample the RTI on the published state, its wrench
     held over ``sub`` plant RK4 steps."""
