@@ -1,10 +1,17 @@
 """The NMPC's closed loop (a discrete law calling a CasADi Function): the law
-evaluated only at its samples (a Python callback counts its calls; the loop
-against a hand-rolled one calling ``NMPC.rti_function`` at each sample), the
-compiled C loop against CasADi's VM, campaigns and a region of attraction
-with the NMPC, and the loops of laws without calls unchanged (their emitted C
-and their step's instruction count against the graph built without the
-sampled-call wrapper)."""
+evaluated only at its samples (Python callbacks count the calls, of a test law
+and of the NMPC's own RTI; the loop against a hand-rolled one calling
+``NMPC.rti_function`` at each sample), quadctl's C of call nodes against
+CasADi's VM (a small step with two callees; the NMPC's compiled loop, the
+rotor limits binding), a campaign and a region of attraction with the NMPC,
+the cost model's price of a call, and the loops of laws without calls
+unchanged (their emitted C and their step's instruction count against the
+graph built without the sampled-call wrapper).
+
+On an empty compile cache the NMPC loop's library (half a minute of gcc on
+two shared cores) dominates this file's time; with it cached the file runs in
+about 10 s.
+"""
 
 import casadi as ca
 import numpy as np
