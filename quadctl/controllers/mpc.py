@@ -580,7 +580,8 @@ class NMPC(Controller):
                           ["u", "w_next", "lam_next", "w_opt", "lam_opt"],
                           # called from the closed loop's SX as one call node: inlined into SX
                           # it would lose the Riccati/qrqp short circuit (an SX if_else
-                          # computes both branches) and become ~40,000 SX instructions a stage
+                          # computes both branches) and make the loop's step hundreds of
+                          # thousands of SX instructions (333,211 for horizon 20)
                           {} if self._inline_rti else {"never_inline": True})
         return {"F": F, "wrench": wrench, "cost": cost, "bounds": bounds, "rti": rti,
                 "shift": shift, "qp_data": qp_fn, "qp": qp,
