@@ -1,10 +1,17 @@
 """The NMPC's closed loop (a discrete law calling a CasADi Function): the law
-evaluated only at its samples (a Python callback counts its calls; the loop
-against a hand-rolled one calling ``NMPC.rti_function`` at each sample), the
-compiled C loop against CasADi's VM, campaigns and a region of attraction
-with the NMPC, and the loops of laws without calls unchanged (their emitted C
-and their step's instruction count against the graph built without the
-sampled-call wrapper)."""
+evaluated only at its samples (Python callbacks count the calls, of a test law
+and of the NMPC's own RTI; the loop against a hand-rolled one calling
+``NMPC.rti_function`` at each sample), quadctl's C of call nodes against
+CasADi's VM (a small step with two callees; the NMPC's compiled loop, the
+rotor limits binding), a campaign and a region of attraction with the NMPC,
+the cost model's price of a call, and the loops of laws without calls
+unchanged (their emitted C and their step's instruction count against the
+graph built without the sampled-call wrapper).
+
+On an empty compile cache the NMPC loop's library (half a minute of gcc on
+two shared cores) dominates this file's time; with it cached the file runs in
+about 10 s.
+"""
 
 import casadi as ca
 import numpy as np
@@ -77,6 +84,66 @@ def test_a_called_law_runs_only_at_its_samples(model):
     assert r.xc[-1, 0] == 8.0
 
 
+class _CountedCall(ca.Callback):
+    """A Function evaluating ``f`` in Python and counting the evaluations."""
+
+    def __init__(self, f):
+        ca.Callback.__init__(self)
+        self.f, self.calls = f, 0
+        self.construct(f"qc_test_counted_{f.name()}", {})
+
+    def get_n_in(self):
+        return self.f.n_in()
+
+    def get_n_out(self):
+        return self.f.n_out()
+
+    def get_sparsity_in(self, i):
+        return self.f.sparsity_in(i)
+
+    def get_sparsity_out(self, i):
+        return self.f.sparsity_out(i)
+
+    def eval(self, arg):
+        self.calls += 1
+        return self.f.call(arg)
+
+
+class _CountedNMPC(qc.NMPC):
+    """The NMPC with its RTI evaluated through a counter."""
+
+    def _functions(self, model):
+        fns = super()._functions(model)
+        if not isinstance(fns["rti"], _CountedCall):
+            fns["rti"] = _CountedCall(fns["rti"])
+        return fns
+
+    def structure_key(self):
+        return super().structure_key() + ("counted",)
+
+
+def test_the_nmpc_rti_runs_only_at_the_samples(model, monkeypatch):
+    """The NMPC's own RTI, counted: 15 samples of 4 steps (60 steps), and the last
+    sample's test and outputs, 15 + 2 evaluations; without the sampled call (the
+    loop as it was) it ran at every step, with the same flight."""
+    runs = {}
+    for sampled in (True, False):
+        if not sampled:
+            monkeypatch.setattr(parts, "_at_samples", lambda fire, u, xcd: (u, xcd))
+        closedloop.clear_cache()
+        nmpc = _CountedNMPC(horizon=5, rate=50)
+        sc = qc.Scenario(x0={"z": 0.9}, references={"z": 1.0}, t_final=0.3, dt=0.005,
+                         control=nmpc.digital_loop())
+        runs[sampled] = (qc.simulate(model, nmpc, sc, backend="vm"),
+                         nmpc._functions(model)["rti"].calls)
+    closedloop.clear_cache()
+    (r, calls), (r_every, calls_every) = runs[True], runs[False]
+    assert not r.diverged and len(r.t) == 61
+    assert calls == 15 + 2
+    assert calls_every >= 60
+    np.testing.assert_array_equal(r["z"], r_every["z"])
+
+
 def _hand_rolled(model, nmpc, sc, sub):
     """The loop by hand: at each sample the RTI on the published state, its wrench
     held over ``sub`` plant RK4 steps."""
@@ -136,7 +203,7 @@ def test_c_loop_is_the_vm_loop(model, nmpc):
     law, sc = _climb(nmpc)
     rc = qc.simulate(model, law, sc, backend="c")
     rv = qc.simulate(model, law, sc, backend="vm")
-    assert not rc.diverged
+    assert (rc.backend, rv.backend) == ("c", "vm") and not rc.diverged
     assert (rc.omega >= model.params.omega_max * (1 - 1e-12)).mean() > 0.1
     for name in ("z", "x", "theta", "dtheta"):
         np.testing.assert_array_equal(rc[name], rv[name])
@@ -195,3 +262,70 @@ def test_laws_without_calls_keep_their_loop(model, ctrl, monkeypatch):
     old = _sources(model, ctrl, sc)
     closedloop.clear_cache()
     assert new == old
+
+
+def test_cost_model_rents_for_a_flight_and_buys_for_a_campaign(model, nmpc):
+    """The roll's price counts the RTI's generated C (a call is one instruction of the
+    step, but tens of thousands of statements to build and to run): one 5 s flight at
+    1 ms steps costs the VM less than the build (it rents), a campaign of 200 such
+    flights more (``auto`` buys the library at once)."""
+    sc = qc.Scenario(t_final=5.0, dt=0.001, control=nmpc.digital_loop())
+    roll = qc.closed_loop(model, nmpc, sc).cost_roll
+    assert roll.callee_statements > 5 * roll.n_instructions
+    flight = round(sc.t_final / sc.dt)
+    assert flight * roll.vm_seconds_per_step < roll.price < 200 * flight * roll.vm_seconds_per_step
+    plain = qc.closed_loop(model, qc.PID(), sc.replace(control=qc.DigitalLoop(250))).cost_roll
+    assert plain.callee_statements == 0
+    assert plain.price == plain.n_instructions * qc.simulation.rolls.COMPILE_SECONDS_PER_OP
+
+
+def _two_callees():
+    """An SX Function calling two different Functions both named ``g`` (one of them
+    twice, one of its outputs unused), with inputs of several sizes."""
+    a, b = ca.MX.sym("a", 2), ca.MX.sym("b")
+    g1 = ca.Function("g", [a, b], [ca.sin(a) * b, a[0] - b], {"never_inline": True})
+    c = ca.MX.sym("c", 3)
+    g2 = ca.Function("g", [c], [ca.if_else(c[0] > 0, c * 2, c / 3, True)],
+                     {"never_inline": True})
+    x = ca.SX.sym("x", 4)
+    p, _ = g1(x[:2], x[2])
+    q = g2(ca.vertcat(x[3], p))
+    r, s = g1(q[:2], x[0] * x[1])
+    return ca.Function("f", [x], [ca.vertcat(q, r, s + x[3])])
+
+
+@needs_cc
+@pytest.mark.parametrize("lanes", [1, 4])
+def test_emitted_calls_compute_the_vm_numbers(lanes):
+    """quadctl's C of a step with call nodes (two callees of the same name, one called
+    twice, an unused output, a short-circuit switch inside), compiled, gives CasADi's
+    VM numbers bit for bit, in one lane and in four."""
+    import ctypes
+
+    f = _two_callees()
+    assert _compile.calls_a_function(f)
+    cal = _compile.Callees()
+    body = _compile.emit_c(f, "qc_f", lanes, cal)
+    assert len(cal) == 2
+    nx, ny, L = 4, f.nnz_out(0), lanes
+    T = "double" if L == 1 else "vd"
+    get = "x[i]" if L == 1 else "x[l * 4 + i]"
+    wrap = (f"void qc_test(const double *x, double *y) {{\n  {T} xi[{nx}], yo[{ny}];\n"
+            f"  const {T} *in[1] = {{xi}}; {T} *out[1] = {{yo}};\n  int i, l = 0;\n"
+            + ("" if L == 1 else f"  for (l = 0; l < {L}; ++l)\n")
+            + f"  for (i = 0; i < {nx}; ++i) xi[i]{'' if L == 1 else '[l]'} = {get};\n"
+            f"  qc_f(in, out);\n"
+            + ("" if L == 1 else f"  for (l = 0; l < {L}; ++l)\n")
+            + f"  for (i = 0; i < {ny}; ++i) y[l * {ny} + i] = yo[i]{'' if L == 1 else '[l]'};\n"
+            + "  (void)l;\n}\n")
+    src = _compile.c_prelude(L) + cal.source() + body + wrap
+    lib = _compile.compile_library(f"qc_test_calls{L}", src, ("-pthread",))
+    rng = np.random.default_rng(7)
+    X = rng.normal(size=(L, nx))
+    X[0, 3] = -abs(X[0, 3])                  # both branches of the switch
+    X[-1, 3] = abs(X[-1, 3])
+    Y = np.empty((L, ny))
+    P = ctypes.POINTER(ctypes.c_double)
+    lib.qc_test(X.ctypes.data_as(P), Y.ctypes.data_as(P))
+    want = np.array([np.asarray(f(xr)).ravel() for xr in X])
+    np.testing.assert_array_equal(Y, want)
