@@ -216,3 +216,20 @@ def test_beyond_section_with_the_nmpc(monkeypatch):
              .get_xticklabels()]
     assert ticks == ["PID", "NMPC (25 Hz)"]
 
+
+
+def test_robust_tuning_of_the_weights_starts_from_the_campaigns_cost(nmpc):
+    """The NMPC's weights tuned over a campaign sample (as the quick budget's section
+    does): the objective at its own weights is the sample's mean cost, and the tuned
+    weights are NMPCWeights no worse on that objective."""
+    from quadctl.campaigns import robust_tune
+    from quadctl.tuning import GainSpace
+
+    sc = study_scenario(15, t_final=3.0).replace(control=nmpc.digital_loop())
+    sample = montecarlo(thesis_model(), nmpc, sc, 2, params=beyond.UNCERTAINTY, rng=5,
+                        metrics=(), rotor=False)
+    space = GainSpace(beyond._space(nmpc, "NMPC"))
+    x0 = space.from_gains([[getattr(nmpc.gains, n) for n in space.names]])[0]
+    rt = robust_tune(sample, space, popsize=2, maxiter=1, rng=0, workers=1, x0=x0)
+    assert rt.initial_value == pytest.approx(float(np.mean(sample.cost)), rel=1e-12)
+    assert isinstance(rt.gains, qc.NMPCWeights) and rt.value <= rt.initial_value
