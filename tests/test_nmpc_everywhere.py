@@ -211,6 +211,9 @@ def test_beyond_section_with_the_nmpc(monkeypatch):
     text = next(b.value for b in s.content if b.kind == "text")
     assert f"NMPC {1000 * s.findings['altitude_offset']['NMPC']:.1f} mm" in text
     assert "so does the NMPC" in text
+    off = {c: k for c, (k, _, _) in mc.failures.items() if k}
+    assert f"Of the NMPC's 3 plants {int(mc.diverged.sum())} diverge" in text
+    assert all(f"{c}: {k}" in text for c, k in off.items())
     assert {"Beyond: recoverable tilt", "Beyond: success and cost"} == set(s.figures)
     ticks = [tk.get_text() for tk in s.figures["Beyond: recoverable tilt"].axes[0]
              .get_xticklabels()]

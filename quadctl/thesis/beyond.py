@@ -448,6 +448,12 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
              "altitude error over the campaign's plants: " + ", ".join(
                  f"{law} {1000 * v:.1f} mm" for law, v in offsets.items())
              + " (the 2 % band is 20 mm).")
+    if "NMPC" in campaigns:
+        mc = campaigns["NMPC"]
+        off = {c: k for c, (k, _, _) in (mc.failures or {}).items() if k}
+        text += (f" Of the NMPC's {mc.n} plants {int(np.sum(mc.diverged))} diverge and "
+                 f"{int(np.sum(~mc.success & ~mc.diverged))} end off a band ("
+                 + (", ".join(f"{c}: {k}" for c, k in off.items()) or "none") + ").")
     content = (Block("text", text), Block("table", "beyond the thesis"),
                Block("figure", "Beyond: recoverable tilt"),
                Block("figure", "Beyond: success and cost"))
