@@ -62,6 +62,11 @@ def test_a_campaign_sample_is_its_simulation(nmpc):
         idx = [channel(c).index for c in ATTITUDE_ALTITUDE]
         assert np.allclose(r.x[-1, idx], mc.final_state[b, idx], rtol=0, atol=1e-9)
         assert bool(mc.success[b]) == _recovered_by_hand(r)
+    # the same seed and size draw the same plants for every law (the section's NMPC flies
+    # the other laws' plants)
+    pid = montecarlo(thesis_model(), qc.PID(), study_scenario(15, t_final=0.5), 2,
+                     params={"mass": Uniform(0.64, 0.66)}, rng=3, metrics=(), rotor=False)
+    assert np.array_equal(pid.samples["mass"], mc.samples["mass"])
 
 
 def test_without_its_loop_the_error_says_how(nmpc):

@@ -157,15 +157,15 @@ class BeyondBudget:
 BUDGETS = {
     "quick": BeyondBudget(8, (0.0, 30.0, 60.0, 80.0), 2, (4, 2)),
     "full": BeyondBudget(200, tuple(float(a) for a in range(0, 86, 5)), 8, (12, 10),
-                         nmpc_samples=100,
                          nmpc_angles=tuple(float(a) for a in range(0, 81, 10)),
                          nmpc_tuned=False),
 }
 """The quick and the full budget of :func:`section_beyond`.  The full one flies the
-NMPC (a QP at each of its samples: about 0.1-0.2 s of compiled loop a run, against a
-few milliseconds for the other laws) on 100 plants, on a grid of 10° (81 points
-instead of 324) and does not tune its weights (APSO 12 x 10 on 8 plants would be 960
-runs, against 262 for the rest of its row); the quick one flies it as the others."""
+NMPC (a QP at each of its samples: about 0.07-0.15 s of compiled loop a run, against a
+few milliseconds for the other laws) on the same 200 plants as the others (the same
+seed and size draw the same plants), on a grid of 10° (81 points instead of 324), and
+does not tune its weights (APSO 12 x 10 on 8 plants would be 960 runs, against 362 for
+the rest of its row); the quick one flies it as the others."""
 
 
 @dataclass(frozen=True, kw_only=True)
