@@ -271,6 +271,36 @@ def test_it_recovers_from_170_degrees_of_roll():
         pytest.approx(170.0, abs=1e-9)
 
 
+def test_its_saturation_aware_form_recovers_from_170_degrees_on_the_default_model():
+    """``Geometric(saturation="priority")`` on the default model (clipping allocation):
+    the law hands on the wrench of attitude priority itself, so it must fly the 170 degree
+    recovery of the test above as the priority-allocation model flies the plain law (the
+    same feasible wrench, reached by the model's allocation instead of the law: equal to
+    rounding), and recover by the same tolerances."""
+    x0 = _state(phi=math.radians(170.0), pos=(0.0, 0.0, 3.0))
+    sc = qc.Scenario(x0={"z": 3.0}, references={"z": 3.0}, t_final=8.0,
+                     bounds={"phi": math.inf, "theta": math.inf})
+    r = qc.simulate_batch(MODEL, qc.Geometric(saturation="priority"), sc, x0=[x0])[0]
+    ref = qc.simulate_batch(qc.QuadrotorModel(allocation="priority"), qc.Geometric(), sc,
+                            x0=[x0])[0]
+    assert not r.diverged
+    np.testing.assert_allclose(r.x, ref.x, rtol=0, atol=1e-6)
+    tilt = _tilt_deg(r.quaternion)
+    assert r.t[np.argmax(tilt < 1.0)] < 1.5
+    last = r.t >= 7.0
+    err = np.stack([r[c][last] - v for c, v in (("x", 0.0), ("y", 0.0), ("z", 3.0))])
+    assert np.abs(err).max() < 5e-3 and tilt[last].max() < 0.5
+    assert r.omega.max() <= P.omega_max
+
+
+def test_saturation_option_is_checked_and_keyed():
+    with pytest.raises(ValueError, match="saturation"):
+        qc.Geometric(saturation="clip")
+    a = qc.Geometric(saturation="priority")
+    assert a.structure_key() != qc.Geometric().structure_key()
+    assert "saturation='priority'" in repr(a) and "saturation" not in repr(qc.Geometric())
+
+
 def test_it_flies_the_figure_eight_on_the_rotor_limited_model():
     """2 m x 1 m in 8 s from hover, on the default model (exact, rotor-limited, with the
     rotors' gyroscopic term the law does not know).  With the flatness feedforward the

@@ -62,8 +62,9 @@ attitude gains multiply ``J``, so they are in 1/s^2 and 1/s and carry over
 to any airframe.  Like RotorPy's, the law does not compensate the model's
 translational drag ``Kt``, rotational drag ``Kr`` nor the rotors' gyroscopic
 term; the thrust ``U1`` goes negative when the vehicle points its rotors
-down (a rotor-limited plant applies none of it: see the user guide on the
-allocation).  It is singular where ``F_des = 0`` (a commanded free fall) or
+down (a clipping allocation applies none of it; ``saturation="priority"``
+hands on the attitude-priority wrench instead, which keeps the righting
+moment: see the user guide).  It is singular where ``F_des = 0`` (a commanded free fall) or
 ``b3_d`` is parallel to ``c1``.
 
 Examples
@@ -92,7 +93,7 @@ from .._validate import is_real
 from ..channels import channel as _channel
 from ..model import rotation_matrix
 from .base import REF_CHANNELS, ControlLaw, Controller, Gains, RefView, gain
-from .derived import reference_matrix, reference_row
+from .derived import SATURATIONS, feasible_wrench, reference_matrix, reference_row
 
 __all__ = [
     "FEEDFORWARDS",
@@ -353,6 +354,16 @@ class Geometric(Controller):
         rates), Mellinger and Kumar (2011).  ``"rotorpy"``: RotorPy 3.0's
         ``SE3Control`` command for command (desired body rate ``(0, 0,
         psi_d')``, no angular-acceleration feedforward).
+    saturation : {None, "priority"}
+        ``None`` (default): the wrench as derived (RotorPy's law).
+        ``"priority"``: the wrench made feasible for the rotor limits the
+        law believes, with attitude priority
+        (:func:`~quadctl.controllers.derived.feasible_wrench`: the moment
+        kept, the collective thrust moved into range), as the derived laws'
+        option of the same name.  Upside down the law asks for a negative
+        thrust with its righting moment; a clipping allocation then stops
+        every rotor, while the feasible wrench keeps the moment (on the
+        least thrust that allows it) and rights the vehicle.
 
     Attributes
     ----------
@@ -363,7 +374,7 @@ class Geometric(Controller):
     Raises
     ------
     ValueError
-        For an unknown ``feedforward``.
+        For an unknown ``feedforward`` or ``saturation``.
 
     Examples
     --------
@@ -378,11 +389,15 @@ class Geometric(Controller):
     gains_type = GeometricGains
     output = "wrench"
 
-    def __init__(self, gains=None, *, feedforward: str = "flatness"):
+    def __init__(self, gains=None, *, feedforward: str = "flatness", saturation=None):
         if not isinstance(feedforward, str) or feedforward not in FEEDFORWARDS:
             raise ValueError(f"feedforward must be one of {FEEDFORWARDS}, got {feedforward!r}")
+        if saturation not in SATURATIONS:
+            raise ValueError(f"Geometric.saturation must be one of {SATURATIONS}, "
+                             f"got {saturation!r}")
         super().__init__(gains)
         self.feedforward = feedforward
+        self.saturation = saturation
 
     # -- the contract ---------------------------------------------------------------
     def law(self, model, x, xc, ref, k, pc) -> ControlLaw:
@@ -459,7 +474,7 @@ class Geometric(Controller):
         Returns
         -------
         dict
-            ``"u"`` (4), ``"thrust"``, ``"moment"`` (3, body, [N m]),
+            ``"u"`` (4; feasible with ``saturation="priority"``), ``"thrust"`` (as derived), ``"moment"`` (3, body, [N m]),
             ``"F_des"`` (3), ``"R_des"`` (vec of the 3 x 3), ``"e_R"``,
             ``"e_Omega"``, ``"omega_d"``, ``"alpha_d"``, ``"Omega"`` (the body
             rates), ``"R"`` (vec of the rotation).
@@ -498,6 +513,8 @@ class Geometric(Controller):
         M = (ca.mtimes(J, -Kv["kR"] * e_R - Kv["kOmega"] * e_W) + ca.cross(Omega, JOmega)
              + ff)
         u = ca.vertcat(thrust, M[0] / l, M[1] / l, M[2])
+        if self.saturation == "priority":
+            u = feasible_wrench(model, u, pc)
         return {"u": u, "thrust": thrust, "moment": M, "F_des": F, "R_des": ca.vec(Rd),
                 "e_R": e_R, "e_Omega": e_W, "omega_d": omega_d, "alpha_d": alpha_d,
                 "Omega": Omega, "R": ca.vec(Rot)}
@@ -539,4 +556,5 @@ class Geometric(Controller):
 
     def __repr__(self):
         g = ", ".join(f"{k}={v:g}" for k, v in self.gains.to_dict().items())
-        return f"Geometric({g}, feedforward={self.feedforward!r})"
+        sat = "" if self.saturation is None else f", saturation={self.saturation!r}"
+        return f"Geometric({g}, feedforward={self.feedforward!r}{sat})"
