@@ -133,6 +133,38 @@ def test_batch_over_initial_states():
         qc.simulate_batch(model, qc.PID(), sc, x0=x0, gains=[qc.PIDGains()] * 3)
 
 
+def test_batch_over_scenarios_equals_single_runs():
+    """A batch over scenarios of one loop structure (control rates, tilts, disturbance
+    sizes: numbers of the compiled loop) gives each scenario's own run, bit for bit, with
+    per-run gains broadcast or given; scenarios of other structures or horizons are
+    refused before any run, naming the scenario."""
+    model = qc.QuadrotorModel()
+    pid = qc.PID()
+    base = qc.Scenario.tilt(15, t_final=1.0,
+                            disturbances=(qc.Disturbance("fz", -0.2, 0.3, 0.1),))
+    other = qc.Scenario.tilt(30, t_final=1.0, disturbances=(qc.Disturbance("fz", 0.4, 0.5, 0.2),))
+    scs = [base.replace(control=qc.DigitalLoop(500)), other.replace(control=qc.DigitalLoop(100))]
+    gains = [qc.PIDGains.preset("apso"), qc.PIDGains.preset("pso")]
+    for g in (None, gains):
+        batch = qc.simulate_batch(model, pid, scs, gains=g, workers=2)
+        for i, (sc, rb) in enumerate(zip(scs, batch)):
+            rs = qc.simulate(model, pid, sc, gains=None if g is None else g[i])
+            np.testing.assert_array_equal(rb.x, rs.x)
+            np.testing.assert_array_equal(rb.u, rs.u)
+            assert rb.cost == rs.cost and rb.control == sc.control
+            assert rb.label == f"run {i}"
+    with pytest.raises(ValueError, match=r"scenario\[1\].*another closed loop"):
+        qc.simulate_batch(model, pid, [scs[0], qc.Scenario.tilt(15, t_final=1.0)])
+    with pytest.raises(ValueError, match=r"scenario\[1\].*steps"):
+        qc.simulate_batch(model, pid, [scs[0], scs[1].replace(t_final=2.0)])
+    with pytest.raises(ValueError, match="batch sizes"):
+        qc.simulate_batch(model, pid, scs, gains=gains * 2)
+    with pytest.raises(TypeError, match=r"scenario\[1\]"):
+        qc.simulate_batch(model, pid, [scs[0], np.zeros(12)])
+    with pytest.raises(TypeError, match="simulate_batch"):
+        qc.simulate(model, pid, scs)
+
+
 def test_compiled_equals_vm():
     if _compile.compiler() is None:
         pytest.skip("no C compiler")

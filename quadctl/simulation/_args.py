@@ -29,8 +29,8 @@ def as_scenario(scenario, t_final=None, dt=None) -> Scenario:
         return scenario.replace(**ch) if ch else scenario
     if isinstance(scenario, (list, tuple)) and any(isinstance(v, Scenario) for v in scenario):
         raise TypeError(f"scenario must be one Scenario (or an initial state), got a "
-                        f"{type(scenario).__name__} of {len(scenario)} scenarios: a batch runs "
-                        f"one scenario; call once per scenario")
+                        f"{type(scenario).__name__} of {len(scenario)} scenarios: call once per "
+                        f"scenario, or simulate_batch for scenarios of one loop structure")
     if isinstance(scenario, (list, tuple, np.ndarray, dict)):
         return Scenario(x0=scenario, t_final=10.0 if t_final is None else t_final,
                         dt=1e-3 if dt is None else dt, name="x0")

@@ -18,6 +18,7 @@ from ..controllers.base import Controller
 from ..costs import get_cost
 from ..model import _INPUT_NAMES, QUATERNION_NAMES, QuadrotorModel
 from ..params import QuadrotorParams
+from ..scenarios import Scenario
 from ._args import (_check_params_for, as_scenario, believed_params, check_model_controller,
                     gain_matrix, initial_states, param_list, warn_idle_options)
 from .closedloop import closed_loop
@@ -252,13 +253,18 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
                    labels=None) -> list:
     """Simulate a batch of closed loops in one compiled call.
 
-    Any of ``gains``, ``params`` and ``x0`` may be a sequence of length
-    ``B``; the others are broadcast.
+    Any of ``gains``, ``params``, ``x0`` and ``scenario`` may be a sequence
+    of length ``B``; the others are broadcast.
 
     Parameters
     ----------
-    model, controller, scenario
+    model, controller
         As :func:`simulate`.
+    scenario : Scenario or sequence of Scenario, optional
+        As :func:`simulate`; or one scenario per run, all of one loop
+        structure (:meth:`~quadctl.scenarios.Scenario.structure_key`) and
+        one number of steps: the same loop at several control rates,
+        initial tilts, disturbance sizes or setpoints, in one call.
     gains : Gains, dict, sequence of Gains or dicts, or array_like, optional
         One gain set for every run, or one per run: Gains, dicts of gain
         name -> value (replacing those of the controller's gains) or an
@@ -288,7 +294,18 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
     ...                        params=[p, p.replace(mass=0.55)])
     >>> len(rs)
     2
+
+    One loop at two control rates (the rate is a number of the compiled loop):
+
+    >>> sc = qc.Scenario.tilt(15, t_final=1.0)
+    >>> rs = qc.simulate_batch(qc.QuadrotorModel(), qc.PID(),
+    ...                        [sc.replace(control=qc.DigitalLoop(r)) for r in (500, 100)])
+    >>> [r.control.rate for r in rs]
+    [500.0, 100.0]
     """
+    if _is_scenario_sequence(scenario):
+        return _scenario_batch(model, controller, list(scenario), gains, params, design, x0,
+                               cost, workers, backend, labels)
     scenario = as_scenario(scenario, None, None)
     cl, B, Z0, K, P, PC, S, plist, w, labels, design, xs = _prepare(
         model, controller, scenario, gains, params, x0, cost, backend, workers, labels, design)
@@ -298,6 +315,62 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
         lab = labels[b] if labels is not None else f"run {b}"
         out.append(_unpack(cl, Z[b], Y[b], scenario, controller, plist[b % len(plist)], lab,
                            cl.cost.name, model, design, engine, xs[b % len(xs)]))
+    return out
+
+
+def _is_scenario_sequence(scenario) -> bool:
+    return (isinstance(scenario, (list, tuple)) and len(scenario) > 0
+            and any(isinstance(v, Scenario) for v in scenario))
+
+
+def _scenario_batch(model, controller, scenarios, gains, params, design, x0, cost, workers,
+                    backend, labels):
+    """:func:`simulate_batch` over ``B`` scenarios of one loop structure: each run its
+    own scenario's numbers (references, disturbances, control rate, dt...), one call."""
+    B = len(scenarios)
+    for i, sc in enumerate(scenarios):
+        if not isinstance(sc, Scenario):
+            raise TypeError(f"scenario[{i}] must be a Scenario (a batch over scenarios takes "
+                            f"Scenarios only), got {type(sc).__name__}")
+    n = scenarios[0].n_steps
+    for i, sc in enumerate(scenarios):
+        if sc.n_steps != n:
+            raise ValueError(f"scenario[{i}] ({sc.name!r}) has {sc.n_steps} steps, "
+                             f"scenario[0] ({scenarios[0].name!r}) {n}: a batch over "
+                             f"scenarios needs one number of steps (t_final / dt)")
+    labels = _labels(labels, B)
+    rows = []
+    for i, sc in enumerate(scenarios):
+        prep = _prepare(model, controller, sc, gains, params, x0, cost, backend, workers,
+                        None, design)
+        if prep[1] not in (1, B):
+            raise ValueError(f"batch sizes disagree: {B} scenarios but {prep[1]} runs from "
+                             f"gains, params or x0 (each must be 1 or {B})")
+        if rows and prep[0].traj_roll is not rows[0][0].traj_roll:
+            raise ValueError(f"scenario[{i}] ({sc.name!r}) needs another closed loop than "
+                             f"scenario[0] ({scenarios[0].name!r}): their structures differ "
+                             f"(Scenario.structure_key: which references move, the "
+                             f"disturbances, the control loop's buffers and sensors); "
+                             f"simulate them in separate calls")
+        rows.append(prep)
+    cl, design = rows[0][0], rows[0][10]
+
+    def row(prep, i, j):   # run i's row of input j (a batch of 1 or of B)
+        a = prep[j]
+        return a[i if len(a) > 1 else 0]
+
+    Z0 = np.stack([row(p, i, 2) for i, p in enumerate(rows)])
+    K = np.stack([row(p, i, 3) for i, p in enumerate(rows)])
+    P = np.stack([row(p, i, 4) for i, p in enumerate(rows)])
+    S = np.stack([np.ravel(p[6]) for p in rows])
+    w = _workers(workers, B)
+    Z, Y, engine = cl.traj_roll.run(Z0, [K, P, rows[0][5], S], n, w, backend=backend)
+    out = []
+    for i, (sc, p) in enumerate(zip(scenarios, rows)):
+        lab = labels[i] if labels is not None else f"run {i}"
+        plist, xs = p[7], p[11]
+        out.append(_unpack(cl, Z[i], Y[i], sc, controller, plist[i % len(plist)], lab,
+                           cl.cost.name, model, design, engine, xs[i % len(xs)]))
     return out
 
 

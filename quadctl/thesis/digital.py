@@ -37,7 +37,7 @@ from ..digital import DigitalLoop
 from ..model import QuadrotorModel
 from ..scenarios import Scenario
 from ..sensors import IMU, PositionSensor, Sensors
-from ..simulation import simulate
+from ..simulation import simulate_batch
 from ..tables import Table
 from ..tracking import tracking_metrics
 from ..trajectories import figure_eight
@@ -137,9 +137,21 @@ def _tasks(readings, seed, budget, law):
              (tracking_model, position, eight.replace(control=loop))) for label, loop in loops]
 
 
-def _fly(law, label, rec, fig8):
-    """One row: the law's recovery and figure-eight in one loop."""
-    return _row(law, label, simulate(*rec), simulate(*fig8))
+def _fly_all(runs, workers=None):
+    """``simulate`` of each ``(model, controller, scenario)``, in order: the runs of one
+    model, law and loop structure (the same loop at several control rates) in one
+    :func:`~quadctl.simulate_batch` call, whose threads run them side by side."""
+    groups = {}
+    for i, (model, ctrl, sc) in enumerate(runs):
+        key = (id(model), id(ctrl), sc.structure_key(), sc.n_steps)
+        groups.setdefault(key, []).append(i)
+    out = [None] * len(runs)
+    for idx in groups.values():
+        model, ctrl, _ = runs[idx[0]]
+        batch = simulate_batch(model, ctrl, [runs[i][2] for i in idx], workers=workers)
+        for i, r in zip(idx, batch):
+            out[i] = r
+    return out
 
 
 def section_digital(config: StudyConfig | None = None, *, readings=None,
@@ -171,8 +183,10 @@ def section_digital(config: StudyConfig | None = None, *, readings=None,
     laws = _laws(readings)
     rows, survives = [], {law: [] for law in laws}
     for law in laws:
-        for label, rec, fig8 in _tasks(readings, cfg.seed, budget, law):
-            row, ok = _fly(law, label, rec, fig8)
+        tasks = _tasks(readings, cfg.seed, budget, law)
+        flown = _fly_all([t[1] for t in tasks] + [t[2] for t in tasks], cfg.jobs)
+        for (label, _, _), rec, eight in zip(tasks, flown[:len(tasks)], flown[len(tasks):]):
+            row, ok = _row(law, label, rec, eight)
             rows.append(row)
             if ok and label != _IDEAL:
                 survives[law].append(label)

@@ -1180,15 +1180,21 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
         # exact rigid body too (the laws are re-derived from that model)
         actuators["ideal, exact dynamics"] = (None, dict(ideal_actuators=True, fidelity="exact"))
     for act, (p, opts) in actuators.items():
-        for sname, mk in scen.items():
+        scs = {sname: mk(p) for sname, mk in scen.items()}
+        flown = {}
+        for cname, (ctrl, level, law, variant) in ctrls.items():
+            if level == "voltage":
+                model = thesis_model(actuation="voltage",
+                                     fidelity=opts.get("fidelity", "thesis"))
+            else:
+                model = thesis_model(**opts)
+            # the four scenarios are numbers of one closed loop: one batch, run side by side
+            runs = simulate_batch(model, ctrl, list(scs.values()), workers=cfg.jobs,
+                                  labels=[cname] * len(scs))
+            flown[cname] = dict(zip(scs, runs))
+        for sname, sc in scs.items():
             for cname, (ctrl, level, law, variant) in ctrls.items():
-                if level == "voltage":
-                    model = thesis_model(actuation="voltage",
-                                           fidelity=opts.get("fidelity", "thesis"))
-                else:
-                    model = thesis_model(**opts)
-                sc = mk(p)
-                r = simulate(model, ctrl, sc, label=cname)
+                r = flown[cname][sname]
                 all_runs[(act, sname, cname)] = r
                 outcomes.append(_outcome(cname, law, "thesis", sc, r, actuators=act,
                                          variant=variant, scenario_name=sname))
