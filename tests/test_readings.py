@@ -25,6 +25,8 @@ def _expected_count(law, space):
         voltage = sum(1 for level, _ in space["design"] if level == "voltage")
         n = n // len(space["design"]) // (len(space["supply"]) * len(space["a5"]))
         n *= voltage * len(space["supply"]) * len(space["a5"]) + len(space["design"]) - voltage
+    if "disturbances" in space:  # the disturbed half in each of its 12 placements
+        n = n // 2 + (n // 2) * 12
     return n
 
 
@@ -103,7 +105,12 @@ def test_backstepping_as_printed_reproduces_tables_5_6_to_5_9(ranked_readings):
 @pytest.mark.study
 def test_the_reproduction_readings_are_the_chosen_ones(ranked_readings):
     """Sliding mode: the switching, sampling and disturbance readings score
-    within TIE of each other on each run and in each units, the 55-degree run
+    within TIE of each other on each run and in each units where no roll torque
+    acts (undisturbed, or section 5.2's altitude-only onsets: the sign law rejects
+    an altitude force below k1 once on its surface), every reading with section
+    5.3's roll torque at 7 s scores worse than the same reading undisturbed by
+    more than TIE (4.9 rad/s^2 > k1: the roll leaves its band after 7 s, and Table
+    5.11 says it settled at 2.69 s), the 55-degree run
     is clearly closer than the 15-degree one, so the reproduction is the law as
     printed from 55 degrees; PID: the
     reproduction's reading (acceleration output) is closer to Tables 5.1-5.4
@@ -111,12 +118,22 @@ def test_the_reproduction_readings_are_the_chosen_ones(ranked_readings):
     its overshoots are within 5 pp on average."""
     smc = ranked_readings("smc")
     assert rd.chosen("smc", smc).reading == rd.REPRODUCTION["smc"] == rd.AS_PRINTED["smc"]
-    by_run = {}
+    by_run, quiet = {}, {}
     for s in smc:
         o = s.reading.as_dict
+        if "roll" in s.reading.onsets:
+            continue
         by_run.setdefault((o["run"], o["error_units"]), []).append(s.distance)
+        if not s.reading.disturbed:
+            quiet[s.reading] = s.distance
     for key, d in by_run.items():
         assert max(d) - min(d) < rd.TIE, key
+    for s in smc:
+        if "roll" in s.reading.onsets:
+            undisturbed = s.reading.replace(disturbances="none")
+            plain = rd.Reading("smc", tuple((k, v) for k, v in undisturbed.options
+                                            if k not in rd.PLACEMENT))
+            assert s.distance > quiet[plain] + rd.TIE, s.reading.label
     assert max(by_run[(55, "rad")]) < min(min(by_run[(15, u)]) for u in ("rad", "deg")) - rd.TIE
     quick = {s.reading: s for s in ranked_readings("pid", quick=True)}  # the study's ranking
 
@@ -131,24 +148,29 @@ def test_the_reproduction_readings_are_the_chosen_ones(ranked_readings):
 
 
 @pytest.mark.study  # estimates the study's disturbance sizes (bisections over simulations)
-def test_disturbance_sizes_agree_with_what_the_thesis_states():
-    """The study's pulses are the estimates: the altitude pulse makes the
-    backstepping altitude re-enter its band at Table 5.9's 7.42 s (to 0.3 s: the pulse just reaches the band edge, where the re-entry time is steep in the size),
-    and the roll pulse leaves the sliding-mode roll inside its band after 7 s
-    (Table 5.11's roll settles at 2.69 s)."""
+def test_what_the_tables_would_imply_is_not_what_is_flown():
+    """The sizes flown are stated (10 % of the hover thrust), not the estimates: the
+    estimated altitude pulse makes the backstepping altitude re-enter its band at
+    Table 5.9's 7.42 s (to 0.3 s: the pulse just reaches the band edge, where the
+    re-entry time is steep in the size), and below the estimated roll bound the
+    sliding-mode roll stays in its band after 7 s (Table 5.11's roll settles at
+    2.69 s); the stated sizes are larger than both."""
     est = rd.estimate_disturbances()
-    assert Z_FORCE == pytest.approx(est.z_force, abs=0.005)
-    assert 0 < ROLL_TORQUE < est.roll_torque_max
-    # inside the bound of the degree reading too (k1 in deg/s^2 rejects less)
+    assert abs(Z_FORCE) > 2 * est.z_force > 0
+    assert ROLL_TORQUE > 2 * est.roll_torque_max > 0
+    # the degree reading (k1 in deg/s^2) rejects less
     deg = rd.estimate_disturbances(smc=rd.AS_PRINTED["smc"].replace(error_units="deg"))
-    assert 0 < ROLL_TORQUE < deg.roll_torque_max < est.roll_torque_max
+    assert 0 < deg.roll_torque_max < est.roll_torque_max
     bs = rd.PULSE_SIZING["backstepping"]
-    r = simulate(bs.model(), bs.controller(), bs.scenario())
+    r = simulate(bs.model(), bs.controller(), bs.scenario(z_force=-est.z_force))
     assert stepinfo(r)["z"].SettlingTime == pytest.approx(
         CHANNEL_TABLES["5.9"][2]["Backstepping"]["SettlingTime"], abs=0.3)
     smc = rd.PULSE_SIZING["smc"]
-    r = simulate(smc.model(), smc.controller(), smc.scenario())
+    r = simulate(smc.model(), smc.controller(),
+                 smc.scenario(roll_torque=0.5 * est.roll_torque_max))
     assert stepinfo(r)["phi"].SettlingTime < rd.ROLL_PULSE_AT
+    r = simulate(smc.model(), smc.controller(), smc.scenario())
+    assert stepinfo(r)["phi"].SettlingTime > rd.ROLL_PULSE_AT
 
 
 def _ranked(scores):
@@ -196,3 +218,19 @@ def test_reading_validation():
         rd.rank_readings("lqr")
     with pytest.raises(TypeError, match="smc must be a Reading of the smc law"):
         rd.estimate_disturbances(smc=rd.AS_PRINTED["pid"])
+
+
+def test_the_readings_of_one_loop_scored_together_are_scored_as_one_by_one():
+    """score_readings runs the readings that differ only in their disturbances (the
+    placement readings) in one compiled call: the same scores as one score_reading
+    each, bit for bit."""
+    for law in ("backstepping", "smc"):
+        key = rd._loop_key(rd.AS_PRINTED[law].replace(run=15))
+        group = [r for r in rd.readings(law) if rd._loop_key(r) == key]
+        assert len(group) == 13           # undisturbed, and 12 placements
+        together = rd.score_readings(group)
+        for r, s in zip(group, together):
+            one = rd.score_reading(r)
+            assert s.reading == r
+            assert (s.distance, s.peak_command, repr(s.entries)) == \
+                (one.distance, one.peak_command, repr(one.entries)), r.label

@@ -20,6 +20,15 @@ unpublished ``A5`` (``a5``).  Oracles, none of them the code's own output:
   the motors received, recovered from the rotor speeds;
 * causality and the decoupling of the laws: an undisturbed run equals the
   disturbed one up to the pulses' onset, and where the pulse does not reach;
+* the disturbance placement (``onsets``, ``z_sign``, ``roll_sign``, ``shape``):
+  the onsets as sections 5.2 and 5.3 state them, written out here from the
+  thesis's text; the sizes from Table 3.1 (10 % of the hover thrust); the
+  sliding-mode altitude during its reaching phase, where the law makes the
+  error dynamics exactly linear (``s' = -k1 - k2 s - d/m``, ``e' = -c e + s``),
+  so a pulse's effect on the altitude is its convolution with the impulse
+  response ``(exp(-k2 t) - exp(-c t)) / (c - k2)``, by hand; and the mirror
+  invariance of a linear closed loop (the flipped force or torque gives the
+  opposite deviation);
 * the published Tables 5.6-5.9 and 5.11-5.14.
 """
 
@@ -35,7 +44,7 @@ from quadctl.simulation import simulate
 from quadctl.stepresponse import stepinfo
 from quadctl.thesis import readings as rd
 from quadctl.thesis.published import CHANNEL_TABLES, GAIN_TABLES
-from quadctl.thesis.scenarios import ROLL_TORQUE, THESIS_PARAMS
+from quadctl.thesis.scenarios import PULSE, ROLL_TORQUE, THESIS_PARAMS, Z_FORCE
 
 DEG = math.pi / 180
 _trapezoid = getattr(np, "trapezoid", None) or np.trapz   # numpy >= 2.0, else its older name
@@ -162,21 +171,27 @@ def test_the_55_degree_run_of_the_sliding_mode_needs_the_larger_reaching_time():
 def test_an_undisturbed_run_is_the_disturbed_one_where_the_pulses_do_not_reach():
     """Sliding mode from 15 degrees: with and without section 5.3's pulses the runs
     agree up to the first onset (5 s), the pitch and yaw throughout (the law
-    decouples the channels exactly), and the roll too: the sign law keeps the
-    sliding mode through a torque whose acceleration 0.001 N m / Ixx = 0.13 rad/s^2
-    is below k1 = 0.6 rad/s^2, so the roll pulse moves no roll entry."""
+    decouples the channels), and the roll up to its pulse (7 s).  The roll
+    torque's acceleration, 0.0367 N m / Ixx = 4.9 rad/s^2, exceeds k1 = 0.6 rad/s^2:
+    the sign law cannot hold the sliding surface through it, so the roll leaves
+    its 2 % band after 7 s (Table 5.11's roll settles at 2.69 s)."""
     base = rd.AS_PRINTED["smc"].replace(run=15)
     quiet, pulsed = _run(base.replace(disturbances="none")), _run(base.replace(disturbances="pulses"))
-    assert ROLL_TORQUE / THESIS_PARAMS.Ixx < GAIN_TABLES["5.15"]["roll"][1]
+    assert ROLL_TORQUE / THESIS_PARAMS.Ixx > GAIN_TABLES["5.15"]["roll"][1]
     before = quiet.t < 5.0
     np.testing.assert_allclose(pulsed.x[before], quiet.x[before], rtol=0, atol=1e-12)
-    for ch in ("theta", "psi"):
-        np.testing.assert_allclose(pulsed[ch], quiet[ch], rtol=0, atol=1e-9)
-    assert np.max(np.abs(np.asarray(pulsed["phi"]) - quiet["phi"])) < 1e-4   # rad
+    for ch in ("theta", "psi"):     # to 1e-6 rad, 4 orders below their 2 % band: the
+        # roll's excursion reaches them only through the coupling terms the sign law
+        # cancels between its chattering switches
+        np.testing.assert_allclose(pulsed[ch], quiet[ch], rtol=0, atol=1e-6)
+    roll_before = quiet.t < 7.0
+    np.testing.assert_allclose(np.asarray(pulsed["phi"])[roll_before],
+                               np.asarray(quiet["phi"])[roll_before], rtol=0, atol=1e-9)
     iq, ip = stepinfo(quiet), stepinfo(pulsed)
-    for ch in ("phi", "theta", "psi"):
+    for ch in ("theta", "psi"):     # to 1e-3 s or pp: below the tables' two decimals
         for m in rd.SCORED_METRICS:
-            assert getattr(ip[ch], m) == pytest.approx(getattr(iq[ch], m), rel=1e-6, abs=1e-6)
+            assert getattr(ip[ch], m) == pytest.approx(getattr(iq[ch], m), rel=1e-4, abs=1e-3)
+    assert iq["phi"].SettlingTime < 7.0 < ip["phi"].SettlingTime
     # the altitude pulse at 5 s comes before the altitude settles: it shows
     assert not np.allclose(pulsed["z"], quiet["z"], atol=1e-6)
 
@@ -313,3 +328,113 @@ def test_sliding_mode_as_printed_from_55_degrees_is_closest_to_tables_5_11_to_5_
     printed_15 = rd.score_reading(rd.AS_PRINTED["smc"].replace(run=15, disturbances="pulses"))
     assert printed.distance < first_pass.distance - rd.TIE
     assert printed.distance < printed_15.distance - rd.TIE
+
+
+# -----------------------------------------------------------------------------
+# the disturbance placement: onsets, direction, shape (disturbed readings only)
+# -----------------------------------------------------------------------------
+# the onsets [s] as the thesis's text states them (section 5.2: "the disturbances at
+# time 7sec" on the altitude; section 5.3: the altitude "at the time (5 sec)" and the
+# roll "at the time of (7 sec)")
+STATED = {"backstepping": {"fz": 7.0}, "smc": {"fz": 5.0, "tx": 7.0}}
+OTHER = {"backstepping": STATED["smc"], "smc": STATED["backstepping"]}
+
+
+def _acting(scenario):
+    return {d.channel: d for d in scenario.disturbances if d.magnitude != 0}
+
+
+def test_the_disturbance_sizes_are_ten_percent_of_the_hover_thrust():
+    """Table 3.1: m = 0.65 kg, g = 9.81 m/s^2, l = 0.23 m; 10 % of the weight on the
+    altitude, 10 % of one rotor's hover thrust at the arm on the roll (no table of
+    chapter 5 enters)."""
+    assert Z_FORCE == pytest.approx(-0.1 * 0.65 * 9.81, rel=1e-6)
+    assert ROLL_TORQUE == pytest.approx(0.1 * (0.65 * 9.81 / 4) * 0.23, rel=1e-6)
+
+
+def test_the_placement_is_crossed_with_the_disturbed_readings_only():
+    """Every disturbed law reading in every placement: 2 onsets x 2 altitude
+    directions x 2 shapes, x 2 roll signs where a roll disturbance acts (section
+    5.3's onsets): 4 + 8 = 12; an undisturbed reading has no placement."""
+    for law in ("backstepping", "smc"):
+        rs = rd.readings(law)
+        quiet = [r for r in rs if not r.disturbed]
+        loud = [r for r in rs if r.disturbed]
+        assert all(not set(r.as_dict) & set(rd.PLACEMENT) for r in quiet)
+        assert len(loud) == 12 * len(quiet)
+        by_law_reading = {}
+        for r in loud:
+            key = tuple((k, v) for k, v in r.options if k not in rd.PLACEMENT)
+            by_law_reading.setdefault(key, []).append(r)
+        assert len(by_law_reading) == len(quiet)
+        assert all(len(v) == 12 for v in by_law_reading.values())
+        for r in loud:
+            o, acting = r.as_dict, _acting(r.scenario())
+            onsets = STATED[law] if o["onsets"] == "stated" else OTHER[law]
+            assert {ch: d.start for ch, d in acting.items()} == onsets, r.label
+            assert ("roll_sign" in o) == ("tx" in onsets), r.label
+            assert acting["fz"].magnitude == pytest.approx(
+                Z_FORCE if o["z_sign"] == "down" else -Z_FORCE)
+            if "tx" in acting:
+                assert acting["tx"].magnitude == pytest.approx(
+                    ROLL_TORQUE if o["roll_sign"] == "+" else -ROLL_TORQUE)
+            for d in acting.values():
+                assert d.duration == (math.inf if o["shape"] == "step" else PULSE)
+    assert rd.REPRODUCTION["backstepping"] in rd.readings("backstepping")
+    assert rd.AS_PRINTED["smc"] in rd.readings("smc")
+
+
+def _reaching_altitude_step(t, c, k2):
+    """Step response of ``1 / ((p + k2)(p + c))``: the altitude [m per m/s^2] of a
+    constant acceleration while the sign law is reaching (s' = -k1 - k2 s + a)."""
+    t = np.maximum(t, 0.0)
+    return (1 - (c * np.exp(-k2 * t) - k2 * np.exp(-c * t)) / (c - k2)) / (c * k2)
+
+
+def test_the_altitude_pulse_is_the_impulse_response_of_the_reaching_phase():
+    """Sliding mode as printed from 15 degrees: the altitude reaches its surface at
+    ``ln(1 + k2 c |e0| / k1) / k2`` = 7.2 s (Table 5.15: c = 600, k1 = 8.5,
+    k2 = 0.5; e0 = 1 m), so section 5.3's altitude disturbance at 5 s acts during
+    the reaching phase, where the law leaves ``s' = -k1 - k2 s - d/m``,
+    ``e' = -c e + s``: linear in the disturbance.  Its effect on the altitude is
+    then the convolution of ``d/m`` with the impulse response, here in closed form
+    (a pulse: the difference of two step responses, a step: one), and the upward
+    force gives the mirror image of the downward one."""
+    c, k1, k2 = GAIN_TABLES["5.15"]["altitude"]
+    assert math.log(1 + k2 * c * 1.0 / k1) / k2 > 7.0
+    base = rd.AS_PRINTED["smc"].replace(run=15, disturbances="pulses", onsets="stated",
+                                        roll_sign="+")
+    quiet = _run(rd.AS_PRINTED["smc"].replace(run=15))
+    t, a = quiet.t, Z_FORCE / THESIS_PARAMS.mass
+    window = (t > 4.0) & (t < 7.0)      # before the surface is reached
+    scale = abs(a) * PULSE * PULSE      # the size of the response to the pulse: ~ a T^2
+    for z_sign, sign in (("down", 1.0), ("up", -1.0)):
+        for shape in ("pulse", "step"):
+            r = _run(base.replace(z_sign=z_sign, shape=shape))
+            dz = np.asarray(r["z"]) - np.asarray(quiet["z"])
+            hand = _reaching_altitude_step(t - 5.0, c, k2)
+            if shape == "pulse":
+                hand = hand - _reaching_altitude_step(t - 5.0 - PULSE, c, k2)
+            hand = sign * a * hand
+            assert np.max(np.abs(dz[window] - hand[window])) < 1e-3 * max(
+                scale, np.max(np.abs(hand[window]))), (z_sign, shape)
+            assert np.max(np.abs(dz[window])) > 0.5 * np.max(np.abs(hand[window])) > 0
+
+
+def test_the_roll_sign_mirrors_the_backstepping_roll():
+    """Backstepping as reproduced (its angle channels are the linear error system,
+    above) with section 5.3's onsets (the ``swapped`` reading): the roll torque of
+    either sign at 7 s moves the roll by opposite amounts, and the altitude force
+    at 5 s leaves the roll where it was (the law decouples the channels)."""
+    base = rd.REPRODUCTION["backstepping"].replace(disturbances="pulses", onsets="swapped",
+                                                    z_sign="down", shape="pulse")
+    quiet = _run(rd.REPRODUCTION["backstepping"])
+    plus, minus = (_run(base.replace(roll_sign=sg)) for sg in ("+", "-"))
+    d_plus = np.asarray(plus["phi"]) - np.asarray(quiet["phi"])
+    d_minus = np.asarray(minus["phi"]) - np.asarray(quiet["phi"])
+    before = quiet.t < 7.0
+    assert np.max(np.abs(d_plus[before])) < 1e-9
+    peak = np.max(np.abs(d_plus))
+    assert peak > 1e-3                                           # rad: the torque shows
+    assert np.max(np.abs(d_plus + d_minus)) < 1e-3 * peak        # the mirror image
+    assert d_plus[np.argmax(np.abs(d_plus))] > 0                 # positive torque, positive roll

@@ -23,7 +23,7 @@ from ._args import (_check_params_for, as_scenario, believed_params, check_model
 from .closedloop import closed_loop
 from .results import CostResult, SimulationResult
 
-__all__ = ["simulate", "simulate_batch", "evaluate_cost"]
+__all__ = ["simulate", "simulate_batch", "simulate_scenarios", "evaluate_cost"]
 
 
 def _design(model, design, controller=None):
@@ -299,6 +299,66 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
         out.append(_unpack(cl, Z[b], Y[b], scenario, controller, plist[b % len(plist)], lab,
                            cl.cost.name, model, design, engine, xs[b % len(xs)]))
     return out
+
+
+def simulate_scenarios(model: QuadrotorModel, controller: Controller, scenarios, *,
+                       labels=None, workers: int = 1, backend="auto") -> list:
+    """Simulate one closed loop under several scenarios of one structure, in one
+    compiled call.
+
+    The scenarios may differ in every number of the compiled loop (setpoints,
+    disturbance sizes, onsets and durations, ``x0``), not in their structure
+    (:meth:`~quadctl.scenarios.Scenario.structure_key`) nor in ``dt`` and the
+    horizon.  Each run is the one :func:`simulate` gives for its scenario.
+
+    Parameters
+    ----------
+    model, controller
+        As :func:`simulate`.
+    scenarios : sequence of Scenario
+    labels : sequence of str, optional
+    workers : int
+        Threads (default 1).
+    backend : {"auto", "c", "vm"}
+
+    Returns
+    -------
+    list of SimulationResult
+
+    Examples
+    --------
+    >>> import quadctl as qc
+    >>> scs = [qc.Scenario.tilt(15, t_final=1.0), qc.Scenario.tilt(30, t_final=1.0)]
+    >>> [r.scenario for r in simulate_scenarios(qc.QuadrotorModel(), qc.PID(), scs)]
+    ['tilt 15 deg', 'tilt 30 deg']
+    """
+    scenarios = [as_scenario(sc) for sc in scenarios]
+    if not scenarios:
+        return []
+    first = scenarios[0]
+    for sc in scenarios[1:]:
+        if (sc.structure_key() != first.structure_key() or sc.dt != first.dt
+                or sc.n_steps != first.n_steps):
+            raise ValueError(f"simulate_scenarios: scenario {sc.name!r} differs from "
+                             f"{first.name!r} in structure, dt or horizon")
+    B = len(scenarios)
+    labels = _labels(labels, B) or [""] * B
+    cl, _, _, K, P, PC, _, plist, _, _, design, _ = _prepare(
+        model, controller, first, None, None, None, None, backend)
+    rows, z0, x0s, plists = [], [], [], []
+    for sc in scenarios:
+        pl = param_list(model, sc, None)
+        xs = initial_states(model, sc, None, pl)
+        S = cl.scenario_vector(sc, cl.cost)
+        rows.append(S)
+        z0.append(cl.initial_states(np.stack(xs), S)[0])
+        x0s.append(xs[0])
+        plists.append(pl[0])
+    P = np.stack([p.to_vector() for p in plists])
+    Z, Y, engine = cl.traj_roll.run(np.stack(z0), [K[:1], P, PC, np.stack(rows)],
+                                    first.n_steps, max(1, int(workers)), backend=backend)
+    return [_unpack(cl, Z[b], Y[b], sc, controller, plists[b], labels[b], cl.cost.name, model,
+                    design, engine, x0s[b]) for b, sc in enumerate(scenarios)]
 
 
 def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, *, gains=None,

@@ -6,10 +6,17 @@ error units; which form of the last backstepping step; the sliding-mode
 switching function and whether the law ran continuously or sampled.  Chapter
 5 leaves open which run each of its table sets follows (sections 5.2 and 5.3
 describe a 15-degree run, then a 55-degree one, then give the tables),
-whether the disturbances act on it, and for the voltage-driven backstepping
-the motors' supply (eq 3.24 is unbounded) and ``A5`` (not published).  Each
-open choice is a named option (a discrete *reading*, never a constant fitted
-to the tables).  This module simulates the thesis's scenarios with the
+whether the disturbances act on it and where (their onsets as stated or the
+other section's, their direction, a pulse or a step: :data:`PLACEMENT`), and
+for the voltage-driven backstepping the motors' supply (eq 3.24 is unbounded)
+and ``A5`` (not published).  Each open choice is a named option (a discrete
+*reading*, never a constant fitted to the tables).
+
+**Assumptions** (quadctl's, stated, not fitted): the disturbances' size, 10 %
+of the hover thrust (:mod:`quadctl.thesis.scenarios`: -0.638 N on the
+altitude, 0.0367 N m on the roll), their pulse length (0.2 s), the filter
+coefficient of the PID's filtered derivative (Simulink's default), the unit
+``A5`` of the ``a5="unit"`` reading.  This module simulates the thesis's scenarios with the
 thesis's gains under every combination of a law's readings, of the law and
 of the scenario crossed, and scores each against the published Tables
 5.1-5.14 with
@@ -34,10 +41,12 @@ law                 reading options (:data:`READING_SPACE`)
                     the 15-degree run only (section 5.1's two runs both start at 15
                     degrees, and its tables' columns are the nominal 650 g plant)
 ``"backstepping"``  ``level`` + ``z5`` (:class:`~quadctl.Backstepping`); at the voltage
-                    level ``supply`` and ``a5``; ``run``, ``disturbances``
+                    level ``supply`` and ``a5``; ``run``, ``disturbances``; when
+                    disturbed, :data:`PLACEMENT`
 ``"smc"``           ``switching``, ``sampling``, ``error_units``
                     (:class:`~quadctl.SlidingMode`; the sampling is the
-                    scenario's ``sample_and_hold``); ``run``, ``disturbances``
+                    scenario's ``sample_and_hold``); ``run``, ``disturbances``;
+                    when disturbed, :data:`PLACEMENT`
 ==================  ===================================================================
 
 ``derivative="error"`` and ``"measurement"`` give the same command on the
@@ -48,8 +57,8 @@ equivalence).
 Examples
 --------
 >>> from quadctl.thesis.readings import AS_PRINTED, readings
->>> len(readings("backstepping")), len(readings("smc"))
-(36, 48)
+>>> len(readings("backstepping")), len(readings("smc"))      # 36 and 48 without the placement
+(234, 312)
 >>> AS_PRINTED["backstepping"].label
 'level=voltage, z5=wrench, supply=unbounded, a5=preset, run=55, disturbances=none'
 >>> len(readings("pid")), len(readings("pid", quick=True))
@@ -68,6 +77,7 @@ import numpy as np
 from ..channels import channel as _channel
 from ..model import QuadrotorModel
 from ..simulation import simulate, simulate_batch
+from ..simulation.runs import simulate_scenarios
 from ..stepresponse import stepinfo
 from ..tables import Table
 from .published import CHANNEL_TABLES
@@ -79,6 +89,7 @@ __all__ = [
     "DisturbanceEstimate", "estimate_disturbances", "PID_COLUMNS", "SCORED_METRICS",
     "SIMULINK_DERIVATIVE_FILTER", "ROLL_PULSE_AT", "TIE", "chosen", "REPRODUCTION",
     "distance", "FLOORS", "SSE_TOL", "SCENARIO_OPTIONS", "RUNS", "PULSE_SIZING",
+    "PLACEMENT", "SECTION_ONSETS", "ONSETS", "score_readings",
 ]
 
 LAWS = ("pid", "backstepping", "smc")
@@ -98,10 +109,50 @@ SIMULINK_DERIVATIVE_FILTER = 100.0
 """Filter coefficient ``N`` [rad/s] of the filtered-derivative reading: the
 default of Simulink's PID Controller block, the tool the thesis used."""
 
-SCENARIO_OPTIONS = ("run", "disturbances", "supply", "a5")
+SCENARIO_OPTIONS = ("run", "disturbances", "supply", "a5", "onsets", "z_sign", "roll_sign",
+                    "shape")
 """The reading dimensions of the scenario and plant (not of the law's expression):
-which run of the section the tables follow, whether its disturbances act, and for
-the voltage-level backstepping the supply (eq 3.24's voltage floor) and ``A5``."""
+which run of the section the tables follow, whether its disturbances act and
+where (:data:`PLACEMENT`: ``onsets``, ``z_sign``, ``roll_sign``, ``shape``), and
+for the voltage-level backstepping the supply (eq 3.24's voltage floor) and
+``A5``."""
+
+SECTION_ONSETS = {"5.2": (("z", 7.0),), "5.3": (("z", 5.0), ("roll", 7.0))}
+"""The disturbances' onsets [s] as each section states them: section 5.2 (the
+backstepping's 15-degree run) "the disturbances at time 7sec" on the altitude;
+section 5.3 (the sliding mode's) the altitude at 5 s and the roll at 7 s."""
+
+ONSETS = {"backstepping": {"stated": "5.2", "swapped": "5.3"},
+          "smc": {"stated": "5.3", "swapped": "5.2"}}
+"""Law -> the ``onsets`` reading -> the section whose onsets it uses: its own
+section's as stated, or the other section's (the two statements read the other
+way round)."""
+
+PLACEMENT = {
+    "onsets": ("stated", "swapped"),
+    "z_sign": ("down", "up"),
+    "roll_sign": ("+", "-"),
+    "shape": ("pulse", "step"),
+}
+"""Where the disturbances act, crossed with the disturbed readings only
+(``disturbances="pulses"``; an undisturbed reading has no placement):
+
+``onsets``
+    ``"stated"``: the section's own onsets (:data:`SECTION_ONSETS`);
+    ``"swapped"``: the other section's (:data:`ONSETS`).
+``z_sign``
+    The altitude force downward (``"down"``, :data:`~quadctl.thesis.scenarios.Z_FORCE`)
+    or upward.
+``roll_sign``
+    The roll torque positive (``"+"``, the side the runs start from,
+    :data:`~quadctl.thesis.scenarios.ROLL_TORQUE`) or negative; only where the
+    onsets include a roll disturbance.
+``shape``
+    A :data:`~quadctl.thesis.scenarios.PULSE`-long rectangular pulse, or a step to
+    the end of the run.
+
+The sizes are not readings: they are stated from physics (10 % of the hover
+thrust, :mod:`quadctl.thesis.scenarios`), never fitted to a table."""
 
 RUNS = (15, 55)
 """The initial tilts [deg] of the runs sections 5.2 and 5.3 describe; in each
@@ -136,7 +187,8 @@ READING_SPACE = {
     },
 }
 """Each law's reading dimensions -> their values (the study enumerates the product;
-for the backstepping, ``supply`` and ``a5`` only at the voltage level).
+for the backstepping, ``supply`` and ``a5`` only at the voltage level; the readings
+with ``disturbances="pulses"`` crossed with :data:`PLACEMENT`).
 
 The scenario dimensions (:data:`SCENARIO_OPTIONS`):
 
@@ -152,8 +204,9 @@ The scenario dimensions (:data:`SCENARIO_OPTIONS`):
     altitude at 7 s; section 5.3: altitude at 5 s, roll at 7 s), of
     :data:`~quadctl.thesis.scenarios.Z_FORCE`,
     :data:`~quadctl.thesis.scenarios.ROLL_TORQUE`,
-    :data:`~quadctl.thesis.scenarios.PULSE` (the sizes, shape and direction
-    are quadctl's; the thesis gives none); ``"none"``: undisturbed (the
+    :data:`~quadctl.thesis.scenarios.PULSE` (the sizes are quadctl's assumption,
+    10 % of the hover thrust; the thesis gives none), placed as
+    :data:`PLACEMENT` reads them; ``"none"``: undisturbed (the
     captions of Figures 5.13-5.16, section 5.2's 55-degree run: "Without
     Disturbances").
 ``supply``
@@ -166,6 +219,21 @@ The scenario dimensions (:data:`SCENARIO_OPTIONS`):
     ``A5 = diag(10, 10, 10, 10)``; ``"unit"``: ``A5 = diag(1, 1, 1, 1)``, the
     unit choice for a matrix the thesis does not publish (Table 5.10 gives
     ``A1..A4`` only)."""
+
+
+def _placements(law):
+    """The placement options of a disturbed reading of ``law``, every combination
+    (``roll_sign`` only with onsets that include a roll disturbance)."""
+    out = []
+    for onsets in PLACEMENT["onsets"]:
+        has_roll = any(ch == "roll" for ch, _ in SECTION_ONSETS[ONSETS[law][onsets]])
+        for z in PLACEMENT["z_sign"]:
+            for roll in (PLACEMENT["roll_sign"] if has_roll else (None,)):
+                for shape in PLACEMENT["shape"]:
+                    out.append((("onsets", onsets), ("z_sign", z))
+                               + ((("roll_sign", roll),) if roll is not None else ())
+                               + (("shape", shape),))
+    return out
 
 
 def _options_of(law, point):
@@ -253,6 +321,22 @@ class Reading:
         """Whether the section's disturbance pulses act (the PID's tables: none)."""
         return self.law != "pid" and self.as_dict.get("disturbances", "pulses") == "pulses"
 
+    @property
+    def onsets(self) -> dict:
+        """Where the disturbances start when they act: ``{"z": t, "roll": t}`` [s] of
+        the section the ``onsets`` reading names (:data:`ONSETS`; default the
+        law's own section), empty when undisturbed (and for the PID).
+
+        Examples
+        --------
+        >>> r = AS_PRINTED["backstepping"].replace(disturbances="pulses")
+        >>> r.onsets, r.replace(onsets="swapped").onsets
+        ({'z': 7.0}, {'z': 5.0, 'roll': 7.0})
+        """
+        if not self.disturbed:
+            return {}
+        return dict(SECTION_ONSETS[ONSETS[self.law][self.as_dict.get("onsets", "stated")]])
+
     def law_options(self) -> dict:
         """The options passed to the law's constructor (not the sampling, nor the
         scenario's and plant's readings, :data:`SCENARIO_OPTIONS`)."""
@@ -291,14 +375,30 @@ class Reading:
 
         return SlidingMode(**opts)
 
-    def model(self) -> QuadrotorModel:
-        """The plant of the law's tables: ideal actuators (PID, sliding mode,
-        four-step backstepping) or the voltage-driven motors (five-step
-        backstepping), their supply floored at 0 V or unbounded (``supply``)."""
+    def plant_options(self) -> dict:
+        """The :func:`~quadctl.thesis.scenarios.thesis_model` options of the law's
+        plant: ``actuation`` and ``ideal_actuators`` (for the voltage-level
+        backstepping, ``supply``: ``"unbounded"`` is ``ideal_actuators=True``,
+        ``"0 V floor"`` the clipped supply).
+
+        Examples
+        --------
+        >>> REPRODUCTION["backstepping"].plant_options()
+        {'actuation': 'voltage', 'ideal_actuators': True}
+        >>> AS_PRINTED["smc"].plant_options()
+        {'actuation': 'wrench', 'ideal_actuators': True}
+        """
         if self.law == "backstepping" and self.as_dict.get("level") == "voltage":
             unbounded = self.as_dict.get("supply") == "unbounded"
-            return thesis_model(actuation="voltage", ideal_actuators=unbounded)
-        return thesis_model(ideal_actuators=True)
+            return {"actuation": "voltage", "ideal_actuators": unbounded}
+        return {"actuation": "wrench", "ideal_actuators": True}
+
+    def model(self, **options) -> QuadrotorModel:
+        """The plant of the law's tables: ideal actuators (PID, sliding mode,
+        four-step backstepping) or the voltage-driven motors (five-step
+        backstepping), their supply floored at 0 V or unbounded (``supply``);
+        :meth:`plant_options`, with ``options`` (e.g. ``fidelity``) added."""
+        return thesis_model(**{**self.plant_options(), **options})
 
     def scenario(self, **disturbances):
         """The scenario of the law's tables: Tables 5.1-5.4, 15 degrees; 5.6-5.9
@@ -306,23 +406,35 @@ class Reading:
         ``disturbances`` are ``"pulses"``, the section's pulses (5.2: altitude at
         7 s; 5.3: altitude at 5 s, roll at :data:`ROLL_PULSE_AT`).
 
+        The placement readings (:data:`PLACEMENT`) move the onsets to the other
+        section's, flip the force's and the torque's signs, or make the pulses
+        steps.
+
         Parameters
         ----------
         **disturbances
-            ``z_force``, ``roll_torque`` overriding the pulse sizes.
+            ``z_force``, ``roll_torque`` overriding the sizes, in the default
+            directions (downward, positive roll; ``z_sign="up"`` and
+            ``roll_sign="-"`` flip them too).
 
         Returns
         -------
         Scenario
         """
+        from .scenarios import ROLL_TORQUE, Z_FORCE
+
         if self.law == "pid":
             return study_scenario(15)
-        on = self.disturbed
-        if self.law == "backstepping":
-            return study_scenario(self.run, z_dist_at=7.0 if on else None, **disturbances)
-        return study_scenario(self.run, z_dist_at=5.0 if on else None,
-                              roll_dist_at=ROLL_PULSE_AT if on else None,
-                              sample_and_hold=self.sample_and_hold, **disturbances)
+        o, on = self.as_dict, self.onsets
+        fz = float(disturbances.pop("z_force", Z_FORCE))
+        tx = float(disturbances.pop("roll_torque", ROLL_TORQUE))
+        if disturbances:
+            raise TypeError(f"unknown disturbance options {sorted(disturbances)}")
+        return study_scenario(self.run, z_dist_at=on.get("z"), roll_dist_at=on.get("roll"),
+                              z_force=-fz if o.get("z_sign") == "up" else fz,
+                              roll_torque=-tx if o.get("roll_sign") == "-" else tx,
+                              step=o.get("shape") == "step",
+                              sample_and_hold=self.sample_and_hold)
 
 
 def readings(law: str, *, quick: bool = False) -> tuple:
@@ -343,10 +455,13 @@ def readings(law: str, *, quick: bool = False) -> tuple:
 
     Examples
     --------
-    >>> [r.label for r in readings("smc")][:2]
-    ['switching=sign, sampling=continuous, error_units=rad, run=15, disturbances=pulses', 'switching=sign, sampling=continuous, error_units=rad, run=15, disturbances=none']
-    >>> sorted({tuple(k for k, _ in r.options[1:]) for r in readings("backstepping")})
+    >>> [r.label for r in readings("smc")][0]
+    'switching=sign, sampling=continuous, error_units=rad, run=15, disturbances=pulses, onsets=stated, z_sign=down, roll_sign=+, shape=pulse'
+    >>> sorted({tuple(k for k, _ in r.options[1:]) for r in readings("backstepping")
+    ...         if not r.disturbed})
     [('run', 'disturbances'), ('z5', 'supply', 'a5', 'run', 'disturbances')]
+    >>> sorted({tuple(k for k, _ in r.options if k in PLACEMENT) for r in readings("smc")})
+    [(), ('onsets', 'z_sign', 'roll_sign', 'shape'), ('onsets', 'z_sign', 'shape')]
     """
     if law not in LAWS:
         raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -371,8 +486,17 @@ def readings(law: str, *, quick: bool = False) -> tuple:
     else:
         points = list(itertools.product(*space.values()))
     # the backstepping's supply and A5 only at the voltage level: one wrench-level
-    # reading per run and disturbance placement
-    return tuple(dict.fromkeys(Reading(law, _options_of(law, p)) for p in points))
+    # reading per run and disturbance placement; every disturbed reading in every
+    # placement (PLACEMENT), each next to the others of its law reading (they share
+    # its closed loop: only the scenario's numbers differ)
+    out = []
+    for p in points:
+        r = Reading(law, _options_of(law, p))
+        if r.disturbed:
+            out += [Reading(law, r.options + pl) for pl in _placements(law)]
+        else:
+            out.append(r)
+    return tuple(dict.fromkeys(out))
 
 
 AS_PRINTED = {
@@ -614,8 +738,18 @@ def score_reading(reading: Reading, **disturbances) -> ReadingScore:
         runs = dict(zip(cols, simulate_batch(model, reading.controller(), sc, gains=gains,
                                              labels=cols, workers=1)))
     else:
-        col = next(iter(next(v for v in CHANNEL_TABLES.values() if v[0] == reading.law)[2]))
-        runs = {col: simulate(model, reading.controller(), sc, label=col)}
+        runs = {_column(reading.law): simulate(model, reading.controller(), sc,
+                                               label=_column(reading.law))}
+    return _scored(reading, runs)
+
+
+def _column(law):
+    """The one column of the backstepping's and the sliding mode's tables."""
+    return next(iter(next(v for v in CHANNEL_TABLES.values() if v[0] == law)[2]))
+
+
+def _scored(reading, runs):
+    """The :class:`ReadingScore` of a reading's runs (table column -> result)."""
     infos = {col: stepinfo(r) for col, r in runs.items()}
     entries = tuple(dict(table=tab, channel=ch, column=col, metric=m, thesis=th,
                          ours=_value(infos[col][ch], m))
@@ -626,32 +760,78 @@ def score_reading(reading: Reading, **disturbances) -> ReadingScore:
                         entries, peak)
 
 
+def _loop_key(reading):
+    """What a reading's closed loop and initial state are: its options but the
+    disturbances and their placement (readings with the same key differ only in
+    the scenario's disturbance numbers)."""
+    skip = {"disturbances", *PLACEMENT}
+    return reading.law, tuple((k, v) for k, v in reading.options if k not in skip)
+
+
+def score_readings(rs) -> list:
+    """:func:`score_reading` of several readings, those that share a closed loop and
+    differ only in their disturbances (:data:`PLACEMENT`, ``disturbances``) run in
+    one compiled call (:func:`~quadctl.simulation.runs.simulate_scenarios`); the
+    same scores as one :func:`score_reading` each.
+
+    Parameters
+    ----------
+    rs : sequence of Reading
+
+    Returns
+    -------
+    list of ReadingScore
+        In the order of ``rs``.
+    """
+    groups = {}
+    for r in rs:
+        groups.setdefault(_loop_key(r) if r.law != "pid" else (r,), []).append(r)
+    got = {}
+    for group in groups.values():
+        head = group[0]
+        if head.law == "pid" or len(group) == 1:
+            got.update((r, score_reading(r)) for r in group)
+            continue
+        col = _column(head.law)
+        runs = simulate_scenarios(head.model(), head.controller(),
+                                  [r.scenario() for r in group], labels=[col] * len(group))
+        got.update((r, _scored(r, {col: run})) for r, run in zip(group, runs))
+    return [got[r] for r in rs]
+
+
 def _kept(law):
     """The readings of a law the study goes on with: scored in the study's own process."""
     return {AS_PRINTED[law], QUADCTL_VARIANTS[law], REPRODUCTION[law]}
 
 
 def _score_all(rs, law, workers):
-    """:func:`score_reading` of every reading, in order, the others than :func:`_kept`
+    """:func:`score_readings` of every reading, in order: the readings of one closed
+    loop (:func:`_loop_key`) together, the groups without one of :func:`_kept`
     scored where ``workers`` says while this process scores those."""
     if workers is None:
-        return [score_reading(r) for r in rs]
+        return score_readings(rs)
     from ..campaigns.workers import run_tasks
 
-    keep = _kept(law)
-    remote = [r for r in rs if r not in keep]
+    keep = {_loop_key(r) if law != "pid" else (r,) for r in _kept(law)}
+    groups = {}
+    for r in rs:
+        groups.setdefault(_loop_key(r) if law != "pid" else (r,), []).append(r)
+    local = [r for k, g in groups.items() if k in keep for r in g]
+    remote = [tuple(g) for k, g in groups.items() if k not in keep]
     if hasattr(workers, "submit"):  # an executor or a Dask client: under way meanwhile
-        futures = [workers.submit(score_reading, r) for r in remote]
+        futures = [workers.submit(score_readings, g) for g in remote]
         try:
-            got = {r: score_reading(r) for r in rs if r in keep}
-            got.update(zip(remote, [f.result() for f in futures]))
+            got = dict(zip(local, score_readings(local)))
+            for g, f in zip(remote, futures):
+                got.update(zip(g, f.result()))
         except BaseException:
             for f in futures:
                 f.cancel()
             raise
     else:
-        got = {r: score_reading(r) for r in rs if r in keep}
-        got.update(zip(remote, run_tasks(score_reading, [(r,) for r in remote], workers)))
+        got = dict(zip(local, score_readings(local)))
+        for g, scores in zip(remote, run_tasks(score_readings, [(g,) for g in remote], workers)):
+            got.update(zip(g, scores))
     return [got[r] for r in rs]
 
 
@@ -794,7 +974,10 @@ def ranking_table(law: str, scores, *, top: int | None = None) -> Table:
                  caption="Thesis gains, every combination of the options the thesis leaves "
                          "open, of the law and of the scenario (run: the initial tilt in "
                          "degrees of the run the tables follow; disturbances: the section's "
-                         "pulses or none; supply: eq 3.24's motors with a 0 V floor or "
+                         "pulses or none, and where disturbed their placement: onsets as "
+                         "stated or the other section's, altitude force down or up, roll "
+                         "torque sign, pulse or step, of sizes assumed at 10 % of the hover "
+                         "thrust; supply: eq 3.24's motors with a 0 V floor or "
                          "unbounded; a5: quadctl's preset A5 = 10 I or the unit A5 = I); mean over the published settling, "
                          "rise and overshoot entries; ranked by the mean per-entry distance; "
                          f"'used': the reproduction's reading (the law as printed when within "
@@ -808,7 +991,8 @@ def ranking_table(law: str, scores, *, top: int | None = None) -> Table:
 # ----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class DisturbanceEstimate:
-    """Pulse sizes consistent with the thesis's published settling times.
+    """Pulse sizes the thesis's published settling times would imply (a diagnostic:
+    the sizes flown are stated, :mod:`quadctl.thesis.scenarios`, not these).
 
     Attributes
     ----------
@@ -831,12 +1015,12 @@ PULSE_SIZING = {
                                              ("run", 15), ("disturbances", "pulses"))),
     "smc": AS_PRINTED["smc"].replace(run=15, disturbances="pulses"),
 }
-"""The readings :data:`~quadctl.thesis.scenarios.Z_FORCE` and
-:data:`~quadctl.thesis.scenarios.ROLL_TORQUE` were sized under (the
-15-degree runs with the sections' pulses; for the backstepping the 0 V floor
-and ``A5 = 10 I``, the reading of the first pass of the study).  The
-reproduction's readings (:data:`REPRODUCTION`) are undisturbed, so no pulse
-size enters Tables 5.6-5.9 or 5.11-5.14 any more."""
+"""The readings :func:`estimate_disturbances` measures the implied sizes under
+by default (the 15-degree runs with the sections' pulses; for the backstepping
+the 0 V floor and ``A5 = 10 I``, the reading of the first pass of the study,
+under which the sizes used to be fitted).  The sizes flown no longer come
+from these estimates: they are stated (10 % of the hover thrust,
+:mod:`quadctl.thesis.scenarios`)."""
 
 
 def _disturbed(reading):

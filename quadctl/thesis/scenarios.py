@@ -5,36 +5,36 @@ roll angle at 7 s (section 5.3's 15-degree run) and on the altitude at 7 s
 (section 5.2's 15-degree run) without giving their size, shape or
 direction; its 55-degree runs state none (the captions of Figures 5.13-5.16,
 section 5.2's: "Without Disturbances").  Which run, disturbed or not, each
-table set follows is a reading scored by the reading study
-(:data:`quadctl.thesis.readings.READING_SPACE`: ``run``, ``disturbances``);
-the reproduction's readings (:data:`quadctl.thesis.readings.REPRODUCTION`)
-follow undisturbed runs (the backstepping's 15-degree run, the sliding
-mode's 55-degree one), so the pulse sizes below enter the figures of the
-disturbed runs and the readings that keep the pulses, no table of the
-reproduction.  What follows is quadctl's assumption: short rectangular
-pulses of 0.2 s at those times, the same for every controller, sized from
-what the thesis's tables say under the readings of the study's first pass
-(:data:`quadctl.thesis.readings.PULSE_SIZING`;
-:func:`quadctl.thesis.readings.estimate_disturbances` re-measures both):
+table set follows, and where the disturbances act (the onsets as stated or
+the other section's, their direction, pulse or step), are readings scored by
+the reading study (:data:`quadctl.thesis.readings.READING_SPACE`: ``run``,
+``disturbances``, and :data:`quadctl.thesis.readings.PLACEMENT` for the
+disturbed readings).
 
-* altitude: a downward force of 0.25 N (3.9 % of the nominal weight).
-  Table 5.9 gives the backstepping altitude a settling time of 7.42 s with
-  the pulse at 7 s; on motors whose supply is floored at 0 V and with
-  ``A5 = 10 I``, eqs 4.34-4.40 settle before 7 s undisturbed and re-enter
-  their band 0.42 s after the onset for a pulse of 0.247 N (the round 0.25 N
-  gives 7.65 s).  That size is fitted to the very entry it reproduces,
-  which is why the reading study ranks that reading below the undisturbed
-  one with no supply limit and ``A5 = I`` (7.61 s, no pulse at all).
-* roll: a body torque of 0.001 N m (a 0.0043 N push at the arm's end).
-  Table 5.11 gives the sliding-mode roll a settling time of 2.69 s although
-  the roll pulse comes at 7 s, so the pulse never took the roll out of its
-  2 % band again.  How large a pulse that allows depends on the reading of
-  the law: with Table 5.15's gains from 15 degrees, below 0.0070 N m for eqs
-  4.42-4.50 in SI units (as printed) and below 0.0018 N m for the same law
-  written in degrees (``error_units="deg"``, where ``k1`` acts in deg/s^2).
-  0.001 N m is a round size inside the bound of every reading the study
-  scores, so below it the pulse changes no entry of Tables 5.11-5.14 and
-  cannot decide between the readings.
+**What is assumed here** (quadctl's, none of it the thesis's, and none of it
+sized from a published table):
+
+* the size: a gust that changes the rotors' thrust by :data:`GUST_FRACTION`
+  (10 %) of their hover thrust.  On the altitude that is 10 % of the weight
+  on all four rotors, :data:`Z_FORCE` = ``-0.1 m g`` = -0.638 N (downward
+  by default); on the roll it is 10 % of one rotor's hover thrust at the
+  arm, :data:`ROLL_TORQUE` = ``0.1 (m g / 4) l`` = 0.0367 N m (positive
+  roll by default).  10 % is a round, stated fraction, the same for both
+  channels and every controller; it is not fitted to any entry.  (The
+  sizes used before, 0.25 N and 0.001 N m, were derived from Tables 5.9
+  and 5.11 themselves: :func:`quadctl.thesis.readings.estimate_disturbances`
+  still measures what the tables would imply, for the report, but no size
+  used in a run comes from it.)
+* the shape: a rectangular pulse of :data:`PULSE` (0.2 s), or a step that
+  persists to the end of the run (the ``shape`` reading);
+* the direction: the sign of the force and torque (the ``z_sign`` and
+  ``roll_sign`` readings; default down, and positive roll, the side the
+  15-degree runs start from).
+
+The reproduction's readings (:data:`quadctl.thesis.readings.REPRODUCTION`)
+follow undisturbed runs (the ranking decides; see the report's reading
+tables), so these sizes enter the figures of the disturbed runs and the
+disturbed readings, no table of the reproduction.
 
 Every study scenario carries both disturbance slots (with zero magnitude
 where a scenario has none), so all scenarios share one compiled closed loop
@@ -49,7 +49,7 @@ from dataclasses import replace
 from ..params import QuadrotorParams
 from ..scenarios import Disturbance, Scenario
 
-__all__ = ["Z_FORCE", "ROLL_TORQUE", "PULSE", "REALISTIC_OMEGA_MAX", "THESIS_PARAMS",
+__all__ = ["GUST_FRACTION", "Z_FORCE", "ROLL_TORQUE", "PULSE", "REALISTIC_OMEGA_MAX", "THESIS_PARAMS",
            "thesis_model", "study_scenario"]
 
 THESIS_PARAMS = QuadrotorParams(omega_max=math.inf)
@@ -87,15 +87,17 @@ def thesis_model(params=None, **options):
 
 
 _P = THESIS_PARAMS
-Z_FORCE = -0.25
-"""Altitude disturbance [N] (downward; sized from Table 5.9 under the 0 V floor
-and ``A5 = 10 I``, see the module docstring; no table of the reproduction
-depends on it)."""
-ROLL_TORQUE = 0.001
-"""Roll disturbance [N m] (below the bound Table 5.11 implies under every
-reading of the sliding-mode law, module docstring)."""
+GUST_FRACTION = 0.1
+"""Size of the assumed disturbances as a fraction of the hover thrust (module
+docstring): a stated round number, not fitted to the tables."""
+Z_FORCE = -GUST_FRACTION * _P.mass * _P.g
+"""Altitude disturbance [N]: 10 % of the weight, downward (-0.1 m g = -0.638 N;
+an assumption, module docstring)."""
+ROLL_TORQUE = GUST_FRACTION * (_P.mass * _P.g / 4.0) * _P.arm_length
+"""Roll disturbance [N m]: 10 % of one rotor's hover thrust at the arm
+(0.1 (m g / 4) l = 0.0367 N m; an assumption, module docstring)."""
 PULSE = 0.2
-"""Disturbance duration [s]."""
+"""Disturbance duration [s] of the pulses (an assumption; ``step=True``: to the end)."""
 REALISTIC_OMEGA_MAX = round((2.0 ** 0.5) * _P.hover_speed)
 """Rotor speed limit [rad/s] of the "realistic actuators" runs: a thrust-to-weight
 ratio of 2, i.e. sqrt(2) times the hover speed (about 319 rad/s, 3050 rpm)."""
@@ -103,7 +105,8 @@ ratio of 2, i.e. sqrt(2) times the hover speed (about 319 rad/s, 3050 rpm)."""
 
 def study_scenario(angle_deg: float, *, z_dist_at=None, roll_dist_at=None, mass=None,
                    params=None, t_final: float = 15.0, name=None, z_force=None,
-                   roll_torque=None, sample_and_hold: bool = False) -> Scenario:
+                   roll_torque=None, step: bool = False,
+                   sample_and_hold: bool = False) -> Scenario:
     """The thesis's tilt scenario (angles -> 0, z 3 -> 4 m) with optional
     disturbance pulses and a plant mass.
 
@@ -120,7 +123,10 @@ def study_scenario(angle_deg: float, *, z_dist_at=None, roll_dist_at=None, mass=
     t_final : float
     name : str, optional
     z_force, roll_torque : float, optional
-        Pulse sizes [N], [N m] (default :data:`Z_FORCE`, :data:`ROLL_TORQUE`).
+        Signed sizes [N], [N m] (default :data:`Z_FORCE`, :data:`ROLL_TORQUE`).
+    step : bool
+        Steps from the onsets to the end of the run instead of
+        :data:`PULSE`-long pulses.
     sample_and_hold : bool
         The law as a digital controller at ``1/dt`` (zero-order hold), see
         :class:`~quadctl.scenarios.Scenario`.
@@ -134,15 +140,17 @@ def study_scenario(angle_deg: float, *, z_dist_at=None, roll_dist_at=None, mass=
         p = (p or THESIS_PARAMS).replace(mass=mass)
     fz = Z_FORCE if z_force is None else float(z_force)
     tx = ROLL_TORQUE if roll_torque is None else float(roll_torque)
+    length = math.inf if step else PULSE
     dz = Disturbance("fz", fz if z_dist_at is not None else 0.0,
-                     start=z_dist_at if z_dist_at is not None else 0.0, duration=PULSE)
+                     start=z_dist_at if z_dist_at is not None else 0.0, duration=length)
     dr = Disturbance("tx", tx if roll_dist_at is not None else 0.0,
-                     start=roll_dist_at if roll_dist_at is not None else 0.0, duration=PULSE)
+                     start=roll_dist_at if roll_dist_at is not None else 0.0, duration=length)
     parts = [f"{angle_deg:g} deg"]
+    kind = " step" if step else ""
     if z_dist_at is not None:
-        parts.append(f"z dist. {z_dist_at:g} s")
+        parts.append(f"z dist.{kind} {z_dist_at:g} s" + (" up" if fz > 0 else ""))
     if roll_dist_at is not None:
-        parts.append(f"roll dist. {roll_dist_at:g} s")
+        parts.append(f"roll dist.{kind} {roll_dist_at:g} s" + (" (-)" if tx < 0 else ""))
     if mass is not None:
         parts.append(f"m = {1000 * mass:.0f} g")
     sc = Scenario.tilt(angle_deg, disturbances=(dz, dr), params=p, t_final=t_final,
