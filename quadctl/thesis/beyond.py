@@ -129,16 +129,21 @@ class BeyondSection(Section):
 
 
 def _laws(readings):
-    """Law -> (thesis-gains controller, saturation-aware one or None, voltage level?)."""
-    opts = _reading_options(readings)
-    smc = {k: v for k, v in opts["smc"].items() if k != "sampling"}
-    bs = dict(opts["backstepping"])
-    voltage = bs.get("level", "voltage") == "voltage"
+    """Law -> (thesis-gains controller, saturation-aware one or None, voltage level?): the
+    readings the study flies (:func:`~quadctl.thesis.study.flown_readings`), the
+    backstepping with its reading's ``A5``.  (Its plant is this section's own,
+    :func:`_model`: rotors at least 0, with or without the speed limits.)"""
+    from .study import flown_readings
+
+    opts, flown = _reading_options(readings), flown_readings(readings)
+    smc, bs = opts["smc"], opts["backstepping"]
+    bs_ctrl = flown["backstepping"].controller()
+    voltage = flown["backstepping"].plant_options()["actuation"] == "voltage"
     every = {"PID": (PID.preset("apso", **opts["pid"]), None, False),
             "Sliding mode": (SlidingMode(**smc), SlidingMode(**smc, saturation="priority"),
                              False),
-            "Backstepping": (Backstepping(**bs), Backstepping(**bs, saturation="priority"),
-                             voltage),
+            "Backstepping": (bs_ctrl, Backstepping(gains=bs_ctrl.gains, **bs,
+                                                   saturation="priority"), voltage),
             "Integral sliding mode": (IntegralSlidingMode(),
                                       IntegralSlidingMode(saturation="priority"), False),
             "Adaptive backstepping": (AdaptiveBackstepping(),
@@ -148,7 +153,10 @@ def _laws(readings):
 
 
 def _model(voltage, params=None):
-    """The plant: every rotor clipped to its limits (none by default), or voltage-driven."""
+    """The plant: every rotor clipped to its limits (none by default), or voltage-driven
+    with the supply clipped to the voltages of those limits (0 V at least: the same
+    plant with and without the speed limits, so the section does not fly the
+    backstepping reading's unbounded supply, which would ignore them)."""
     return thesis_model(params, actuation="voltage" if voltage else "wrench")
 
 

@@ -42,7 +42,8 @@ from ..tables import Table
 from ..tracking import tracking_metrics
 from ..trajectories import figure_eight
 from .beyond import _laws as _beyond_laws
-from .study import Block, Section, StudyConfig, _reading_options
+from .study import (Block, Section, StudyConfig, _flown_text, _reading_options,
+                    flown_readings)
 
 __all__ = ["section_digital", "RATES", "SENSING", "DigitalBudget", "BUDGETS"]
 
@@ -205,7 +206,10 @@ def section_digital(config: StudyConfig | None = None, *, readings=None,
         f"delay at 100 Hz (10 ms) plus the hold's half sample uses "
         f"{100 * 0.015 / margin.delay_margin:.0f} % of it. A sign-switching law chatters as "
         "soon as it is sampled: the sign changes per second show it even where the response "
-        "looks clean.")
+        "looks clean. " + _flown_text(flown_readings(readings))
+        + " for the recovery, here on the default vehicle's motors (the supply the range of "
+        "its rotor-speed limits, not the reading's), and the same law at the wrench level "
+        "under the position loop.")
     content = (Block("text", text), Block("table", "digital loop"))
     findings = {"survives": survives, "pid_delay_margin": margin.delay_margin}
     return Section(key="digital", title="The digital loop: which law survives",

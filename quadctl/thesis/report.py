@@ -599,13 +599,15 @@ def reproduce(out="reproduction", quick: bool = False, jobs: int | None = None,
     interrupted, cut_tuning, not_run = "", {}, []
 
     def readings():
-        """The readings the law sections chose (the defaults for those that failed)."""
+        """The readings the law sections chose (the defaults for those that failed):
+        the backstepping's and the sliding mode's whole readings, so the later
+        sections fly their plant options (supply) and A5 too."""
         out = {}
         for s in sections:
             if isinstance(s, PIDSection) and s.reading:
                 out["pid"] = dict(s.reading)
             elif s.key in ("backstepping", "smc") and getattr(s, "reading", None) is not None:
-                out[s.key] = s.reading.law_options()
+                out[s.key] = s.reading
         return out
 
     pool = _ReadingPool(cfg)

@@ -64,7 +64,7 @@ __all__ = [
     "FindingsSection", "section_pid", "section_backstepping", "section_smc",
     "section_comparison", "section_embedded", "section_distance", "section_findings",
     "distance", "tune_scenario", "slug", "PID_SPACE", "FLOORS", "SSE_TOL", "OVERSHOOT_FREE",
-    "ROW_NAME", "PID_METHODS", "StudyInterrupted", "completed_tuning",
+    "ROW_NAME", "PID_METHODS", "StudyInterrupted", "completed_tuning", "flown_readings",
 ]
 
 ROW_NAME = {"SettlingTime": "Settling time (s)", "RiseTime": "Rise time (s)",
@@ -937,8 +937,10 @@ def _law_section(config, progress, key, workers=None):
         f"reading's run, {'with' if used.reading.disturbed else 'without'} the section's "
         f"disturbances). The figures show the section's two runs as it describes them: "
         f"{scen_a.name}, and {scen_b.name}. Disturbances (the thesis gives none of their "
-        f"sizes, shapes or directions; `quadctl.thesis.scenarios`): altitude {Z_FORCE:.2f} N, "
-        f"roll {ROLL_TORQUE} N m, {PULSE} s pulses; the metrics cover the whole run.")]
+        f"sizes, shapes or directions; `quadctl.thesis.scenarios`): assumed 10 % of the hover "
+        f"thrust, altitude {Z_FORCE:.3g} N, roll {ROLL_TORQUE:.3g} N m, {PULSE} s pulses in "
+        f"the figures; their onsets, directions and shape (pulse or step) are readings "
+        f"scored in the table above; the metrics cover the whole run.")]
     if key == "smc":
         tables["disturbance estimate"] = _disturbance_table()
         content.append(_tab("disturbance estimate"))
@@ -1045,7 +1047,8 @@ def section_smc(config: StudyConfig | None = None, *, progress=None,
 
 
 def _disturbance_table():
-    """The disturbance sizes the thesis's settling times imply, next to those used."""
+    """The disturbance sizes the thesis's settling times would imply, next to those
+    used (stated: 10 % of the hover thrust, not these estimates)."""
     from .readings import PULSE_SIZING, estimate_disturbances
 
     est = estimate_disturbances()
@@ -1057,35 +1060,98 @@ def _disturbance_table():
     rows = [["altitude force (N), 7 s, section 5.2",
              f"Table 5.9: altitude settles at {pub['5.9']['Backstepping']['SettlingTime']} s",
              f"{est.z_force:.3g} (backstepping with the 0 V floor and A5 = 10 I, 15 deg, "
-             "re-enters its 2 % band then)", Z_FORCE],
+             "re-enters its 2 % band then)", f"{Z_FORCE:.3g} (10 % of the weight)"],
             ["roll torque (N m), 7 s, section 5.3", roll_stated,
              f"below {est.roll_torque_max:.2g} (sliding-mode roll as printed, 15 deg, stays "
-             "in its band)", ROLL_TORQUE]]
+             "in its band)", f"{ROLL_TORQUE:.3g} (10 % of a rotor's hover thrust at the arm)"]]
     if est_used is not est:
         rows.append(["roll torque (N m), 7 s, section 5.3", roll_stated,
                      f"below {est_used.roll_torque_max:.2g} (sliding mode as reproduced, "
-                     f"{used.label}, stays in its band)", ROLL_TORQUE])
+                     f"{used.label}, stays in its band)", f"{ROLL_TORQUE:.3g}"])
     return Table(["disturbance", "what the thesis states", "estimate", "used"], rows,
                  title="Disturbance sizes from the thesis's settling times",
                  caption=f"{PULSE} s rectangular pulses on the 15-degree runs (where the "
                          "sections place them); the thesis's gains (Tables 5.10, 5.15). The "
-                         "reproduction's readings follow the undisturbed runs (tables "
-                         "'backstepping readings', 'smc readings'), so these sizes enter "
-                         "the figures of the disturbed runs only, no entry of Tables "
-                         "5.6-5.9 or 5.11-5.14. The altitude pulse of section 5.3 (5 s) "
-                         "is the same size as section 5.2's.")
+                         "estimates say what the tables would imply; the sizes used are "
+                         "stated from the airframe (10 % of the hover thrust), not fitted to "
+                         "them. The reproduction's readings follow the undisturbed runs "
+                         "(tables 'backstepping readings', 'smc readings'), so the sizes "
+                         "enter the figures of the disturbed runs and the disturbed "
+                         "readings, no entry of Tables 5.6-5.9 or 5.11-5.14.")
+
+
+def flown_readings(readings=None, gravity=None) -> dict:
+    """Law -> the :class:`~quadctl.thesis.readings.Reading` the sections after 5.3 fly.
+
+    One reading of each law is flown everywhere: its controller
+    (:meth:`Reading.controller`, for the backstepping with the reading's ``A5``)
+    and its plant (:meth:`Reading.plant_options`, for the voltage-level
+    backstepping the reading's ``supply``), so the comparison, the beyond, the
+    digital and the embedded sections fly the law the tables were scored with.
+
+    Parameters
+    ----------
+    readings : Mapping, optional
+        Law -> a :class:`~quadctl.thesis.readings.Reading` of that law (the law
+        sections' choice), or the options of the law's reading (as
+        :meth:`Reading.law_options`; the sliding mode's may hold ``"sampling"``),
+        which then keep :data:`~quadctl.thesis.readings.REPRODUCTION`'s plant
+        options (``supply``, ``a5``) where they apply.  Default:
+        :data:`~quadctl.thesis.readings.REPRODUCTION`.
+    gravity : str, optional
+        Overrides the PID reading's gravity compensation.
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> r = flown_readings()["backstepping"]
+    >>> r.controller().gains.a5_1, r.plant_options()
+    (1.0, {'actuation': 'voltage', 'ideal_actuators': True})
+    >>> flown_readings({"backstepping": {"level": "voltage", "z5": "acceleration"}}
+    ...                )["backstepping"].label
+    'level=voltage, z5=acceleration, supply=unbounded, a5=unit'
+    """
+    from .readings import Reading
+
+    out = dict(REPRODUCTION)
+    for law, o in (readings or {}).items():
+        if law not in out:
+            raise ValueError(f"readings: unknown law {law!r}; laws are {tuple(out)}")
+        if isinstance(o, Reading):
+            if o.law != law:
+                raise ValueError(f"readings[{law!r}] is a reading of the {o.law} law")
+            out[law] = o
+            continue
+        o, keep = dict(o), REPRODUCTION[law].as_dict
+        if law == "backstepping":
+            o = {"level": keep["level"], **o}
+            if o["level"] == "voltage":
+                o.update({k: keep[k] for k in ("supply", "a5") if k not in o})
+        out[law] = Reading(law, tuple(o.items()))
+    if gravity is not None:
+        out["pid"] = out["pid"].replace(gravity=gravity)
+    return out
 
 
 def _reading_options(readings, gravity=None):
-    """Law -> constructor options of the reading to use (defaults: REPRODUCTION)."""
-    opts = {law: dict(r.law_options()) for law, r in REPRODUCTION.items()}
-    for law, o in (readings or {}).items():
-        if law not in opts:
-            raise ValueError(f"readings: unknown law {law!r}; laws are {tuple(opts)}")
-        opts[law] = dict(o)
-    if gravity is not None:
-        opts["pid"]["gravity"] = gravity
-    return opts
+    """Law -> constructor options of the reading to use (:func:`flown_readings`)."""
+    return {law: dict(r.law_options()) for law, r in flown_readings(readings, gravity).items()}
+
+
+def _flown_text(flown) -> str:
+    """What the section flies as the thesis's backstepping."""
+    r = flown["backstepping"]
+    g = r.controller().gains
+    a5 = f"A5 = diag({g.a5_1:g}, {g.a5_2:g}, {g.a5_3:g}, {g.a5_4:g})"
+    if r.plant_options()["actuation"] != "voltage":
+        return f"Backstepping flown: the reading {r.label} (the wrench level: no A5, no motors)."
+    supply = ("eq 3.24's motors with no supply limit" if r.plant_options()["ideal_actuators"]
+              else "eq 3.24's motors with the supply floored at 0 V")
+    return (f"Backstepping flown: the reading the study chose ({r.label}): eqs 4.34-4.40 "
+            f"with Table 5.10's A1..A4 and {a5}, on {supply}")
 
 
 # ----------------------------------------------------------------------------
@@ -1128,9 +1194,10 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
     gravity : str, optional
         Overrides the PID reading's gravity compensation.
     readings : Mapping, optional
-        Law (``"pid"``, ``"backstepping"``, ``"smc"``) -> the options of the
-        law's reading (:meth:`Reading.law_options`; the sliding mode's may
-        hold ``"sampling"``); default :data:`quadctl.thesis.readings.REPRODUCTION`.
+        Law (``"pid"``, ``"backstepping"``, ``"smc"``) -> the law's reading, or
+        the options of it (:func:`flown_readings`); default
+        :data:`quadctl.thesis.readings.REPRODUCTION`.  The backstepping is
+        flown with its reading's ``A5`` and, on the ideal rows, its supply.
         quadctl's variants (:data:`~quadctl.thesis.readings.QUADCTL_VARIANTS`)
         run next to them, labelled.
     progress : bool or quadctl._progress.Progress, optional
@@ -1145,8 +1212,6 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
     >>> s = section_comparison(StudyConfig.make(quick=True))   # doctest: +SKIP
     >>> s.pid_55                                               # doctest: +SKIP
     """
-    from ..controllers.backstepping import Backstepping
-    from ..controllers.smc import SlidingMode
     from ..plot import plot_response
 
     cfg = config or StudyConfig()
@@ -1158,19 +1223,17 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
                                                       params=p),
         "55°, 550 g": lambda p: study_scenario(55, mass=0.55, params=p),
     }
-    law_opts = _reading_options(readings, gravity)
-    var = {law: QUADCTL_VARIANTS[law].law_options() for law in QUADCTL_VARIANTS}
-    smc_opts = {k: v for k, v in law_opts["smc"].items() if k != "sampling"}
+    flown = flown_readings(readings, gravity)
+    var = QUADCTL_VARIANTS
+    # name -> (the reading: its controller, and on the ideal rows its plant; law, variant?)
     ctrls = {
-        "PID (APSO gains)": (PID.preset("apso", **law_opts["pid"]), "wrench", "pid", False),
-        "Backstepping": (Backstepping(**law_opts["backstepping"]), "voltage", "backstepping",
-                         False),
-        "Sliding mode": (SlidingMode(**smc_opts), "wrench", "smc", False),
-        "PID (APSO gains), quadctl variant": (PID.preset("apso", **var["pid"]), "wrench", "pid",
-                                              True),
-        "Backstepping, quadctl variant": (Backstepping(**var["backstepping"]), "voltage",
-                                          "backstepping", True),
+        "PID (APSO gains)": (flown["pid"], "pid", False),
+        "Backstepping": (flown["backstepping"], "backstepping", False),
+        "Sliding mode": (flown["smc"], "smc", False),
+        "PID (APSO gains), quadctl variant": (var["pid"], "pid", True),
+        "Backstepping, quadctl variant": (var["backstepping"], "backstepping", True),
     }
+    ctrls = {name: (r.controller(), r, law, variant) for name, (r, law, variant) in ctrls.items()}
     outcomes, all_runs = [], {}
     actuators = {"ideal": (None, dict(ideal_actuators=True)),
                  "limited": (limited, {}),
@@ -1181,10 +1244,13 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
         actuators["ideal, exact dynamics"] = (None, dict(ideal_actuators=True, fidelity="exact"))
     for act, (p, opts) in actuators.items():
         for sname, mk in scen.items():
-            for cname, (ctrl, level, law, variant) in ctrls.items():
-                if level == "voltage":
-                    model = thesis_model(actuation="voltage",
-                                           fidelity=opts.get("fidelity", "thesis"))
+            for cname, (ctrl, reading, law, variant) in ctrls.items():
+                fidelity = opts.get("fidelity", "thesis")
+                if p is None:       # ideal: the reading's own plant (its supply)
+                    model = reading.model(fidelity=fidelity)
+                elif reading.plant_options()["actuation"] == "voltage":
+                    # limited: the supply's range is that of the speed limits
+                    model = thesis_model(actuation="voltage", fidelity=fidelity)
                 else:
                     model = thesis_model(**opts)
                 sc = mk(p)
@@ -1227,11 +1293,14 @@ def section_comparison(config: StudyConfig | None = None, *, gravity: str | None
                          f"{abs(r[z][-1] - 4.0):.3g} m.")
     claim = ("The thesis concludes that the PID controller fails to stabilize the quadrotor "
              "outside the linear region (55°). On quadctl's model, with the PID reading used "
-             f"({_words(PID.preset('apso', **law_opts['pid']).readings())}) and quadctl's "
-             f"variant ({_words(PID.preset('apso', **var['pid']).readings())}), per actuator "
+             f"({_words(flown['pid'].controller().readings())}) and quadctl's "
+             f"variant ({_words(var['pid'].controller().readings())}), per actuator "
              "model:\n"
              + "\n".join(lines))
-    content = [_text(claim), _tab("comparison"), _tab("comparison variants"),
+    flown_text = (_flown_text(flown) + " on the ideal rows; on the limited rows the same law "
+                  "on motors whose supply is the range of the rotor-speed limits (0 V to the "
+                  "voltage of the top speed). The sliding mode runs continuously.")
+    content = [_text(claim), _text(flown_text), _tab("comparison"), _tab("comparison variants"),
                *[_fig(f"Comparison {s} {a}") for a in actuators for s in ("15°", "55°")]]
     return ComparisonSection(key="comparison",
                              title="5.4 Comparison: PID vs backstepping vs sliding mode",
@@ -1271,17 +1340,15 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str | None =
     from ..controllers.adaptive import AdaptiveBackstepping, IntegralSlidingMode
     from ..controllers.backstepping import Backstepping
     from ..controllers.geometric import Geometric
-    from ..controllers.smc import SlidingMode
     from ..embedded import embedded_table
 
-    opts = _reading_options(readings, gravity)
-    smc_opts = {k: v for k, v in opts["smc"].items() if k != "sampling"}
+    flown = flown_readings(readings, gravity)
+    bs = flown["backstepping"]
     t = embedded_table({
-        "PID (Table 5.5)": (PID.preset("apso", **opts["pid"]), thesis_model()),
-        "Sliding mode (Table 5.15)": (SlidingMode(**smc_opts), thesis_model()),
+        "PID (Table 5.5)": (flown["pid"].controller(), thesis_model()),
+        "Sliding mode (Table 5.15)": (flown["smc"].controller(), thesis_model()),
         "Backstepping, wrench level": (Backstepping(level="wrench"), thesis_model()),
-        "Backstepping, voltage level (Table 5.10)": (Backstepping(**opts["backstepping"]),
-                                                      thesis_model(actuation="voltage")),
+        "Backstepping, voltage level (Table 5.10)": (bs.controller(), bs.model()),
         "Integral sliding mode": (IntegralSlidingMode(), thesis_model()),
         "Adaptive backstepping, wrench level": (AdaptiveBackstepping(), thesis_model()),
         "Geometric SE(3) (RotorPy's gains)": (Geometric(), thesis_model()),
@@ -1292,7 +1359,9 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str | None =
                        "microcontroller. Each law is one CasADi expression, so its generated "
                        "code can be counted exactly (gains and parameters as constants, after "
                        "common-subexpression elimination); the time is that of the compiled "
-                       "code on the machine that ran this report."), _tab("embedded cost")),
+                       "code on the machine that ran this report."),
+                 _text(_flown_text(flown) + " (the voltage-level row)."),
+                 _tab("embedded cost")),
         tables={"embedded cost": t})
 
 
