@@ -560,12 +560,17 @@ backstepping and sliding-mode laws).
 * Backstepping: eqs 4.34-4.40 as printed, with ``A5 = diag(1, 1, 1, 1)``, on
   eq 3.24's motors with no supply limit, from 15 degrees, undisturbed: every
   settling and rise time of Tables 5.6-5.9 within 3 % (mean distance about
-  0.005, against about 0.034 for the 0 V floor with ``A5 = 10 I`` and the
-  altitude pulse sized from Table 5.9 itself, and at best 0.026 from 55 degrees).
+  0.005; the closest disturbed reading, ``A5 = 10 I`` from 55 degrees with
+  section 5.3's onsets, about 0.021; with section 5.2's own altitude pulse at
+  7 s at best about 0.033; undisturbed from 55 degrees about 0.028).
 * Sliding mode: eqs 4.46-4.54 as printed (``sign``, continuous, SI units)
   from 55 degrees, undisturbed: within :data:`TIE` of the best reading (the
   boundary layers, 0.0004 closer), and clearly closer than any reading from
-  15 degrees (the degree reading there, the closest, about 0.114)."""
+  15 degrees (the degree reading there, the closest, about 0.114).  No
+  disturbance placement comes closer: the altitude-only ones tie the
+  undisturbed run (the altitude moves by 0.3 mm at most), and section 5.3's
+  roll torque at 7 s takes the roll out of the band Table 5.11 says it
+  settled in at 2.69 s."""
 
 
 FLOORS = {"SettlingTime": 0.05, "RiseTime": 0.05, "Overshoot": 1.0}
