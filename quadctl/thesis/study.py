@@ -928,10 +928,18 @@ def _law_section(config, progress, key, workers=None):
     runs_t["quadctl APSO"] = simulate(model, tuned.controller, scen_t, label="quadctl APSO")
     # MATLAB semantics over the whole run, disturbance included where the reading has one
     infos = _infos(runs_t)
+    loud = next((s for s in scores if s.reading.disturbed), None)
+    why = (f"the best, {scores[0].reading.label}, scores {scores[0].distance:.4f}"
+           if scores[0] is not used else "it is the best")
+    placed = "" if loud is None else (
+        f" Closest disturbed reading (the disturbances' onsets, direction and shape are "
+        f"readings; their sizes are assumed, 10 % of the hover thrust): {loud.reading.label}, "
+        f"{loud.distance:.4f}.")
     content = [_text(
         f"Reading used: **{used.reading.label}** (mean |ln ratio| {used.settling:.3f} settling, "
         f"{used.rise:.3f} rise, overshoot {used.overshoot:.2f} pp, mean distance "
-        f"{used.distance:.3f}; the law as printed is kept when within {TIE:g} of the best)."),
+        f"{used.distance:.4f}; {why}; the law as printed is kept when within {TIE:g} of the "
+        f"best).{placed}"),
         _tab(f"{key} readings"), _text(
         f"Scenario of Tables {table_numbers[0]}-{table_numbers[-1]}: {scen_t.name} (the "
         f"reading's run, {'with' if used.reading.disturbed else 'without'} the section's "
