@@ -302,7 +302,8 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
 
 
 def simulate_scenarios(model: QuadrotorModel, controller: Controller, scenarios, *,
-                       labels=None, workers: int = 1, backend="auto") -> list:
+                       labels=None, shared_steps=None, workers: int = 1,
+                       backend="auto") -> list:
     """Simulate one closed loop under several scenarios of one structure, in one
     compiled call.
 
@@ -317,6 +318,14 @@ def simulate_scenarios(model: QuadrotorModel, controller: Controller, scenarios,
         As :func:`simulate`.
     scenarios : sequence of Scenario
     labels : sequence of str, optional
+    shared_steps : sequence of int, optional
+        One per scenario (the first's 0): the caller's statement that the run
+        of scenario ``b`` is that of the first scenario for its first
+        ``shared_steps[b]`` steps (as when they differ only in disturbances
+        that start later).  Those steps are then taken once, in the first
+        scenario's run, and scenario ``b``'s run goes on from its state there
+        (the loop's time is in its state, so the continued run is the one a
+        whole run gives).  Default: every run from its start.
     workers : int
         Threads (default 1).
     backend : {"auto", "c", "vm"}
@@ -355,8 +364,34 @@ def simulate_scenarios(model: QuadrotorModel, controller: Controller, scenarios,
         x0s.append(xs[0])
         plists.append(pl[0])
     P = np.stack([p.to_vector() for p in plists])
-    Z, Y, engine = cl.traj_roll.run(np.stack(z0), [K[:1], P, PC, np.stack(rows)],
-                                    first.n_steps, max(1, int(workers)), backend=backend)
+    N, threads = first.n_steps, max(1, int(workers))
+    shared = [0] * B if shared_steps is None else [int(k) for k in shared_steps]
+    if len(shared) != B or shared[0] != 0 or any(not 0 <= k < N for k in shared):
+        raise ValueError(f"shared_steps must have {B} entries in [0, {N}), the first 0; "
+                         f"got {shared_steps!r}")
+    Z, Y = [None] * B, [None] * B
+    engine = None
+    for k in sorted(set(shared)):
+        bs = [b for b in range(B) if shared[b] == k]
+        if k == 0:
+            start = np.stack([z0[b] for b in bs])
+        else:
+            lay = cl.state_layout
+            z_first = Z[0][k]
+            if z_first[lay.index("alive")] != 1 or z_first[lay.index("step")] != k:
+                start = np.stack([z0[b] for b in bs])   # the first run ended: no prefix
+                k = 0
+            else:
+                start = np.repeat(z_first[None, :], len(bs), axis=0)
+        Zk, Yk, engine = cl.traj_roll.run(
+            start, [K[:1], P[bs], PC, np.stack([rows[b] for b in bs])], N - k, threads,
+            backend=backend)
+        for i, b in enumerate(bs):
+            if k == 0:
+                Z[b], Y[b] = Zk[i], Yk[i]
+            else:
+                Z[b] = np.concatenate([Z[0][:k], Zk[i]])
+                Y[b] = np.concatenate([Y[0][:k], Yk[i]])
     return [_unpack(cl, Z[b], Y[b], sc, controller, plists[b], labels[b], cl.cost.name, model,
                     design, engine, x0s[b]) for b, sc in enumerate(scenarios)]
 

@@ -775,9 +775,10 @@ def _loop_key(reading):
 
 def score_readings(rs) -> list:
     """:func:`score_reading` of several readings, those that share a closed loop and
-    differ only in their disturbances (:data:`PLACEMENT`, ``disturbances``) run in
-    one compiled call (:func:`~quadctl.simulation.runs.simulate_scenarios`); the
-    same scores as one :func:`score_reading` each.
+    differ only in their disturbances (:data:`PLACEMENT`, ``disturbances``) run
+    together (:func:`~quadctl.simulation.runs.simulate_scenarios`): each disturbed
+    run goes on from the undisturbed one's state shortly before its first onset.
+    The same scores as one :func:`score_reading` each.
 
     Parameters
     ----------
@@ -797,10 +798,20 @@ def score_readings(rs) -> list:
         if head.law == "pid" or len(group) == 1:
             got.update((r, score_reading(r)) for r in group)
             continue
+        # the undisturbed run first: each disturbed one is that run until its first
+        # onset (causality), so it goes on from there (two samples before, so that no
+        # step of the shared part reaches the onset)
+        quiet = head.replace(disturbances="none")
+        quiet = Reading(head.law, tuple((k, v) for k, v in quiet.options if k not in PLACEMENT))
+        members = [quiet] + [r for r in group if r != quiet]
+        scenarios = [r.scenario() for r in members]
+        shared = [0] + [max(0, int(math.floor(min(r.onsets.values()) / sc.dt)) - 2)
+                        if r.onsets else 0 for r, sc in zip(members[1:], scenarios[1:])]
         col = _column(head.law)
-        runs = simulate_scenarios(head.model(), head.controller(),
-                                  [r.scenario() for r in group], labels=[col] * len(group))
-        got.update((r, _scored(r, {col: run})) for r, run in zip(group, runs))
+        runs = simulate_scenarios(head.model(), head.controller(), scenarios,
+                                  labels=[col] * len(members), shared_steps=shared)
+        got.update((r, _scored(r, {col: run})) for r, run in zip(members, runs)
+                   if r in group)
     return [got[r] for r in rs]
 
 
