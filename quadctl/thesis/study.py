@@ -1367,8 +1367,8 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str | None =
                        "microcontroller. Each law is one CasADi expression, so its generated "
                        "code can be counted exactly (gains and parameters as constants, after "
                        "common-subexpression elimination); the time is that of the compiled "
-                       "code on the machine that ran this report."),
-                 _text(_flown_text(flown) + " (the voltage-level row)."),
+                       "code on the machine that ran this report. "
+                       + _flown_text(flown) + " (the voltage-level row)."),
                  _tab("embedded cost")),
         tables={"embedded cost": t})
 
