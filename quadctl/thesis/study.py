@@ -1158,7 +1158,8 @@ def _flown_text(flown) -> str:
         return f"Backstepping flown: the reading {r.label} (the wrench level: no A5, no motors)."
     supply = ("eq 3.24's motors with no supply limit" if r.plant_options()["ideal_actuators"]
               else "eq 3.24's motors with the supply floored at 0 V")
-    return (f"Backstepping flown: the reading the study chose ({r.label}): eqs 4.34-4.40 "
+    return (f"Backstepping flown: the reading {r.label} (the law section's choice unless "
+            f"given): eqs 4.34-4.40 "
             f"with Table 5.10's A1..A4 and {a5}, on {supply}")
 
 
