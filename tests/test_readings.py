@@ -156,13 +156,15 @@ def test_what_the_tables_would_imply_is_not_what_is_flown():
     sliding-mode roll stays in its band after 7 s (Table 5.11's roll settles at
     2.69 s); the stated sizes are larger than both."""
     est = rd.estimate_disturbances()
-    assert abs(Z_FORCE) > 2 * est.z_force > 0
+    assert Z_FORCE < 2 * est.z_force < 0                  # both downward [N]
     assert ROLL_TORQUE > 2 * est.roll_torque_max > 0
     # the degree reading (k1 in deg/s^2) rejects less
     deg = rd.estimate_disturbances(smc=rd.AS_PRINTED["smc"].replace(error_units="deg"))
     assert 0 < deg.roll_torque_max < est.roll_torque_max
     bs = rd.PULSE_SIZING["backstepping"]
-    r = simulate(bs.model(), bs.controller(), bs.scenario(z_force=-est.z_force))
+    # just above the estimate the pulse takes the altitude out of its band (at the
+    # estimate it only touches the edge) and it re-enters near Table 5.9's 7.42 s
+    r = simulate(bs.model(), bs.controller(), bs.scenario(z_force=1.001 * est.z_force))
     assert stepinfo(r)["z"].SettlingTime == pytest.approx(
         CHANNEL_TABLES["5.9"][2]["Backstepping"]["SettlingTime"], abs=0.3)
     smc = rd.PULSE_SIZING["smc"]
