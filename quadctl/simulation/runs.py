@@ -24,7 +24,7 @@ from ._args import (_check_params_for, as_scenario, believed_params, check_model
 from .closedloop import closed_loop
 from .results import CostResult, SimulationResult
 
-__all__ = ["simulate", "simulate_batch", "evaluate_cost"]
+__all__ = ["simulate", "simulate_batch", "simulate_scenarios", "evaluate_cost"]
 
 
 def _design(model, design, controller=None):
@@ -323,10 +323,11 @@ def _is_scenario_sequence(scenario) -> bool:
             and any(isinstance(v, Scenario) for v in scenario))
 
 
-def _scenario_batch(model, controller, scenarios, gains, params, design, x0, cost, workers,
-                    backend, labels):
-    """:func:`simulate_batch` over ``B`` scenarios of one loop structure: each run its
-    own scenario's numbers (references, disturbances, control rate, dt...), one call."""
+def _scenario_inputs(model, controller, scenarios, gains, params, design, x0, cost, workers,
+                     backend):
+    """The checked numbers of ``B`` runs, each under its own scenario of one loop
+    structure and one number of steps: ``(cl, Z0, K, P, PC, S, plists, x0s, design)``
+    with one row per run (``plists[b]``, ``x0s[b]`` its plant and initial state)."""
     B = len(scenarios)
     for i, sc in enumerate(scenarios):
         if not isinstance(sc, Scenario):
@@ -338,40 +339,120 @@ def _scenario_batch(model, controller, scenarios, gains, params, design, x0, cos
             raise ValueError(f"scenario[{i}] ({sc.name!r}) has {sc.n_steps} steps, "
                              f"scenario[0] ({scenarios[0].name!r}) {n}: a batch over "
                              f"scenarios needs one number of steps (t_final / dt)")
-    labels = _labels(labels, B)
-    rows = []
+    preps = []
     for i, sc in enumerate(scenarios):
         prep = _prepare(model, controller, sc, gains, params, x0, cost, backend, workers,
                         None, design)
         if prep[1] not in (1, B):
             raise ValueError(f"batch sizes disagree: {B} scenarios but {prep[1]} runs from "
                              f"gains, params or x0 (each must be 1 or {B})")
-        if rows and prep[0].traj_roll is not rows[0][0].traj_roll:
+        if preps and prep[0].traj_roll is not preps[0][0].traj_roll:
             raise ValueError(f"scenario[{i}] ({sc.name!r}) needs another closed loop than "
                              f"scenario[0] ({scenarios[0].name!r}): their structures differ "
                              f"(Scenario.structure_key: which references move, the "
                              f"disturbances, the control loop's buffers and sensors); "
                              f"simulate them in separate calls")
-        rows.append(prep)
-    cl, design = rows[0][0], rows[0][10]
+        preps.append(prep)
 
-    def row(prep, i, j):   # run i's row of input j (a batch of 1 or of B)
-        a = prep[j]
+    def row(i, j):   # run i's row of input j (a batch of 1 or of B)
+        a = preps[i][j]
         return a[i if len(a) > 1 else 0]
 
-    Z0 = np.stack([row(p, i, 2) for i, p in enumerate(rows)])
-    K = np.stack([row(p, i, 3) for i, p in enumerate(rows)])
-    P = np.stack([row(p, i, 4) for i, p in enumerate(rows)])
-    S = np.stack([np.ravel(p[6]) for p in rows])
-    w = _workers(workers, B)
-    Z, Y, engine = cl.traj_roll.run(Z0, [K, P, rows[0][5], S], n, w, backend=backend)
-    out = []
-    for i, (sc, p) in enumerate(zip(scenarios, rows)):
-        lab = labels[i] if labels is not None else f"run {i}"
-        plist, xs = p[7], p[11]
-        out.append(_unpack(cl, Z[i], Y[i], sc, controller, plist[i % len(plist)], lab,
-                           cl.cost.name, model, design, engine, xs[i % len(xs)]))
-    return out
+    Z0, K, P = (np.stack([row(i, j) for i in range(B)]) for j in (2, 3, 4))
+    S = np.stack([np.ravel(p[6]) for p in preps])
+    return (preps[0][0], Z0, K, P, preps[0][5], S, [row(i, 7) for i in range(B)],
+            [row(i, 11) for i in range(B)], preps[0][10])
+
+
+def _scenario_batch(model, controller, scenarios, gains, params, design, x0, cost, workers,
+                    backend, labels):
+    """:func:`simulate_batch` over ``B`` scenarios of one loop structure: each run its
+    own scenario's numbers (references, disturbances, control rate, dt...), one call."""
+    cl, Z0, K, P, PC, S, plists, x0s, design = _scenario_inputs(
+        model, controller, scenarios, gains, params, design, x0, cost, workers, backend)
+    B = len(scenarios)
+    labels = _labels(labels, B)
+    Z, Y, engine = cl.traj_roll.run(Z0, [K, P, PC, S], scenarios[0].n_steps,
+                                    _workers(workers, B), backend=backend)
+    return [_unpack(cl, Z[i], Y[i], sc, controller, plists[i],
+                    labels[i] if labels is not None else f"run {i}", cl.cost.name, model,
+                    design, engine, x0s[i]) for i, sc in enumerate(scenarios)]
+
+
+def simulate_scenarios(model: QuadrotorModel, controller: Controller, scenarios, *,
+                       labels=None, shared_steps=None, workers: int = 1,
+                       backend="auto") -> list:
+    """:func:`simulate_batch` over scenarios of one loop structure, whose runs may
+    share their first steps.
+
+    Parameters
+    ----------
+    model, controller
+        As :func:`simulate`.
+    scenarios : sequence of Scenario
+        Of one structure (:meth:`~quadctl.scenarios.Scenario.structure_key`)
+        and one number of steps.
+    labels : sequence of str, optional
+    shared_steps : sequence of int, optional
+        One per scenario (the first's 0): the caller's statement that the run
+        of scenario ``b`` is that of the first scenario for its first
+        ``shared_steps[b]`` steps (as when they differ only in disturbances
+        that start later).  Those steps are then taken once, in the first
+        scenario's run, and scenario ``b``'s run goes on from its state there
+        (the loop's time is in its state, so the continued run is the one a
+        whole run gives).  Default: every run from its start (then this is
+        ``simulate_batch(model, controller, scenarios)``).
+    workers : int
+        Threads (default 1).
+    backend : {"auto", "c", "vm"}
+
+    Returns
+    -------
+    list of SimulationResult
+
+    Examples
+    --------
+    >>> import quadctl as qc
+    >>> scs = [qc.Scenario.tilt(15, t_final=1.0), qc.Scenario.tilt(30, t_final=1.0)]
+    >>> [r.scenario for r in simulate_scenarios(qc.QuadrotorModel(), qc.PID(), scs)]
+    ['tilt 15 deg', 'tilt 30 deg']
+    """
+    scenarios = [as_scenario(sc) for sc in scenarios]
+    if not scenarios:
+        return []
+    B = len(scenarios)
+    labels = _labels(labels, B) or [""] * B
+    cl, z0, K, P, PC, S, plists, x0s, design = _scenario_inputs(
+        model, controller, scenarios, None, None, None, None, None, workers, backend)
+    N, threads = scenarios[0].n_steps, max(1, int(workers))
+    shared = [0] * B if shared_steps is None else [int(k) for k in shared_steps]
+    if len(shared) != B or shared[0] != 0 or any(not 0 <= k < N for k in shared):
+        raise ValueError(f"shared_steps must have {B} entries in [0, {N}), the first 0; "
+                         f"got {shared_steps!r}")
+    Z, Y = [None] * B, [None] * B
+    engine = None
+    for k in sorted(set(shared)):
+        bs = [b for b in range(B) if shared[b] == k]
+        if k == 0:
+            start = z0[bs]
+        else:
+            lay = cl.state_layout
+            z_first = Z[0][k]
+            if z_first[lay.index("alive")] != 1 or z_first[lay.index("step")] != k:
+                start = z0[bs]   # the first run ended: no prefix
+                k = 0
+            else:
+                start = np.repeat(z_first[None, :], len(bs), axis=0)
+        Zk, Yk, engine = cl.traj_roll.run(start, [K[:1], P[bs], PC, S[bs]], N - k, threads,
+                                          backend=backend)
+        for i, b in enumerate(bs):
+            if k == 0:
+                Z[b], Y[b] = Zk[i], Yk[i]
+            else:
+                Z[b] = np.concatenate([Z[0][:k], Zk[i]])
+                Y[b] = np.concatenate([Y[0][:k], Yk[i]])
+    return [_unpack(cl, Z[b], Y[b], sc, controller, plists[b], labels[b], cl.cost.name, model,
+                    design, engine, x0s[b]) for b, sc in enumerate(scenarios)]
 
 
 def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, *, gains=None,
