@@ -60,15 +60,16 @@ def test_the_chosen_reading_states_its_gains_and_plant():
 
 @pytest.mark.parametrize("reading", [CHOSEN, OTHER], ids=["chosen", "other"])
 def test_the_comparison_flies_the_reading_s_law_and_plant(monkeypatch, reading):
-    seen, real = [], study.simulate
+    seen, real = [], study.simulate_batch
 
-    def fake_simulate(model, ctrl, scenario, label=""):   # stops at the first backstepping
+    def fake_batch(model, ctrl, scenarios, **kw):   # stops at the first backstepping
+        label = kw["labels"][0]
         seen.append((label, model, ctrl))
         if label == "Backstepping":
             raise _Stop
-        return real(model, ctrl, scenario, label=label)
+        return real(model, ctrl, scenarios, **kw)
 
-    monkeypatch.setattr(study, "simulate", fake_simulate)
+    monkeypatch.setattr(study, "simulate_batch", fake_batch)
     with pytest.raises(_Stop):
         study.section_comparison(study.StudyConfig.make(quick=True),
                                  readings={"backstepping": reading})
