@@ -22,7 +22,11 @@ samples old; without a measurement delay the state itself), writes its new
 command ``u_new`` and advances its states by ``T f_c``; :class:`Hold`
 delays the command by ``delay`` samples and holds it between samples.  The
 numbers of the digital loop are the block ``control`` of ``s``: ``steps``
-(``N``), ``delay`` and ``measurement_delay`` (in integration steps).
+(``N``), ``delay`` and ``measurement_delay`` (in integration steps).  A
+discrete law whose expressions call a CasADi Function (the NMPC's RTI) is
+evaluated only at its samples: the call is a short-circuit switch on the
+sample (:func:`_at_samples`), where an SX ``if_else`` would compute it at
+every integration step.
 
 The law is sampled when the scenario holds its command
 (``Scenario.sample_and_hold``): its command is computed at the sample and
@@ -38,6 +42,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from .. import _compile
 from ..channels import channel as _channel
 from ..channels import POSITION_CHANNELS as _POSITION
 from ..channels import channels as _channels
@@ -210,10 +215,41 @@ class Law(Stage):
         steps, _, _ = _control(numbers)
         fire = _fires(signals["sample"], steps)
         period = steps * signals["dt"]
+        u, xcd = _at_samples(fire, u, xcd)
         # a discrete law (an NMPC's warm start) gives its next state, not a derivative
         nxt = xcd if ctrl.discrete_law else x + period * xcd
         return StageOutput(update=ca.if_else(fire, nxt, x) if nc else None,
                            signals={"u_new": u})
+
+
+def _at_samples(fire, u, xcd):
+    """A digital law's outputs ``(u, xcd)``, computed only at its samples if they call a
+    Function.
+
+    An SX graph has no short-circuit: ``if_else(fire, nxt, x)`` computes both
+    branches at every integration step, which for a law made of SX operations
+    costs little, but for one calling a CasADi Function (an NMPC's RTI: a QP
+    solve) it is the whole price of the loop.  Such a law is wrapped as one
+    MX Function, ``if_else(fire, law(args), 0, True)`` (a short-circuit
+    switch, never inlined), called from the SX graph as one call node: at the
+    samples it is the law, between them zeros (unused there: the hold ignores
+    ``u_new``, the law's states keep theirs), so the not-firing branch puts
+    no NaN into the graph (an SX ``if_else`` is a multiply-select, ``0 * NaN``
+    is NaN).  A law without a Function call keeps its graph as it is.
+    """
+    out = ca.vertcat(u, xcd)
+    args = ca.symvar(out)
+    inner = ca.Function("qc_law", args, [out])
+    if not _compile.calls_a_function(inner):
+        return u, xcd
+    a = ca.MX.sym("qc_args", len(args))
+    f = ca.MX.sym("qc_fire")
+    res = inner.call(ca.vertsplit(a))[0]
+    law = ca.Function("qc_law_at_samples", [f, a],
+                      [ca.if_else(f, res, ca.MX.zeros(out.shape[0]), True)],
+                      {"never_inline": True})
+    y = law(fire, ca.vertcat(*args))
+    return y[:u.shape[0]], y[u.shape[0]:]
 
 
 class Plant(Stage):
