@@ -202,10 +202,20 @@ def main(argv=None):
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            from test_oracle_dompc import _dompc_solve
+            from test_oracle_dompc import _dompc_setup
 
-            u_do, _, _ = _dompc_solve(nmpc, model, x0, Y)
-            times = [_dompc_solve(nmpc, model, x0, Y)[2] for _ in range(max(3, args.rounds // 5))]
+            solve = _dompc_setup(nmpc, model, x0, Y)
+            u_do, _ = solve()
+            times = []
+
+            def timed(x):   # make_step alone, from the initial guess (as row (a) from w0)
+                t0 = time.perf_counter()
+                out = solve.controller.make_step(x)
+                times.append(time.perf_counter() - t0)
+                return out
+
+            for _ in range(max(3, args.rounds // 5)):
+                solve(timed)
         rows["b"] = ("(b) do-mpc make_step, same OCP (IPOPT)",
                      (statistics.median(times), min(times)), u_do)
     except Exception as exc:  # do-mpc missing or failing: say so, keep the rest

@@ -39,7 +39,15 @@ HORIZON = 20
 
 
 def _dompc_solve(nmpc, model, x0, Y):
-    """The NMPC's OCP set up and solved with do-mpc (see the module docstring)."""
+    """The NMPC's OCP set up and solved with do-mpc (see the module docstring):
+    the first wrench and the optimal cost."""
+    return _dompc_setup(nmpc, model, x0, Y)()
+
+
+def _dompc_setup(nmpc, model, x0, Y):
+    """do-mpc's controller of the NMPC's OCP, set up; returns ``solve()``: one
+    ``make_step`` from the initial guess (the part ``benchmarks/bench_mpc.py`` times),
+    then the first wrench and the optimal cost."""
     p = model.params
     pv = p.to_vector()
     F = nmpc.discrete_dynamics(model)
@@ -74,13 +82,18 @@ def _dompc_solve(nmpc, model, x0, Y):
     mpc.bounds["lower", "_u", "v"] = np.full(4, p.omega_min**2 / w2h)
     mpc.bounds["upper", "_u", "v"] = np.full(4, p.omega_max**2 / w2h)
     mpc.setup()
-    mpc.x0 = x0
-    mpc.set_initial_guess()
-    v0 = np.asarray(mpc.make_step(x0)).ravel()
-    assert mpc.solver_stats["success"], mpc.solver_stats["return_status"]
     J = ca.Function("J", [mpc._opt_x, mpc._opt_p], [mpc._nlp_obj])
-    cost = float(J(mpc.opt_x_num, mpc.opt_p_num))
-    return np.asarray(M(w2h * v0, pv)).ravel(), cost
+
+    def solve(step=None):
+        mpc.x0 = x0
+        mpc.set_initial_guess()
+        v0 = np.asarray((step or mpc.make_step)(x0)).ravel()
+        assert mpc.solver_stats["success"], mpc.solver_stats["return_status"]
+        cost = float(J(mpc.opt_x_num, mpc.opt_p_num))
+        return np.asarray(M(w2h * v0, pv)).ravel(), cost
+
+    solve.controller = mpc
+    return solve
 
 
 def _case(name):
