@@ -18,12 +18,13 @@ from ..controllers.base import Controller
 from ..costs import get_cost
 from ..model import _INPUT_NAMES, QUATERNION_NAMES, QuadrotorModel
 from ..params import QuadrotorParams
+from ..scenarios import Scenario
 from ._args import (_check_params_for, as_scenario, believed_params, check_model_controller,
                     gain_matrix, initial_states, param_list, warn_idle_options)
 from .closedloop import closed_loop
 from .results import CostResult, SimulationResult
 
-__all__ = ["simulate", "simulate_batch", "evaluate_cost"]
+__all__ = ["simulate", "simulate_batch", "simulate_scenarios", "evaluate_cost"]
 
 
 def _design(model, design, controller=None):
@@ -252,13 +253,18 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
                    labels=None) -> list:
     """Simulate a batch of closed loops in one compiled call.
 
-    Any of ``gains``, ``params`` and ``x0`` may be a sequence of length
-    ``B``; the others are broadcast.
+    Any of ``gains``, ``params``, ``x0`` and ``scenario`` may be a sequence
+    of length ``B``; the others are broadcast.
 
     Parameters
     ----------
-    model, controller, scenario
+    model, controller
         As :func:`simulate`.
+    scenario : Scenario or sequence of Scenario, optional
+        As :func:`simulate`; or one scenario per run, all of one loop
+        structure (:meth:`~quadctl.scenarios.Scenario.structure_key`) and
+        one number of steps: the same loop at several control rates,
+        initial tilts, disturbance sizes or setpoints, in one call.
     gains : Gains, dict, sequence of Gains or dicts, or array_like, optional
         One gain set for every run, or one per run: Gains, dicts of gain
         name -> value (replacing those of the controller's gains) or an
@@ -288,7 +294,18 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
     ...                        params=[p, p.replace(mass=0.55)])
     >>> len(rs)
     2
+
+    One loop at two control rates (the rate is a number of the compiled loop):
+
+    >>> sc = qc.Scenario.tilt(15, t_final=1.0)
+    >>> rs = qc.simulate_batch(qc.QuadrotorModel(), qc.PID(),
+    ...                        [sc.replace(control=qc.DigitalLoop(r)) for r in (500, 100)])
+    >>> [r.control.rate for r in rs]
+    [500.0, 100.0]
     """
+    if _is_scenario_sequence(scenario):
+        return _scenario_batch(model, controller, list(scenario), gains, params, design, x0,
+                               cost, workers, backend, labels)
     scenario = as_scenario(scenario, None, None)
     cl, B, Z0, K, P, PC, S, plist, w, labels, design, xs = _prepare(
         model, controller, scenario, gains, params, x0, cost, backend, workers, labels, design)
@@ -299,6 +316,143 @@ def simulate_batch(model: QuadrotorModel, controller: Controller, scenario=None,
         out.append(_unpack(cl, Z[b], Y[b], scenario, controller, plist[b % len(plist)], lab,
                            cl.cost.name, model, design, engine, xs[b % len(xs)]))
     return out
+
+
+def _is_scenario_sequence(scenario) -> bool:
+    return (isinstance(scenario, (list, tuple)) and len(scenario) > 0
+            and any(isinstance(v, Scenario) for v in scenario))
+
+
+def _scenario_inputs(model, controller, scenarios, gains, params, design, x0, cost, workers,
+                     backend):
+    """The checked numbers of ``B`` runs, each under its own scenario of one loop
+    structure and one number of steps: ``(cl, Z0, K, P, PC, S, plists, x0s, design)``
+    with one row per run (``plists[b]``, ``x0s[b]`` its plant and initial state)."""
+    B = len(scenarios)
+    for i, sc in enumerate(scenarios):
+        if not isinstance(sc, Scenario):
+            raise TypeError(f"scenario[{i}] must be a Scenario (a batch over scenarios takes "
+                            f"Scenarios only), got {type(sc).__name__}")
+    n = scenarios[0].n_steps
+    for i, sc in enumerate(scenarios):
+        if sc.n_steps != n:
+            raise ValueError(f"scenario[{i}] ({sc.name!r}) has {sc.n_steps} steps, "
+                             f"scenario[0] ({scenarios[0].name!r}) {n}: a batch over "
+                             f"scenarios needs one number of steps (t_final / dt)")
+    preps = []
+    for i, sc in enumerate(scenarios):
+        prep = _prepare(model, controller, sc, gains, params, x0, cost, backend, workers,
+                        None, design)
+        if prep[1] not in (1, B):
+            raise ValueError(f"batch sizes disagree: {B} scenarios but {prep[1]} runs from "
+                             f"gains, params or x0 (each must be 1 or {B})")
+        if preps and prep[0].traj_roll is not preps[0][0].traj_roll:
+            raise ValueError(f"scenario[{i}] ({sc.name!r}) needs another closed loop than "
+                             f"scenario[0] ({scenarios[0].name!r}): their structures differ "
+                             f"(Scenario.structure_key: which references move, the "
+                             f"disturbances, the control loop's buffers and sensors); "
+                             f"simulate them in separate calls")
+        preps.append(prep)
+
+    def row(i, j):   # run i's row of input j (a batch of 1 or of B)
+        a = preps[i][j]
+        return a[i if len(a) > 1 else 0]
+
+    Z0, K, P = (np.stack([row(i, j) for i in range(B)]) for j in (2, 3, 4))
+    S = np.stack([np.ravel(p[6]) for p in preps])
+    return (preps[0][0], Z0, K, P, preps[0][5], S, [row(i, 7) for i in range(B)],
+            [row(i, 11) for i in range(B)], preps[0][10])
+
+
+def _scenario_batch(model, controller, scenarios, gains, params, design, x0, cost, workers,
+                    backend, labels):
+    """:func:`simulate_batch` over ``B`` scenarios of one loop structure: each run its
+    own scenario's numbers (references, disturbances, control rate, dt...), one call."""
+    cl, Z0, K, P, PC, S, plists, x0s, design = _scenario_inputs(
+        model, controller, scenarios, gains, params, design, x0, cost, workers, backend)
+    B = len(scenarios)
+    labels = _labels(labels, B)
+    Z, Y, engine = cl.traj_roll.run(Z0, [K, P, PC, S], scenarios[0].n_steps,
+                                    _workers(workers, B), backend=backend)
+    return [_unpack(cl, Z[i], Y[i], sc, controller, plists[i],
+                    labels[i] if labels is not None else f"run {i}", cl.cost.name, model,
+                    design, engine, x0s[i]) for i, sc in enumerate(scenarios)]
+
+
+def simulate_scenarios(model: QuadrotorModel, controller: Controller, scenarios, *,
+                       labels=None, shared_steps=None, workers: int = 1,
+                       backend="auto") -> list:
+    """:func:`simulate_batch` over scenarios of one loop structure, whose runs may
+    share their first steps.
+
+    Parameters
+    ----------
+    model, controller
+        As :func:`simulate`.
+    scenarios : sequence of Scenario
+        Of one structure (:meth:`~quadctl.scenarios.Scenario.structure_key`)
+        and one number of steps.
+    labels : sequence of str, optional
+    shared_steps : sequence of int, optional
+        One per scenario (the first's 0): the caller's statement that the run
+        of scenario ``b`` is that of the first scenario for its first
+        ``shared_steps[b]`` steps (as when they differ only in disturbances
+        that start later).  Those steps are then taken once, in the first
+        scenario's run, and scenario ``b``'s run goes on from its state there
+        (the loop's time is in its state, so the continued run is the one a
+        whole run gives).  Default: every run from its start (then this is
+        ``simulate_batch(model, controller, scenarios)``).
+    workers : int
+        Threads (default 1).
+    backend : {"auto", "c", "vm"}
+
+    Returns
+    -------
+    list of SimulationResult
+
+    Examples
+    --------
+    >>> import quadctl as qc
+    >>> scs = [qc.Scenario.tilt(15, t_final=1.0), qc.Scenario.tilt(30, t_final=1.0)]
+    >>> [r.scenario for r in simulate_scenarios(qc.QuadrotorModel(), qc.PID(), scs)]
+    ['tilt 15 deg', 'tilt 30 deg']
+    """
+    scenarios = [as_scenario(sc) for sc in scenarios]
+    if not scenarios:
+        return []
+    B = len(scenarios)
+    labels = _labels(labels, B) or [""] * B
+    cl, z0, K, P, PC, S, plists, x0s, design = _scenario_inputs(
+        model, controller, scenarios, None, None, None, None, None, workers, backend)
+    N, threads = scenarios[0].n_steps, max(1, int(workers))
+    shared = [0] * B if shared_steps is None else [int(k) for k in shared_steps]
+    if len(shared) != B or shared[0] != 0 or any(not 0 <= k < N for k in shared):
+        raise ValueError(f"shared_steps must have {B} entries in [0, {N}), the first 0; "
+                         f"got {shared_steps!r}")
+    Z, Y = [None] * B, [None] * B
+    engine = None
+    for k in sorted(set(shared)):
+        bs = [b for b in range(B) if shared[b] == k]
+        if k == 0:
+            start = z0[bs]
+        else:
+            lay = cl.state_layout
+            z_first = Z[0][k]
+            if z_first[lay.index("alive")] != 1 or z_first[lay.index("step")] != k:
+                start = z0[bs]   # the first run ended: no prefix
+                k = 0
+            else:
+                start = np.repeat(z_first[None, :], len(bs), axis=0)
+        Zk, Yk, engine = cl.traj_roll.run(start, [K[:1], P[bs], PC, S[bs]], N - k, threads,
+                                          backend=backend)
+        for i, b in enumerate(bs):
+            if k == 0:
+                Z[b], Y[b] = Zk[i], Yk[i]
+            else:
+                Z[b] = np.concatenate([Z[0][:k], Zk[i]])
+                Y[b] = np.concatenate([Y[0][:k], Yk[i]])
+    return [_unpack(cl, Z[b], Y[b], sc, controller, plists[b], labels[b], cl.cost.name, model,
+                    design, engine, x0s[b]) for b, sc in enumerate(scenarios)]
 
 
 def evaluate_cost(model: QuadrotorModel, controller: Controller, scenario=None, *, gains=None,
