@@ -117,8 +117,8 @@ def test_beyond_the_thesis_section(report):
     assert {"Backstepping", "PID", "Sliding mode"} <= set(body) <= set(LAWS)
     limited = head.index("largest tilt, limited (deg)")
     aware = head.index("largest tilt, limited, saturation-aware (deg)")
-    assert body["PID"][aware] == "—" and body.get("Geometric (SE(3))", {aware: "—"})[aware] == "—"
-    for law in set(body) - {"PID", "Geometric (SE(3))"}:
+    assert body["PID"][aware] == "—"
+    for law in set(body) - {"PID"}:
         assert float(body[law][aware]) >= float(body[law][limited])
     for name in ("beyond_recoverable_tilt", "beyond_success_and_cost"):
         assert (report / "figures" / f"{name}.png").exists()

@@ -19,7 +19,8 @@ continuously):
   unlimited rotor speeds, with the rotor speeds limited to a thrust-to-weight ratio of 2
   (each rotor clipped), and with those limits and the saturation-aware laws
   (``saturation="priority"``: the wrench the law hands on is made feasible
-  with attitude priority; PID has no such option).  The NMPC's rotor limits
+  with attitude priority, for the derived laws and the geometric one; PID has
+  no such option).  The NMPC's rotor limits
   are the bounds of its QP, from the parameters it believes: its limited run
   believes the plant's limits, so it is saturation-aware by construction and
   that one run fills both limited columns;
@@ -212,7 +213,7 @@ def _laws(readings):
                                       IntegralSlidingMode(saturation="priority"), False),
             "Adaptive backstepping": (AdaptiveBackstepping(),
                                       AdaptiveBackstepping(saturation="priority"), False),
-            "Geometric (SE(3))": (Geometric(), None, False),
+            "Geometric (SE(3))": (Geometric(), Geometric(saturation="priority"), False),
             # saturation-aware by construction: its QP bounds the rotor speeds by the
             # limits it believes (its "limited" run believes the plant's)
             "NMPC": (study_nmpc(), None, False)}
@@ -433,8 +434,9 @@ def section_beyond(config: StudyConfig | None = None, *, readings=None,
              "(Lyapunov estimates of the mass and of constant forces and torques, projected "
              "onto stated bounds; the wrench level) are its answers. The geometric law (Lee, "
              "Leok and McClamroch 2010, with RotorPy's gains) is the reference researchers "
-             "compare with today; it flies position and yaw, so it also holds x and y at 0, "
-             "and it has no saturation-aware form here.")
+             "compare with today; it flies position and yaw, so it also holds x and y at 0 "
+             "(its saturation-aware form hands on the attitude-priority wrench, as the "
+             "derived laws' does).")
     if "NMPC" in laws:
         nm = laws["NMPC"][0]
         text += (f" Nonlinear MPC (the real-time iteration, {nm.horizon} samples at "
