@@ -440,8 +440,18 @@ def test_the_central_claim_comes_first_and_can_fail():
         "depends on actuators (holds: limited / fails: ideal)"
 
 
-def test_a_verdict_that_holds_by_construction_says_so():
+def test_the_disturbance_verdict_can_fail_and_names_the_assumed_size():
+    """The pulse sizes are stated (10 % of the hover thrust), not fitted to the tables, so
+    the rejection claim is a check that can fail: one disturbed run that does not recover
+    makes it 'not confirmed', naming the run; either way the number says the size is
+    quadctl's assumption."""
+    from quadctl.thesis.scenarios import GUST_FRACTION
+
     runs = {(a, "15°, disturbances", c): Outcome("recovers", 2.0)
             for a in ("ideal", "limited") for c in ("Backstepping", "Sliding mode")}
     c = _claim(thesis_claims([_comparison(runs)]), "Backstepping and sliding mode reject")
-    assert c.verdict == "confirmed" and "by construction" in c.number
+    assert c.verdict == "confirmed" and "by construction" not in c.number
+    assert f"{100 * GUST_FRACTION:g} % of the hover thrust" in c.number
+    runs[("limited", "15°, disturbances", "Sliding mode")] = FALLING
+    c = _claim(thesis_claims([_comparison(runs)]), "Backstepping and sliding mode reject")
+    assert c.verdict != "confirmed" and "Sliding mode, limited" in c.number

@@ -35,6 +35,7 @@ from ..stepresponse import stepinfo
 from ..tables import Table
 from .readings import SSE_TOL
 from .records import ChannelEntry, GainSetCost, MassRun, RunOutcome
+from .scenarios import GUST_FRACTION
 
 __all__ = ["Outcome", "OUTCOMES", "recovery_outcome", "Claim", "verdict", "thesis_claims",
            "summary_table", "CONFIRMED", "NOT_CONFIRMED", "OVERSHOOT_ZERO"]
@@ -426,8 +427,8 @@ def _law_claims(sections, overshoot_free):
                          tuple(({"law": o.label, "actuators": o.actuators}, o.recovered)
                                for o in dist),
                          (bad or "both recover with every actuator model")
-                         + " (15° run); by construction: the thesis gives no pulse size, "
-                           "quadctl's are fitted to its settling times"))
+                         + f" (15° run; the thesis gives no pulse size: quadctl's, "
+                           f"assumed, are {100 * GUST_FRACTION:g} % of the hover thrust)"))
     settle, names = {}, {}
     for law in ("pid", "backstepping", "smc"):
         for o in _comparison_cases(sections, law, tilt=15):
