@@ -199,8 +199,8 @@ def main(argv=None):
         ext_labels = [r[0] for r in ext]
         default = next((r for r in rows if r[0] == DEFAULT_LABEL), None)
         if default is not None:
-            print(f"\n### Goal: the default `qc.apso` matches or beats the "
-                  f"best external optimizer on every function\n")
+            print("\n### Goal: the default `qc.apso` matches or beats the "
+                  "best external optimizer on every function\n")
             met = []
             for k, m, e, who in zip(PROBLEMS, default[1], best_ext,
                                     np.argmin([r[1] for r in ext], axis=0)):

@@ -325,10 +325,13 @@ def test_bad_batch_arguments_fail_before_any_work(monkeypatch, kw, exc, pattern)
                           **kw)
 
 
-def test_a_list_of_scenarios_is_refused():
+def test_a_list_of_scenarios_is_refused_where_one_run_is_made():
+    """simulate and evaluate_cost run one scenario: a list is refused, pointing to
+    simulate_batch, which runs a list of one loop structure (test_simulation)."""
     sc = qc.Scenario.tilt(15, t_final=T_FINAL)
-    for f in (qc.simulate, qc.simulate_batch, qc.evaluate_cost):
-        with pytest.raises(TypeError, match=r"one Scenario .* got a list of 2 scenarios"):
+    for f in (qc.simulate, qc.evaluate_cost):
+        with pytest.raises(TypeError, match=r"one Scenario .* got a list of 2 scenarios.*"
+                                            r"simulate_batch"):
             f(qc.QuadrotorModel(), qc.PID(), [sc, sc])
 
 

@@ -21,13 +21,14 @@ from quadctl.channels import ATTITUDE_ALTITUDE, channel
 from quadctl.controllers.base import REF_CHANNELS, RefView
 from quadctl.embedded import OP_KINDS, embedded_cost, embedded_table
 from quadctl.thesis import beyond
+from quadctl.thesis import scenarios
 from quadctl.thesis.scenarios import study_scenario, thesis_model
 from quadctl.thesis.study import StudyConfig
 
 
 @pytest.fixture(scope="module")
 def nmpc():
-    return beyond.study_nmpc()      # the section's: one compiled loop for the whole file
+    return scenarios.study_nmpc()      # the section's: one compiled loop for the whole file
 
 
 @pytest.fixture(scope="module")
@@ -180,7 +181,7 @@ def test_embedded_table_rows_of_laws_that_call_solvers(nmpc, nmpc_cost):
 @pytest.mark.slow       # the step's C (qrqp inside) is ~30,000 lines: ~20 s of gcc, cold
 @pytest.mark.skipif(_compile.compiler() is None, reason="needs a C compiler")
 def test_nmpc_step_is_timed():
-    c = embedded_cost(beyond.study_nmpc(), thesis_model(), repeat=10)
+    c = embedded_cost(scenarios.study_nmpc(), thesis_model(), repeat=10)
     assert c.time_ns > 0
 
 

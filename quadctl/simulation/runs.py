@@ -339,29 +339,31 @@ def _scenario_inputs(model, controller, scenarios, gains, params, design, x0, co
             raise ValueError(f"scenario[{i}] ({sc.name!r}) has {sc.n_steps} steps, "
                              f"scenario[0] ({scenarios[0].name!r}) {n}: a batch over "
                              f"scenarios needs one number of steps (t_final / dt)")
-    preps = []
+    rows = []   # per scenario: its closed loop, batch size and numbers, by name
     for i, sc in enumerate(scenarios):
-        prep = _prepare(model, controller, sc, gains, params, x0, cost, backend, workers,
-                        None, design)
-        if prep[1] not in (1, B):
-            raise ValueError(f"batch sizes disagree: {B} scenarios but {prep[1]} runs from "
+        cl, b, z0, k, p, pc, s, plist, _, _, dsg, xs = _prepare(
+            model, controller, sc, gains, params, x0, cost, backend, workers, None, design)
+        if b not in (1, B):
+            raise ValueError(f"batch sizes disagree: {B} scenarios but {b} runs from "
                              f"gains, params or x0 (each must be 1 or {B})")
-        if preps and prep[0].traj_roll is not preps[0][0].traj_roll:
+        if rows and cl.traj_roll is not rows[0]["cl"].traj_roll:
             raise ValueError(f"scenario[{i}] ({sc.name!r}) needs another closed loop than "
                              f"scenario[0] ({scenarios[0].name!r}): their structures differ "
                              f"(Scenario.structure_key: which references move, the "
                              f"disturbances, the control loop's buffers and sensors); "
                              f"simulate them in separate calls")
-        preps.append(prep)
+        rows.append(dict(cl=cl, z0=z0, k=k, p=p, pc=pc, s=np.ravel(s), plist=plist, xs=xs,
+                         design=dsg))
 
-    def row(i, j):   # run i's row of input j (a batch of 1 or of B)
-        a = preps[i][j]
+    def run_row(i, name):   # run i's entry of a per-scenario batch (of 1 or of B)
+        a = rows[i][name]
         return a[i if len(a) > 1 else 0]
 
-    Z0, K, P = (np.stack([row(i, j) for i in range(B)]) for j in (2, 3, 4))
-    S = np.stack([np.ravel(p[6]) for p in preps])
-    return (preps[0][0], Z0, K, P, preps[0][5], S, [row(i, 7) for i in range(B)],
-            [row(i, 11) for i in range(B)], preps[0][10])
+    Z0, K, P, plists, x0s = ([run_row(i, n) for i in range(B)]
+                             for n in ("z0", "k", "p", "plist", "xs"))
+    first = rows[0]
+    return (first["cl"], np.stack(Z0), np.stack(K), np.stack(P), first["pc"],
+            np.stack([r["s"] for r in rows]), plists, x0s, first["design"])
 
 
 def _scenario_batch(model, controller, scenarios, gains, params, design, x0, cost, workers,

@@ -4,7 +4,7 @@ Chapter 5 compares PID, sliding mode and backstepping at a handful of points
 (three masses, two initial tilts).  :func:`section_beyond` measures instead,
 for the three laws as the study reads them (:mod:`quadctl.thesis.readings`),
 the variants the thesis's conclusion asks for, the geometric law on SE(3) and
-nonlinear MPC (:data:`LAWS`; the NMPC, :func:`study_nmpc`, is the one discrete
+nonlinear MPC (:data:`LAWS`; the NMPC, :func:`~quadctl.thesis.scenarios.study_nmpc`, is the one discrete
 law: it flies in a :class:`~quadctl.DigitalLoop` at its rate, the others
 continuously):
 
@@ -57,17 +57,18 @@ from ..channels import ATTITUDE_ALTITUDE, channel
 from ..controllers.adaptive import AdaptiveBackstepping, IntegralSlidingMode
 from ..controllers.backstepping import Backstepping
 from ..controllers.geometric import Geometric
-from ..controllers.mpc import NMPC, NMPCWeights
+from ..controllers.mpc import NMPCWeights
 from ..controllers.pid import PID
 from ..controllers.smc import SlidingMode
 from ..params import QuadrotorParams
 from ..simulation import evaluate_cost
 from ..tables import Table
-from .scenarios import REALISTIC_OMEGA_MAX, study_scenario, thesis_model
+from .scenarios import (NMPC_RATE, REALISTIC_OMEGA_MAX, study_nmpc,
+                        study_scenario, thesis_model)
 from .study import Block, Section, StudyConfig, _reading_options
 
 __all__ = ["section_beyond", "BeyondSection", "BeyondBudget", "BUDGETS", "UNCERTAINTY",
-           "LAWS", "ACTUATORS", "NMPC_HORIZON", "NMPC_RATE", "study_nmpc"]
+           "LAWS", "ACTUATORS"]
 
 UNCERTAINTY = {"mass": Uniform(0.55, 0.65), "inertia": Uniform(-0.1, 0.1, relative=True)}
 """The plant uncertainty of the campaign and of the robust tuning: mass
@@ -85,35 +86,11 @@ uncertainty (:class:`~quadctl.IntegralSlidingMode`, :class:`~quadctl.AdaptiveBac
 at the wrench level, with Table 5.15's and Table 5.10's gains); the geometric tracking
 law on SE(3) that open simulators ship as their default (:class:`~quadctl.Geometric`,
 RotorPy's gains); and nonlinear MPC (:class:`~quadctl.NMPC`, the real-time iteration with
-its default weights, :func:`study_nmpc`), the one discrete law: it runs in a
+its default weights, :func:`~quadctl.thesis.scenarios.study_nmpc`), the one discrete law: it runs in a
 :class:`~quadctl.DigitalLoop` at its own rate, the others continuously."""
 
 T_FINAL = 15.0
 """The length of every run of the section [s] (the study's evaluation runs')."""
-
-NMPC_HORIZON = 10
-"""Samples the section's NMPC predicts (with :data:`NMPC_RATE`, a 0.4 s horizon, as
-:class:`~quadctl.NMPC`'s default of 20 samples at 50 Hz)."""
-
-NMPC_RATE = 25.0
-"""The section's NMPC's sample rate [Hz]: half :class:`~quadctl.NMPC`'s default, which
-halves the QPs of a run (a 0.2 s horizon at 50 Hz does not recover from 15°)."""
-
-
-def study_nmpc() -> NMPC:
-    """The NMPC of the beyond sections (this one and the embedded cost): the RTI with
-    its default weights, :data:`NMPC_HORIZON` samples at :data:`NMPC_RATE`.
-
-    Returns
-    -------
-    NMPC
-
-    Examples
-    --------
-    >>> study_nmpc()
-    NMPC(horizon=10, rate=25 Hz, scheme='rti')
-    """
-    return NMPC(horizon=NMPC_HORIZON, rate=NMPC_RATE)
 
 ACTUATORS = ("unlimited", "limited", "limited, saturation-aware")
 """The actuator models of the region of attraction (columns of the Table):

@@ -46,10 +46,12 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+from ..controllers.mpc import NMPC
 from ..params import QuadrotorParams
 from ..scenarios import Disturbance, Scenario
 
-__all__ = ["GUST_FRACTION", "Z_FORCE", "ROLL_TORQUE", "PULSE", "REALISTIC_OMEGA_MAX", "THESIS_PARAMS",
+__all__ = ["NMPC_HORIZON", "NMPC_RATE", "study_nmpc", "GUST_FRACTION", "Z_FORCE", "ROLL_TORQUE",
+           "PULSE", "REALISTIC_OMEGA_MAX", "THESIS_PARAMS",
            "thesis_model", "study_scenario"]
 
 THESIS_PARAMS = QuadrotorParams(omega_max=math.inf)
@@ -158,3 +160,28 @@ def study_scenario(angle_deg: float, *, z_dist_at=None, roll_dist_at=None, mass=
     if sample_and_hold:
         sc = replace(sc, sample_and_hold=True)
     return sc
+
+
+NMPC_HORIZON = 10
+"""Samples the beyond section's NMPC predicts (with :data:`NMPC_RATE`, a 0.4 s horizon, as
+:class:`~quadctl.NMPC`'s default of 20 samples at 50 Hz)."""
+
+NMPC_RATE = 25.0
+"""The beyond section's NMPC's sample rate [Hz]: half :class:`~quadctl.NMPC`'s default, which
+halves the QPs of a run (a 0.2 s horizon at 50 Hz does not recover from 15°)."""
+
+
+def study_nmpc() -> NMPC:
+    """The NMPC of the beyond sections (:mod:`quadctl.thesis.beyond` and the embedded cost): the RTI with
+    its default weights, :data:`NMPC_HORIZON` samples at :data:`NMPC_RATE`.
+
+    Returns
+    -------
+    NMPC
+
+    Examples
+    --------
+    >>> study_nmpc()
+    NMPC(horizon=10, rate=25 Hz, scheme='rti')
+    """
+    return NMPC(horizon=NMPC_HORIZON, rate=NMPC_RATE)

@@ -57,7 +57,7 @@ from .readings import (FLOORS, QUADCTL_VARIANTS, REPRODUCTION, SSE_TOL, TIE,
 from .records import (ChannelEntry, Finding, GainSetCost, MassRun, Measure, RotorDemand,
                       RunOutcome, TableDistance)
 from .scenarios import (PULSE, REALISTIC_OMEGA_MAX, ROLL_TORQUE, THESIS_PARAMS, Z_FORCE,
-                        study_scenario, thesis_model)
+                        study_nmpc, study_scenario, thesis_model)
 
 __all__ = [
     "StudyConfig", "Block", "Section", "PIDSection", "LawSection", "ComparisonSection",
@@ -1356,7 +1356,6 @@ def section_embedded(config: StudyConfig | None = None, *, gravity: str | None =
     from ..controllers.backstepping import Backstepping
     from ..controllers.geometric import Geometric
     from ..embedded import embedded_table
-    from .beyond import study_nmpc
 
     flown = flown_readings(readings, gravity)
     bs = flown["backstepping"]
