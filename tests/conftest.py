@@ -171,14 +171,17 @@ def tiny_study(tmp_path_factory):
     backstepping), the beyond section's samples and grid cut to 4 plants, tilts
     0 and 60 deg and one 2 x 1 robust tuning, its laws to the thesis's three, and the
     digital loop's to 250 Hz,
-    ideal sensing and 2 s (tests/test_sensors.py flies the estimators).  What is checked on it holds at any
+    ideal sensing and 2 s (tests/test_sensors.py flies the estimators), the embedded
+    table's NMPC to 3 samples.  What is checked on it holds at any
     budget (the tables are views of the records, the claims read the tables'
     numbers); the quick study (:func:`quick_study`) checks the same at the quick one.
     The tests that read it are in the ``xdist_group`` ``"tiny_study"``: under
     ``pytest -n`` one worker runs them all, and the study once."""
     import warnings
 
+    from quadctl import NMPC
     from quadctl.thesis import beyond, digital, readings, report, study
+    from quadctl.thesis.scenarios import NMPC_RATE
 
     def rank(law, *, quick=False, progress=None, workers=None):
         kept = list(dict.fromkeys((readings.AS_PRINTED[law], readings.REPRODUCTION[law],
@@ -201,6 +204,9 @@ def tiny_study(tmp_path_factory):
     # tests/test_geometric.py their campaigns)
     mp.setattr(beyond, "LAWS", ("PID", "Sliding mode", "Backstepping"))
     mp.setitem(digital.BUDGETS, "quick", digital.DigitalBudget((250,), 2.0, ("ideal",)))
+    # the embedded table's NMPC row at a horizon of 3 (its C builds in seconds; the
+    # section's own, 10 samples, is timed in tests/test_nmpc_everywhere.py's slow tier)
+    mp.setattr(study, "study_nmpc", lambda: NMPC(horizon=3, rate=NMPC_RATE))
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # tunings' warnings (gains on bounds): not tested here

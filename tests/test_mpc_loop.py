@@ -194,12 +194,12 @@ def _climb(nmpc, t_final=0.4):
     return law, sc
 
 
-@needs_cc
+@pytest.mark.slow   # half a minute of gcc on an empty cache; the default tier checks the
+@needs_cc           # translation of calls against the VM on small callees (emit_c tests)
 def test_c_loop_is_the_vm_loop(model, nmpc):
     """The compiled trajectory roll (CasADi's C of the RTI called from quadctl's C of
     the step) and CasADi's VM give the same flight bit for bit, with the rotor limits
-    binding (the qrqp branch) for a good part of it.  (On an empty compile cache the
-    library's build, half a minute of gcc, dominates this file's time.)"""
+    binding (the qrqp branch) for a good part of it."""
     law, sc = _climb(nmpc)
     rc = qc.simulate(model, law, sc, backend="c")
     rv = qc.simulate(model, law, sc, backend="vm")
