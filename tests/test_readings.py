@@ -36,8 +36,18 @@ def test_every_combination_is_enumerated_once():
         assert len(rs) == _expected_count(law, space)
         assert len(set(rs)) == len(rs)
         # each reading is a distinct simulation: law, sampling, plant, gains or scenario
-        keys = {(r.controller().structure_key(), r.sample_and_hold, r.model().structure_key(),
-                 r.gains(), repr(r.scenario())) for r in rs}
+        # (the law and the plant built once per distinct law or plant options)
+        laws, plants = {}, {}
+        keys = set()
+        for r in rs:
+            lk = (tuple(r.law_options().items()), r.as_dict.get("a5"))
+            if lk not in laws:
+                c = r.controller()
+                laws[lk] = (c.structure_key(), c.gains)
+            pk = tuple(sorted(r.plant_options().items()))
+            if pk not in plants:
+                plants[pk] = r.model().structure_key()
+            keys.add((laws[lk], r.sample_and_hold, plants[pk], repr(r.scenario())))
         assert len(keys) == len(rs)
     quick = rd.readings("pid", quick=True)
     assert set(quick) <= set(rd.readings("pid"))

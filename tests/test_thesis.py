@@ -305,9 +305,14 @@ def test_progress_reporter():
 
 
 def test_a_section_returns_data_and_touches_nothing(tmp_path, monkeypatch, capfd):
+    from quadctl import NMPC
+    from quadctl.thesis import study
     from quadctl.thesis.study import section_embedded
 
     monkeypatch.chdir(tmp_path)
+    # the NMPC row at 3 samples: its C builds in seconds (the section's own is timed in
+    # tests/test_nmpc_everywhere.py's slow tier)
+    monkeypatch.setattr(study, "study_nmpc", lambda: NMPC(horizon=3, rate=25.0))
     backend = matplotlib.get_backend()
     s = section_embedded()
     assert os.getcwd() == str(tmp_path) and matplotlib.get_backend() == backend
