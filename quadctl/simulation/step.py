@@ -110,7 +110,16 @@ def needed_states(comp: Composition, roots: Sequence[int]) -> list:
     disc = set(comp.discrete)
     rows_of = ca.vertcat(*[comp.update[i] if i in disc else comp.zdot[i]
                            for i in range(comp.z.shape[0])]) if comp.z.shape[0] else comp.zdot
-    dep = ca.jacobian(comp.continuous(rows_of), comp.z).sparsity()
+    rows_of = comp.continuous(rows_of)
+    try:
+        dep = ca.jacobian(rows_of, comp.z).sparsity()
+    except RuntimeError as exc:
+        # a call of a Function without derivatives (an MPC's QP solver: CasADi 3.7 will
+        # not differentiate it, where 3.8 gives its structure): the dependency by
+        # sparsity propagation, which needs no derivative
+        if "Derivatives cannot be calculated" not in str(exc):
+            raise
+        dep = ca.jacobian_sparsity(rows_of, comp.z)
     rows, cols = dep.get_triplet()
     needs: dict = {}
     for r, c in zip(rows, cols):
