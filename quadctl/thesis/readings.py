@@ -773,6 +773,15 @@ def _loop_key(reading):
     return reading.law, tuple((k, v) for k, v in reading.options if k not in skip)
 
 
+def _groups(rs) -> dict:
+    """The readings by the closed loop they share (:func:`_loop_key`; every PID reading
+    its own), in order."""
+    groups = {}
+    for r in rs:
+        groups.setdefault(_loop_key(r) if r.law != "pid" else (r,), []).append(r)
+    return groups
+
+
 def score_readings(rs) -> list:
     """:func:`score_reading` of several readings, those that share a closed loop and
     differ only in their disturbances (:data:`PLACEMENT`, ``disturbances``) run
@@ -789,11 +798,8 @@ def score_readings(rs) -> list:
     list of ReadingScore
         In the order of ``rs``.
     """
-    groups = {}
-    for r in rs:
-        groups.setdefault(_loop_key(r) if r.law != "pid" else (r,), []).append(r)
     got = {}
-    for group in groups.values():
+    for group in _groups(rs).values():
         head = group[0]
         if head.law == "pid" or len(group) == 1:
             got.update((r, score_reading(r)) for r in group)
@@ -828,10 +834,8 @@ def _score_all(rs, law, workers):
         return score_readings(rs)
     from ..campaigns.workers import run_tasks
 
-    keep = {_loop_key(r) if law != "pid" else (r,) for r in _kept(law)}
-    groups = {}
-    for r in rs:
-        groups.setdefault(_loop_key(r) if law != "pid" else (r,), []).append(r)
+    keep = set(_groups(_kept(law)))
+    groups = _groups(rs)
     local = [r for k, g in groups.items() if k in keep for r in g]
     remote = [tuple(g) for k, g in groups.items() if k not in keep]
     if hasattr(workers, "submit"):  # an executor or a Dask client: under way meanwhile
